@@ -1,0 +1,178 @@
+"""Rotation maths of the autopilot: quaternions, rotation vectors, rotation matrices, Euler angles.
+
+Conventions (the same as MAVLink and autopilot.nav_state):
+- quaternions are scalar-first [w, x, y, z], unit length, Hamilton product;
+- a quaternion named q_ned_frd (and a matrix R_ned_frd) maps FRD body vectors into NED:
+  v_ned = R_ned_frd @ v_frd;
+- Euler angles are roll, pitch, yaw in radians of the aerospace ZYX sequence
+  (R_ned_frd = Rz(yaw) Ry(pitch) Rx(roll));
+- a rotation vector is axis * angle in radians (the exponential coordinates of a rotation).
+
+Every function accepts a single item or a stack along leading axes (shape (..., 4), (..., 3),
+(..., 3, 3)) so the estimator can treat all sigma points at once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Below this angle (rad) exp/log use their Taylor series: sin(x)/x loses precision near zero.
+_SMALL_ANGLE_RAD = 1e-6
+
+
+def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray | float:
+    """Wrap an angle (rad) into [-pi, pi)."""
+    return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion(s) with non-negative scalar part (q and -q are the same rotation)."""
+    q = np.asarray(q, dtype=float)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm == 0.0) or not np.all(np.isfinite(q)):
+        raise ValueError("quaternion must be finite and non-zero")
+    q = q / norm
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product p ⊗ q, shapes (..., 4); broadcasting like numpy."""
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q, dtype=float)
+    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        (
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ),
+        axis=-1,
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """The inverse rotation of unit quaternion(s) q."""
+    q = np.asarray(q, dtype=float)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
+    """Unit quaternion(s) of rotation vector(s) (axis * angle, rad), shape (..., 3) -> (..., 4)."""
+    rv = np.asarray(rotvec_rad, dtype=float)
+    angle = np.linalg.norm(rv, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    small = angle < _SMALL_ANGLE_RAD
+    # sin(half)/angle, with its series 1/2 - angle^2/48 near zero.
+    safe = np.where(small, 1.0, angle)
+    scale = np.where(small, 0.5 - angle**2 / 48.0, np.sin(half) / safe)
+    return np.concatenate((np.cos(half), rv * scale), axis=-1)
+
+
+def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
+    """Rotation vector(s) (rad, angle in [0, pi]) of unit quaternion(s), shape (..., 4) -> (..., 3)."""
+    q = np.asarray(q, dtype=float)
+    # q and -q are one rotation: take the representative with w >= 0 for the shortest angle.
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    vec = q[..., 1:]
+    sin_half = np.linalg.norm(vec, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(sin_half, q[..., :1])
+    small = sin_half < _SMALL_ANGLE_RAD
+    safe = np.where(small, 1.0, sin_half)
+    # angle / sin(half) -> 2 / w near zero (w ~ 1).
+    scale = np.where(small, 2.0 / np.maximum(q[..., :1], 1e-12), angle / safe)
+    return vec * scale
+
+
+def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
+    """R_ned_frd of q_ned_frd, shape (..., 4) -> (..., 3, 3)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    r[..., 0, 1] = 2.0 * (x * y - w * z)
+    r[..., 0, 2] = 2.0 * (x * z + w * y)
+    r[..., 1, 0] = 2.0 * (x * y + w * z)
+    r[..., 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    r[..., 1, 2] = 2.0 * (y * z - w * x)
+    r[..., 2, 0] = 2.0 * (x * z - w * y)
+    r[..., 2, 1] = 2.0 * (y * z + w * x)
+    r[..., 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return r
+
+
+def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
+    """q_ned_frd of a rotation matrix R_ned_frd, shape (3, 3) -> (4,) (w >= 0).
+
+    Shepperd's method: pick the largest of the four squared components to divide by, so the
+    result stays accurate for every rotation.
+    """
+    r = np.asarray(r, dtype=float)
+    if r.shape != (3, 3):
+        raise ValueError(f"rotation matrix must have shape (3, 3), got {r.shape}")
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    candidates = (trace, r[0, 0], r[1, 1], r[2, 2])
+    k = int(np.argmax(candidates))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + trace)
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    elif k == 1:
+        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+    elif k == 2:
+        s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
+    return quat_normalize(np.array(q))
+
+
+def quat_to_euler(q: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad, ZYX) of q_ned_frd, shape (..., 4) -> (..., 3).
+
+    Pitch is clamped to +-pi/2 where rounding would push asin's argument past 1.
+    """
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.stack((roll, pitch, yaw), axis=-1)
+
+
+def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """q_ned_frd (shape (4,)) of ZYX Euler angles in rad."""
+    cr, sr = np.cos(0.5 * roll_rad), np.sin(0.5 * roll_rad)
+    cp, sp = np.cos(0.5 * pitch_rad), np.sin(0.5 * pitch_rad)
+    cy, sy = np.cos(0.5 * yaw_rad), np.sin(0.5 * yaw_rad)
+    return quat_normalize(
+        np.array(
+            [
+                cr * cp * cy + sr * sp * sy,
+                sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy,
+                cr * cp * sy - sr * sp * cy,
+            ]
+        )
+    )
+
+
+def yaw_from_quat(q: np.ndarray) -> np.ndarray:
+    """Yaw (rad, ZYX) of q_ned_frd, shape (..., 4) -> (...)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def rotate_frd_to_ned(q_ned_frd: np.ndarray, v_frd: np.ndarray) -> np.ndarray:
+    """v_ned = R_ned_frd v_frd, with broadcasting over leading axes (..., 4), (..., 3)."""
+    r = quat_to_rotmat(q_ned_frd)
+    return np.einsum("...ij,...j->...i", r, np.asarray(v_frd, dtype=float))
+
+
+def rotate_ned_to_frd(q_ned_frd: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
+    """v_frd = R_ned_frd^T v_ned, with broadcasting over leading axes (..., 4), (..., 3)."""
+    r = quat_to_rotmat(q_ned_frd)
+    return np.einsum("...ji,...j->...i", r, np.asarray(v_ned, dtype=float))

@@ -1,0 +1,68 @@
+"""Quaternion helpers shared by the sensor and mocap models (scalar-first [w, x, y, z])."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_rotation(q_ned_frd: np.ndarray) -> np.ndarray:
+    """R_ned_frd, shape (3, 3), from a quaternion mapping FRD into NED (normalised here, so a
+    slightly denormalised truth quaternion does not scale the vectors it rotates)."""
+    q = np.asarray(q_ned_frd, dtype=float)
+    norm = float(np.linalg.norm(q))
+    if q.shape != (4,) or not np.isfinite(norm) or norm == 0.0:
+        raise ValueError(f"q_ned_frd must be a finite non-zero quaternion of shape (4,), got {q!r}")
+    w, x, y, z = q / norm
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a*b of scalar-first quaternions, shape (4,)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def quat_from_rotation_vector(rv_rad: np.ndarray) -> np.ndarray:
+    """The quaternion of a rotation by |rv| radians about rv, shape (4,)."""
+    rv = np.asarray(rv_rad, dtype=float)
+    angle = float(np.linalg.norm(rv))
+    if angle < 1e-12:
+        return np.array([1.0, 0.5 * rv[0], 0.5 * rv[1], 0.5 * rv[2]])
+    axis = rv / angle
+    s = np.sin(0.5 * angle)
+    return np.array([np.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s])
+
+
+def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """q_ned_frd of ZYX Euler angles (yaw about down, then pitch, then roll), shape (4,)."""
+    cr, sr = np.cos(0.5 * roll_rad), np.sin(0.5 * roll_rad)
+    cp, sp = np.cos(0.5 * pitch_rad), np.sin(0.5 * pitch_rad)
+    cy, sy = np.cos(0.5 * yaw_rad), np.sin(0.5 * yaw_rad)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def yaw_of(q_ned_frd: np.ndarray) -> float:
+    """Heading (ZYX yaw) in radians, -pi..pi, clockwise from north seen from above."""
+    w, x, y, z = np.asarray(q_ned_frd, dtype=float)
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))

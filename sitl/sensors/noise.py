@@ -1,0 +1,70 @@
+"""Kalibr-style noise for a three-axis inertial sensor: white noise, bias random walk, turn-on
+bias, saturation.
+
+Continuous-time parameters, discretised at the sample interval dt (Kalibr's IMU noise model):
+    per-sample white sigma       = noise_density * sqrt(1 / dt)
+    bias random-walk step sigma  = random_walk * sqrt(dt)
+so a recording's Allan deviation is N / sqrt(tau) at short tau and K * sqrt(tau / 3) at long tau.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sitl.sensors import validate
+
+
+@dataclass(frozen=True, slots=True)
+class TriadNoiseConfig:
+    """One triad (gyro or accel), in the sensor's SI unit u (rad/s or m/s^2).
+
+    noise_density: white noise density N, u/sqrt(Hz).
+    random_walk: bias random-walk coefficient K, u*sqrt(Hz) (i.e. u/s/sqrt(Hz)).
+    turn_on_bias_max: each axis starts with a bias drawn uniformly in [-max, max], u.
+    saturation: readings are clipped to [-saturation, saturation], u.
+    """
+
+    noise_density: float
+    random_walk: float
+    turn_on_bias_max: float
+    saturation: float
+
+    def validated(self, name: str) -> TriadNoiseConfig:
+        validate.non_negative(f"{name}.noise_density", self.noise_density)
+        validate.non_negative(f"{name}.random_walk", self.random_walk)
+        validate.non_negative(f"{name}.turn_on_bias_max", self.turn_on_bias_max)
+        validate.positive(f"{name}.saturation", self.saturation)
+        return self
+
+
+class TriadNoise:
+    """The noise state of one triad: its current bias, shape (3,)."""
+
+    def __init__(self, config: TriadNoiseConfig, rng: np.random.Generator, name: str = "triad"):
+        self.config = config.validated(name)
+        self._rng = rng
+        m = config.turn_on_bias_max
+        self.bias = rng.uniform(-m, m, size=3) if m > 0.0 else np.zeros(3)
+
+    def apply(self, ideal: np.ndarray, dt_s: float) -> np.ndarray:
+        """Measured values for consecutive ideal values, shape (n, 3) (or (3,) for one sample),
+        one sample every dt_s seconds. Each sample carries the bias of its own instant; the bias
+        then walks one step. Vectorised so that long recordings (hours) are cheap."""
+        dt = validate.positive("dt_s", dt_s)
+        x = np.asarray(ideal, dtype=float)
+        single = x.ndim == 1
+        x = np.atleast_2d(x)
+        if x.shape[1] != 3 or not np.all(np.isfinite(x)):
+            raise ValueError(f"ideal must be finite with shape (n, 3) or (3,), got {x.shape}")
+        n = x.shape[0]
+        cfg = self.config
+        white = self._rng.standard_normal((n, 3)) * (cfg.noise_density / np.sqrt(dt))
+        steps = self._rng.standard_normal((n, 3)) * (cfg.random_walk * np.sqrt(dt))
+        walk = np.cumsum(steps, axis=0)
+        # The bias seen by sample k is the bias before step k: an exclusive cumulative sum.
+        bias_per_sample = self.bias + np.vstack([np.zeros((1, 3)), walk[:-1]])
+        self.bias = self.bias + walk[-1]
+        out = np.clip(x + bias_per_sample + white, -cfg.saturation, cfg.saturation)
+        return out[0] if single else out

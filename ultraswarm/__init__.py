@@ -1,0 +1,1 @@
+"""The `ultraswarm` command: one entry point for every role (see `ultraswarm --help`)."""

@@ -1,0 +1,3 @@
+from ultraswarm.cli import main
+
+raise SystemExit(main())
