@@ -1,0 +1,71 @@
+"""`ultraswarm sitl`: the SITL world with N helicopters and their autopilot processes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
+
+
+def _speed(text: str) -> float | None:
+    if text in ("max", "fast"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"speed {text!r}: a factor like 1, 10, or 'max'") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError("speed must be positive")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="ultraswarm sitl",
+        description="Start the SITL world: N JSBSim coaxial helicopters, their sensors, the "
+        "simulated motion-capture arena and tracking relay, and one autopilot process per "
+        "helicopter (system ids 1..N), in lockstep. Ctrl-C stops everything.",
+    )
+    p.add_argument("--vehicles", type=int, metavar="N", help="number of helicopters (default 1, "
+                   "or the scenario's)")
+    p.add_argument("--scenario", metavar="FILE|NAME",
+                   help=f"scenario TOML file or shipped name ({', '.join(shipped_scenarios())})")
+    p.add_argument("--speed", type=_speed, default=1.0, metavar="X",
+                   help="sim seconds per wall second: 1 (default, real time), 10, or 'max'")
+    p.add_argument("--gcs-port", type=int, action="append", metavar="PORT",
+                   help="UDP port every vehicle sends MAVLink to (repeatable; default 14550 "
+                   "and 14540)")
+    p.add_argument("--log-dir", type=Path, metavar="DIR",
+                   help="write the truth log, events and autopilot flight logs here")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S sim seconds")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from sitl.launcher import DEFAULT_GCS_PORTS, Sitl, SitlConfig
+    from sitl.scenario import Scenario
+
+    args = build_parser().parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario) if args.scenario else Scenario()
+        if args.vehicles is not None:
+            scenario = scenario.with_vehicles(args.vehicles)
+    except ScenarioError as exc:
+        print(f"ultraswarm sitl: {exc}", file=sys.stderr)
+        return 2
+    config = SitlConfig(
+        scenario=scenario,
+        gcs_ports=tuple(args.gcs_port or DEFAULT_GCS_PORTS),
+        speed=args.speed,
+        log_dir=args.log_dir,
+        until_s=args.duration,
+    )
+    sitl = Sitl(config)
+    print(sitl.describe(), flush=True)
+    with sitl:
+        result = sitl.run()
+    print(f"SITL stopped after {result.sim_s:.1f} s sim ({result.frames} frames); "
+          f"{len(result.crashes)} crash(es)")
+    return 0

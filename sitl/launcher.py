@@ -1,0 +1,140 @@
+"""Start a SITL world with N autopilot processes, and stop every process cleanly.
+
+Ports (per vehicle with system id i): HAL on UDP 4560+i (the world sends sensor frames there, as
+PX4's simulator port), the vehicle's MAVLink socket on 18570+i. Every vehicle sends its MAVLink to
+the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+
+from sitl.lockstep import UdpLockstep
+from sitl.runner import RunResult, run_lockstep
+from sitl.scenario import Scenario
+from sitl.world import World
+
+HAL_PORT_BASE = 4560
+MAVLINK_PORT_BASE = 18570
+DEFAULT_GCS_PORTS = (14550, 14540)
+
+
+@dataclass
+class SitlConfig:
+    scenario: Scenario
+    gcs_ports: Sequence[int] = DEFAULT_GCS_PORTS
+    speed: float | None = 1.0  # sim seconds per wall second; None: as fast as possible
+    log_dir: Path | None = None
+    hal_port_base: int = HAL_PORT_BASE
+    mavlink_port_base: int = MAVLINK_PORT_BASE
+    autopilot_args: Sequence[str] = field(default_factory=tuple)
+    until_s: float | None = None
+
+
+class AutopilotExited(RuntimeError):
+    pass
+
+
+class Sitl:
+    """The world plus one autopilot process per vehicle. Use as a context manager."""
+
+    def __init__(self, config: SitlConfig) -> None:
+        self.config = config
+        ids = [v.sysid for v in config.scenario.vehicles]
+        self.hal_ports = {i: config.hal_port_base + i for i in ids}
+        self.mavlink_ports = {i: config.mavlink_port_base + i for i in ids}
+        self.processes: dict[int, subprocess.Popen[bytes]] = {}
+        self.world: World | None = None
+        self._stop_reason = ""
+
+    def describe(self) -> str:
+        ports = ", ".join(str(p) for p in self.config.gcs_ports)
+        lines = [
+            f"SITL: {len(self.hal_ports)} vehicle(s), system ids "
+            f"{', '.join(str(i) for i in self.hal_ports)}; every vehicle sends to UDP {ports}",
+            "  our GCS:   ultraswarm gcs --connect udpin:0.0.0.0:14550",
+            "  MAVProxy:  mavproxy.py --master=udpin:0.0.0.0:14550",
+            "  MAVSDK:    await System().connect(system_address='udpin://0.0.0.0:14540')",
+            "  QGC:       listens on UDP 14550 by default",
+        ]
+        if self.config.log_dir:
+            lines.append(f"  truth log: {self.config.log_dir}")
+        return "\n".join(lines)
+
+    def start(self) -> None:
+        log_dir = self.config.log_dir
+        for sysid in self.hal_ports:
+            cmd = [
+                sys.executable, "-m", "autopilot.cli",
+                "--sysid", str(sysid),
+                "--hal", f"udp:127.0.0.1:{self.hal_ports[sysid]}",
+                "--mavlink-port", str(self.mavlink_ports[sysid]),
+            ]
+            for port in self.config.gcs_ports:
+                cmd += ["--gcs", f"127.0.0.1:{port}"]
+            if log_dir is not None:
+                cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
+            cmd += list(self.config.autopilot_args)
+            self.processes[sysid] = subprocess.Popen(cmd, start_new_session=True)
+        self.world = World(self.config.scenario, log_dir)
+
+    def _dead(self) -> list[int]:
+        return [i for i, p in self.processes.items() if p.poll() is not None]
+
+    def run(self) -> RunResult:
+        assert self.world is not None, "start() first"
+        link = UdpLockstep(self.hal_ports, self.mavlink_ports)
+        stop = {"signal": 0}
+
+        def on_signal(signum: int, _frame: FrameType | None) -> None:
+            stop["signal"] = signum
+
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        until = self.config.until_s
+        try:
+            def should_stop(world: World) -> bool:
+                if stop["signal"]:
+                    self._stop_reason = f"signal {signal.Signals(stop['signal']).name}"
+                    return True
+                if world.frame % 50 == 0 and (dead := self._dead()):
+                    codes = {i: self.processes[i].returncode for i in dead}
+                    raise AutopilotExited(f"autopilot process(es) exited: {codes}")
+                return False
+
+            return run_lockstep(
+                self.world, link,
+                until_t_us=None if until is None else int(until * 1e6),
+                speed=self.config.speed,
+                should_stop=should_stop,
+            )
+        finally:
+            link.close()
+            for s, handler in old.items():
+                signal.signal(s, handler)
+
+    def stop(self, reason: str = "") -> None:
+        for p in self.processes.values():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in self.processes.values():
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        if self.world is not None:
+            self.world.close(reason or self._stop_reason or "stopped")
+
+    def __enter__(self) -> Sitl:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop(repr(exc[1]) if exc[1] else "")

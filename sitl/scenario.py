@@ -1,0 +1,186 @@
+"""Scenario files: what a SITL run flies with (TOML).
+
+    [world]
+    physics_hz = 400          # JSBSim rate
+    frame_hz = 100            # HAL frames (IMU) per second, a divisor of physics_hz
+    seed = 1
+    wind_ned_mps = [0.0, 0.0, 0.0]
+    turbulence = 0.0
+
+    [sensors]
+    preset = "mpu6000"        # or "memsense"
+
+    [link]                    # tracking-relay radio link
+    loss = 0.0                # probability a relay packet is lost
+    delay_ms = 0.0
+
+    [[vehicle]]               # one table per helicopter; sysid 1..N when omitted
+    airframe = "coax"
+    start_ned_m = [0.0, 0.0, 0.0]
+    yaw_deg = 0.0
+
+A bad file gets a ScenarioError naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+ARENA_RADIUS_M = 6.0
+ARENA_HEIGHT_M = 6.0
+MAX_SYSID = 250
+
+
+class ScenarioError(ValueError):
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleSpec:
+    sysid: int
+    airframe: str = "coax"
+    start_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_deg: float = 0.0
+    variation_seed: int | None = None  # None: seeded from the world seed and sysid
+    nominal: bool = False  # True: the base model without per-airframe variation
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    name: str = "default"
+    physics_hz: float = 400.0
+    frame_hz: float = 100.0
+    seed: int = 1
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence: float = 0.0
+    sensor_preset: str = "mpu6000"
+    link_loss: float = 0.0
+    link_delay_ms: float = 0.0
+    vehicles: tuple[VehicleSpec, ...] = field(default_factory=lambda: (VehicleSpec(1),))
+
+    @property
+    def physics_per_frame(self) -> int:
+        return round(self.physics_hz / self.frame_hz)
+
+    def with_vehicles(self, count: int, spacing_m: float = 1.5) -> Scenario:
+        """The same world with `count` helicopters on a line along east, `spacing_m` apart."""
+        if not 1 <= count <= MAX_SYSID:
+            raise ScenarioError(f"vehicles: {count} is not in 1..{MAX_SYSID}")
+        first = -(count - 1) * spacing_m / 2
+        specs = tuple(
+            VehicleSpec(i + 1, start_ned_m=(0.0, first + i * spacing_m, 0.0)) for i in range(count)
+        )
+        return _checked(replace(self, vehicles=specs), "<with_vehicles>")
+
+
+def _float3(value: Any, where: str) -> tuple[float, float, float]:
+    if not (isinstance(value, list) and len(value) == 3):
+        raise ScenarioError(f"{where}: expected a list of three numbers, got {value!r}")
+    out = tuple(_number(v, where) for v in value)
+    return (out[0], out[1], out[2])
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _checked(s: Scenario, source: str) -> Scenario:
+    def fail(msg: str) -> None:
+        raise ScenarioError(f"{source}: {msg}")
+
+    if not 100.0 <= s.physics_hz <= 2000.0:
+        fail(f"world.physics_hz {s.physics_hz:g} is not in 100..2000")
+    ratio = s.physics_hz / s.frame_hz if s.frame_hz > 0 else 0.0
+    if s.frame_hz <= 0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        fail(f"world.frame_hz {s.frame_hz:g} must divide physics_hz {s.physics_hz:g}")
+    if (1e6 / s.physics_hz) % 1:
+        fail(f"world.physics_hz {s.physics_hz:g} must give a whole number of microseconds")
+    if not 0.0 <= s.link_loss < 1.0:
+        fail(f"link.loss {s.link_loss:g} is not in [0, 1)")
+    if s.link_delay_ms < 0:
+        fail(f"link.delay_ms {s.link_delay_ms:g} is negative")
+    if not s.vehicles:
+        fail("no [[vehicle]]")
+    seen: set[int] = set()
+    for v in s.vehicles:
+        if not 1 <= v.sysid <= MAX_SYSID:
+            fail(f"vehicle sysid {v.sysid} is not in 1..{MAX_SYSID}")
+        if v.sysid in seen:
+            fail(f"vehicle sysid {v.sysid} appears twice")
+        seen.add(v.sysid)
+        n, e, d = v.start_ned_m
+        if math.hypot(n, e) > ARENA_RADIUS_M - 0.5 or not -ARENA_HEIGHT_M < d <= 0.0:
+            fail(f"vehicle {v.sysid} start {v.start_ned_m} is outside the arena")
+    return s
+
+
+def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    known = {"name", "world", "sensors", "link", "vehicle"}
+    if unknown := set(doc) - known:
+        raise ScenarioError(f"{source}: unknown section(s) {sorted(unknown)}")
+    world = doc.get("world", {})
+    sensors = doc.get("sensors", {})
+    link = doc.get("link", {})
+    base = Scenario()
+    kw: dict[str, Any] = {"name": str(doc.get("name", Path(source).stem))}
+    for key in ("physics_hz", "frame_hz", "turbulence"):
+        if key in world:
+            kw[key] = _number(world[key], f"{source}: world.{key}")
+    if "seed" in world:
+        if not isinstance(world["seed"], int) or world["seed"] < 0:
+            raise ScenarioError(f"{source}: world.seed must be a non-negative integer")
+        kw["seed"] = world["seed"]
+    if "wind_ned_mps" in world:
+        kw["wind_ned_mps"] = _float3(world["wind_ned_mps"], f"{source}: world.wind_ned_mps")
+    if "preset" in sensors:
+        kw["sensor_preset"] = str(sensors["preset"])
+    if "loss" in link:
+        kw["link_loss"] = _number(link["loss"], f"{source}: link.loss")
+    if "delay_ms" in link:
+        kw["link_delay_ms"] = _number(link["delay_ms"], f"{source}: link.delay_ms")
+    vehicles = []
+    for i, v in enumerate(doc.get("vehicle", [])):
+        where = f"{source}: vehicle[{i}]"
+        vehicles.append(
+            VehicleSpec(
+                sysid=int(v.get("sysid", i + 1)),
+                airframe=str(v.get("airframe", "coax")),
+                start_ned_m=_float3(v.get("start_ned_m", [0.0, 0.0, 0.0]), f"{where}.start_ned_m"),
+                yaw_deg=_number(v.get("yaw_deg", 0.0), f"{where}.yaw_deg"),
+                variation_seed=v.get("variation_seed"),
+                nominal=bool(v.get("nominal", False)),
+            )
+        )
+    if vehicles:
+        kw["vehicles"] = tuple(vehicles)
+    return _checked(replace(base, **kw), source)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """A scenario file by path, or by the name of one shipped in sitl/scenarios/."""
+    p = Path(path)
+    if not p.exists():
+        shipped = resources.files("sitl.scenarios") / f"{p.stem}.toml"
+        if not shipped.is_file():
+            raise ScenarioError(f"no scenario file {path} (and none shipped named {p.stem!r})")
+        return parse_scenario(shipped.read_text(), str(shipped))
+    return parse_scenario(p.read_text(), str(p))
+
+
+def shipped_scenarios() -> list[str]:
+    return sorted(
+        f.name.removesuffix(".toml")
+        for f in resources.files("sitl.scenarios").iterdir()
+        if f.name.endswith(".toml")
+    )

@@ -1,0 +1,150 @@
+"""The SITL world: N JSBSim helicopters on one simulated clock, their sensors, the motion-capture
+arena and its tracking relay, crash detection and the truth log.
+
+Pure of sockets and wall clock: `sense()` gives each vehicle's sensor frame for the current
+instant, `relay_packets()` what the tracking relay sends now, and `advance(actuators)` applies one
+actuator frame per vehicle and steps physics to the next frame. The lockstep shells
+(sitl/lockstep.py) carry these to autopilot processes or to in-process vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from autopilot.hal import ActuatorFrame, SensorFrame
+from sitl.airframe import Airframe
+from sitl.crash import CrashDetector, CrashEvent
+from sitl.mocap import RelayConfig, SimulatedMocap, MocapConfig, TrackingRelay
+from sitl.scenario import Scenario, VehicleSpec
+from sitl.sensors import SensorConfig, SensorSuite
+from sitl.truth import TruthState
+from sitl.truth_log import TruthLogWriter
+from sitl.variation import AirframeVariation
+
+VARIATION_SPREAD = 0.03
+
+
+@dataclass
+class SimVehicle:
+    spec: VehicleSpec
+    airframe: Airframe
+    sensors: SensorSuite
+    variation: AirframeVariation
+    actuators: ActuatorFrame
+    crashed: CrashEvent | None = None
+
+
+class World:
+    def __init__(self, scenario: Scenario, log_dir: Path | None = None) -> None:
+        self.scenario = scenario
+        self.frame = 0
+        self.vehicles: dict[int, SimVehicle] = {}
+        sensor_config = SensorConfig.preset(scenario.sensor_preset)
+        for spec in scenario.vehicles:
+            seed = spec.variation_seed
+            if seed is None:
+                seed = scenario.seed * 1000 + spec.sysid
+            variation = (
+                AirframeVariation() if spec.nominal
+                else AirframeVariation.sample(seed, VARIATION_SPREAD)
+            )
+            airframe = Airframe(
+                spec.airframe,
+                variation=variation,
+                pos_ned_m=spec.start_ned_m,
+                yaw_rad=math.radians(spec.yaw_deg),
+                physics_hz=scenario.physics_hz,
+                wind_ned_mps=scenario.wind_ned_mps,
+                turbulence=scenario.turbulence,
+            )
+            sensors = SensorSuite(sensor_config, seed=seed + 1, frame_hz=scenario.frame_hz)
+            self.vehicles[spec.sysid] = SimVehicle(
+                spec, airframe, sensors, variation, ActuatorFrame(airframe.t_us)
+            )
+        self.mocap = SimulatedMocap(MocapConfig(), seed=scenario.seed + 7)
+        self.relay = TrackingRelay(
+            self.mocap,
+            RelayConfig(link_loss=scenario.link_loss, link_delay_ms=scenario.link_delay_ms),
+            seed=scenario.seed + 11,
+        )
+        self.crashes = CrashDetector()
+        self._truths: dict[int, TruthState] = {i: v.airframe.truth() for i, v in self.vehicles.items()}
+        self.log: TruthLogWriter | None = None
+        if log_dir is not None:
+            self.log = TruthLogWriter(log_dir, self._log_header())
+            self.log.event({"t_us": 0, "event": "start", "scenario": scenario.name})
+
+    def _log_header(self) -> dict[str, object]:
+        s = self.scenario
+        return {
+            "physics_hz": s.physics_hz,
+            "frame_hz": s.frame_hz,
+            "scenario": s.name,
+            "seed": s.seed,
+            "vehicles": {
+                str(i): {"airframe": v.spec.airframe, "variation": asdict(v.variation)}
+                for i, v in self.vehicles.items()
+            },
+        }
+
+    @property
+    def t_us(self) -> int:
+        return next(iter(self._truths.values())).t_us
+
+    @property
+    def frame_dt_us(self) -> int:
+        return round(1e6 / self.scenario.frame_hz)
+
+    def truths(self) -> Mapping[int, TruthState]:
+        return self._truths
+
+    def sense(self) -> dict[int, SensorFrame]:
+        """Every vehicle's sensor frame at the current instant."""
+        return {i: v.sensors.sample(self._truths[i], self.frame) for i, v in self.vehicles.items()}
+
+    def relay_packets(self) -> list[tuple[int, bytes]]:
+        """(sysid, MAVLink bytes) the tracking relay sends now; send them before the HAL frames
+        of this instant so that a vehicle sees them first (deterministic runs)."""
+        return self.relay.tick(self.t_us)
+
+    def advance(self, actuators: Mapping[int, ActuatorFrame]) -> list[CrashEvent]:
+        """Apply one actuator frame per vehicle and step physics to the next HAL frame."""
+        missing = set(self.vehicles) - set(actuators)
+        if missing:
+            raise ValueError(f"no actuator frame for vehicle(s) {sorted(missing)}")
+        for sysid, v in self.vehicles.items():
+            act = actuators[sysid]
+            if v.crashed is not None:
+                act = ActuatorFrame(act.t_us)  # a crashed helicopter stays stopped
+            v.actuators = act
+            v.airframe.set_actuators(act)
+            if self.log is not None:
+                self.log.record(sysid, self._truths[sysid], act)
+        mocap_period_us = self.mocap.period_us
+        for _ in range(self.scenario.physics_per_frame):
+            for v in self.vehicles.values():
+                v.airframe.step(1)
+            t_us = next(iter(self.vehicles.values())).airframe.t_us
+            if t_us % mocap_period_us < self.physics_dt_us:
+                self.mocap.observe(t_us, {i: v.airframe.truth() for i, v in self.vehicles.items()})
+        self.frame += 1
+        self._truths = {i: v.airframe.truth() for i, v in self.vehicles.items()}
+        events = self.crashes.check(self._truths)
+        for e in events:
+            self.vehicles[e.sysid].crashed = e
+            if self.log is not None:
+                self.log.event(e.as_dict())
+        return events
+
+    @property
+    def physics_dt_us(self) -> int:
+        return round(1e6 / self.scenario.physics_hz)
+
+    def close(self, reason: str = "end") -> None:
+        if self.log is not None:
+            self.log.event({"t_us": self.t_us, "event": "end", "reason": reason})
+            self.log.close()
+            self.log = None

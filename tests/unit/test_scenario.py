@@ -1,0 +1,47 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sitl.scenario import ScenarioError, load_scenario, parse_scenario, shipped_scenarios
+
+pytestmark = pytest.mark.unit
+
+
+def test_shipped_scenarios_load() -> None:
+    names = shipped_scenarios()
+    assert "hover" in names
+    for name in names:
+        assert load_scenario(name).vehicles
+
+
+def test_defaults_and_vehicle_count() -> None:
+    s = parse_scenario("[world]\nseed = 5\n")
+    assert (s.physics_hz, s.frame_hz, s.physics_per_frame, s.seed) == (400.0, 100.0, 4, 5)
+    three = s.with_vehicles(3)
+    assert [v.sysid for v in three.vehicles] == [1, 2, 3]
+    assert three.vehicles[0].start_ned_m[1] == pytest.approx(-1.5)
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("[world]\nframe_hz = 300\n", "divide"),
+        ("[world]\nphysics_hz = 'fast'\n", "world.physics_hz"),
+        ("[link]\nloss = 1.5\n", "link.loss"),
+        ("[[vehicle]]\nstart_ned_m = [9.0, 0.0, 0.0]\n", "outside the arena"),
+        ("[[vehicle]]\nsysid = 2\n[[vehicle]]\nsysid = 2\n", "twice"),
+        ("[[vehicle]]\nstart_ned_m = [0.0, 0.0]\n", "three numbers"),
+        ("[wrld]\n", "unknown section"),
+        ("[world\n", "scenario.toml"),
+    ],
+)
+def test_bad_scenarios_name_the_field(text: str, words: str) -> None:
+    with pytest.raises(ScenarioError, match=words):
+        parse_scenario(text, "scenario.toml")
+
+
+def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match="no scenario file"):
+        load_scenario(tmp_path / "nope.toml")
