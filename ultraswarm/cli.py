@@ -16,8 +16,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sitl": ("sitl.cli", "run the SITL world: N JSBSim helicopters with their autopilots"),
     "autopilot": ("autopilot.cli", "run one helicopter's autopilot (on the vehicle or in SITL)"),
     "gcs": ("gcs.cli", "the ground station: fly one helicopter or a flock, log to tlog and rerun"),
-    "regress": ("sitl.regress", "run SITL regression scenarios and write reports"),
-    "demo": ("sitl.demo", "the demo: three helicopters fly missions through the GCS, logged"),
+    "regress": ("ultraswarm.regress", "run SITL regression scenarios and write reports"),
+    "demo": ("ultraswarm.demo", "the demo: three helicopters fly missions through the GCS, logged"),
 }
 
 
