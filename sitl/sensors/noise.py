@@ -31,19 +31,28 @@ class TriadNoiseConfig:
     turn_on_bias_max: float
     saturation: float
 
-    def validated(self, name: str) -> TriadNoiseConfig:
-        validate.non_negative(f"{name}.noise_density", self.noise_density)
-        validate.non_negative(f"{name}.random_walk", self.random_walk)
-        validate.non_negative(f"{name}.turn_on_bias_max", self.turn_on_bias_max)
-        validate.positive(f"{name}.saturation", self.saturation)
-        return self
+    def __post_init__(self) -> None:
+        validate.non_negative("TriadNoiseConfig.noise_density", self.noise_density)
+        validate.non_negative("TriadNoiseConfig.random_walk", self.random_walk)
+        validate.non_negative("TriadNoiseConfig.turn_on_bias_max", self.turn_on_bias_max)
+        validate.positive("TriadNoiseConfig.saturation", self.saturation)
+
+
+def triad_samples(name: str, values: np.ndarray) -> tuple[np.ndarray, bool]:
+    """values as a finite (n, 3) float array, and whether it was a single (3,) sample."""
+    x = np.asarray(values, dtype=float)
+    single = x.ndim == 1
+    x = np.atleast_2d(x)
+    if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] == 0 or not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} must be finite with shape (n, 3) or (3,), got {x.shape}")
+    return x, single
 
 
 class TriadNoise:
     """The noise state of one triad: its current bias, shape (3,)."""
 
-    def __init__(self, config: TriadNoiseConfig, rng: np.random.Generator, name: str = "triad"):
-        self.config = config.validated(name)
+    def __init__(self, config: TriadNoiseConfig, rng: np.random.Generator):
+        self.config = config
         self._rng = rng
         m = config.turn_on_bias_max
         self.bias = rng.uniform(-m, m, size=3) if m > 0.0 else np.zeros(3)
@@ -53,11 +62,7 @@ class TriadNoise:
         one sample every dt_s seconds. Each sample carries the bias of its own instant; the bias
         then walks one step. Vectorised so that long recordings (hours) are cheap."""
         dt = validate.positive("dt_s", dt_s)
-        x = np.asarray(ideal, dtype=float)
-        single = x.ndim == 1
-        x = np.atleast_2d(x)
-        if x.shape[1] != 3 or not np.all(np.isfinite(x)):
-            raise ValueError(f"ideal must be finite with shape (n, 3) or (3,), got {x.shape}")
+        x, single = triad_samples("ideal", ideal)
         n = x.shape[0]
         cfg = self.config
         white = self._rng.standard_normal((n, 3)) * (cfg.noise_density / np.sqrt(dt))
