@@ -2,7 +2,7 @@
 
 The endpoint (autopilot/mavlink/) turns MAVLink into these calls and these results back into
 COMMAND_ACK, STATUSTEXT and telemetry; the commander (autopilot/commander.py) decides. Neither
-knows the other's internals. All positions arena NED metres, all times t_us of the autopilot's clock.
+knows the other's internals. Positions are arena NED metres, times t_us of the autopilot's clock.
 """
 
 from __future__ import annotations
@@ -155,7 +155,9 @@ class CommanderApi(Protocol):
         """Replace the mission (a complete, validated upload only)."""
 
     def set_mission_current(self, t_us: int, seq: int) -> CommandResult: ...
-    def reposition(self, t_us: int, pos_ned_m: np.ndarray, yaw_rad: float | None) -> CommandResult: ...
+    def reposition(
+        self, t_us: int, pos_ned_m: np.ndarray, yaw_rad: float | None
+    ) -> CommandResult: ...
     def change_speed(self, t_us: int, speed_mps: float) -> CommandResult: ...
     def condition_yaw(self, t_us: int, yaw_rad: float, relative: bool) -> CommandResult: ...
     def set_home(self, t_us: int, pos_ned_m: np.ndarray | None) -> CommandResult:

@@ -56,8 +56,14 @@ class FlightMode(enum.Enum):
         for mode in cls:
             m, s = mode.value
             # AUTO without a sub mode (or READY) means hold, as in PX4.
-            if m == main and (s == sub or (m == PX4_MAIN_AUTO and sub in (0, PX4_SUB_AUTO_READY)
-                                           and mode is FlightMode.HOLD)):
+            if m == main and (
+                s == sub
+                or (
+                    m == PX4_MAIN_AUTO
+                    and sub in (0, PX4_SUB_AUTO_READY)
+                    and mode is FlightMode.HOLD
+                )
+            ):
                 return mode
         raise ValueError(f"no flight mode with main mode {main}, sub mode {sub}")
 

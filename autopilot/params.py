@@ -35,9 +35,13 @@ class ParamSpec:
 
     def __post_init__(self) -> None:
         if not 0 < len(self.name) <= PARAM_NAME_MAX or not self.name.isascii():
-            raise ParamError(f"parameter name {self.name!r} must be 1..{PARAM_NAME_MAX} ASCII chars")
+            raise ParamError(
+                f"parameter name {self.name!r} must be 1..{PARAM_NAME_MAX} ASCII chars"
+            )
         if not self.min <= self.default <= self.max:
-            raise ParamError(f"{self.name}: default {self.default} outside [{self.min}, {self.max}]")
+            raise ParamError(
+                f"{self.name}: default {self.default} outside [{self.min}, {self.max}]"
+            )
 
     def check(self, value: float) -> float:
         value = float(value)

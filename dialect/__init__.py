@@ -31,7 +31,9 @@ def codec(source_system: int, source_component: int) -> mavlink.MAVLink:
     return mav
 
 
-def mavutil_connection(device: str, source_system: int, source_component: int, **kwargs: Any) -> Any:
+def mavutil_connection(
+    device: str, source_system: int, source_component: int, **kwargs: Any
+) -> Any:
     """pymavlink's mavutil connection (udpin:, udpout:, tcp:, serial, tlog files …) that speaks
     this dialect instead of the one selected by pymavlink's environment."""
     from pymavlink import mavutil

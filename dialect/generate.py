@@ -64,7 +64,9 @@ def generate_c_headers(out_dir: Path) -> Path:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
     parser.add_argument("--c", type=Path, metavar="OUT", help="write C headers into OUT instead")
     args = parser.parse_args()
     if args.c:

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from sitl.ports import DEFAULT_GCS_PORTS, HAL_PORT_BASE, MAVLINK_PORT_BASE
 from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 
@@ -28,23 +29,58 @@ def build_parser() -> argparse.ArgumentParser:
         "simulated motion-capture arena and tracking relay, and one autopilot process per "
         "helicopter (system ids 1..N), in lockstep. Ctrl-C stops everything.",
     )
-    p.add_argument("--vehicles", type=int, metavar="N", help="number of helicopters (default 1, "
-                   "or the scenario's)")
-    p.add_argument("--scenario", metavar="FILE|NAME",
-                   help=f"scenario TOML file or shipped name ({', '.join(shipped_scenarios())})")
-    p.add_argument("--speed", type=_speed, default=1.0, metavar="X",
-                   help="sim seconds per wall second: 1 (default, real time), 10, or 'max'")
-    p.add_argument("--gcs-port", type=int, action="append", metavar="PORT",
-                   help="UDP port every vehicle sends MAVLink to (repeatable; default 14550 "
-                   "and 14540)")
-    p.add_argument("--log-dir", type=Path, metavar="DIR",
-                   help="write the truth log, events and autopilot flight logs here")
+    p.add_argument(
+        "--vehicles",
+        type=int,
+        metavar="N",
+        help="number of helicopters (default 1, or the scenario's)",
+    )
+    p.add_argument(
+        "--scenario",
+        metavar="FILE|NAME",
+        help=f"scenario TOML file or shipped name ({', '.join(shipped_scenarios())})",
+    )
+    p.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="X",
+        help="sim seconds per wall second: 1 (default, real time), 10, or 'max'",
+    )
+    p.add_argument(
+        "--gcs-port",
+        type=int,
+        action="append",
+        metavar="PORT",
+        help="UDP port every vehicle sends MAVLink to (repeatable; default 14550 and 14540)",
+    )
+    p.add_argument(
+        "--log-dir",
+        type=Path,
+        metavar="DIR",
+        help="write the truth log, events and autopilot flight logs here",
+    )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S sim seconds")
+    p.add_argument(
+        "--hal-port-base",
+        type=int,
+        default=HAL_PORT_BASE,
+        metavar="P",
+        help=f"vehicle i's HAL port is P+i (default {HAL_PORT_BASE})",
+    )
+    p.add_argument(
+        "--mavlink-port-base",
+        type=int,
+        default=MAVLINK_PORT_BASE,
+        metavar="P",
+        help=f"vehicle i's own MAVLink port is P+i (default {MAVLINK_PORT_BASE})",
+    )
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sitl.launcher import DEFAULT_GCS_PORTS, Sitl, SitlConfig
+    from sitl.launcher import AutopilotExited, Sitl, SitlConfig
+    from sitl.lockstep import AutopilotNotAnswering
     from sitl.scenario import Scenario
 
     args = build_parser().parse_args(argv)
@@ -61,11 +97,20 @@ def main(argv: list[str] | None = None) -> int:
         speed=args.speed,
         log_dir=args.log_dir,
         until_s=args.duration,
+        hal_port_base=args.hal_port_base,
+        mavlink_port_base=args.mavlink_port_base,
     )
     sitl = Sitl(config)
     print(sitl.describe(), flush=True)
-    with sitl:
-        result = sitl.run()
-    print(f"SITL stopped after {result.sim_s:.1f} s sim ({result.frames} frames); "
-          f"{len(result.crashes)} crash(es)")
+    try:
+        with sitl:
+            result = sitl.run()
+    except (AutopilotExited, AutopilotNotAnswering) as exc:
+        print(f"ultraswarm sitl: {exc}; every process stopped", file=sys.stderr)
+        return 1
+    print(
+        f"SITL stopped after {result.sim_s:.1f} s sim ({result.frames} frames); "
+        f"{len(result.crashes)} crash(es)",
+        flush=True,
+    )
     return 0

@@ -30,13 +30,19 @@ class CrashEvent:
     other_sysid: int = 0
 
     def as_dict(self) -> dict[str, object]:
-        return {"t_us": self.t_us, "sysid": self.sysid, "event": "crash", "kind": self.kind,
-                "detail": self.detail, "other_sysid": self.other_sysid}
+        return {
+            "t_us": self.t_us,
+            "sysid": self.sysid,
+            "event": "crash",
+            "kind": self.kind,
+            "detail": self.detail,
+            "other_sysid": self.other_sysid,
+        }
 
 
 def tilt_rad(q_ned_frd: np.ndarray) -> float:
     """Angle between the body's down axis and NED down."""
-    w, x, y, _z = q_ned_frd
+    _w, x, y, _z = q_ned_frd
     cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # R[2, 2]
     return math.acos(max(-1.0, min(1.0, cos_tilt)))
 

@@ -17,13 +17,10 @@ from pathlib import Path
 from types import FrameType
 
 from sitl.lockstep import UdpLockstep
+from sitl.ports import DEFAULT_GCS_PORTS, HAL_PORT_BASE, MAVLINK_PORT_BASE
 from sitl.runner import RunResult, run_lockstep
 from sitl.scenario import Scenario
 from sitl.world import World
-
-HAL_PORT_BASE = 4560
-MAVLINK_PORT_BASE = 18570
-DEFAULT_GCS_PORTS = (14550, 14540)
 
 
 @dataclass
@@ -72,10 +69,15 @@ class Sitl:
         log_dir = self.config.log_dir
         for sysid in self.hal_ports:
             cmd = [
-                sys.executable, "-m", "autopilot.cli",
-                "--sysid", str(sysid),
-                "--hal", f"udp:127.0.0.1:{self.hal_ports[sysid]}",
-                "--mavlink-port", str(self.mavlink_ports[sysid]),
+                sys.executable,
+                "-m",
+                "autopilot.cli",
+                "--sysid",
+                str(sysid),
+                "--hal",
+                f"udp:127.0.0.1:{self.hal_ports[sysid]}",
+                "--mavlink-port",
+                str(self.mavlink_ports[sysid]),
             ]
             for port in self.config.gcs_ports:
                 cmd += ["--gcs", f"127.0.0.1:{port}"]
@@ -99,6 +101,7 @@ class Sitl:
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         until = self.config.until_s
         try:
+
             def should_stop(world: World) -> bool:
                 if stop["signal"]:
                     self._stop_reason = f"signal {signal.Signals(stop['signal']).name}"
@@ -109,7 +112,8 @@ class Sitl:
                 return False
 
             return run_lockstep(
-                self.world, link,
+                self.world,
+                link,
                 until_t_us=None if until is None else int(until * 1e6),
                 speed=self.config.speed,
                 should_stop=should_stop,

@@ -55,7 +55,11 @@ class UdpLockstep:
         self.hal_addrs = {i: (LOOPBACK, p) for i, p in hal_ports.items()}
         self.mavlink_addrs = {i: (LOOPBACK, p) for i, p in mavlink_ports.items()}
         self._sysid_of = {addr: i for i, addr in self.hal_addrs.items()}
-        self.timeout_s, self.startup_timeout_s, self.resend_s = timeout_s, startup_timeout_s, resend_s
+        self.timeout_s, self.startup_timeout_s, self.resend_s = (
+            timeout_s,
+            startup_timeout_s,
+            resend_s,
+        )
         self._hal = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._hal.bind((LOOPBACK, 0))
         self._hal.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)

@@ -30,9 +30,33 @@ from sitl.truth import TruthState
 
 MAGIC = b"ULTRASWARM-TRUTH 1\n"
 COLUMNS = (
-    "t_us", "sysid", "n", "e", "d", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "p", "q", "r",
-    "ax", "ay", "az", "rotor_upper_radps", "rotor_lower_radps", "motor_upper", "motor_lower",
-    "servo_roll", "servo_pitch", "armed", "on_ground", "power_w",
+    "t_us",
+    "sysid",
+    "n",
+    "e",
+    "d",
+    "vn",
+    "ve",
+    "vd",
+    "qw",
+    "qx",
+    "qy",
+    "qz",
+    "p",
+    "q",
+    "r",
+    "ax",
+    "ay",
+    "az",
+    "rotor_upper_radps",
+    "rotor_lower_radps",
+    "motor_upper",
+    "motor_lower",
+    "servo_roll",
+    "servo_pitch",
+    "armed",
+    "on_ground",
+    "power_w",
 )
 FLUSH_EVERY_US = 1_000_000
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from autopilot.hal import ActuatorFrame, SensorFrame
 from sitl.airframe import Airframe
 from sitl.crash import CrashDetector, CrashEvent
-from sitl.mocap import RelayConfig, SimulatedMocap, MocapConfig, TrackingRelay
+from sitl.mocap import MocapConfig, RelayConfig, SimulatedMocap, TrackingRelay
 from sitl.scenario import Scenario, VehicleSpec
 from sitl.sensors import SensorConfig, SensorSuite
 from sitl.truth import TruthState
@@ -48,7 +48,8 @@ class World:
             if seed is None:
                 seed = scenario.seed * 1000 + spec.sysid
             variation = (
-                AirframeVariation() if spec.nominal
+                AirframeVariation()
+                if spec.nominal
                 else AirframeVariation.sample(seed, VARIATION_SPREAD)
             )
             airframe = Airframe(
@@ -71,7 +72,9 @@ class World:
             seed=scenario.seed + 11,
         )
         self.crashes = CrashDetector()
-        self._truths: dict[int, TruthState] = {i: v.airframe.truth() for i, v in self.vehicles.items()}
+        self._truths: dict[int, TruthState] = {
+            i: v.airframe.truth() for i, v in self.vehicles.items()
+        }
         self.log: TruthLogWriter | None = None
         if log_dir is not None:
             self.log = TruthLogWriter(log_dir, self._log_header())

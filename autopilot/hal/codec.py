@@ -44,22 +44,47 @@ def encode_sensor_frame(mav: mavlink.MAVLink, frame: SensorFrame) -> bytes:
         mag = (0.0, 0.0, 0.0)
     g, a = frame.gyro_frd_radps, frame.accel_frd_mps2
     out = mav.hil_sensor_encode(
-        frame.t_us, a[0], a[1], a[2], g[0], g[1], g[2], mag[0], mag[1], mag[2],
-        0.0, 0.0, 0.0, 0.0, fields, 0,
+        frame.t_us,
+        a[0],
+        a[1],
+        a[2],
+        g[0],
+        g[1],
+        g[2],
+        mag[0],
+        mag[1],
+        mag[2],
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        fields,
+        0,
     ).pack(mav)
     if frame.sonar_range_m is not None:
         sensors |= mavlink.US_HAL_SENSORS_SONAR
-        range_cm = int(round(min(max(frame.sonar_range_m * 100.0, 0.0), 65535.0)))
+        range_cm = round(min(max(frame.sonar_range_m * 100.0, 0.0), 65535.0))
         out += mav.distance_sensor_encode(
-            frame.t_us // 1000 & 0xFFFFFFFF, SONAR_MIN_CM, SONAR_MAX_CM, range_cm,
-            mavlink.MAV_DISTANCE_SENSOR_ULTRASOUND, 0, mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0,
+            frame.t_us // 1000 & 0xFFFFFFFF,
+            SONAR_MIN_CM,
+            SONAR_MAX_CM,
+            range_cm,
+            mavlink.MAV_DISTANCE_SENSOR_ULTRASOUND,
+            0,
+            mavlink.MAV_SENSOR_ROTATION_PITCH_270,
+            0,
         ).pack(mav)
     if not math.isnan(frame.battery_voltage_v):
         sensors |= mavlink.US_HAL_SENSORS_BATTERY
     out += mav.us_hal_frame_encode(
-        frame.t_us, frame.frame & 0xFFFFFFFF,
-        frame.rotor_speed_radps[0], frame.rotor_speed_radps[1],
-        frame.battery_voltage_v, frame.battery_current_a, sensors, HAL_VERSION,
+        frame.t_us,
+        frame.frame & 0xFFFFFFFF,
+        frame.rotor_speed_radps[0],
+        frame.rotor_speed_radps[1],
+        frame.battery_voltage_v,
+        frame.battery_current_a,
+        sensors,
+        HAL_VERSION,
     ).pack(mav)
     return out
 
@@ -100,9 +125,11 @@ class SensorFrameAssembler:
                 sonar_range_m=sonar if has & mavlink.US_HAL_SENSORS_SONAR else None,
                 rotor_speed_radps=(msg.rotor_speed_upper, msg.rotor_speed_lower),
                 battery_voltage_v=msg.battery_voltage
-                if has & mavlink.US_HAL_SENSORS_BATTERY else float("nan"),
+                if has & mavlink.US_HAL_SENSORS_BATTERY
+                else float("nan"),
                 battery_current_a=msg.battery_current
-                if has & mavlink.US_HAL_SENSORS_BATTERY else float("nan"),
+                if has & mavlink.US_HAL_SENSORS_BATTERY
+                else float("nan"),
             )
         return None
 

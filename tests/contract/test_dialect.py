@@ -49,10 +49,28 @@ def test_command_ids_collide_with_nothing_in_all_xml() -> None:
 
 def test_every_field_with_a_unit_says_so() -> None:
     # Fields that carry a physical quantity must have units= (the names below are unitless).
-    unitless = {"seq", "part_index", "part_count", "count", "sysid", "flags", "frame", "sensors",
-                "version", "target_system", "target_component", "neighbors_seen",
-                "neighbors_stale", "reference", "leader_sysid", "lost_frames",
-                "separation_weight", "alignment_weight", "cohesion_weight", "offset_weight"}
+    unitless = {
+        "seq",
+        "part_index",
+        "part_count",
+        "count",
+        "sysid",
+        "flags",
+        "frame",
+        "sensors",
+        "version",
+        "target_system",
+        "target_component",
+        "neighbors_seen",
+        "neighbors_stale",
+        "reference",
+        "leader_sysid",
+        "lost_frames",
+        "separation_weight",
+        "alignment_weight",
+        "cohesion_weight",
+        "offset_weight",
+    }
     for msg_id in OUR_MESSAGES.values():
         cls = mavlink.mavlink_map[msg_id]
         for field_name in cls.fieldnames:
@@ -93,10 +111,20 @@ def _assert_same_fields(a: mavlink.MAVLink_message, b: mavlink.MAVLink_message) 
 def _neighbor_list(count: int, fill: float) -> mavlink.MAVLink_us_neighbor_list_message:
     n = NEIGHBORS_PER_MESSAGE
     return mavlink.MAVLink_us_neighbor_list_message(
-        time_usec=2**64 - 1, seq=65535, part_index=1, part_count=2, count=count,
+        time_usec=2**64 - 1,
+        seq=65535,
+        part_index=1,
+        part_count=2,
+        count=count,
         sysid=[250 - i if i < count else 0 for i in range(n)],
-        x=[fill] * n, y=[-6.0] * n, z=[-5.999] * n, vx=[3.05] * n, vy=[-3.05] * n, vz=[0.0] * n,
-        yaw=[18000, -18000, 0, 1, -1, 9000, -9000, 17999], age=[65535, 0, 1, 2, 3, 4, 5, 6],
+        x=[fill] * n,
+        y=[-6.0] * n,
+        z=[-5.999] * n,
+        vx=[3.05] * n,
+        vy=[-3.05] * n,
+        vz=[0.0] * n,
+        yaw=[18000, -18000, 0, 1, -1, 9000, -9000, 17999],
+        age=[65535, 0, 1, 2, 3, 4, 5, 6],
         flags=[15, 0, 1, 2, 4, 8, 3, 7],
     )
 
@@ -119,8 +147,22 @@ def test_neighbor_list_fits_one_mavlink2_payload() -> None:
 
 def test_flock_status_round_trips_with_nan_nearest() -> None:
     msg = mavlink.MAVLink_us_flock_status_message(
-        123456789, float("nan"), 1.0, -2.0, -1.5, 0.5, -0.5, 0.0, 0.3, -0.3, 0.1, 65535, 16, 3,
-        mavlink.US_FLOCK_REFERENCE_LEADER, 4,
+        123456789,
+        float("nan"),
+        1.0,
+        -2.0,
+        -1.5,
+        0.5,
+        -0.5,
+        0.0,
+        0.3,
+        -0.3,
+        0.1,
+        65535,
+        16,
+        3,
+        mavlink.US_FLOCK_REFERENCE_LEADER,
+        4,
     )
     _assert_same_fields(msg, _round_trip(msg))
 
@@ -136,9 +178,17 @@ def test_flock_params_and_hal_frame_round_trip() -> None:
 
 def test_flock_offset_command_round_trips_in_command_long() -> None:
     msg = mavlink.MAVLink_command_long_message(
-        3, 1, mavlink.MAV_CMD_US_FLOCK_OFFSET, 0,
-        mavlink.US_FLOCK_REFERENCE_CENTROID, 0, mavlink.US_FLOCK_YAW_POLICY_FIXED, 90.0,
-        1.5, -1.5, -0.5,
+        3,
+        1,
+        mavlink.MAV_CMD_US_FLOCK_OFFSET,
+        0,
+        mavlink.US_FLOCK_REFERENCE_CENTROID,
+        0,
+        mavlink.US_FLOCK_YAW_POLICY_FIXED,
+        90.0,
+        1.5,
+        -1.5,
+        -0.5,
     )
     _assert_same_fields(msg, _round_trip(msg))
 
@@ -190,9 +240,21 @@ def test_c_headers_build_and_round_trip(tmp_path: Path) -> None:
     src.write_text(C_PROGRAM)
     exe = tmp_path / "neighbors"
     subprocess.run(
-        ["gcc", "-std=c11", "-Wall", "-Werror", "-Wno-address-of-packed-member",
-         "-I", str(include), str(src), "-o", str(exe)],
-        check=True, capture_output=True, text=True,
+        [
+            "gcc",
+            "-std=c11",
+            "-Wall",
+            "-Werror",
+            "-Wno-address-of-packed-member",
+            "-I",
+            str(include),
+            str(src),
+            "-o",
+            str(exe),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
     )
     result = subprocess.run([str(exe)], capture_output=True, text=True, check=True)
     packet_len, payload_len = map(int, result.stdout.split())

@@ -1,4 +1,4 @@
-"""The lockstep link over real loopback UDP, with a minimal HAL peer standing in for an autopilot."""
+"""The lockstep link over real loopback UDP, a minimal HAL peer standing in for an autopilot."""
 
 from __future__ import annotations
 

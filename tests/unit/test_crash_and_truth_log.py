@@ -16,10 +16,20 @@ pytestmark = pytest.mark.unit
 LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
 
 
-def truth(t_us: int = 0, pos=(0.0, 0.0, -1.0), vel=(0.0, 0.0, 0.0), q=LEVEL,
-          on_ground: bool = False) -> TruthState:
-    return TruthState(t_us, np.array(pos), np.array(vel), np.asarray(q), np.zeros(3),
-                      np.array([0.0, 0.0, -9.81]), (200.0, 210.0), on_ground, 30.0)
+def truth(
+    t_us: int = 0, pos=(0.0, 0.0, -1.0), vel=(0.0, 0.0, 0.0), q=LEVEL, on_ground: bool = False
+) -> TruthState:
+    return TruthState(
+        t_us,
+        np.array(pos),
+        np.array(vel),
+        np.asarray(q),
+        np.zeros(3),
+        np.array([0.0, 0.0, -9.81]),
+        (200.0, 210.0),
+        on_ground,
+        30.0,
+    )
 
 
 def test_quiet_flight_is_no_crash() -> None:
@@ -28,16 +38,23 @@ def test_quiet_flight_is_no_crash() -> None:
 
 def test_each_kind_of_crash() -> None:
     tilted = np.array([math.cos(math.radians(45)), math.sin(math.radians(45)), 0.0, 0.0])  # 90 deg
-    events = CrashDetector().check({
-        1: truth(pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 2.5), on_ground=True),
-        2: truth(q=tilted, pos=(2.0, 0.0, -1.0)),
-        3: truth(pos=(6.2, 0.0, -1.0)),
-        4: truth(pos=(-2.0, 0.0, -1.0)),
-        5: truth(pos=(-2.0, 0.2, -1.0)),
-    })
+    events = CrashDetector().check(
+        {
+            1: truth(pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 2.5), on_ground=True),
+            2: truth(q=tilted, pos=(2.0, 0.0, -1.0)),
+            3: truth(pos=(6.2, 0.0, -1.0)),
+            4: truth(pos=(-2.0, 0.0, -1.0)),
+            5: truth(pos=(-2.0, 0.2, -1.0)),
+        }
+    )
     kinds = {(e.sysid, e.kind) for e in events}
-    assert kinds == {(1, "ground-impact"), (2, "tilt"), (3, "left-arena"), (4, "collision"),
-                     (5, "collision")}
+    assert kinds == {
+        (1, "ground-impact"),
+        (2, "tilt"),
+        (3, "left-arena"),
+        (4, "collision"),
+        (5, "collision"),
+    }
 
 
 def test_a_crash_is_reported_once() -> None:

@@ -1,0 +1,80 @@
+"""World overhead: the SITL world (sensors, mocap, relay, crash detection, truth) against raw
+JSBSim stepping of the same models, side by side in one run, for 1, 10 and 50 vehicles.
+
+    .venv/bin/python bench/bench_world.py [--seconds 5] [--repeats 3]
+
+Prints physics steps per second (all vehicles), real-time factor, and the overhead ratio
+(raw / world throughput; the goal is under 1.5x). No autopilots: actuators held at hover trim.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from sitl.airframe import Airframe, hover_trim
+
+from autopilot.hal import ActuatorFrame
+from sitl.scenario import Scenario
+from sitl.world import World
+
+
+def _hover_frame(trim: dict[str, float]) -> ActuatorFrame:
+    return ActuatorFrame(0, trim["motor_upper"], trim["motor_lower"], 0.0, 0.0, armed=True)
+
+
+def raw_rate(n: int, sim_s: float, scenario: Scenario) -> float:
+    """Physics steps per wall second of bare Airframe.step on n models."""
+    frames = [Airframe("coax", pos_ned_m=(0.0, 1.0 * i - n / 2, 0.0)) for i in range(n)]
+    act = _hover_frame(hover_trim("coax"))
+    for a in frames:
+        a.set_actuators(act)
+    steps = int(sim_s * scenario.physics_hz)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        for a in frames:
+            a.step(1)
+    return steps * n / (time.perf_counter() - t0)
+
+
+def world_rate(n: int, sim_s: float, scenario: Scenario) -> float:
+    world = World(scenario.with_vehicles(n, spacing_m=min(1.0, 10.0 / n)))
+    act = _hover_frame(hover_trim("coax"))
+    acts = dict.fromkeys(world.vehicles, act)
+    frames = int(sim_s * scenario.frame_hz)
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        world.relay_packets()
+        world.sense()
+        world.advance(acts)
+    return frames * scenario.physics_per_frame * n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    parser.add_argument("--seconds", type=float, default=4.0, help="sim seconds per measurement")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--vehicles", type=int, nargs="+", default=[1, 10, 50])
+    args = parser.parse_args()
+    scenario = Scenario()
+    print(
+        f"physics {scenario.physics_hz:g} Hz, HAL frames {scenario.frame_hz:g} Hz; "
+        f"medians of {args.repeats}"
+    )
+    print(
+        f"{'vehicles':>8} {'raw steps/s':>12} {'world steps/s':>14} {'world RT x':>11} "
+        f"{'overhead':>9}"
+    )
+    for n in args.vehicles:
+        sim_s = args.seconds / max(1, n // 5)
+        raw = statistics.median(raw_rate(n, sim_s, scenario) for _ in range(args.repeats))
+        world = statistics.median(world_rate(n, sim_s, scenario) for _ in range(args.repeats))
+        rt = world / (scenario.physics_hz * n)
+        print(f"{n:>8} {raw:>12.0f} {world:>14.0f} {rt:>10.1f}x {raw / world:>8.2f}x")
+
+
+if __name__ == "__main__":
+    main()
