@@ -533,16 +533,28 @@ class Fleet:
 
                 def build(s: int, _c: int) -> Any:
                     return self._packer.command_int_encode(
-                        s, self._autopilot_compid(s), mavlink.MAV_FRAME_GLOBAL,
-                        mavlink.MAV_CMD_DO_REPOSITION, 0, 0,
-                        -1, mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, yaw,
-                        mu.dege7_from_deg(lat), mu.dege7_from_deg(lon), alt,
-                    )  # fmt: skip
+                        s,
+                        self._autopilot_compid(s),
+                        mavlink.MAV_FRAME_GLOBAL,
+                        mavlink.MAV_CMD_DO_REPOSITION,
+                        0,
+                        0,
+                        -1,
+                        mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
+                        0,
+                        yaw,
+                        mu.dege7_from_deg(lat),
+                        mu.dege7_from_deg(lon),
+                        alt,
+                    )
 
                 return self._command(
-                    sysid, mavlink.MAV_CMD_DO_REPOSITION, build,
-                    kw.get("timeout_s"), kw.get("retries"),
-                )  # fmt: skip
+                    sysid,
+                    mavlink.MAV_CMD_DO_REPOSITION,
+                    build,
+                    kw.get("timeout_s"),
+                    kw.get("retries"),
+                )
             return self._position_target(sysid, (north, east, down), yaw, **kw)
 
         return self.for_each(target, one)
@@ -583,13 +595,17 @@ class Fleet:
                         0,
                         0.0 if math.isnan(yaw) else yaw,
                         0,
-                    )  # fmt: skip
+                    )
                 )
                 if sub.expect(echoed, timeout_s) is not None:
                     return VehicleResult(
-                        sysid, True, "ACCEPTED", attempt, self.clock() - start,
+                        sysid,
+                        True,
+                        "ACCEPTED",
+                        attempt,
+                        self.clock() - start,
                         "setpoint echoed by POSITION_TARGET_LOCAL_NED",
-                    )  # fmt: skip
+                    )
         return VehicleResult(
             sysid, False, "TIMEOUT", retries + 1, self.clock() - start, "setpoint not echoed"
         )
@@ -621,9 +637,23 @@ class Fleet:
 
             def build(s: int = sysid, c: int = compid) -> Any:
                 return self._packer.set_position_target_local_ned_encode(
-                    self.time_boot_ms(), s, c, frames[frame], mask,
-                    0, 0, 0, vx, vy, vz, 0, 0, 0, 0, rate,
-                )  # fmt: skip
+                    self.time_boot_ms(),
+                    s,
+                    c,
+                    frames[frame],
+                    mask,
+                    0,
+                    0,
+                    0,
+                    vx,
+                    vy,
+                    vz,
+                    0,
+                    0,
+                    0,
+                    0,
+                    rate,
+                )
 
             self._set_stream(sysid, "setpoint", build)
         return ids

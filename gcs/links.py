@@ -13,6 +13,7 @@ own address, and broadcasts (target None) to every address it has heard from.
 
 from __future__ import annotations
 
+import contextlib
 import select
 import socket
 import threading
@@ -134,10 +135,9 @@ class UdpInLink(_SocketLink):
             peer = self._peer_by_sysid.get(sysid)
             peers = {peer} if peer is not None else set()
         for peer in peers:
-            try:
+            # A vanished peer (ICMP unreachable) must not stop traffic to the others.
+            with contextlib.suppress(OSError):
                 self.sock.sendto(data, peer)
-            except OSError:
-                pass  # a vanished peer (ICMP unreachable) must not stop traffic to the others
 
 
 class UdpOutLink(_SocketLink):
@@ -159,10 +159,9 @@ class UdpOutLink(_SocketLink):
         return [(data, addr)]
 
     def _write(self, data: bytes, sysid: int | None) -> None:
-        try:
+        # Nobody listening yet is no error: UDP has no connection to lose.
+        with contextlib.suppress(ConnectionRefusedError):
             self.sock.sendto(data, self.remote)
-        except ConnectionRefusedError:
-            pass  # nobody listening yet; UDP has no connection to lose
 
 
 class TcpLink(_SocketLink):

@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
 
-def _for_us(fleet: Fleet, mission_type: int):  # noqa: ANN202 - small local predicate factory
+def _for_us(fleet: Fleet, mission_type: int):
     def check(m: Any) -> bool:
         return (
             getattr(m, "target_system", 0) in (0, fleet.sysid)
@@ -41,9 +41,22 @@ def _item_int(fleet: Fleet, sysid: int, compid: int, seq: int, it: MissionItem, 
     x, y, z = it.to_int_fields()
     p1, p2, p3, p4 = it.params[:4]
     return fleet.mav.mission_item_int_encode(
-        sysid, compid, seq, it.frame, it.command, int(it.current), int(it.autocontinue),
-        p1, p2, p3, p4, x, y, z, mtype,
-    )  # fmt: skip
+        sysid,
+        compid,
+        seq,
+        it.frame,
+        it.command,
+        int(it.current),
+        int(it.autocontinue),
+        p1,
+        p2,
+        p3,
+        p4,
+        x,
+        y,
+        z,
+        mtype,
+    )
 
 
 def _item_float(
@@ -86,9 +99,13 @@ def upload(
                 misses += 1
                 if misses > retries:
                     return VehicleResult(
-                        sysid, False, "TIMEOUT", sends, elapsed,
+                        sysid,
+                        False,
+                        "TIMEOUT",
+                        sends,
+                        elapsed,
                         f"no answer waiting for {waiting_for} ({len(requested)}/{n} items sent)",
-                    )  # fmt: skip
+                    )
                 sub.send(last)
                 sends += 1  # a resend after a timeout
                 continue
@@ -97,9 +114,13 @@ def upload(
                 ok = msg.type == mavlink.MAV_MISSION_ACCEPTED
                 if ok and len(requested) < n:
                     return VehicleResult(
-                        sysid, False, "REJECTED", sends, elapsed,
+                        sysid,
+                        False,
+                        "REJECTED",
+                        sends,
+                        elapsed,
                         f"ACCEPTED after only {len(requested)}/{n} items were requested",
-                    )  # fmt: skip
+                    )
                 name = result_name(msg.type, "MAV_MISSION_RESULT")
                 return VehicleResult(sysid, ok, name, sends, elapsed, f"{n} items", n)
             seq = msg.seq
@@ -151,9 +172,13 @@ def download(
             )
             if reply.get_type() == "MISSION_ACK":
                 return VehicleResult(
-                    sysid, False, result_name(reply.type, "MAV_MISSION_RESULT"), sends,
-                    fleet.clock() - start, "refused the download",
-                )  # fmt: skip
+                    sysid,
+                    False,
+                    result_name(reply.type, "MAV_MISSION_RESULT"),
+                    sends,
+                    fleet.clock() - start,
+                    "refused the download",
+                )
             items = []
             for seq in range(reply.count):
                 item = ask(
@@ -163,9 +188,13 @@ def download(
                 )
                 if item.get_type() == "MISSION_ACK":
                     return VehicleResult(
-                        sysid, False, result_name(item.type, "MAV_MISSION_RESULT"), sends,
-                        fleet.clock() - start, f"aborted at item {seq}",
-                    )  # fmt: skip
+                        sysid,
+                        False,
+                        result_name(item.type, "MAV_MISSION_RESULT"),
+                        sends,
+                        fleet.clock() - start,
+                        f"aborted at item {seq}",
+                    )
                 items.append(
                     MissionItem.from_int_fields(
                         item.command,
@@ -176,7 +205,7 @@ def download(
                         item.z,
                         bool(item.autocontinue),
                         bool(item.current),
-                    )  # fmt: skip
+                    )
                 )
         except TimeoutError as exc:
             return VehicleResult(
@@ -209,9 +238,12 @@ def clear(
             ack = sub.expect(mine, timeout_s)
             if ack is not None:
                 return VehicleResult(
-                    sysid, ack.type == mavlink.MAV_MISSION_ACCEPTED,
-                    result_name(ack.type, "MAV_MISSION_RESULT"), attempt, fleet.clock() - start,
-                )  # fmt: skip
+                    sysid,
+                    ack.type == mavlink.MAV_MISSION_ACCEPTED,
+                    result_name(ack.type, "MAV_MISSION_RESULT"),
+                    attempt,
+                    fleet.clock() - start,
+                )
     return VehicleResult(
         sysid, False, "TIMEOUT", retries + 1, fleet.clock() - start, "no MISSION_ACK"
     )

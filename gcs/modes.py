@@ -28,7 +28,7 @@ _AUTO_SUB_READY = 1
 
 
 def custom_mode_from_name(name: str) -> int:
-    """custom_mode number for a mode name (case-insensitive). Raises ValueError for unknown names."""
+    """custom_mode number for a mode name (case-insensitive); ValueError for unknown names."""
     key = name.strip().upper()
     if key not in MODE_MAIN_SUB:
         raise ValueError(f"unknown mode {name!r}; known modes: {', '.join(MODE_NAMES)}")

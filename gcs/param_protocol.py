@@ -52,9 +52,14 @@ def get(
             reply = sub.expect(_named(name), timeout_s)
             if reply is not None:
                 return VehicleResult(
-                    sysid, True, "ACCEPTED", attempt, fleet.clock() - start,
-                    f"{name} = {reply.param_value:g}", reply.param_value,
-                )  # fmt: skip
+                    sysid,
+                    True,
+                    "ACCEPTED",
+                    attempt,
+                    fleet.clock() - start,
+                    f"{name} = {reply.param_value:g}",
+                    reply.param_value,
+                )
     return VehicleResult(
         sysid, False, "TIMEOUT", retries + 1, fleet.clock() - start, f"no PARAM_VALUE for {name}"
     )
@@ -93,9 +98,14 @@ def set_value(
                     sysid, True, "ACCEPTED", attempt, elapsed, f"{name} = {want:g}", want
                 )
             return VehicleResult(
-                sysid, False, "REJECTED", attempt, elapsed,
-                f"{name} kept {reply.param_value:g} (asked {want:g})", reply.param_value,
-            )  # fmt: skip
+                sysid,
+                False,
+                "REJECTED",
+                attempt,
+                elapsed,
+                f"{name} kept {reply.param_value:g} (asked {want:g})",
+                reply.param_value,
+            )
     return VehicleResult(
         sysid, False, "TIMEOUT", retries + 1, fleet.clock() - start, f"no PARAM_VALUE for {name}"
     )

@@ -76,7 +76,7 @@ def telemetry_messages(
             0,
             0,
             0,
-        ),  # fmt: skip
+        ),
         mav.servo_output_raw_encode(boot_ms * 1000, 0, 1600, 1620, 1500, 1500, 0, 0, 0, 0),
     ]
 
@@ -220,9 +220,12 @@ class ScriptedPeer:
     def _param_value(self, name: str) -> Any:
         names = list(self.script.params)
         return self.mav.param_value_encode(
-            name.encode(), self.script.params[name], mavlink.MAV_PARAM_TYPE_REAL32,
-            len(names), names.index(name),
-        )  # fmt: skip
+            name.encode(),
+            self.script.params[name],
+            mavlink.MAV_PARAM_TYPE_REAL32,
+            len(names),
+            names.index(name),
+        )
 
     def _on_param_request_list(self, _msg: Any) -> None:
         for name in self.script.params:
@@ -311,7 +314,7 @@ class ScriptedPeer:
                     it.x,
                     it.y,
                     it.z,
-                )  # fmt: skip
+                )
             )
 
     def _on_mission_clear_all(self, msg: Any) -> None:

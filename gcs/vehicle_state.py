@@ -27,7 +27,7 @@ _LANDED_NAMES = {
     mavlink.MAV_LANDED_STATE_TAKEOFF: "TAKEOFF",
     mavlink.MAV_LANDED_STATE_LANDING: "LANDING",
 }
-# time_usec fields are "since boot or since epoch"; above this they are epoch and no use as sim time.
+# time_usec is "since boot or since epoch"; above this it is epoch time, no use as sim time.
 _MAX_BOOT_TIME_US = 10**13
 
 
