@@ -1,0 +1,38 @@
+"""Motion capture for the SITL world and the arena: simulated and replayed mocap feeds, the
+recording format, and the tracking relay that serves each vehicle its pose and its neighbours.
+
+    mocap = SimulatedMocap(MocapConfig(), seed=7)           # world: mocap.observe(t_us, truths)
+    relay = TrackingRelay(mocap, RelayConfig(), seed=11)    # world: relay.tick(t_us) -> packets
+    RelayService(...)                                       # the same relay on a UDP socket
+"""
+
+from sitl.mocap.recording import MocapCsvWriter, ReplayMocap, read_mocap_csv
+from sitl.mocap.relay import (
+    NEIGHBORS_PER_MESSAGE,
+    RELAY_COMPID,
+    RELAY_SYSID,
+    RelayConfig,
+    RelayStats,
+    TrackingRelay,
+)
+from sitl.mocap.sample import MocapSample, MocapSource
+from sitl.mocap.simulated import MocapConfig, SimulatedMocap
+from sitl.mocap.tracks import Track, TrackView
+
+__all__ = [
+    "NEIGHBORS_PER_MESSAGE",
+    "RELAY_COMPID",
+    "RELAY_SYSID",
+    "MocapConfig",
+    "MocapCsvWriter",
+    "MocapSample",
+    "MocapSource",
+    "RelayConfig",
+    "RelayStats",
+    "ReplayMocap",
+    "SimulatedMocap",
+    "Track",
+    "TrackView",
+    "TrackingRelay",
+    "read_mocap_csv",
+]

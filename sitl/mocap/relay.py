@@ -1,0 +1,257 @@
+"""The tracking relay: mocap feed in, per-vehicle MAVLink out.
+
+Each vehicle gets its own pose as ATT_POS_MOCAP (time_usec = capture time, so the vehicle can
+compensate the latency) and the rest of the flock as US_NEIGHBOR_LIST frames (dialect
+ultraswarm.xml: 8 neighbours per message, a frame split into part_count messages with one seq),
+through a modelled radio link (loss, delay, jitter). Pure: time comes with every tick().
+
+Identity: the relay packs as system 251, component 197 (MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY). 251
+is outside the vehicles' ids (1..250) and is not 255 (QGC's, which MAVSDK ignores) nor MAVSDK's
+245; ATT_POS_MOCAP has no target fields, so a vehicle accepts mocap from any identity and tells the
+relay apart by this one.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dialect import codec, mavlink
+from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSource
+from sitl.mocap.tracks import Track, TrackView
+from sitl.sensors import validate
+
+RELAY_SYSID = 251
+RELAY_COMPID = mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
+NEIGHBORS_PER_MESSAGE = 8
+_SEQ_MOD = 1 << 16
+
+FLAG_POSITION_VALID = mavlink.US_NEIGHBOR_FLAGS_POSITION_VALID
+FLAG_VELOCITY_VALID = mavlink.US_NEIGHBOR_FLAGS_VELOCITY_VALID
+FLAG_YAW_VALID = mavlink.US_NEIGHBOR_FLAGS_YAW_VALID
+FLAG_COASTING = mavlink.US_NEIGHBOR_FLAGS_COASTING
+
+
+@dataclass(frozen=True, slots=True)
+class RelayConfig:
+    """pose_rate_hz: ATT_POS_MOCAP per vehicle per second (at most one per new capture).
+    neighbor_rate_hz: US_NEIGHBOR_LIST frames per vehicle per second.
+    link_loss: probability that one MAVLink message is lost on the radio link.
+    link_delay_ms, link_jitter_ms: extra link delay, plus a uniform random part; packets stay in
+        order per vehicle and leave at the first tick() at or after their due time.
+    destinations: the vehicles served; None serves every vehicle the feed has seen.
+    fresh_age_s: a track whose last capture is older is coasting (flag COASTING, position
+        extrapolated); coast_max_s: older still, it is left out of neighbour lists.
+    velocity_tau_s, velocity_reset_s: the track velocity filter (see tracks.Track).
+    pose_sigma_m, att_sigma_rad: the covariance sent in ATT_POS_MOCAP; None sends "unknown"
+        (NaN first element).
+    """
+
+    pose_rate_hz: float = 100.0
+    neighbor_rate_hz: float = 30.0
+    link_loss: float = 0.0
+    link_delay_ms: float = 0.0
+    link_jitter_ms: float = 0.0
+    destinations: tuple[int, ...] | None = None
+    fresh_age_s: float = 0.04
+    coast_max_s: float = 0.5
+    velocity_tau_s: float = 0.05
+    velocity_reset_s: float = 0.25
+    pose_sigma_m: float | None = 0.002
+    att_sigma_rad: float = 0.005
+
+    def __post_init__(self) -> None:
+        validate.positive("RelayConfig.pose_rate_hz", self.pose_rate_hz)
+        validate.positive("RelayConfig.neighbor_rate_hz", self.neighbor_rate_hz)
+        validate.probability("RelayConfig.link_loss", self.link_loss)
+        validate.non_negative("RelayConfig.link_delay_ms", self.link_delay_ms)
+        validate.non_negative("RelayConfig.link_jitter_ms", self.link_jitter_ms)
+        if self.destinations is not None:
+            for d in self.destinations:
+                if not isinstance(d, int) or not 1 <= d <= MAX_VEHICLE_SYSID:
+                    raise ValueError(f"RelayConfig.destinations: {d!r} is not a sysid in 1..250")
+        validate.non_negative("RelayConfig.fresh_age_s", self.fresh_age_s)
+        if validate.non_negative("RelayConfig.coast_max_s", self.coast_max_s) < self.fresh_age_s:
+            raise ValueError("RelayConfig.coast_max_s must be >= fresh_age_s")
+        validate.non_negative("RelayConfig.velocity_tau_s", self.velocity_tau_s)
+        validate.positive("RelayConfig.velocity_reset_s", self.velocity_reset_s)
+        if self.pose_sigma_m is not None:
+            validate.non_negative("RelayConfig.pose_sigma_m", self.pose_sigma_m)
+        validate.non_negative("RelayConfig.att_sigma_rad", self.att_sigma_rad)
+
+
+@dataclass(frozen=True, slots=True)
+class RelayStats:
+    """Counts since the relay started: messages made, lost on the link, delivered."""
+
+    poses: int
+    neighbor_messages: int
+    neighbor_frames: int
+    lost: int
+    delivered: int
+
+
+def _slot(t_us: int, rate_hz: float) -> int:
+    """Which period of a rate_hz schedule t_us falls in; a message is due when it changes."""
+    return math.floor(t_us * rate_hz / 1e6 + 1e-9)
+
+
+def _neighbor_fields(view: TrackView) -> tuple[float, ...]:
+    return (*view.pos_ned_m, *view.vel_ned_mps)
+
+
+class TrackingRelay:
+    """tick(t_us) -> [(destination sysid, MAVLink message bytes)] to send now."""
+
+    def __init__(self, source: MocapSource, config: RelayConfig, seed: int) -> None:
+        if not isinstance(config, RelayConfig):
+            raise ValueError(f"config must be a RelayConfig, got {type(config).__name__}")
+        self.source = source
+        self.config = config
+        self.tracks: dict[int, Track] = {}
+        self._mav = codec(RELAY_SYSID, RELAY_COMPID)
+        self._rng = np.random.default_rng(seed)
+        self._last_t_us: int | None = None
+        self._pose_slot: int | None = None
+        self._neighbor_slot: int | None = None
+        self._pose_sent_t_us: dict[int, int] = {}  # per vehicle: capture time of the last pose
+        self._seq: dict[int, int] = {}
+        self._queue: list[tuple[int, int, int, bytes]] = []  # (due_t_us, order, dest, bytes)
+        self._order = 0
+        self._last_due_us: dict[int, int] = {}
+        self._covariance = self._pose_covariance()
+        self._counts = {"poses": 0, "neighbor_messages": 0, "neighbor_frames": 0, "lost": 0,
+                        "delivered": 0}  # fmt: skip
+
+    def _pose_covariance(self) -> list[float]:
+        """ATT_POS_MOCAP's 21-element upper triangle of the pose covariance (x y z r p y)."""
+        cov = [0.0] * 21
+        if self.config.pose_sigma_m is None:
+            cov[0] = float("nan")
+            return cov
+        pos_var = self.config.pose_sigma_m**2
+        att_var = self.config.att_sigma_rad**2
+        for i, diag in enumerate((0, 6, 11, 15, 18, 20)):  # diagonal indices of a 6x6 triangle
+            cov[diag] = pos_var if i < 3 else att_var
+        return cov
+
+    @property
+    def stats(self) -> RelayStats:
+        return RelayStats(**self._counts)
+
+    def destinations(self) -> list[int]:
+        if self.config.destinations is not None:
+            return sorted(self.config.destinations)
+        return sorted(self.tracks)
+
+    def tick(self, t_us: int) -> list[tuple[int, bytes]]:
+        """Poll the feed, update the tracks, make the messages due at t_us, pass them through
+        the link model and return those whose link delay has elapsed, in sending order."""
+        if not isinstance(t_us, int) or t_us < 0:
+            raise ValueError(f"t_us must be an int >= 0, got {t_us!r}")
+        if self._last_t_us is not None and t_us < self._last_t_us:
+            raise ValueError(f"t_us {t_us} is before the last tick {self._last_t_us}")
+        self._last_t_us = t_us
+        cfg = self.config
+        for sample in sorted(self.source.poll(t_us), key=lambda s: s.capture_t_us):
+            track = self.tracks.get(sample.sysid)
+            if track is None:
+                self.tracks[sample.sysid] = Track(sample, cfg.velocity_tau_s, cfg.velocity_reset_s)
+            else:
+                track.update(sample)
+
+        pose_slot = _slot(t_us, cfg.pose_rate_hz)
+        if pose_slot != self._pose_slot:
+            self._pose_slot = pose_slot
+            for dest in self.destinations():
+                self._send_pose(t_us, dest)
+        neighbor_slot = _slot(t_us, cfg.neighbor_rate_hz)
+        if neighbor_slot != self._neighbor_slot:
+            self._neighbor_slot = neighbor_slot
+            views = {
+                sysid: track.view(t_us, cfg.fresh_age_s) for sysid, track in self.tracks.items()
+            }
+            views = {s: v for s, v in views.items() if v.age_s <= cfg.coast_max_s}
+            for dest in self.destinations():
+                self._send_neighbors(t_us, dest, views)
+
+        out = []
+        while self._queue and self._queue[0][0] <= t_us:
+            _, _, dest, data = heapq.heappop(self._queue)
+            out.append((dest, data))
+        self._counts["delivered"] += len(out)
+        return out
+
+    def _link(self, t_us: int, dest: int, data: bytes) -> None:
+        """The radio: lose the message or queue it for its due time, in order per vehicle."""
+        cfg = self.config
+        lost = self._rng.random() < cfg.link_loss
+        jitter_ms = self._rng.random() * cfg.link_jitter_ms
+        if lost:
+            self._counts["lost"] += 1
+            return
+        due = t_us + round((cfg.link_delay_ms + jitter_ms) * 1000.0)
+        due = max(due, self._last_due_us.get(dest, 0))
+        self._last_due_us[dest] = due
+        heapq.heappush(self._queue, (due, self._order, dest, data))
+        self._order += 1
+
+    def _send_pose(self, t_us: int, dest: int) -> None:
+        track = self.tracks.get(dest)
+        if track is None:
+            return
+        last = track.last
+        # Only new captures: a vehicle must not fuse the same measurement twice.
+        if self._pose_sent_t_us.get(dest) == last.capture_t_us:
+            return
+        if (t_us - last.capture_t_us) * 1e-6 > self.config.fresh_age_s:
+            return
+        self._pose_sent_t_us[dest] = last.capture_t_us
+        p, q = last.pos_ned_m, last.q_ned_frd
+        msg = self._mav.att_pos_mocap_encode(
+            last.capture_t_us, [float(x) for x in q], float(p[0]), float(p[1]), float(p[2]),
+            self._covariance,
+        )  # fmt: skip
+        self._counts["poses"] += 1
+        self._link(t_us, dest, msg.pack(self._mav))
+
+    def _send_neighbors(self, t_us: int, dest: int, views: dict[int, TrackView]) -> None:
+        """One neighbour frame for dest: every other listed track, nearest first when dest is
+        tracked itself (so a vehicle that reads only part 0 has its closest neighbours), else by
+        sysid. An empty flock still gets one message with count 0, so seq keeps counting."""
+        own = views.get(dest)
+        others = [v for s, v in sorted(views.items()) if s != dest]
+        if own is not None:
+            others.sort(key=lambda v: float(np.linalg.norm(v.pos_ned_m - own.pos_ned_m)))
+        seq = self._seq.get(dest, -1) + 1
+        seq %= _SEQ_MOD
+        self._seq[dest] = seq
+        parts = max(1, math.ceil(len(others) / NEIGHBORS_PER_MESSAGE))
+        self._counts["neighbor_frames"] += 1
+        for part in range(parts):
+            chunk = others[part * NEIGHBORS_PER_MESSAGE : (part + 1) * NEIGHBORS_PER_MESSAGE]
+            msg = self._neighbor_message(t_us, seq, part, parts, chunk)
+            self._counts["neighbor_messages"] += 1
+            self._link(t_us, dest, msg.pack(self._mav))
+
+    def _neighbor_message(
+        self, t_us: int, seq: int, part: int, parts: int, chunk: list[TrackView]
+    ) -> mavlink.MAVLink_us_neighbor_list_message:
+        n = NEIGHBORS_PER_MESSAGE
+        sysid, yaw, age, flags = [0] * n, [0] * n, [0] * n, [0] * n
+        cols: list[list[float]] = [[0.0] * n for _ in range(6)]
+        for i, v in enumerate(chunk):
+            sysid[i] = v.sysid
+            for c, value in enumerate(_neighbor_fields(v)):
+                cols[c][i] = float(value)
+            yaw[i] = max(-18000, min(18000, round(math.degrees(v.yaw_rad) * 100.0)))
+            age[i] = min(round(v.age_s * 1000.0), 65535)
+            f = FLAG_VELOCITY_VALID if v.velocity_valid else 0
+            f |= (FLAG_POSITION_VALID | FLAG_YAW_VALID) if v.fresh else FLAG_COASTING
+            flags[i] = f
+        return self._mav.us_neighbor_list_encode(
+            t_us, seq, part, parts, len(chunk), sysid, *cols, yaw, age, flags
+        )
