@@ -71,7 +71,7 @@ def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
 
 
 def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
-    """Rotation vector(s) (rad, angle in [0, pi]) of unit quaternion(s), shape (..., 4) -> (..., 3)."""
+    """Rotation vector(s) (rad, angle in [0, pi]) of unit quaternion(s), (..., 4) -> (..., 3)."""
     q = np.asarray(q, dtype=float)
     # q and -q are one rotation: take the representative with w >= 0 for the shortest angle.
     q = np.where(q[..., :1] < 0.0, -q, q)
@@ -89,7 +89,7 @@ def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
     """R_ned_frd of q_ned_frd, shape (..., 4) -> (..., 3, 3)."""
     q = np.asarray(q, dtype=float)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty(q.shape[:-1] + (3, 3))
+    r = np.empty((*q.shape[:-1], 3, 3))
     r[..., 0, 0] = 1.0 - 2.0 * (y * y + z * z)
     r[..., 0, 1] = 2.0 * (x * y - w * z)
     r[..., 0, 2] = 2.0 * (x * z + w * y)
