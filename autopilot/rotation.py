@@ -41,15 +41,12 @@ def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
     qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack(
-        (
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ),
-        axis=-1,
-    )
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qw - px * qx - py * qy - pz * qz
+    out[..., 1] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
+    out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
+    return out
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -61,13 +58,15 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
     """Unit quaternion(s) of rotation vector(s) (axis * angle, rad), shape (..., 3) -> (..., 4)."""
     rv = np.asarray(rotvec_rad, dtype=float)
-    angle = np.linalg.norm(rv, axis=-1, keepdims=True)
+    angle = np.sqrt(np.sum(rv * rv, axis=-1, keepdims=True))
     half = 0.5 * angle
     small = angle < _SMALL_ANGLE_RAD
     # sin(half)/angle, with its series 1/2 - angle^2/48 near zero.
-    safe = np.where(small, 1.0, angle)
-    scale = np.where(small, 0.5 - angle**2 / 48.0, np.sin(half) / safe)
-    return np.concatenate((np.cos(half), rv * scale), axis=-1)
+    scale = np.where(small, 0.5 - angle**2 / 48.0, np.sin(half) / np.where(small, 1.0, angle))
+    out = np.empty((*rv.shape[:-1], 4))
+    out[..., :1] = np.cos(half)
+    out[..., 1:] = rv * scale
+    return out
 
 
 def rotvec_from_quat(q: np.ndarray) -> np.ndarray:

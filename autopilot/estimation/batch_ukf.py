@@ -15,7 +15,7 @@ from copy import deepcopy
 from typing import Any
 
 import numpy as np
-from filterpy.kalman import UnscentedKalmanFilter, unscented_transform
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
 
 BatchFn = Callable[..., np.ndarray]
 
@@ -24,6 +24,17 @@ class BatchUkf(UnscentedKalmanFilter):
     """UnscentedKalmanFilter whose fx(sigmas, dt, **kw) and hx(sigmas, **kw) take (N, dim_x)
     arrays and return (N, dim_x) / (N, dim_z). Only the default (subtractive) residuals and means
     are supported: the filter state is a vector space (attitude is an error rotation vector)."""
+
+    def predict(
+        self, dt: float | None = None, UT: Any = None, fx: BatchFn | None = None, **fx_args: Any
+    ) -> None:
+        # filterpy's predict, minus its final redraw of sigma points from the predicted (x, P):
+        # the navigation filter changes x (attitude reset) before any update and redraws then.
+        dt = self._dt if dt is None else dt
+        self.compute_process_sigmas(dt, fx, **fx_args)
+        self.x, self.P = unscented_transform(self.sigmas_f, self.Wm, self.Wc, self.Q)
+        self.x_prior = self.x.copy()
+        self.P_prior = self.P.copy()
 
     def compute_process_sigmas(self, dt: float, fx: BatchFn | None = None, **fx_args: Any) -> None:
         fx = self.fx if fx is None else fx
@@ -58,6 +69,24 @@ class BatchUkf(UnscentedKalmanFilter):
         self._log_likelihood = None
         self._likelihood = None
         self._mahalanobis = None
+
+
+class FastMerweSigmaPoints(MerweScaledSigmaPoints):
+    """MerweScaledSigmaPoints with the sigma points built by array operations instead of a loop
+    over the state dimension; the same points (same Cholesky factor, same order)."""
+
+    def sigma_points(self, x: np.ndarray, P: np.ndarray) -> np.ndarray:
+        n = self.n
+        x = np.asarray(x, dtype=float)
+        if x.shape != (n,):
+            raise ValueError(f"expected x of shape ({n},), got {x.shape}")
+        lambda_ = self.alpha**2 * (n + self.kappa) - n
+        u = self.sqrt((lambda_ + n) * np.atleast_2d(P))
+        sigmas = np.empty((2 * n + 1, n))
+        sigmas[0] = x
+        sigmas[1 : n + 1] = x + u
+        sigmas[n + 1 :] = x - u
+        return sigmas
 
 
 def row_wise(batch_fn: BatchFn, takes_dt: bool) -> Callable[..., np.ndarray]:

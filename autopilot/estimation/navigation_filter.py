@@ -31,7 +31,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from autopilot.estimation import measurements as meas
 from autopilot.estimation.alignment import GroundAlignment
-from autopilot.estimation.batch_ukf import BatchUkf, row_wise
+from autopilot.estimation.batch_ukf import BatchUkf, FastMerweSigmaPoints, row_wise
 from autopilot.estimation.process_model import (
     ACCEL_BIAS,
     ATT,
@@ -131,8 +131,8 @@ class NavigationFilter:
         self._p: dict[str, float] = {}
         self._refresh_params()
 
-        points = MerweScaledSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
         if reference:
+            points = MerweScaledSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
             self._ukf: UnscentedKalmanFilter = UnscentedKalmanFilter(
                 STATE_DIM,
                 meas.MOCAP_DIM,
@@ -143,6 +143,7 @@ class NavigationFilter:
             )
             self._wrap = lambda fn: row_wise(fn, False)
         else:
+            points = FastMerweSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
             self._ukf = BatchUkf(
                 STATE_DIM, meas.MOCAP_DIM, 0.01, meas.mocap_h, propagate_sigmas, points
             )
