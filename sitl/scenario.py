@@ -19,6 +19,15 @@
     start_ned_m = [0.0, 0.0, 0.0]
     yaw_deg = 0.0
 
+    [[event]]                 # things the world does to a vehicle at a sim time
+    kind = "mocap_blackout"   # the relay's radio link to `sysid` is silent from start_s to end_s
+    sysid = 1
+    start_s = 20.0
+    end_s = 30.0
+
+`[flight]` and `[[criterion]]` belong to the regression runner (ultraswarm/regress.py): the world
+keeps them as they are.
+
 A bad file gets a ScenarioError naming the file and the field.
 """
 
@@ -50,6 +59,17 @@ class VehicleSpec:
     nominal: bool = False  # True: the base model without per-airframe variation
 
 
+WORLD_EVENT_KINDS = ("mocap_blackout",)
+
+
+@dataclass(frozen=True, slots=True)
+class WorldEvent:
+    kind: str
+    sysid: int
+    start_s: float
+    end_s: float
+
+
 @dataclass(frozen=True, slots=True)
 class Scenario:
     name: str = "default"
@@ -59,9 +79,13 @@ class Scenario:
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     turbulence: float = 0.0
     sensor_preset: str = "mpu6000"
+    battery_soc: float = 1.0  # state of charge at power-on
     link_loss: float = 0.0
     link_delay_ms: float = 0.0
     vehicles: tuple[VehicleSpec, ...] = field(default_factory=lambda: (VehicleSpec(1),))
+    events: tuple[WorldEvent, ...] = ()
+    flight: dict[str, Any] = field(default_factory=dict)  # for the regression runner
+    criteria: tuple[dict[str, Any], ...] = ()  # for the regression runner
 
     @property
     def physics_per_frame(self) -> int:
@@ -106,8 +130,15 @@ def _checked(s: Scenario, source: str) -> Scenario:
         fail(f"link.loss {s.link_loss:g} is not in [0, 1)")
     if s.link_delay_ms < 0:
         fail(f"link.delay_ms {s.link_delay_ms:g} is negative")
+    if not 0.0 < s.battery_soc <= 1.0:
+        fail(f"sensors.battery_soc {s.battery_soc:g} is not in (0, 1]")
     if not s.vehicles:
         fail("no [[vehicle]]")
+    for ev in s.events:
+        if ev.kind not in WORLD_EVENT_KINDS:
+            fail(f"event kind {ev.kind!r} is not one of {WORLD_EVENT_KINDS}")
+        if not 0.0 <= ev.start_s < ev.end_s:
+            fail(f"event {ev.kind}: needs 0 <= start_s < end_s")
     seen: set[int] = set()
     for v in s.vehicles:
         if not 1 <= v.sysid <= MAX_SYSID:
@@ -126,7 +157,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
-    known = {"name", "world", "sensors", "link", "vehicle"}
+    known = {"name", "world", "sensors", "link", "vehicle", "event", "flight", "criterion"}
     if unknown := set(doc) - known:
         raise ScenarioError(f"{source}: unknown section(s) {sorted(unknown)}")
     world = doc.get("world", {})
@@ -145,6 +176,8 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         kw["wind_ned_mps"] = _float3(world["wind_ned_mps"], f"{source}: world.wind_ned_mps")
     if "preset" in sensors:
         kw["sensor_preset"] = str(sensors["preset"])
+    if "battery_soc" in sensors:
+        kw["battery_soc"] = _number(sensors["battery_soc"], f"{source}: sensors.battery_soc")
     if "loss" in link:
         kw["link_loss"] = _number(link["loss"], f"{source}: link.loss")
     if "delay_ms" in link:
@@ -164,6 +197,20 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         )
     if vehicles:
         kw["vehicles"] = tuple(vehicles)
+    events = []
+    for i, ev in enumerate(doc.get("event", [])):
+        where = f"{source}: event[{i}]"
+        events.append(
+            WorldEvent(
+                kind=str(ev.get("kind")),
+                sysid=int(ev.get("sysid", 1)),
+                start_s=_number(ev.get("start_s"), f"{where}.start_s"),
+                end_s=_number(ev.get("end_s"), f"{where}.end_s"),
+            )
+        )
+    kw["events"] = tuple(events)
+    kw["flight"] = dict(doc.get("flight", {}))
+    kw["criteria"] = tuple(doc.get("criterion", []))
     return _checked(replace(base, **kw), source)
 
 

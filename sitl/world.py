@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from autopilot.hal import ActuatorFrame, SensorFrame
@@ -43,6 +43,9 @@ class World:
         self.frame = 0
         self.vehicles: dict[int, SimVehicle] = {}
         sensor_config = SensorConfig.preset(scenario.sensor_preset)
+        sensor_config = replace(
+            sensor_config, battery=replace(sensor_config.battery, initial_soc=scenario.battery_soc)
+        )
         for spec in scenario.vehicles:
             seed = spec.variation_seed
             if seed is None:
@@ -111,7 +114,14 @@ class World:
     def relay_packets(self) -> list[tuple[int, bytes]]:
         """(sysid, MAVLink bytes) the tracking relay sends now; send them before the HAL frames
         of this instant so that a vehicle sees them first (deterministic runs)."""
-        return self.relay.tick(self.t_us)
+        t_s = self.t_us / 1e6
+        silent = {
+            e.sysid
+            for e in self.scenario.events
+            if e.kind == "mocap_blackout" and e.start_s <= t_s < e.end_s
+        }
+        packets = self.relay.tick(self.t_us)
+        return [p for p in packets if p[0] not in silent] if silent else packets
 
     def advance(self, actuators: Mapping[int, ActuatorFrame]) -> list[CrashEvent]:
         """Apply one actuator frame per vehicle and step physics to the next HAL frame."""

@@ -1,0 +1,274 @@
+"""Regression criteria: pure judgements of what was flown (the SITL truth log) against what the
+pilot asked for (FlightRecord), in SI units on simulated time.
+
+    [[criterion]]
+    kind = "hold_error"      # max distance from the hold point over a window
+    window = "hold"
+    alt_m = 1.5              # the point: the vehicle's start north/east at this altitude
+    max_m = 0.1
+
+Kinds: hold_error, waypoints_passed (max_m per waypoint), velocity_rms (max_mps, settle_s),
+landed_disarmed, no_crash, inside_arena (margin_m), min_separation (min_m), statustext (window,
+contains, within_s), mode_reached (window, mode, within_s), motors_off (window, within_s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sitl.scenario import ARENA_RADIUS_M, Scenario
+from ultraswarm.pilot import FlightRecord
+
+Truth = dict[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class Verdict:
+    sysid: int
+    kind: str
+    passed: bool
+    figure: float  # the measured number (NaN where there is none)
+    bound: float
+    unit: str
+    detail: str = ""
+
+    def line(self) -> str:
+        mark = "PASS" if self.passed else "FAIL"
+        fig = "" if math.isnan(self.figure) else f" {self.figure:.3f} {self.unit}"
+        bound = "" if math.isnan(self.bound) else f" (bound {self.bound:g} {self.unit})"
+        return f"{mark} vehicle {self.sysid} {self.kind}:{fig}{bound} {self.detail}".rstrip()
+
+
+def _t_s(run: Truth) -> np.ndarray:
+    return run["t_us"] / 1e6
+
+
+def _pos(run: Truth) -> np.ndarray:
+    return np.column_stack([run["n"], run["e"], run["d"]])
+
+
+def _vel(run: Truth) -> np.ndarray:
+    return np.column_stack([run["vn"], run["ve"], run["vd"]])
+
+
+def _in(run: Truth, start_s: float, end_s: float) -> np.ndarray:
+    t = _t_s(run)
+    return (t >= start_s) & (t <= end_s)
+
+
+def _body_to_ned(run: Truth, idx: np.ndarray, v_body: np.ndarray) -> np.ndarray:
+    """A body-frame (BODY_NED: forward, right, down in the yaw-rotated frame) velocity in NED."""
+    qw, qx, qy, qz = run["qw"][idx], run["qx"][idx], run["qy"][idx], run["qz"][idx]
+    yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.column_stack(
+        [c * v_body[0] - s * v_body[1], s * v_body[0] + c * v_body[1], np.full_like(c, v_body[2])]
+    )
+
+
+def judge(
+    crit: dict[str, Any],
+    sysid: int,
+    run: Truth,
+    record: FlightRecord,
+    scenario: Scenario,
+    events: list[dict[str, Any]],
+    all_runs: dict[int, Truth],
+) -> Verdict:
+    kind = str(crit["kind"])
+    fn = _JUDGES.get(kind)
+    if fn is None:
+        raise ValueError(f"unknown criterion kind {kind!r}; known: {', '.join(_JUDGES)}")
+    return fn(crit, sysid, run, record, scenario, events, all_runs)
+
+
+def _hold_error(crit, sysid, run, record, scenario, _events, _runs) -> Verdict:
+    w = record.window(sysid, crit["window"])
+    start = next(v.start_ned_m for v in scenario.vehicles if v.sysid == sysid)
+    point = np.array([start[0], start[1], start[2] - float(crit["alt_m"])])
+    idx = _in(run, w.start_s, w.end_s)
+    err = np.linalg.norm(_pos(run)[idx] - point, axis=1)
+    figure = float(err.max()) if err.size else math.nan
+    rms = float(np.sqrt((err**2).mean())) if err.size else math.nan
+    bound = float(crit["max_m"])
+    return Verdict(
+        sysid,
+        "hold_error",
+        err.size > 0 and figure <= bound,
+        figure,
+        bound,
+        "m",
+        f"rms {rms:.3f} m over {w.end_s - w.start_s:.1f} s",
+    )
+
+
+def _waypoints_passed(crit, sysid, run, record, _scenario, _events, _runs) -> Verdict:
+    points = np.array(record.waypoints[sysid])
+    pos = _pos(run)
+    misses = [float(np.linalg.norm(pos - p, axis=1).min()) for p in points]
+    bound = float(crit.get("max_m", 0.305))
+    worst = max(misses) if misses else math.nan
+    return Verdict(
+        sysid,
+        "waypoints_passed",
+        bool(misses) and worst <= bound,
+        worst,
+        bound,
+        "m",
+        "misses " + ", ".join(f"{m:.3f}" for m in misses),
+    )
+
+
+def _velocity_rms(crit, sysid, run, record, _scenario, _events, _runs) -> Verdict:
+    settle = float(crit.get("settle_s", 0.0))
+    errs = []
+    for start, end, v_cmd, frame in record.velocity_cmds[sysid]:
+        idx = np.nonzero(_in(run, start + settle, end))[0]
+        if idx.size == 0:
+            continue
+        cmd = np.asarray(v_cmd, dtype=float)
+        target = _body_to_ned(run, idx, cmd) if frame == "body" else np.tile(cmd, (idx.size, 1))
+        errs.append(np.linalg.norm(_vel(run)[idx] - target, axis=1))
+    e = np.concatenate(errs) if errs else np.array([])
+    rms = float(np.sqrt((e**2).mean())) if e.size else math.nan
+    bound = float(crit["max_mps"])
+    return Verdict(
+        sysid,
+        "velocity_rms",
+        e.size > 0 and rms <= bound,
+        rms,
+        bound,
+        "m/s",
+        f"{len(errs)} segments, settle {settle:g} s excluded",
+    )
+
+
+def _landed_disarmed(_crit, sysid, run, _record, _scenario, _events, _runs) -> Verdict:
+    ok = bool(run["on_ground"][-1] == 1.0 and run["armed"][-1] == 0.0)
+    return Verdict(
+        sysid,
+        "landed_disarmed",
+        ok,
+        math.nan,
+        math.nan,
+        "",
+        f"on_ground {bool(run['on_ground'][-1])}, armed {bool(run['armed'][-1])}",
+    )
+
+
+def _no_crash(_crit, sysid, _run, _record, _scenario, events, _runs) -> Verdict:
+    crashes = [e for e in events if e.get("event") == "crash" and e.get("sysid") == sysid]
+    detail = "; ".join(f"{e['kind']} at {e['t_us'] / 1e6:.2f} s: {e['detail']}" for e in crashes)
+    return Verdict(sysid, "no_crash", not crashes, float(len(crashes)), 0.0, "crashes", detail)
+
+
+def _inside_arena(crit, sysid, run, _record, _scenario, _events, _runs) -> Verdict:
+    r = np.hypot(run["n"], run["e"])
+    bound = ARENA_RADIUS_M - float(crit.get("margin_m", 0.0))
+    return Verdict(
+        sysid,
+        "inside_arena",
+        float(r.max()) <= bound,
+        float(r.max()),
+        bound,
+        "m",
+        "largest distance from the arena centre",
+    )
+
+
+def _min_separation(crit, sysid, run, _record, _scenario, _events, runs) -> Verdict:
+    t_us = run["t_us"]
+    worst, other = math.inf, 0
+    for j, other_run in runs.items():
+        if j == sysid:
+            continue
+        common, ia, ib = np.intersect1d(t_us, other_run["t_us"], return_indices=True)
+        if common.size:
+            d = np.linalg.norm(_pos(run)[ia] - _pos(other_run)[ib], axis=1)
+            if d.min() < worst:
+                worst, other = float(d.min()), j
+    bound = float(crit["min_m"])
+    return Verdict(
+        sysid,
+        "min_separation",
+        worst >= bound,
+        worst,
+        bound,
+        "m",
+        f"closest to vehicle {other}" if other else "alone",
+    )
+
+
+def _after(record: FlightRecord, sysid: int, crit: dict[str, Any]) -> tuple[float, float]:
+    w = record.window(sysid, crit["window"])
+    return w.start_s, w.start_s + float(crit.get("within_s", math.inf))
+
+
+def _statustext(crit, sysid, _run, record, _scenario, _events, _runs) -> Verdict:
+    start, limit = _after(record, sysid, crit)
+    words = str(crit["contains"]).lower()
+    hits = [t for t, text in record.statustexts[sysid] if t >= start and words in text.lower()]
+    delay = hits[0] - start if hits else math.nan
+    ok = bool(hits) and hits[0] <= limit
+    return Verdict(
+        sysid,
+        f"statustext '{crit['contains']}'",
+        ok,
+        delay,
+        float(crit.get("within_s", math.nan)),
+        "s",
+        "time from the window's start",
+    )
+
+
+def _mode_reached(crit, sysid, _run, record, _scenario, _events, _runs) -> Verdict:
+    start, limit = _after(record, sysid, crit)
+    modes = {str(m) for m in (crit["mode"] if isinstance(crit["mode"], list) else [crit["mode"]])}
+    hits = [t for t, m in record.mode_changes[sysid] if t >= start and m in modes]
+    delay = hits[0] - start if hits else math.nan
+    ok = bool(hits) and hits[0] <= limit
+    return Verdict(
+        sysid,
+        f"mode {'/'.join(sorted(modes))}",
+        ok,
+        delay,
+        float(crit.get("within_s", math.nan)),
+        "s",
+        "time from the window's start",
+    )
+
+
+def _motors_off(crit, sysid, run, record, _scenario, _events, _runs) -> Verdict:
+    start, limit = _after(record, sysid, crit)
+    t = _t_s(run)
+    off = (t >= start) & (run["motor_upper"] == 0.0) & (run["motor_lower"] == 0.0)
+    first = float(t[off][0]) if off.any() else math.nan
+    delay = first - start
+    ok = off.any() and first <= limit
+    return Verdict(
+        sysid,
+        "motors_off",
+        bool(ok),
+        delay,
+        float(crit.get("within_s", math.nan)),
+        "s",
+        "time from the window's start to both motor commands at zero",
+    )
+
+
+_JUDGES = {
+    "hold_error": _hold_error,
+    "waypoints_passed": _waypoints_passed,
+    "velocity_rms": _velocity_rms,
+    "landed_disarmed": _landed_disarmed,
+    "no_crash": _no_crash,
+    "inside_arena": _inside_arena,
+    "min_separation": _min_separation,
+    "statustext": _statustext,
+    "mode_reached": _mode_reached,
+    "motors_off": _motors_off,
+}
