@@ -68,8 +68,13 @@ _SERIES_NAMES = {
     "battery": _BATTERY_NAMES,
     "estimator": _ESTIMATOR_NAMES,
 }
-_TIMED_US = ("ODOMETRY", "ESTIMATOR_STATUS", "HIL_STATE_QUATERNION", "SERVO_OUTPUT_RAW",
-             "ACTUATOR_OUTPUT_STATUS")  # fmt: skip
+_TIMED_US = (
+    "ODOMETRY",
+    "ESTIMATOR_STATUS",
+    "HIL_STATE_QUATERNION",
+    "SERVO_OUTPUT_RAW",
+    "ACTUATOR_OUTPUT_STATUS",
+)
 
 
 @dataclass
@@ -219,9 +224,16 @@ class RerunTelemetry:
     def _on_estimator_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         self.rec.log(
             f"plots/{sysid}/estimator",
-            rr.Scalars([msg.vel_ratio, msg.pos_horiz_ratio, msg.pos_vert_ratio, msg.mag_ratio,
-                        msg.hagl_ratio]),
-        )  # fmt: skip
+            rr.Scalars(
+                [
+                    msg.vel_ratio,
+                    msg.pos_horiz_ratio,
+                    msg.pos_vert_ratio,
+                    msg.mag_ratio,
+                    msg.hagl_ratio,
+                ]
+            ),
+        )
         if v.pos is not None and msg.pos_horiz_accuracy > 0:
             h, vert = msg.pos_horiz_accuracy, msg.pos_vert_accuracy
             self._log_uncertainty(sysid, v.pos, [h, h, vert])
