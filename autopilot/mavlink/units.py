@@ -79,12 +79,12 @@ def heading_cdeg_from_rad(yaw_rad: float) -> int:
     hdg). A non-finite yaw gives UINT16_MAX, MAVLink's 'unknown'."""
     if not math.isfinite(yaw_rad):
         return UINT16_MAX
-    return int(round(math.degrees(yaw_rad) * CDEG_PER_DEG)) % 36000
+    return round(math.degrees(yaw_rad) * CDEG_PER_DEG) % 36000
 
 
 def heading_deg_from_rad(yaw_rad: float) -> int:
     """Yaw -> heading 0..359 whole degrees (VFR_HUD heading)."""
-    return int(round(math.degrees(yaw_rad))) % 360 if math.isfinite(yaw_rad) else 0
+    return round(math.degrees(yaw_rad)) % 360 if math.isfinite(yaw_rad) else 0
 
 
 def ms_from_us(t_us: int) -> int:
@@ -97,7 +97,7 @@ def s_from_us(t_us: int) -> float:
 
 
 def us_from_s(t_s: float) -> int:
-    return int(round(t_s * 1e6))
+    return round(t_s * 1e6)
 
 
 def mv_from_v(v: float) -> int:

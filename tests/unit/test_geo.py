@@ -24,8 +24,12 @@ def test_origin_maps_to_zero() -> None:
 
 @pytest.mark.parametrize(
     "origin",
-    [ZURICH, GeodeticOrigin(0.0, 0.0, 0.0), GeodeticOrigin(-33.9, 151.2, 10.0),
-     GeodeticOrigin(69.6, -179.99, -20.0)],
+    [
+        ZURICH,
+        GeodeticOrigin(0.0, 0.0, 0.0),
+        GeodeticOrigin(-33.9, 151.2, 10.0),
+        GeodeticOrigin(69.6, -179.99, -20.0),
+    ],
 )
 def test_round_trip_in_and_beyond_the_arena(origin: GeodeticOrigin) -> None:
     rng = np.random.default_rng(4)
@@ -35,7 +39,8 @@ def test_round_trip_in_and_beyond_the_arena(origin: GeodeticOrigin) -> None:
 
 
 def test_one_metre_north_is_the_meridian_arc() -> None:
-    # Meridian (M) and prime-vertical (N) radii of curvature M = a(1-e2)/(1-e2 sin^2 lat)^1.5: an independent check of scale.
+    # Meridian (M) and prime-vertical (N) radii of curvature, M = a(1-e2)/(1-e2 sin^2 lat)^1.5:
+    # an independent check of scale.
     a, f = 6378137.0, 1 / 298.257223563
     e2 = f * (2 - f)
     lat = math.radians(ZURICH.lat_deg)
@@ -49,7 +54,7 @@ def test_one_metre_north_is_the_meridian_arc() -> None:
     assert lon2 == pytest.approx(ZURICH.lon_deg, abs=1e-12)
     # Leaving the tangent plane by 10 m drops below it by about d^2 / 2R.
     assert alt2 - ZURICH.alt_m == pytest.approx(100 / (2 * m_radius), rel=1e-2)
-    lat3, lon3, _ = ZURICH.to_geodetic(np.array([0.0, 10.0, 0.0]))
+    _lat3, lon3, _ = ZURICH.to_geodetic(np.array([0.0, 10.0, 0.0]))
     east_m = math.radians(lon3 - ZURICH.lon_deg) * n_radius * math.cos(lat)
     assert east_m == pytest.approx(10.0, abs=1e-5)
     assert ZURICH.to_geodetic(np.array([0.0, 0.0, -3.0]))[2] == pytest.approx(491.0, abs=1e-6)

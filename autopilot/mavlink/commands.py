@@ -1,0 +1,235 @@
+"""COMMAND_LONG / COMMAND_INT -> commander calls -> CommandResult (then COMMAND_ACK).
+
+Every command addressed to us gets an answer; anything not in the contract's list is
+UNSUPPORTED. Parameters arrive as MAVLink defines them (degrees, 1e7 degrees in COMMAND_INT,
+metres) and leave here in arena NED and radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from autopilot.commander_api import (
+    ACCEPTED,
+    RESULT_DENIED,
+    RESULT_FAILED,
+    RESULT_UNSUPPORTED,
+    CommanderApi,
+    CommandResult,
+)
+from autopilot.mavlink import mode_info, units
+from autopilot.mavlink.geo import GeodeticOrigin
+from autopilot.modes import FlightMode
+from dialect import mavlink
+
+if TYPE_CHECKING:
+    from collections.abc import Hashable
+
+FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: arm/disarm whatever the checks say
+CUSTOM_MODE_MIN = 65536  # DO_SET_MODE param2 at or above this is a whole custom_mode
+
+
+def denied(text: str) -> CommandResult:
+    return CommandResult(RESULT_DENIED, text)
+
+
+UNSUPPORTED = CommandResult(RESULT_UNSUPPORTED)
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """One command, LONG or INT. params: param1..param7 as floats (for COMMAND_INT param5/6 are
+    x/y as the raw integers, param7 z); frame: COMMAND_INT's frame, None for COMMAND_LONG."""
+
+    command: int
+    params: tuple[float, float, float, float, float, float, float]
+    frame: int | None
+    source: tuple[int, int]
+
+    @classmethod
+    def from_long(cls, msg: mavlink.MAVLink_command_long_message) -> Command:
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        return cls(
+            msg.command,
+            tuple(float(v) for v in p),
+            None,  # type: ignore[arg-type]
+            (msg.get_srcSystem(), msg.get_srcComponent()),
+        )
+
+    @classmethod
+    def from_int(cls, msg: mavlink.MAVLink_command_int_message) -> Command:
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+        return cls(
+            msg.command,
+            tuple(float(v) for v in p),
+            msg.frame,  # type: ignore[arg-type]
+            (msg.get_srcSystem(), msg.get_srcComponent()),
+        )
+
+    def p(self, i: int) -> float:
+        return self.params[i - 1]
+
+
+class CommandContext(Protocol):
+    """What command handling needs from the endpoint."""
+
+    commander: CommanderApi
+    origin: GeodeticOrigin
+
+    def now_us(self) -> int: ...
+    def position_ned_m(self) -> np.ndarray: ...
+    def yaw_rad(self) -> float: ...
+    def home_alt_m(self) -> float: ...
+    def request_message(self, msg_id: int, param2: float, peer: Hashable) -> CommandResult: ...
+    def set_message_interval(self, msg_id: int, interval_us: float) -> CommandResult: ...
+    def send_message_interval(self, msg_id: int, peer: Hashable) -> CommandResult: ...
+    def set_flock_offset(self, cmd: Command) -> CommandResult: ...
+    def reboot(self, cmd: Command) -> CommandResult: ...
+    def takeoff_default_alt_m(self) -> float: ...
+
+
+def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, str]:
+    """param5..7 as a position in arena NED. Missing components (NaN lat/lon or alt: "keep
+    current", as MAVLink says) come from the vehicle's estimate. COMMAND_LONG altitudes are AMSL
+    (GLOBAL), COMMAND_INT ones follow its frame; local frames give metres directly."""
+    here = ctx.position_ned_m()
+    x, y, z = cmd.p(5), cmd.p(6), cmd.p(7)
+    frame = mavlink.MAV_FRAME_GLOBAL if cmd.frame is None else cmd.frame
+    if frame in (mavlink.MAV_FRAME_LOCAL_NED,):
+        pos = np.array([x, y, z])
+        pos = np.where(np.isfinite(pos), pos, here)
+        return pos, ""
+    relative = frame in (
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    )
+    if frame not in (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT) and not relative:
+        return None, f"frame {frame} not supported"
+    here_lat, here_lon, here_alt = ctx.origin.to_geodetic(here)
+    if cmd.frame is None:
+        lat = x if math.isfinite(x) else here_lat
+        lon = y if math.isfinite(y) else here_lon
+    else:
+        # COMMAND_INT x/y are int32 1e7 deg; 0 and INT32_MAX mean "not given".
+        lat = units.deg_from_deg_e7(int(x)) if x not in (0, units.INT32_MAX) else here_lat
+        lon = units.deg_from_deg_e7(int(y)) if y not in (0, units.INT32_MAX) else here_lon
+    alt = (z + ctx.home_alt_m() if relative else z) if math.isfinite(z) else here_alt
+    try:
+        return ctx.origin.to_ned(lat, lon, alt), ""
+    except ValueError as exc:
+        return None, str(exc)
+
+
+def _mode_from_do_set_mode(cmd: Command) -> FlightMode:
+    main = cmd.p(2)
+    if not math.isfinite(main) or main < 0:
+        raise ValueError(f"custom mode {main} refused")
+    if main >= CUSTOM_MODE_MIN:
+        return FlightMode.from_custom_mode(int(main))
+    sub = cmd.p(3) if math.isfinite(cmd.p(3)) else 0.0
+    return FlightMode.from_main_sub(int(main), int(sub))
+
+
+def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
+    """Carry out one command; the result for its COMMAND_ACK."""
+    c, t, com = cmd.command, ctx.now_us(), ctx.commander
+    if c == mavlink.MAV_CMD_REQUEST_MESSAGE:
+        return ctx.request_message(int(cmd.p(1)), cmd.p(2), peer)
+    if c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+        return ctx.request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0.0, peer)
+    if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+        return ctx.set_message_interval(int(cmd.p(1)), cmd.p(2))
+    if c == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
+        return ctx.send_message_interval(int(cmd.p(1)), peer)
+    if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+        force = int(cmd.p(2)) == FORCE_MAGIC
+        if cmd.p(1) == 1.0:
+            return com.arm(t, force)
+        if cmd.p(1) == 0.0:
+            return com.disarm(t, force)
+        return denied(f"arm param1 {cmd.p(1):g} is neither 0 nor 1")
+    if c == mavlink.MAV_CMD_DO_SET_MODE:
+        if not int(cmd.p(1)) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return denied("only custom modes can be set")
+        try:
+            mode = _mode_from_do_set_mode(cmd)
+        except ValueError as exc:
+            return denied(str(exc))
+        return com.set_mode(t, mode)
+    if c == mavlink.MAV_CMD_DO_SET_STANDARD_MODE:
+        std = mode_info.STANDARD_MODES.get(int(cmd.p(1)))
+        if std is None:
+            return denied(f"standard mode {cmd.p(1):g} not available")
+        return com.set_mode(t, std)
+    if c == mavlink.MAV_CMD_NAV_TAKEOFF:
+        alt = cmd.p(7)
+        if cmd.frame not in (
+            None,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        ) and math.isfinite(alt):
+            alt -= ctx.home_alt_m()  # an absolute altitude from COMMAND_INT GLOBAL frames
+        if not math.isfinite(alt):
+            alt = ctx.takeoff_default_alt_m()
+        if not math.isfinite(alt) or not 0.0 < alt <= 100.0:
+            return denied(f"takeoff altitude {alt:g} m refused")
+        return com.takeoff(t, alt)
+    if c == mavlink.MAV_CMD_NAV_LAND:
+        return com.land(t)
+    if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        return com.return_to_launch(t)
+    if c == mavlink.MAV_CMD_MISSION_START:
+        first = cmd.p(1)
+        return com.mission_start(t, int(first) if math.isfinite(first) and first >= 0 else 0)
+    if c == mavlink.MAV_CMD_DO_REPOSITION:
+        pos, why = location_ned(ctx, cmd)
+        if pos is None:
+            return denied(why)
+        yaw = cmd.p(4)
+        return com.reposition(t, pos, math.radians(yaw) if math.isfinite(yaw) else None)
+    if c == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+        speed = cmd.p(2)
+        if speed in (-1.0, -2.0):
+            return ACCEPTED  # "no change" / "default": nothing to do
+        if not math.isfinite(speed) or not 0.0 < speed <= 20.0:
+            return denied(f"speed {speed:g} m/s refused")
+        return com.change_speed(t, speed)
+    if c == mavlink.MAV_CMD_CONDITION_YAW:
+        angle, direction, relative = cmd.p(1), cmd.p(3), cmd.p(4) != 0.0
+        if not math.isfinite(angle):
+            return denied("yaw angle not finite")
+        yaw = math.radians(angle)
+        if relative and direction == -1.0:
+            yaw = -yaw
+        return com.condition_yaw(t, yaw, relative)
+    if c == mavlink.MAV_CMD_DO_SET_HOME:
+        if cmd.p(1) == 1.0:
+            return com.set_home(t, None)
+        pos, why = location_ned(ctx, cmd)
+        return denied(why) if pos is None else com.set_home(t, pos)
+    if c == mavlink.MAV_CMD_DO_PAUSE_CONTINUE:
+        if cmd.p(1) not in (0.0, 1.0):
+            return denied("pause/continue param1 must be 0 or 1")
+        return com.pause_continue(t, cmd.p(1) == 0.0)
+    if c == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
+        seq = cmd.p(1)
+        if not math.isfinite(seq) or seq < 0:
+            return denied(f"mission item {seq:g} refused")
+        return com.set_mission_current(t, int(seq))
+    if c == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
+        if cmd.p(1) < 0.5:
+            return denied("flight termination cannot be undone")
+        return com.terminate(t)
+    if c == mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
+        return ctx.reboot(cmd)
+    if c == mavlink.MAV_CMD_US_FLOCK_OFFSET:
+        return ctx.set_flock_offset(cmd)
+    return UNSUPPORTED
+
+
+def failed(text: str) -> CommandResult:
+    return CommandResult(RESULT_FAILED, text)

@@ -1,0 +1,95 @@
+"""External navigation input: ATT_POS_MOCAP, VISION_POSITION_ESTIMATE, ODOMETRY -> pose fixes.
+
+Poses arrive between HAL frames (in SITL the relay sends them just before the frame of their
+time), so they are parsed at once but given to the estimator inside the next `Vehicle.step`, after
+its prediction, with their own timestamps when those are plausible on the vehicle clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dialect import mavlink
+
+MOCAP_RELAY_SYSID = 251  # the tracking relay's system id (ARCHITECTURE / MAVLINK_CONTRACT)
+
+# ODOMETRY frames we take as the arena's NED frame. 14 (MOCAP_NED) and 16 (VISION_NED) are
+# "reserved" in today's common.xml but MAVSDK's Mocap plugin still sends 14.
+FRAME_MOCAP_NED = 14
+FRAME_VISION_NED = 16
+ODOMETRY_FRAMES = (
+    mavlink.MAV_FRAME_LOCAL_NED,
+    FRAME_MOCAP_NED,
+    FRAME_VISION_NED,
+    mavlink.MAV_FRAME_LOCAL_FRD,
+)
+MAX_POSITION_M = 1000.0
+# A stamp older than this (or in the future) is not in our timebase (e.g. a tool's Unix time).
+MAX_STAMP_AGE_US = 500_000
+
+
+class MocapError(ValueError):
+    """A pose message refused (non-finite, unnormalisable, wrong frame)."""
+
+
+@dataclass(frozen=True, slots=True)
+class PoseFix:
+    """One external pose. stamp_us: the sender's time_usec (0 = none), arrival_us: the vehicle
+    clock when it arrived. pos_ned_m shape (3,); q_ned_frd shape (4,), unit, scalar first."""
+
+    stamp_us: int
+    arrival_us: int
+    pos_ned_m: np.ndarray
+    q_ned_frd: np.ndarray
+
+    def fusion_time_us(self, frame_t_us: int) -> int:
+        """When to fuse it, given the HAL frame time it is fused at."""
+        if frame_t_us - MAX_STAMP_AGE_US <= self.stamp_us <= frame_t_us:
+            return self.stamp_us
+        return min(max(self.arrival_us, 0), frame_t_us)
+
+
+def quaternion_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """ZYX Euler angles -> q_ned_frd [w, x, y, z]."""
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def _fix(stamp_us: int, arrival_us: int, pos, q) -> PoseFix:
+    p = np.array(pos, dtype=float)
+    quat = np.array(q, dtype=float)
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(quat))):
+        raise MocapError("pose is not finite")
+    if np.any(np.abs(p) > MAX_POSITION_M):
+        raise MocapError(f"pose position {p} m is outside any arena")
+    norm = float(np.linalg.norm(quat))
+    if not 0.5 < norm < 1.5:
+        raise MocapError(f"pose quaternion norm {norm:.3f} is not a rotation")
+    return PoseFix(int(stamp_us), int(arrival_us), p, quat / norm)
+
+
+def pose_from_message(msg: mavlink.MAVLink_message, arrival_us: int) -> PoseFix:
+    """ATT_POS_MOCAP, VISION_POSITION_ESTIMATE or ODOMETRY -> PoseFix (MocapError if refused)."""
+    kind = msg.get_type()
+    if kind == "ATT_POS_MOCAP":
+        return _fix(msg.time_usec, arrival_us, (msg.x, msg.y, msg.z), msg.q)
+    if kind == "VISION_POSITION_ESTIMATE":
+        q = quaternion_from_euler(msg.roll, msg.pitch, msg.yaw)
+        return _fix(msg.usec, arrival_us, (msg.x, msg.y, msg.z), q)
+    if kind == "ODOMETRY":
+        if msg.frame_id not in ODOMETRY_FRAMES:
+            raise MocapError(f"ODOMETRY frame {msg.frame_id} is not an arena frame")
+        return _fix(msg.time_usec, arrival_us, (msg.x, msg.y, msg.z), msg.q)
+    raise MocapError(f"{kind} is not a pose message")

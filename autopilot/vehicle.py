@@ -1,0 +1,306 @@
+"""The vehicle step API: one helicopter's autopilot as a pure object, no sockets, no clock.
+
+    vehicle = Vehicle(VehicleConfig(sysid=1))
+    vehicle.receive_mavlink(datagram, peer)       # any time, from any peer
+    act = vehicle.step(sensor_frame)              # the vehicle clock is sensor_frame.t_us
+    for peer, data in vehicle.take_outgoing():    # peer None: every unsigned link
+        ...
+
+Used in-process by the SITL world for batch runs and by autopilot/runtime.py, the process shell.
+step(): estimator predict (+ mag / sonar / mocap updates) -> commander.step -> controller ->
+actuators, then the telemetry due at this t_us. Telemetry rates and every timeout run on the
+vehicle clock, so SITL runs behave the same at any speed-up.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Hashable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from autopilot.commander_api import CommanderApi, Event
+from autopilot.hal.frames import ActuatorFrame, SensorFrame
+from autopilot.mavlink.endpoint import MavlinkEndpoint
+from autopilot.mavlink.flock_input import FlockOffset
+from autopilot.mavlink.geo import GeodeticOrigin
+from autopilot.mavlink.neighbors import NeighborTable
+from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, TelemetryView
+from autopilot.nav_state import NavState
+from autopilot.params import ParamRegistry, ParamSpec
+from autopilot.setpoint import Setpoint
+
+# A ground-truthed default: the ETH Zurich Flying Machine Arena's neighbourhood (any fixed origin
+# works; missions in lat/lon only need the GCS and the vehicle to agree on it).
+DEFAULT_ORIGIN = GeodeticOrigin(47.3769, 8.5417, 408.0)
+# A sensor that has not delivered for this long is reported absent / unhealthy.
+SENSOR_TIMEOUT_US = 500_000
+MAG_TIMEOUT_US = 1_000_000
+
+
+class Estimator(Protocol):
+    aligned: bool
+
+    def predict(
+        self, t_us: int, gyro_frd_radps: np.ndarray, accel_frd_mps2: np.ndarray
+    ) -> None: ...
+    def update_mag(self, t_us: int, mag_frd_gauss: np.ndarray) -> bool: ...
+    def update_sonar(self, t_us: int, range_m: float) -> bool: ...
+    def update_mocap(self, t_us: int, pos_ned_m: np.ndarray, q_ned_frd: np.ndarray) -> bool: ...
+    def nav_state(self) -> NavState: ...
+
+
+class Controller(Protocol):
+    def reset(self) -> None: ...
+    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame: ...
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleCore:
+    """The pure core a vehicle is built of: parameter declarations and factories taking the
+    registry. `default_core()` gives the flight code; tests may pass doubles."""
+
+    param_groups: tuple[Iterable[ParamSpec], ...]
+    make_estimator: Callable[[ParamRegistry], Estimator]
+    make_controller: Callable[[ParamRegistry], Controller]
+    make_commander: Callable[[ParamRegistry], CommanderApi]
+
+
+def default_core() -> VehicleCore:
+    """The flight estimator, controller and commander."""
+    from autopilot.commander import COMMANDER_PARAMS, Commander
+    from autopilot.control import CONTROL_PARAMS, CascadedPid
+    from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
+
+    return VehicleCore(
+        param_groups=(
+            *_groups(ESTIMATION_PARAMS),
+            *_groups(CONTROL_PARAMS),
+            *_groups(COMMANDER_PARAMS),
+        ),
+        make_estimator=NavigationFilter,
+        make_controller=CascadedPid,
+        make_commander=Commander,
+    )
+
+
+def _groups(declared: object) -> tuple[Iterable[ParamSpec], ...]:
+    """A module's PARAMS as a tuple of groups, whether it declared one group or several."""
+    items = tuple(declared)  # type: ignore[arg-type]
+    if items and isinstance(items[0], ParamSpec):
+        return (items,)  # type: ignore[return-value]
+    return items  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleConfig:
+    """sysid: MAVLink system id 1..250. origin: the arena NED origin on WGS84. params_path: a
+    parameter file loaded at start (if it exists) and rewritten on every accepted change.
+    log_dir: where the flight log goes (None: no log). compid: the autopilot's component."""
+
+    sysid: int
+    origin: GeodeticOrigin = DEFAULT_ORIGIN
+    params_path: Path | None = None
+    log_dir: Path | None = None
+    compid: int = 1
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.sysid <= 250:
+            raise ValueError(f"sysid {self.sysid} outside 1..250")
+
+
+@dataclass(slots=True)
+class _SensorTimes:
+    frame_us: int | None = None
+    mag_us: int | None = None
+    sonar_us: int | None = None
+    mocap_rx_us: int | None = None
+    imu_ok: bool = False
+    imu_faults: int = 0
+    extra: dict[str, int] = field(default_factory=dict)
+
+
+class Vehicle:
+    """One helicopter's autopilot (see the module docstring)."""
+
+    def __init__(self, config: VehicleConfig, core: VehicleCore | None = None) -> None:
+        core = core or default_core()
+        self.config = config
+        self.params = ParamRegistry((*core.param_groups, TELEMETRY_PARAMS))
+        if config.params_path is not None and config.params_path.exists():
+            self.params.load(config.params_path)
+        self.estimator = core.make_estimator(self.params)
+        self.controller = core.make_controller(self.params)
+        self.commander = core.make_commander(self.params)
+        self.endpoint = MavlinkEndpoint(
+            config.sysid,
+            self.params,
+            self.commander,
+            config.origin,
+            compid=config.compid,
+            on_params_changed=self._params_changed,
+        )
+        self._times = _SensorTimes()
+        self._last_act = ActuatorFrame(0)
+        self._was_armed = False
+        self.flight_log = _open_flight_log(config)
+        self.events: list[Event] = []  # every commander event, for batch runs to inspect
+
+    # ---------------------------------------------------------------- MAVLink side
+    def receive_mavlink(self, data: bytes, peer: Hashable, trusted: bool = False) -> None:
+        """One datagram (or serial read) from peer. trusted: the link may set signing keys."""
+        self.endpoint.receive(data, peer, trusted=trusted)
+
+    def take_outgoing(self) -> list[tuple[Hashable | None, bytes]]:
+        """Bytes to send since the last call: (peer, data), peer None = every unsigned link."""
+        return self.endpoint.take_outgoing()
+
+    def signed_peers(self) -> frozenset[Hashable]:
+        """Peers whose link is signed: they get their own copies, never the None ones."""
+        return self.endpoint.signed_peers()
+
+    @property
+    def neighbors(self) -> NeighborTable:
+        return self.endpoint.neighbors
+
+    @property
+    def flock_offset(self) -> FlockOffset | None:
+        return self.endpoint.flock_offset
+
+    @property
+    def reboot_requested(self) -> int:
+        """PREFLIGHT_REBOOT_SHUTDOWN accepted: 1 reboot, 2 shutdown (the shell acts on it)."""
+        return self.endpoint.reboot_requested
+
+    def _params_changed(self, _name: str, _value: float) -> None:
+        if self.config.params_path is not None:
+            self.params.save(self.config.params_path)
+        if self.flight_log is not None and hasattr(self.flight_log, "write_params"):
+            self.flight_log.write_params(
+                self.endpoint.now_us(), dict((n, self.params[n]) for n in self.params)
+            )
+
+    # ---------------------------------------------------------------- the loop
+    def step(self, frame: SensorFrame) -> ActuatorFrame:
+        """Advance the autopilot to frame.t_us; the actuator answer for this frame.
+
+        Raises ValueError (and changes nothing) when the frame is not after the previous one."""
+        t = int(frame.t_us)
+        times = self._times
+        if times.frame_us is not None and t <= times.frame_us:
+            raise ValueError(
+                f"HAL frame at {t} us is not after the previous one at {times.frame_us} us"
+            )
+        dt_s = 0.0 if times.frame_us is None else (t - times.frame_us) * 1e-6
+        times.frame_us = t
+        self._estimate(frame, t)
+        nav = self.estimator.nav_state()
+        setpoint = self.commander.step(nav, frame.battery_voltage_v)
+        status = self.commander.status()
+        armed = status.armed and not status.terminated
+        if armed and dt_s > 0.0:
+            if not self._was_armed:
+                self.controller.reset()
+            act = self.controller.update(setpoint, nav, dt_s)
+            act = dataclasses.replace(act, t_us=t, armed=True).clipped()
+        else:
+            act = ActuatorFrame(t)  # motors stopped, servos centred
+        self._was_armed = armed
+        self._last_act = act
+        events = self.commander.take_events()
+        reached = self.commander.take_reached()
+        self.events.extend(events)
+        view = TelemetryView(
+            t_us=t,
+            nav=nav,
+            status=status,
+            frame=frame,
+            actuators=act,
+            sensors=self._sensor_health(t, nav, frame),
+            origin=self.endpoint.origin,
+            params=self.params,
+            estimator_aligned=bool(self.estimator.aligned),
+        )
+        self.endpoint.publish(view, events, reached)
+        if self.flight_log is not None:
+            _log_step(self.flight_log, frame, nav, setpoint, act, events)
+        return act
+
+    def _estimate(self, frame: SensorFrame, t: int) -> None:
+        times, est = self._times, self.estimator
+        try:
+            est.predict(t, frame.gyro_frd_radps, frame.accel_frd_mps2)
+            times.imu_ok = True
+        except ValueError:
+            # A non-finite IMU sample: skip it (the estimator keeps its last state) and report
+            # the IMU unhealthy rather than stopping the loop.
+            times.imu_ok = False
+            times.imu_faults += 1
+        if frame.mag_frd_gauss is not None and np.all(np.isfinite(frame.mag_frd_gauss)):
+            times.mag_us = t
+            est.update_mag(t, frame.mag_frd_gauss)
+        if frame.sonar_range_m is not None and math.isfinite(frame.sonar_range_m):
+            times.sonar_us = t
+            est.update_sonar(t, frame.sonar_range_m)
+        for fix in self.endpoint.take_pose_fixes():
+            times.mocap_rx_us = t
+            est.update_mocap(fix.fusion_time_us(t), fix.pos_ned_m, fix.q_ned_frd)
+
+    def _sensor_health(self, t: int, nav: NavState, frame: SensorFrame) -> SensorHealth:
+        times = self._times
+
+        def recent(t_seen: int | None, timeout_us: int) -> bool:
+            return t_seen is not None and t - t_seen <= timeout_us
+
+        mag = recent(times.mag_us, MAG_TIMEOUT_US)
+        sonar = recent(times.sonar_us, SENSOR_TIMEOUT_US)
+        mocap = times.mocap_rx_us is not None
+        h = nav.health
+        return SensorHealth(
+            imu_ok=times.imu_ok,
+            mag_present=mag,
+            mag_ok=mag and h.mag_ratio <= 1.0,
+            sonar_present=times.sonar_us is not None,
+            sonar_ok=sonar and h.sonar_ratio <= 1.0,
+            mocap_present=mocap,
+            mocap_ok=mocap and h.mocap_age_s <= SENSOR_TIMEOUT_US * 1e-6 and h.mocap_ratio <= 1.0,
+            battery_present=math.isfinite(frame.battery_voltage_v),
+        )
+
+
+def _open_flight_log(config: VehicleConfig) -> object | None:
+    if config.log_dir is None:
+        return None
+    try:
+        from autopilot.flightlog import FlightLogWriter  # type: ignore[attr-defined]
+    except ImportError as exc:
+        raise RuntimeError(f"log_dir given but the flight log is not available: {exc}") from None
+    config.log_dir.mkdir(parents=True, exist_ok=True)
+    return FlightLogWriter(config.log_dir / f"vehicle{config.sysid}.uslog")
+
+
+def _log_step(
+    log: object,
+    frame: SensorFrame,
+    nav: NavState,
+    setpoint: Setpoint,
+    act: ActuatorFrame,
+    events: list[Event],
+) -> None:
+    # The writer's API is written elsewhere; each record goes out only if it has the method.
+    for method, args in (
+        ("write_sensors", (frame,)),
+        ("write_nav", (nav,)),
+        ("write_setpoint", (frame.t_us, setpoint)),
+        ("write_actuators", (act,)),
+    ):
+        fn = getattr(log, method, None)
+        if fn is not None:
+            fn(*args)
+    fn = getattr(log, "write_events", None)
+    if fn is not None and events:
+        fn(events)

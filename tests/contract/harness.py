@@ -1,0 +1,159 @@
+"""An in-process vehicle and a MAVLink ground station for the contract tests.
+
+The vehicle rests on the arena floor: noisy IMU (seeded), magnetometer, sonar, and a mocap pose
+from the tracking relay (sysid 251) before each HAL frame, as the SITL world sends them. Until
+autopilot.control lands, a small controller double stands in for CascadedPid: the contract tests
+judge the MAVLink side, not the control law.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from pathlib import Path
+
+import numpy as np
+
+import dialect
+from autopilot.hal.frames import ActuatorFrame, SensorFrame
+from autopilot.mavlink.geo import GeodeticOrigin
+from autopilot.nav_state import NavState
+from autopilot.setpoint import Setpoint
+from autopilot.vehicle import Vehicle, VehicleConfig, VehicleCore
+from dialect import mavlink
+
+FRAME_US = 2_500  # 400 Hz HAL
+ORIGIN = GeodeticOrigin(47.3977, 8.5456, 488.0)
+GRAVITY_MPS2 = 9.80665
+MAG_NED_GAUSS = np.array([0.21, 0.014, 0.43])  # Zurich-like field
+REST_POS_NED_M = np.array([0.5, -0.25, -0.06])  # skids on the floor, CG 6 cm up
+RELAY_SYSID = 251
+
+
+class HoverController:
+    """Controller double: collective from the setpoint's thrust (or 0.6 when flying), servos
+    centred. It has CascadedPid's interface and nothing of its law."""
+
+    def __init__(self, _params: object) -> None:
+        self.resets = 0
+        self.updates = 0
+
+    def reset(self) -> None:
+        self.resets += 1
+
+    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
+        self.updates += 1
+        u = 0.0 if setpoint.idle else 0.6
+        return ActuatorFrame(nav.t_us, u, u, 0.0, 0.0, True)
+
+
+def test_core() -> VehicleCore:
+    """The flight estimator and commander; the flight controller when it exists."""
+    from autopilot.commander import COMMANDER_PARAMS, Commander
+    from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
+
+    try:
+        from autopilot.control import CONTROL_PARAMS, CascadedPid
+
+        controller, control_params = CascadedPid, tuple(CONTROL_PARAMS)
+    except ImportError:
+        controller, control_params = HoverController, ()
+    groups = [*ESTIMATION_PARAMS, *COMMANDER_PARAMS]
+    if control_params:
+        groups += (
+            list(control_params) if not hasattr(control_params[0], "name") else [control_params]
+        )
+    return VehicleCore(tuple(groups), NavigationFilter, controller, Commander)
+
+
+class Gcs:
+    """A ground station: packs with its own identity, parses what the vehicle sends to it."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        sysid: int = 245,
+        compid: int = 190,
+        peer: Hashable = ("127.0.0.1", 14540),
+    ) -> None:
+        self.vehicle = vehicle
+        self.mav = dialect.codec(sysid, compid)
+        self.rx = dialect.codec(sysid, compid)
+        self.peer = peer
+        self.inbox: list[mavlink.MAVLink_message] = []
+
+    def send(self, msg: mavlink.MAVLink_message, trusted: bool = False) -> None:
+        self.vehicle.receive_mavlink(msg.pack(self.mav), self.peer, trusted)
+
+    def send_raw(self, data: bytes) -> None:
+        self.vehicle.receive_mavlink(data, self.peer)
+
+    def collect(self) -> list[mavlink.MAVLink_message]:
+        """Parse what the vehicle queued for us (ours and broadcast) into the inbox."""
+        signed = self.vehicle.signed_peers()
+        for peer, data in self.vehicle.take_outgoing():
+            if peer == self.peer or (peer is None and self.peer not in signed):
+                self.inbox.extend(self.rx.parse_buffer(data) or [])
+        return self.inbox
+
+    def take(self, kind: str | None = None) -> list[mavlink.MAVLink_message]:
+        self.collect()
+        if kind is None:
+            out, self.inbox = self.inbox, []
+            return out
+        out = [m for m in self.inbox if m.get_type() == kind]
+        self.inbox = [m for m in self.inbox if m.get_type() != kind]
+        return out
+
+    def command_long(self, command: int, *params: float, target=(1, 1)) -> None:
+        p = [*params, *([0.0] * (7 - len(params)))]
+        self.send(self.mav.command_long_encode(target[0], target[1], command, 0, *p))
+
+    def ack(self, command: int) -> mavlink.MAVLink_message:
+        acks = [m for m in self.take("COMMAND_ACK") if m.command == command]
+        assert len(acks) == 1, f"expected one COMMAND_ACK for {command}, got {acks}"
+        return acks[0]
+
+
+class RestingWorld:
+    """Synthetic sensor frames of a vehicle resting on the floor, plus the relay's mocap."""
+
+    def __init__(self, vehicle: Vehicle, seed: int = 7, mocap: bool = True) -> None:
+        self.vehicle = vehicle
+        self.rng = np.random.default_rng(seed)
+        self.t_us = 0
+        self.frame = 0
+        self.mocap = mocap
+        self.relay = dialect.codec(RELAY_SYSID, 1)
+        self.acts: list[ActuatorFrame] = []
+
+    def sensor_frame(self) -> SensorFrame:
+        rng = self.rng
+        return SensorFrame(
+            t_us=self.t_us,
+            frame=self.frame,
+            gyro_frd_radps=rng.normal(0.0, 0.002, 3),
+            accel_frd_mps2=np.array([0.0, 0.0, -GRAVITY_MPS2]) + rng.normal(0.0, 0.02, 3),
+            mag_frd_gauss=MAG_NED_GAUSS + rng.normal(0.0, 0.002, 3)
+            if self.frame % 4 == 0
+            else None,
+            sonar_range_m=0.06 + rng.normal(0.0, 0.005) if self.frame % 40 == 0 else None,
+            rotor_speed_radps=(0.0, 0.0),
+            battery_voltage_v=11.8,
+            battery_current_a=0.4,
+        )
+
+    def run_s(self, seconds: float) -> None:
+        for _ in range(round(seconds * 1e6 / FRAME_US)):
+            self.t_us += FRAME_US
+            self.frame += 1
+            if self.mocap and self.frame % 4 == 0:  # 100 Hz mocap, sent before the HAL frame
+                pos = REST_POS_NED_M + self.rng.normal(0.0, 0.001, 3)
+                msg = self.relay.att_pos_mocap_encode(self.t_us, [1.0, 0.0, 0.0, 0.0], *pos)
+                self.vehicle.receive_mavlink(msg.pack(self.relay), ("127.0.0.1", 14600))
+            self.acts.append(self.vehicle.step(self.sensor_frame()))
+
+
+def make_vehicle(params_path: Path | None = None, sysid: int = 1) -> Vehicle:
+    return Vehicle(
+        VehicleConfig(sysid=sysid, origin=ORIGIN, params_path=params_path), core=test_core()
+    )
