@@ -40,22 +40,28 @@ def fit_white_and_random_walk(
 ) -> tuple[float, float]:
     """(noise density N, random-walk coefficient K) fitting AVAR = N^2/tau + K^2 tau/3.
 
-    The Allan variance's uncertainty is proportional to its true value, so each point is weighted
-    by 1/model(tau); weighting by the noisy measured value instead would favour the points that
-    happen to read low and bias K down (by about 5 % on hour-long recordings). The weights are
-    refined by iterating from an unweighted-in-log start."""
+    Weighted least squares with each point's expected standard error as its scale: an Allan
+    variance estimated at tau from a record of length T has about T / tau degrees of freedom, so
+    its standard error is about model(tau) * sqrt(tau / T). Weighting by the measured value
+    instead would favour the points that happen to read low and bias K down; not down-weighting
+    long taus lets their few degrees of freedom dominate K. The model in the weights is refined by
+    iterating."""
     tau = np.asarray(tau_s, dtype=float)
     y = np.asarray(avar, dtype=float)
     if tau.shape != y.shape or tau.ndim != 1 or tau.size < 2 or np.any(y <= 0.0):
         raise ValueError("tau_s and avar must be 1-D, the same length (>= 2), avar > 0")
+    if np.any(tau <= 0.0):
+        raise ValueError("tau_s must be > 0")
     basis = np.column_stack([1.0 / tau, tau / 3.0])
-    weight = 1.0 / y
+    model = y
     coef = np.zeros(2)
     for _ in range(iterations):
+        weight = 1.0 / (model * np.sqrt(tau))
         coef, *_ = np.linalg.lstsq(basis * weight[:, None], y * weight, rcond=None)
         coef = np.maximum(coef, 0.0)
-        model = basis @ coef
-        if np.all(model > 0.0):
-            weight = 1.0 / model
+        refined = basis @ coef
+        if not np.all(refined > 0.0):
+            break
+        model = refined
     n2, k2 = coef
     return float(np.sqrt(n2)), float(np.sqrt(k2))
