@@ -141,7 +141,7 @@ class Pilot:
         )
 
     # ---- steps ----------------------------------------------------------------------------
-    def _check(self, what: str, results: dict[int, VehicleResult]) -> None:
+    def check(self, what: str, results: dict[int, VehicleResult]) -> None:
         for r in results.values():
             self.record.log.append(f"{what}: {r.line()}")
         bad = [r for r in results.values() if not r.ok]
@@ -176,16 +176,16 @@ class Pilot:
             pending = [i for i, r in results.items() if not r.ok]
             for i in pending:
                 if self.sim_s(i) - start[i] > timeout:
-                    self._check("arm", {i: results[i]})
+                    self.check("arm", {i: results[i]})
             if pending:
                 self.sleep_sim(1.0)
 
     def _do_disarm(self, step: dict[str, Any]) -> None:
-        self._check("disarm", self.fleet.disarm(self.vehicles, force=bool(step.get("force"))))
+        self.check("disarm", self.fleet.disarm(self.vehicles, force=bool(step.get("force"))))
 
     def _do_takeoff(self, step: dict[str, Any]) -> None:
         alt = float(step["alt_m"])
-        self._check("takeoff", self.fleet.takeoff(self.vehicles, alt))
+        self.check("takeoff", self.fleet.takeoff(self.vehicles, alt))
         tol = float(step.get("tolerance_m", 0.1))
         self.wait_sim(
             lambda st: (
@@ -201,7 +201,7 @@ class Pilot:
         self.sleep_sim(float(step["sim_s"]))
 
     def _do_mode(self, step: dict[str, Any]) -> None:
-        self._check(f"mode {step['name']}", self.fleet.set_mode(self.vehicles, step["name"]))
+        self.check(f"mode {step['name']}", self.fleet.set_mode(self.vehicles, step["name"]))
 
     def _do_goto(self, step: dict[str, Any]) -> None:
         target = tuple(float(v) for v in step["ned_m"])
@@ -211,7 +211,7 @@ class Pilot:
                 "goto (refusal expected): " + "; ".join(r.line() for r in results.values())
             )
             return
-        self._check("goto", results)
+        self.check("goto", results)
         tol = float(step.get("tolerance_m", 0.3))
         self.wait_sim(
             lambda st: st.pos_ned_m is not None and math.dist(st.pos_ned_m, target) < tol,
@@ -233,8 +233,8 @@ class Pilot:
         ]
         for i in self.vehicles:
             self.record.waypoints[i] = [(p[0], p[1], p[2]) for p in points]
-        self._check("mission upload", self.fleet.mission_upload(self.vehicles, items))
-        self._check("mission start", self.fleet.mission_start(self.vehicles))
+        self.check("mission upload", self.fleet.mission_upload(self.vehicles, items))
+        self.check("mission start", self.fleet.mission_start(self.vehicles))
         last = len(items) - 1
         self.wait_sim(
             lambda st: st.mission_reached_seq == last,
@@ -252,7 +252,7 @@ class Pilot:
                 raise PilotError(f"velocity stream not started for {self.vehicles}: {started}")
             if step.get("offboard", True) and not self.record.velocity_cmds[self.vehicles[0]]:
                 self.sleep_sim(0.3)  # setpoints must be streaming before offboard engages
-                self._check("mode OFFBOARD", self.fleet.set_mode(self.vehicles, "OFFBOARD"))
+                self.check("mode OFFBOARD", self.fleet.set_mode(self.vehicles, "OFFBOARD"))
             self.sleep_sim(dur)
             for i in self.vehicles:
                 self.record.velocity_cmds[i].append((t0[i], self.sim_s(i), (vn, ve, vd), frame))
@@ -261,14 +261,14 @@ class Pilot:
         self.fleet.stop_streams(self.vehicles, "velocity")
 
     def _do_land(self, step: dict[str, Any]) -> None:
-        self._check("land", self.fleet.land(self.vehicles))
+        self.check("land", self.fleet.land(self.vehicles))
         if step.get("wait", True):
             self.wait_sim(
                 lambda st: not st.armed, float(step.get("timeout_s", 60.0)), "landed and disarmed"
             )
 
     def _do_return(self, step: dict[str, Any]) -> None:
-        self._check("return", self.fleet.return_to_launch(self.vehicles))
+        self.check("return", self.fleet.return_to_launch(self.vehicles))
         if step.get("wait", True):
             self.wait_sim(
                 lambda st: not st.armed,
@@ -277,7 +277,7 @@ class Pilot:
             )
 
     def _do_terminate(self, step: dict[str, Any]) -> None:
-        self._check(
+        self.check(
             "terminate",
             self.fleet.command_long(self.vehicles, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, (1.0,)),
         )
