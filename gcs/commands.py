@@ -143,6 +143,7 @@ class GcsSession:
             lambda st: st.msg_counts.get("POSITION_TARGET_LOCAL_NED", 0) > before.get(st.sysid, 0),
             self.fleet.timeout_s * (self.fleet.retries + 1),
             "setpoint echo",
+            "ECHOED",
         )
         status |= self.report(echo, "velocity")
         duration = (

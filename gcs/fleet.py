@@ -299,6 +299,7 @@ class Fleet:
         predicate: Callable[[VehicleState], bool],
         timeout_s: float,
         description: str = "condition",
+        reached_status: str = "REACHED",
     ) -> dict[int, VehicleResult]:
         """Wait until predicate(state) holds for each targeted vehicle (each result on its own)."""
         ids = self.resolve_targets(target)
@@ -311,7 +312,9 @@ class Fleet:
                 snapshot = {s: self._states.get(s) for s in pending}
             for sysid, st in snapshot.items():
                 if st is not None and predicate(st):
-                    done[sysid] = VehicleResult(sysid, True, "REACHED", 1, now - start, description)
+                    done[sysid] = VehicleResult(
+                        sysid, True, reached_status, 1, now - start, description
+                    )
                     pending.discard(sysid)
             if not pending or now - start >= timeout_s:
                 break
@@ -527,7 +530,7 @@ class Fleet:
         yaw = math.nan if yaw_rad is None else float(yaw_rad)
 
         def one(sysid: int) -> VehicleResult:
-            origin = self.state(sysid).origin
+            origin = self.request_origin(sysid)
             if origin is not None:
                 lat, lon, alt = origin.geodetic_from_ned(north, east, down)
 
@@ -558,6 +561,24 @@ class Fleet:
             return self._position_target(sysid, (north, east, down), yaw, **kw)
 
         return self.for_each(target, one)
+
+    def request_origin(self, sysid: int, timeout_s: float | None = None) -> Any:
+        """The vehicle's GeodeticOrigin, asked for with REQUEST_MESSAGE(GPS_GLOBAL_ORIGIN) when
+        not yet heard; None when the vehicle has none (or does not answer)."""
+        origin = self.state(sysid).origin
+        if origin is not None:
+            return origin
+        timeout_s = self.timeout_s if timeout_s is None else timeout_s
+        ask = self.command_long(
+            sysid,
+            mavlink.MAV_CMD_REQUEST_MESSAGE,
+            (mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,),
+            timeout_s=timeout_s,
+            retries=1,
+        )[sysid]
+        if ask.ok:
+            self.wait_until(sysid, lambda st: st.origin is not None, timeout_s)
+        return self.state(sysid).origin
 
     def _position_target(
         self,

@@ -47,17 +47,26 @@ class PeerScript:
 
 
 def telemetry_messages(
-    mav: Any, t_s: float, sysid: int, armed: bool, custom_mode: int
+    mav: Any,
+    t_s: float,
+    sysid: int,
+    tick: int,
+    target_ned_m: tuple[float, float, float] | None = None,
 ) -> list[Any]:
-    """A realistic per-tick telemetry set (not packed) for a vehicle circling at 1.5 m height.
-    t_s: vehicle time since boot, seconds."""
+    """A realistic telemetry set (not packed) for one tick of a vehicle circling 1.5 m up.
+
+    t_s: vehicle time since boot, seconds. tick: the tick counter; the fast set (attitude,
+    position, setpoint echo, outputs) goes every tick, the slow set (SYS_STATUS,
+    GLOBAL_POSITION_INT, EXTENDED_SYS_STATE, ESTIMATOR_STATUS, ODOMETRY) every 10th, as a
+    vehicle's stream rates differ."""
     boot_ms = int(t_s * 1000)
     phase = 0.5 * t_s + sysid
     north, east, down = 3.0 * math.cos(phase), 3.0 * math.sin(phase), -1.5
     vn, ve = -1.5 * math.sin(phase), 1.5 * math.cos(phase)
     yaw = math.atan2(ve, vn)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return [
+    tn, te, td = target_ned_m if target_ned_m is not None else (north, east, down)
+    msgs = [
         mav.attitude_encode(boot_ms, 0.02, -0.01, yaw, 0.0, 0.0, 0.5),
         mav.attitude_quaternion_encode(boot_ms, cy, 0.0, 0.0, sy, 0.0, 0.0, 0.5, [0, 0, 0, 0]),
         mav.local_position_ned_encode(boot_ms, north, east, down, vn, ve, 0.0),
@@ -65,9 +74,9 @@ def telemetry_messages(
             boot_ms,
             mavlink.MAV_FRAME_LOCAL_NED,
             0b110111111000,
-            north,
-            east,
-            down,
+            tn,
+            te,
+            td,
             0,
             0,
             0,
@@ -79,6 +88,40 @@ def telemetry_messages(
         ),
         mav.servo_output_raw_encode(boot_ms * 1000, 0, 1600, 1620, 1500, 1500, 0, 0, 0, 0),
     ]
+    if tick % 10 == 0:
+        lat = 473977420 + int(north / 0.0111)  # ~1.11 cm per 1e-7 deg of latitude
+        lon = 85455940 + int(east / 0.0075)
+        sensors = 0x3FFFFFFF
+        cov = [math.nan] * 21
+        cov[0] = cov[6] = cov[11] = 1e-4
+        msgs += [
+            mav.sys_status_encode(sensors, sensors, sensors, 300, 11800, 350, 87, 0, 0, 0, 0, 0, 0),
+            mav.global_position_int_encode(
+                boot_ms, lat, lon, 489500, 1500, int(vn * 100), int(ve * 100), 0, 0
+            ),
+            mav.extended_sys_state_encode(0, mavlink.MAV_LANDED_STATE_IN_AIR),
+            mav.estimator_status_encode(
+                boot_ms * 1000, 0b111111111, 0.1, 0.2, 0.2, 0.1, 0.0, 0.0, 0.01, 0.01
+            ),
+            mav.odometry_encode(
+                boot_ms * 1000,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                mavlink.MAV_FRAME_BODY_FRD,
+                north,
+                east,
+                down,
+                [cy, 0.0, 0.0, sy],
+                vn,
+                ve,
+                0.0,
+                0.0,
+                0.0,
+                0.5,
+                cov,
+                [math.nan] * 21,
+            ),
+        ]
+    return msgs
 
 
 class ScriptedPeer:
@@ -113,6 +156,8 @@ class ScriptedPeer:
         self._thread = threading.Thread(target=self._run, name=f"peer-{sysid}", daemon=True)
         self._t0 = time.monotonic()
         self._mission_drops_left = self.script.drop_mission_items
+        self.target_ned_m: tuple[float, float, float] | None = None
+        self._tick = 0
 
     # ---- lifecycle -----------------------------------------------------------------------------
     def start(self) -> ScriptedPeer:
@@ -160,9 +205,10 @@ class ScriptedPeer:
                 next_hb += 1.0 / self.script.heartbeat_hz
             if self.script.telemetry_hz > 0 and now >= next_tel:
                 for m in telemetry_messages(
-                    self.mav, now - self._t0, self.sysid, self.armed, self.custom_mode
+                    self.mav, now - self._t0, self.sysid, self._tick, self.target_ned_m
                 ):
                     self.send(m)
+                self._tick += 1
                 next_tel += 1.0 / self.script.telemetry_hz
             try:
                 data, _ = self.sock.recvfrom(65535)
@@ -208,6 +254,14 @@ class ScriptedPeer:
         if cmd in self.script.silent or n <= self.script.drop_first.get(cmd, 0):
             return
         result = self.script.command_results.get(cmd, mavlink.MAV_RESULT_ACCEPTED)
+        if cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            wanted = int(p[0])
+            if wanted != mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN or not self.origin_dege7:
+                result = mavlink.MAV_RESULT_UNSUPPORTED
+            self._ack(msg, result)
+            if result == mavlink.MAV_RESULT_ACCEPTED and self.origin_dege7:
+                self.send(self.mav.gps_global_origin_encode(*self.origin_dege7))
+            return
         if result == mavlink.MAV_RESULT_ACCEPTED:
             if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
                 self.armed = p[0] == 1
@@ -216,6 +270,10 @@ class ScriptedPeer:
                 self.custom_mode = int(p[1]) if p[1] >= 65536 else (main << 16 | sub << 24)
         self._ack(msg, result)
         self.send(self._heartbeat())  # report the change at once, as a vehicle should
+
+    def _on_set_position_target_local_ned(self, msg: Any) -> None:
+        if msg.type_mask & 0b111 == 0:  # a position setpoint: echo it from now on
+            self.target_ned_m = (msg.x, msg.y, msg.z)
 
     def _param_value(self, name: str) -> Any:
         names = list(self.script.params)

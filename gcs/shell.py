@@ -26,8 +26,13 @@ def build_shell_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     add_commands(sub)
     for p in sub.choices.values():
-        p.add_argument("-t", "--target", dest="target_override", default=None,
-                       help="this command's target (default: the shell's)")  # fmt: skip
+        p.add_argument(
+            "-t",
+            "--target",
+            dest="target_override",
+            default=None,
+            help="this command's target (default: the shell's)",
+        )
     return parser
 
 
