@@ -8,8 +8,9 @@ pilot asked for (FlightRecord), in SI units on simulated time.
     max_m = 0.1
 
 Kinds: hold_error, waypoints_passed (max_m per waypoint), velocity_rms (max_mps, settle_s),
-landed_disarmed, no_crash, inside_arena (margin_m), min_separation (min_m), statustext (window,
-contains, within_s), mode_reached (window, mode, within_s), motors_off (window, within_s).
+landed_disarmed, no_crash, inside_arena (margin_m), min_separation (min_m), statustext (window or
+at_s, contains, within_s), mode_reached (window or at_s, mode, within_s), motors_off (window or
+at_s, within_s). The timed kinds report the reaction time from the window's start (or at_s).
 """
 
 from __future__ import annotations
@@ -204,8 +205,9 @@ def _min_separation(crit, sysid, run, _record, _scenario, _events, runs) -> Verd
 
 
 def _after(record: FlightRecord, sysid: int, crit: dict[str, Any]) -> tuple[float, float]:
-    w = record.window(sysid, crit["window"])
-    return w.start_s, w.start_s + float(crit.get("within_s", math.inf))
+    """(start, deadline): from a marked window's start, or from a world event's sim time at_s."""
+    start = float(crit["at_s"]) if "at_s" in crit else record.window(sysid, crit["window"]).start_s
+    return start, start + float(crit.get("within_s", math.inf))
 
 
 def _statustext(crit, sysid, _run, record, _scenario, _events, _runs) -> Verdict:
