@@ -124,10 +124,12 @@ class SimulatedMocap:
                 raise ValueError(f"vehicle sysid {sysid} is not in 1..250")
             poses[sysid] = (pos, q / np.linalg.norm(q))
         self._last_observe_us = t_us
-        slot = t_us * self.config.rate_hz // 1_000_000
+        # Slots of the integer period, so that a world stepping on period_us multiples (or on any
+        # finer grid) captures exactly once per period.
+        slot = t_us // self.period_us
         if self._last_slot is not None and slot <= self._last_slot:
             return False
-        self._last_slot = int(slot)
+        self._last_slot = slot
         cfg = self.config
         for sysid in sorted(poses):
             pos, q = poses[sysid]
