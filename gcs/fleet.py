@@ -26,7 +26,7 @@ import dialect
 from dialect import mavlink
 from gcs import mavlink_units as mu
 from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
-from gcs.links import Link, open_link
+from gcs.links import Link, open_link, pack_message
 from gcs.modes import main_sub_from_name
 from gcs.results import VehicleResult
 from gcs.vehicle_state import VehicleState
@@ -337,7 +337,7 @@ class Fleet:
     def send(self, sysid: int | None, msg: Any) -> None:
         """Pack and send msg to vehicle sysid over the link it was heard on (None: every peer)."""
         with self._pack_lock:
-            data = msg.pack(self._packer)
+            data = pack_message(self._packer, msg)
         if self.recorder is not None:
             self.recorder.record(msg, outgoing=True)
         if sysid is None:

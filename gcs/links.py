@@ -24,6 +24,17 @@ import dialect
 _UDP_MAX_BYTES = 65535
 
 
+def pack_message(mav: Any, msg: Any) -> bytes:
+    """Pack msg with codec mav and advance the codec's sequence number.
+
+    pymavlink's `msg.pack(mav)` leaves `mav.seq` alone (only `mav.send` advances it); a sender
+    that packs itself must advance it, or every packet carries the same seq and receivers can
+    no longer count losses."""
+    data = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return data
+
+
 class LinkError(ValueError):
     """A connection string that cannot be understood or opened."""
 

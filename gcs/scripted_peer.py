@@ -19,6 +19,7 @@ from typing import Any
 
 import dialect
 from dialect import mavlink
+from gcs.links import pack_message
 
 COAXIAL = mavlink.MAV_TYPE_COAXIAL
 
@@ -181,7 +182,7 @@ class ScriptedPeer:
 
     # ---- wire ----------------------------------------------------------------------------------
     def send(self, msg: Any) -> None:
-        self.sock.sendto(msg.pack(self.mav), self.gcs_address)
+        self.sock.sendto(pack_message(self.mav, msg), self.gcs_address)
 
     def _heartbeat(self) -> Any:
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
