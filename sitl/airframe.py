@@ -70,7 +70,10 @@ def model_path(model: str) -> Path:
 
 @dataclass(frozen=True, slots=True)
 class SkidGeometry:
-    """The skid contacts of a model, read from its XML (metres, N/m, structural frame z up)."""
+    """The skid contacts of a model (contacts named skid*), read from its XML.
+
+    Metres in the structural frame (z up), N/m per contact.
+    """
 
     contact_z_m: float  # lowest skid contact
     n_contacts: int
@@ -78,13 +81,13 @@ class SkidGeometry:
 
 
 def read_skid_geometry(path: Path) -> SkidGeometry:
-    """The BOGEY contacts of an aircraft file: where they are and how stiff."""
+    """The skid contacts of an aircraft file: where they are and how stiff."""
     root = ET.parse(path).getroot()
     zs: list[float] = []
     springs: list[float] = []
     length_m = {"M": 1.0, "FT": u.M_PER_FT, "IN": u.M_PER_IN}
     for c in root.iter("contact"):
-        if c.get("type") != "BOGEY":
+        if not (c.get("name") or "").startswith("skid"):
             continue
         loc = c.find("location")
         spring = c.find("spring_coeff")
@@ -103,7 +106,7 @@ def read_skid_geometry(path: Path) -> SkidGeometry:
         else:
             raise ValueError(f"{path}: contact {c.get('name')}: unsupported spring unit {k_unit}")
     if not zs:
-        raise ValueError(f"{path}: no BOGEY (skid) contacts")
+        raise ValueError(f"{path}: no skid contacts (contacts named skid*)")
     if max(springs) - min(springs) > 1e-9 * max(springs):
         raise ValueError(f"{path}: skid contacts must share one spring coefficient")
     return SkidGeometry(min(zs), len(zs), springs[0])
@@ -147,6 +150,7 @@ class Airframe:
     initial_actuators: if given, the rotors start already spun up to these commands (the body
         is held still while they settle; sim time still starts at 0), e.g. for a test that
         starts in hover.
+    initial_omega_frd_radps: initial body rates p, q, r (rad/s); zero unless a test needs them.
     """
 
     def __init__(
@@ -161,12 +165,14 @@ class Airframe:
         turbulence: float = 0.0,
         seed: int = 0,
         initial_actuators: ActuatorFrame | None = None,
+        initial_omega_frd_radps: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
     ) -> None:
         path = model_path(model)
         variation = AirframeVariation() if variation is None else variation
         if not isinstance(variation, AirframeVariation):
             raise TypeError(f"variation must be an AirframeVariation, got {type(variation)}")
         pos = _vec3("pos_ned_m", pos_ned_m)
+        omega0 = _vec3("initial_omega_frd_radps", initial_omega_frd_radps)
         if pos[2] > 0.0:
             raise ValueError(f"pos_ned_m z = {pos[2]} m is below the floor (z must be <= 0)")
         if not math.isfinite(yaw_rad):
@@ -197,12 +203,15 @@ class Airframe:
         fdm.set_aircraft_path(str(AIRCRAFT_DIR))
         fdm.set_engine_path(os.path.join(root, "engine"))
         fdm.set_systems_path(os.path.join(root, "systems"))
+        # dt first: JSBSim's filters compute their discrete coefficients from the step size
+        # when the model is loaded, so a later set_dt would leave every lag at the wrong speed.
+        fdm.set_dt(self.physics_dt_s)
         if not fdm.load_model(model):
             raise RuntimeError(f"JSBSim failed to load {path}")
         self._fdm = fdm
         self._pm = fdm.get_property_manager()
-        fdm.set_dt(self.physics_dt_s)
         fdm["simulation/randomseed"] = seed
+        fdm["atmosphere/randomseed"] = seed  # the turbulence model's own generator
         self._apply_variation(variation)
 
         # First IC pass: JSBSim computes the mass properties (with the payload) we need for the
@@ -232,9 +241,9 @@ class Airframe:
         fdm["ic/psi-true-rad"] = yaw_rad
         fdm["ic/phi-rad"] = 0.0
         fdm["ic/theta-rad"] = 0.0
-        for name in ("ic/u-fps", "ic/v-fps", "ic/w-fps", "ic/p-rad_sec", "ic/q-rad_sec"):
+        for name in ("ic/u-fps", "ic/v-fps", "ic/w-fps"):
             fdm[name] = 0.0
-        fdm["ic/r-rad_sec"] = 0.0
+        fdm["ic/p-rad_sec"], fdm["ic/q-rad_sec"], fdm["ic/r-rad_sec"] = omega0
         if not fdm.run_ic():
             raise RuntimeError(f"JSBSim run_ic failed for {path}")
 
@@ -271,10 +280,11 @@ class Airframe:
             wow.append(node(name if self._pm.hasNode(name) else f"contact/unit[{i}]/WOW"))
         self._wow_nodes = tuple(wow)
         self._hold_node = node("forces/hold-down")
-        self.set_wind(wind_ned_mps, turbulence)
         self.set_actuators(ActuatorFrame(0))
         if initial_actuators is not None:
             self._spin_up(initial_actuators)
+        # After the last run_ic: JSBSim's initial conditions carry their own (zero) wind.
+        self.set_wind(wind_ned_mps, turbulence)
 
     # -- configuration -------------------------------------------------------------------------
 
@@ -312,7 +322,10 @@ class Airframe:
 
         turbulence: the MIL-F-8785C low-altitude intensity parameter, the wind speed at 20 ft
             (m/s) of JSBSim's Tustin-form Dryden model: sigma_w = 0.1 * turbulence, the
-            horizontal sigmas somewhat larger. 0 turns turbulence off.
+            horizontal sigmas about 2.7 times that near the floor. 0 turns turbulence off.
+            JSBSim's Dryden model is a frozen field the vehicle flies through: its time scales
+            are L/airspeed, so it does nothing at zero airspeed (hover in still air) and acts
+            with a wind or in forward flight.
         """
         wind = _vec3("wind_ned_mps", wind_ned_mps)
         if not isinstance(turbulence, int | float) or not math.isfinite(turbulence):
@@ -325,7 +338,9 @@ class Airframe:
         fdm["atmosphere/wind-down-fps"] = u.ft_from_m(wind[2])
         fdm["atmosphere/turb-type"] = 4 if turbulence > 0.0 else 0  # 4: ttTustin, 0: none
         fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = u.ft_from_m(turbulence)
-        fdm["atmosphere/turbulence/milspec/severity"] = 0  # low altitude: only W20 counts
+        # Any non-zero exceedance index switches the model on; below 1000 ft only W20 sets the
+        # intensities, so which index does not matter in the arena.
+        fdm["atmosphere/turbulence/milspec/severity"] = 3 if turbulence > 0.0 else 0
 
     # -- stepping --------------------------------------------------------------------------------
 
@@ -360,14 +375,28 @@ class Airframe:
                 raise RuntimeError(f"JSBSim stopped at t_us={self.t_us}")
             self._steps += 1
 
+    def hold_body(self, held: bool) -> None:
+        """Freeze (True) or free the rigid body's accelerations: JSBSim's hold-down.
+
+        While held, the forces and moments are still computed and the rotors, servos and flybar
+        still evolve, but velocities and rates stay what they were. For trim and for measuring
+        the model's parts (tests); a flying vehicle is never held. Sim time advances as usual.
+        """
+        self._hold_node.set_double_value(1.0 if held else 0.0)
+
     def _spin_up(self, act: ActuatorFrame, settle_s: float = 3.0) -> None:
-        """Bring the rotor states to `act` while the body is held still (JSBSim's hold-down)."""
+        """Bring the rotor states to `act` while the body is held (not part of sim time)."""
         self.set_actuators(act)
-        self._hold_node.set_double_value(1.0)
+        self.hold_body(True)
         run = self._fdm.run
         for _ in range(round(settle_s / self.physics_dt_s)):
             run()
-        self._hold_node.set_double_value(0.0)
+        self.hold_body(False)
+        # Re-apply the initial conditions (the hold kept position but zeroed any initial rates);
+        # run_ic keeps the flight-control states, so the rotors stay spun up.
+        if not self._fdm.run_ic():
+            raise RuntimeError(f"JSBSim run_ic failed for {self.model}")
+        self.set_actuators(act)
 
     # -- output ----------------------------------------------------------------------------------
 
@@ -421,7 +450,7 @@ def hover_trim(model: str = "coax", variation: AirframeVariation | None = None) 
     # 9.808 m/s^2 here, not standard gravity). One free step from rest, rotors off, measures it.
     fdm.run()
     weight_n = af.mass_kg * u.m_from_ft(fdm["accelerations/wdot-ft_sec2"])
-    af._hold_node.set_double_value(1.0)
+    af.hold_body(True)
     settle_steps = round(2.0 / af.physics_dt_s)
 
     def residual(x: np.ndarray) -> np.ndarray:

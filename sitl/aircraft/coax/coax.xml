@@ -47,39 +47,41 @@
   </mass_balance>
 
   <ground_reactions>
-    <!-- Four skid-end contacts. Per contact k = 190 N/m, c = 7.6 N*s/m: for 0.302 kg on four
+    <!-- Four skid-end contacts, STRUCTURE type: skids slide on static/dynamic friction (JSBSim's
+         BOGEY type models a wheel whose side force needs slip, so a resting BOGEY creeps). Their
+         names start with "skid": sitl/airframe.py reads them for the resting height. Per contact k = 190 N/m, c = 7.6 N*s/m: for 0.302 kg on four
          contacts the heave natural frequency is sqrt(4k/m) = 50 rad/s (8 Hz), damping ratio
          about 1 (no bounce), static deflection 3.9 mm; 50 rad/s * 2.5 ms = 0.125 keeps the
          400 Hz integration far from its stability limit. -->
-    <contact type="BOGEY" name="skid_front_left">
+    <contact type="STRUCTURE" name="skid_front_left">
       <location unit="M"><x>-0.080</x><y>-0.090</y><z>0</z></location>
       <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>
       <rolling_friction>0.5</rolling_friction>
       <spring_coeff unit="N/M">190</spring_coeff><damping_coeff unit="N/M/SEC">7.6</damping_coeff>
       <max_steer unit="DEG">0</max_steer><brake_group>NONE</brake_group><retractable>0</retractable>
     </contact>
-    <contact type="BOGEY" name="skid_front_right">
+    <contact type="STRUCTURE" name="skid_front_right">
       <location unit="M"><x>-0.080</x><y>0.090</y><z>0</z></location>
       <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>
       <rolling_friction>0.5</rolling_friction>
       <spring_coeff unit="N/M">190</spring_coeff><damping_coeff unit="N/M/SEC">7.6</damping_coeff>
       <max_steer unit="DEG">0</max_steer><brake_group>NONE</brake_group><retractable>0</retractable>
     </contact>
-    <contact type="BOGEY" name="skid_aft_left">
+    <contact type="STRUCTURE" name="skid_aft_left">
       <location unit="M"><x>0.080</x><y>-0.090</y><z>0</z></location>
       <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>
       <rolling_friction>0.5</rolling_friction>
       <spring_coeff unit="N/M">190</spring_coeff><damping_coeff unit="N/M/SEC">7.6</damping_coeff>
       <max_steer unit="DEG">0</max_steer><brake_group>NONE</brake_group><retractable>0</retractable>
     </contact>
-    <contact type="BOGEY" name="skid_aft_right">
+    <contact type="STRUCTURE" name="skid_aft_right">
       <location unit="M"><x>0.080</x><y>0.090</y><z>0</z></location>
       <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>
       <rolling_friction>0.5</rolling_friction>
       <spring_coeff unit="N/M">190</spring_coeff><damping_coeff unit="N/M/SEC">7.6</damping_coeff>
       <max_steer unit="DEG">0</max_steer><brake_group>NONE</brake_group><retractable>0</retractable>
     </contact>
-    <!-- Structure points (lower rotor disc rim and the top of the mast) so that a tipped-over or
+    <!-- Other structure points (lower rotor disc rim and the top of the mast) so that a tipped-over or
          inverted helicopter rests on something and reports ground contact. -->
     <contact type="STRUCTURE" name="rotor_front">
       <location unit="M"><x>-0.171</x><y>0</y><z>0.193</z></location>
@@ -197,27 +199,44 @@
     </channel>
 
     <channel name="tip-path planes">
-      <!-- Lower rotor: swashplate servos (fraction of 15 deg) plus the airframe's trim offset,
-           followed by the rotor with a 0.08 s lag. -->
-      <fcs_function name="fcs/tpp/lower-roll-target-rad">
+      <!-- Lower rotor: the swashplate sets the blades' cyclic pitch (servo command as a fraction
+           of 15 deg, plus the airframe's trim offset); the tip-path plane follows the shaft and
+           swashplate with the rotor's following time tau_l = 0.08 s. Relative to the body its
+           tilt a obeys d(a)/dt = -(body rate) - (a - a_swash)/tau_l, the flapping equation of
+           a rotor (it lags behind a turning shaft, which damps the body's rotation), i.e.
+           a = (a_swash - tau_l*rate) / (tau_l s + 1): a lag filter C1 = 1/tau_l = 12.5 on
+           a_swash - 0.08*rate. Tilt signs as for the upper rotor below. -->
+      <fcs_function name="fcs/tpp/lower-roll-swash-rad">
         <function><product>
           <value>0.2617993878</value>
           <sum><property>fcs/servo-roll-cmd</property><property>fcs/var/servo-roll-offset</property></sum>
         </product></function>
         <clipto><min>-0.2617993878</min><max>0.2617993878</max></clipto>
       </fcs_function>
-      <fcs_function name="fcs/tpp/lower-pitch-target-rad">
+      <fcs_function name="fcs/tpp/lower-pitch-swash-rad">
         <function><product>
           <value>0.2617993878</value>
           <sum><property>fcs/servo-pitch-cmd</property><property>fcs/var/servo-pitch-offset</property></sum>
         </product></function>
         <clipto><min>-0.2617993878</min><max>0.2617993878</max></clipto>
       </fcs_function>
+      <fcs_function name="fcs/tpp/lower-roll-drive-rad">
+        <function><difference>
+          <property>fcs/tpp/lower-roll-swash-rad</property>
+          <product><value>0.08</value><property>velocities/p-rad_sec</property></product>
+        </difference></function>
+      </fcs_function>
+      <fcs_function name="fcs/tpp/lower-pitch-drive-rad">
+        <function><difference>
+          <property>fcs/tpp/lower-pitch-swash-rad</property>
+          <product><value>0.08</value><property>velocities/q-rad_sec</property></product>
+        </difference></function>
+      </fcs_function>
       <lag_filter name="fcs/tpp/lower-roll-rad">
-        <input>fcs/tpp/lower-roll-target-rad</input><c1>12.5</c1>
+        <input>fcs/tpp/lower-roll-drive-rad</input><c1>12.5</c1>
       </lag_filter>
       <lag_filter name="fcs/tpp/lower-pitch-rad">
-        <input>fcs/tpp/lower-pitch-target-rad</input><c1>12.5</c1>
+        <input>fcs/tpp/lower-pitch-drive-rad</input><c1>12.5</c1>
       </lag_filter>
       <!-- Upper rotor: stabiliser bar tilt beta relative to the body obeys
            d(beta)/dt = -(body rate) - beta/tau_bar, tau_bar = 1.6 s; as a transfer function
