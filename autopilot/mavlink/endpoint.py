@@ -202,7 +202,8 @@ class MavlinkEndpoint:
         return self._t_us
 
     def _status(self) -> CommanderStatus:
-        return self._view.status if self._view is not None else self.commander.status()
+        # Live, not the last step's: a command earlier in this datagram may have changed it.
+        return self.commander.status()
 
     def position_ned_m(self) -> np.ndarray:
         if self._view is not None:

@@ -46,23 +46,16 @@ class HoverController:
         return ActuatorFrame(nav.t_us, u, u, 0.0, 0.0, True)
 
 
-def test_core() -> VehicleCore:
-    """The flight estimator and commander; the flight controller when it exists."""
+def contract_core() -> VehicleCore:
+    """The flight estimator and commander with the controller double. The contract tests judge
+    the MAVLink side; the flight controller is exercised by the SITL tests (and by the runtime
+    test, which starts the real process with the default core)."""
     from autopilot.commander import COMMANDER_PARAMS, Commander
     from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 
-    try:
-        from autopilot.control import CONTROL_PARAMS, CascadedPid
-
-        controller, control_params = CascadedPid, tuple(CONTROL_PARAMS)
-    except ImportError:
-        controller, control_params = HoverController, ()
-    groups = [*ESTIMATION_PARAMS, *COMMANDER_PARAMS]
-    if control_params:
-        groups += (
-            list(control_params) if not hasattr(control_params[0], "name") else [control_params]
-        )
-    return VehicleCore(tuple(groups), NavigationFilter, controller, Commander)
+    return VehicleCore(
+        (*ESTIMATION_PARAMS, *COMMANDER_PARAMS), NavigationFilter, HoverController, Commander
+    )
 
 
 class Gcs:
@@ -155,5 +148,5 @@ class RestingWorld:
 
 def make_vehicle(params_path: Path | None = None, sysid: int = 1) -> Vehicle:
     return Vehicle(
-        VehicleConfig(sysid=sysid, origin=ORIGIN, params_path=params_path), core=test_core()
+        VehicleConfig(sysid=sysid, origin=ORIGIN, params_path=params_path), core=contract_core()
     )

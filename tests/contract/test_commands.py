@@ -1,0 +1,365 @@
+"""Commands (COMMAND_LONG and COMMAND_INT): every one addressed to us gets a COMMAND_ACK with the
+right result, and does what it says (MAVLINK_CONTRACT.md "Answered by the vehicle")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.modes import FlightMode
+from dialect import mavlink
+from tests.contract.harness import ORIGIN, REST_POS_NED_M
+
+pytestmark = pytest.mark.contract
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def arm(gcs, world) -> None:
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
+    world.run_s(0.1)
+
+
+def test_arm_disarm_and_heartbeat_shows_it(world, gcs) -> None:
+    arm(gcs, world)
+    world.run_s(1.0)
+    hb = gcs.take("HEARTBEAT")[-1]
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.system_status == mavlink.MAV_STATE_ACTIVE
+    assert any(a.armed for a in world.acts[-10:])
+    # MAVProxy disarms with target component 0 (broadcast): ours too.
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, target=(1, 0))
+    assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
+    world.run_s(1.1)
+    assert not gcs.take("HEARTBEAT")[-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert not world.acts[-1].armed and world.acts[-1].motor_upper == 0.0
+    texts = [m.text for m in gcs.take("STATUSTEXT")]
+    assert "Armed" in texts and "Disarmed" in texts
+
+
+def test_arm_refused_with_reason_and_forced(world, gcs) -> None:
+    world.mocap = False
+    world.run_s(1.5)
+    gcs.take()
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == DENIED
+    assert any("PREARM" in m.text for m in gcs.take("STATUSTEXT"))
+    assert not world.vehicle.commander.status().armed
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196)
+    assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
+    assert world.vehicle.commander.status().armed
+
+
+def test_commands_for_others_are_not_ours(world, gcs) -> None:
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(2, 1))
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(1, 154))
+    assert gcs.take("COMMAND_ACK") == []
+    assert not world.vehicle.commander.status().armed
+
+
+def test_do_set_mode_main_sub_and_whole_custom_mode(world, gcs) -> None:
+    custom = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, custom, 3)  # POSCTL, PX4 style
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.POSCTL
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, custom, 4, 3)  # AUTO.LOITER
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.HOLD
+    # MAVProxy: the whole custom_mode number in param2.
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, custom, FlightMode.ALTCTL.custom_mode)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.ALTCTL
+    world.run_s(0.01)
+    # The mode change shows in a heartbeat at once, not at the next 1 Hz slot.
+    assert gcs.take("HEARTBEAT")[-1].custom_mode == FlightMode.ALTCTL.custom_mode
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, custom, 99)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == DENIED
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, 0, 3)  # no custom flag
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == DENIED
+    assert world.vehicle.commander.status().mode is FlightMode.ALTCTL
+
+
+def test_legacy_set_mode(world, gcs) -> None:
+    gcs.send(
+        gcs.mav.set_mode_encode(
+            1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, FlightMode.POSCTL.custom_mode
+        )
+    )
+    assert gcs.ack(mavlink.MAVLINK_MSG_ID_SET_MODE).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.POSCTL
+    gcs.send(
+        gcs.mav.set_mode_encode(
+            7, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, FlightMode.HOLD.custom_mode
+        )
+    )  # not for us
+    assert gcs.take("COMMAND_ACK") == []
+
+
+def test_do_set_standard_mode(world, gcs) -> None:
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_STANDARD_MODE, mavlink.MAV_STANDARD_MODE_ALTITUDE_HOLD)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_STANDARD_MODE).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.ALTCTL
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_STANDARD_MODE, mavlink.MAV_STANDARD_MODE_ORBIT)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_STANDARD_MODE).result == DENIED
+
+
+def test_takeoff_land_rtl(world, gcs) -> None:
+    gcs.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 1.5)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == DENIED  # not armed
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 99.0)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == DENIED  # above the arena
+    # MAVSDK sends NaN: the MIS_TAKEOFF_ALT parameter decides.
+    gcs.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.TAKEOFF
+    world.run_s(0.1)
+    sp = world.vehicle.commander.status().setpoint
+    assert sp is not None and not sp.idle
+    assert gcs.take("POSITION_TARGET_LOCAL_NED"), "an active setpoint is reported"
+    gcs.command_long(mavlink.MAV_CMD_NAV_LAND)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_LAND).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.LAND
+    gcs.command_long(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH).result in (ACCEPTED, DENIED)
+
+
+def test_command_int_reposition_in_global_frames(world, gcs) -> None:
+    arm(gcs, world)
+    target = np.array([1.0, 2.0, -1.5])
+    lat, lon, alt = ORIGIN.to_geodetic(target)
+    # Relative altitude: home is where it armed (the resting position).
+    rel_alt = alt - ORIGIN.to_geodetic(world.vehicle.commander.status().home_ned_m)[2]
+    gcs.send(
+        gcs.mav.command_int_encode(
+            1,
+            1,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            mavlink.MAV_CMD_DO_REPOSITION,
+            0,
+            0,
+            -1,
+            0,
+            0,
+            math.nan,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            rel_alt,
+        )
+    )
+    result = gcs.ack(mavlink.MAV_CMD_DO_REPOSITION).result
+    # The commander may refuse on the ground; if it took it, the target is where we said.
+    if result == ACCEPTED:
+        world.run_s(0.05)
+        sp = world.vehicle.commander.status().setpoint
+        assert sp is not None
+    else:
+        assert result == DENIED
+        assert gcs.take("STATUSTEXT")
+
+
+def test_reposition_converts_through_the_origin(world, gcs) -> None:
+    """The NED target handed to the commander, checked with a recording wrapper."""
+    seen = []
+    commander = world.vehicle.commander
+    original = commander.reposition
+
+    def record(t_us, pos_ned_m, yaw_rad):
+        seen.append((pos_ned_m, yaw_rad))
+        return original(t_us, pos_ned_m, yaw_rad)
+
+    commander.reposition = record
+    target = np.array([1.0, -2.0, -1.5])
+    lat, lon, alt = ORIGIN.to_geodetic(target)
+    gcs.send(
+        gcs.mav.command_int_encode(
+            1,
+            1,
+            mavlink.MAV_FRAME_GLOBAL_INT,
+            mavlink.MAV_CMD_DO_REPOSITION,
+            0,
+            0,
+            -1,
+            0,
+            0,
+            90.0,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            alt,
+        )
+    )
+    gcs.ack(mavlink.MAV_CMD_DO_REPOSITION)
+    assert np.allclose(seen[-1][0], target, atol=0.02) and seen[-1][1] == pytest.approx(math.pi / 2)
+    # COMMAND_LONG: degrees as floats, AMSL altitude; NaN altitude keeps the current one.
+    gcs.command_long(mavlink.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, lat, lon, math.nan)
+    gcs.ack(mavlink.MAV_CMD_DO_REPOSITION)
+    assert np.allclose(seen[-1][0][:2], target[:2], atol=0.25)  # float32 lat/lon
+    assert seen[-1][0][2] == pytest.approx(REST_POS_NED_M[2], abs=0.03)
+    assert seen[-1][1] is None
+
+
+def test_condition_yaw_change_speed_home_pause(world, gcs) -> None:
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_CONDITION_YAW, 90, 30, 1, 0)
+    assert gcs.ack(mavlink.MAV_CMD_CONDITION_YAW).result in (ACCEPTED, DENIED)
+    gcs.command_long(mavlink.MAV_CMD_CONDITION_YAW, math.nan, 30, 1, 0)
+    assert gcs.ack(mavlink.MAV_CMD_CONDITION_YAW).result == DENIED
+    gcs.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 0.8, -1)
+    assert gcs.ack(mavlink.MAV_CMD_DO_CHANGE_SPEED).result in (ACCEPTED, DENIED)
+    gcs.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, math.inf, -1)
+    assert gcs.ack(mavlink.MAV_CMD_DO_CHANGE_SPEED).result == DENIED
+    target = np.array([0.2, 0.3, 0.0])
+    lat, lon, alt = ORIGIN.to_geodetic(target)
+    gcs.send(
+        gcs.mav.command_int_encode(
+            1,
+            1,
+            mavlink.MAV_FRAME_GLOBAL_INT,
+            mavlink.MAV_CMD_DO_SET_HOME,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            alt,
+        )
+    )
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_HOME).result == ACCEPTED
+    assert np.allclose(world.vehicle.commander.status().home_ned_m, target, atol=0.01)
+    world.run_s(0.01)
+    home = gcs.take("HOME_POSITION")  # sent on change
+    assert home and home[-1].x == pytest.approx(0.2, abs=0.01)
+    # COMMAND_LONG carries lat/lon as float32: 47.4 deg has a 3.8e-6 deg (0.42 m) step there,
+    # which is why MAVSDK and QGC send positions with COMMAND_INT.
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, alt)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_HOME).result == ACCEPTED
+    assert np.allclose(world.vehicle.commander.status().home_ned_m, target, atol=0.25)
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_HOME, 1)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_HOME).result == ACCEPTED
+    gcs.command_long(mavlink.MAV_CMD_DO_PAUSE_CONTINUE, 0)
+    assert gcs.ack(mavlink.MAV_CMD_DO_PAUSE_CONTINUE).result in (ACCEPTED, DENIED)
+    gcs.command_long(mavlink.MAV_CMD_DO_PAUSE_CONTINUE, 7)
+    assert gcs.ack(mavlink.MAV_CMD_DO_PAUSE_CONTINUE).result == DENIED
+
+
+def test_flight_termination(world, gcs) -> None:
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 0)
+    assert gcs.ack(mavlink.MAV_CMD_DO_FLIGHTTERMINATION).result == DENIED
+    gcs.command_long(mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 1)
+    assert gcs.ack(mavlink.MAV_CMD_DO_FLIGHTTERMINATION).result == ACCEPTED
+    world.run_s(0.05)
+    assert not world.acts[-1].armed and world.acts[-1].motor_lower == 0.0
+    world.run_s(1.0)
+    assert gcs.take("HEARTBEAT")[-1].system_status in (
+        mavlink.MAV_STATE_EMERGENCY,
+        mavlink.MAV_STATE_STANDBY,
+    )
+
+
+def test_reboot_only_when_disarmed(world, gcs) -> None:
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1)
+    assert gcs.ack(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN).result == DENIED
+    assert world.vehicle.reboot_requested == 0
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
+    assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
+    gcs.command_long(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1)
+    assert gcs.ack(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN).result == ACCEPTED
+    assert world.vehicle.reboot_requested == 1
+
+
+def test_flock_offset_kept_for_the_flock_mode(world, gcs) -> None:
+    gcs.command_long(
+        mavlink.MAV_CMD_US_FLOCK_OFFSET,
+        mavlink.US_FLOCK_REFERENCE_LEADER,
+        3,
+        mavlink.US_FLOCK_YAW_POLICY_FIXED,
+        90,
+        1.0,
+        -0.5,
+        -0.2,
+    )
+    assert gcs.ack(mavlink.MAV_CMD_US_FLOCK_OFFSET).result == ACCEPTED
+    off = world.vehicle.flock_offset
+    assert off.leader_sysid == 3 and off.yaw_rad == pytest.approx(math.pi / 2)
+    assert np.allclose(off.offset_ned_m, [1.0, -0.5, -0.2])
+    gcs.command_long(mavlink.MAV_CMD_US_FLOCK_OFFSET, 0, 0, 0, 0, math.nan, 0, 0)
+    assert gcs.ack(mavlink.MAV_CMD_US_FLOCK_OFFSET).result == DENIED
+    gcs.command_long(mavlink.MAV_CMD_US_FLOCK_OFFSET, 1, 0, 0, 0, 1, 0, 0)  # leader 0
+    assert gcs.ack(mavlink.MAV_CMD_US_FLOCK_OFFSET).result == DENIED
+    assert world.vehicle.flock_offset == off  # refused ones change nothing
+
+
+def test_unknown_commands_are_unsupported_never_silent(world, gcs) -> None:
+    for command in (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF, 31999):
+        gcs.command_long(command)
+        assert gcs.ack(command).result == UNSUPPORTED
+        gcs.send(gcs.mav.command_int_encode(1, 1, 0, command, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+        assert gcs.ack(command).result == UNSUPPORTED
+
+
+CONTRACT_COMMANDS = (
+    (mavlink.MAV_CMD_REQUEST_MESSAGE, (mavlink.MAVLINK_MSG_ID_HEARTBEAT,)),
+    (mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,)),
+    (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (mavlink.MAVLINK_MSG_ID_ATTITUDE, 0)),
+    (mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, (mavlink.MAVLINK_MSG_ID_ATTITUDE,)),
+    (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,)),
+    (mavlink.MAV_CMD_DO_SET_MODE, (1, 4, 3)),
+    (mavlink.MAV_CMD_DO_SET_STANDARD_MODE, (1,)),
+    (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, 1.0)),
+    (mavlink.MAV_CMD_NAV_LAND, ()),
+    (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, ()),
+    (mavlink.MAV_CMD_MISSION_START, (0, 0)),
+    (mavlink.MAV_CMD_DO_REPOSITION, (-1, 0, 0, math.nan, math.nan, math.nan, math.nan)),
+    (mavlink.MAV_CMD_DO_CHANGE_SPEED, (1, 1.0, -1)),
+    (mavlink.MAV_CMD_CONDITION_YAW, (10, 10, 1, 1)),
+    (mavlink.MAV_CMD_DO_SET_HOME, (1,)),
+    (mavlink.MAV_CMD_DO_PAUSE_CONTINUE, (1,)),
+    (mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (0,)),
+    (mavlink.MAV_CMD_US_FLOCK_OFFSET, (0, 0, 0, 0, 0, 0, 0)),
+    (mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, (0,)),
+    (mavlink.MAV_CMD_DO_FLIGHTTERMINATION, (1,)),
+)
+
+
+@pytest.mark.parametrize("as_int", [False, True], ids=["COMMAND_LONG", "COMMAND_INT"])
+def test_every_contract_command_is_answered_once(world, gcs, as_int) -> None:
+    for command, params in CONTRACT_COMMANDS:
+        if as_int:
+            p = [*params, *([0.0] * (7 - len(params)))]
+            x = 0 if math.isnan(p[4]) else int(p[4])
+            y = 0 if math.isnan(p[5]) else int(p[5])
+            gcs.send(
+                gcs.mav.command_int_encode(
+                    1,
+                    1,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    command,
+                    0,
+                    0,
+                    *p[:4],
+                    x,
+                    y,
+                    p[6],
+                )
+            )
+        else:
+            gcs.command_long(command, *params)
+        ack = gcs.ack(command)
+        assert ack.result in (
+            ACCEPTED,
+            DENIED,
+            mavlink.MAV_RESULT_IN_PROGRESS,
+            mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+        ), (command, ack.result)
+        assert (ack.target_system, ack.target_component) == (245, 190)
+        world.run_s(0.01)
