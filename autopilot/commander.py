@@ -45,6 +45,7 @@ from autopilot.guidance.maneuvers import (
     Land,
     Maneuver,
     Return,
+    Track,
     alt_above_home_m,
     braking_point,
     leg_limits,
@@ -419,21 +420,29 @@ class Commander:
         if self._land.landed and self._touchdown_t_us is not None:
             return _IDLE
         assert self._maneuver is not None
-        pos, vel = self._maneuver.step(dt_s, nav)
+        track = self._maneuver.step(dt_s, nav)
         if mode is FlightMode.TAKEOFF and self._takeoff_pending and self._maneuver.arrived(nav):
-            end = self._maneuver.end_ned_m if isinstance(self._maneuver, GoTo) else pos
+            end = self._maneuver.end_ned_m if isinstance(self._maneuver, GoTo) else track.pos_ned_m
             self._event(t_us, Severity.INFO, "Takeoff complete")
             self._enter_mode(t_us, FlightMode.HOLD)
             self._maneuver = Hold(end)
+        return self._auto_setpoint(dt_s, track)
+
+    def _auto_setpoint(self, dt_s: float, track: Track) -> Setpoint:
         yaw, yaw_rate = self._yaw.step(dt_s)
-        return Setpoint(pos_ned_m=pos, vel_ned_mps=vel, yaw_rad=yaw, yaw_rate_radps=yaw_rate)
+        return Setpoint(
+            pos_ned_m=track.pos_ned_m,
+            vel_ned_mps=track.vel_ned_mps,
+            accel_ned_mps2=track.accel_ned_mps2,
+            yaw_rad=yaw,
+            yaw_rate_radps=yaw_rate,
+        )
 
     def _mission_guidance(self, t_us: int, dt_s: float, nav: NavState) -> Setpoint:
         runner = self._mission
         assert runner is not None
         landed_done = runner.finished and self._land.landed
-        if not landed_done:
-            pos, vel = runner.step(dt_s, nav)
+        track = None if landed_done else runner.step(dt_s, nav)
         self._reached.extend(runner.take_reached())
         if runner.yaw_target_rad is not None:
             self._yaw.set_target(runner.yaw_target_rad)
@@ -446,10 +455,11 @@ class Commander:
                 self._enter_mode(t_us, FlightMode.LAND)
             else:
                 self._event(t_us, Severity.INFO, "Mission complete")
-        if landed_done or self._mode is not FlightMode.MISSION:
-            return _IDLE if landed_done else self._guidance(t_us, 0.0, nav)
-        yaw, yaw_rate = self._yaw.step(dt_s)
-        return Setpoint(pos_ned_m=pos, vel_ned_mps=vel, yaw_rad=yaw, yaw_rate_radps=yaw_rate)
+        if track is None:
+            return _IDLE
+        if self._mode is not FlightMode.MISSION:
+            return self._guidance(t_us, 0.0, nav)
+        return self._auto_setpoint(dt_s, track)
 
     def _prearm_checks(self) -> tuple[str, ...]:
         active = [fs.name for fs in self._fs_active if fs.name != "terminate"]

@@ -1,6 +1,7 @@
 """Auto manoeuvres: hold, go-to, takeoff, land and return, each a pure object stepped with dt_s.
 
-A manoeuvre produces a position setpoint and a velocity feed-forward (arena NED, m and m/s); the
+A manoeuvre produces a Track: position setpoint with velocity and acceleration feed-forward
+(arena NED, m, m/s, m/s^2); the
 heading is planned beside it (trajectory.YawPlanner) so that it stays continuous across
 manoeuvres. A NaN component of a position setpoint means "that axis is not position-controlled"
 (PX4's trajectory-setpoint convention): the estimator-failsafe landing uses it to descend on
@@ -10,6 +11,7 @@ velocity alone when the horizontal position can no longer be trusted.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,7 +23,13 @@ from autopilot.nav_state import NavState
 # skids onto the floor until touchdown is detected, not so far that its integrators wind up.
 LAND_PUSH_BELOW_HOME_M = 0.3
 
-PosVel = tuple[np.ndarray, np.ndarray]
+
+class Track(NamedTuple):
+    """One guidance output: where to be, how fast to move and accelerate there (NED, shape (3,))."""
+
+    pos_ned_m: np.ndarray
+    vel_ned_mps: np.ndarray
+    accel_ned_mps2: np.ndarray
 
 
 def alt_above_home_m(pos_ned_m: np.ndarray, home_ned_m: np.ndarray) -> float:
@@ -42,11 +50,11 @@ def leg_limits(cfg: GuidanceConfig, cruise_mps: float | None = None) -> LegLimit
 
 
 class Maneuver:
-    """Base of all manoeuvres: step() gives (pos, vel) setpoints; arrived() says it is done."""
+    """Base of all manoeuvres: step() gives the Track to follow; arrived() says it is done."""
 
     name = "maneuver"
 
-    def step(self, dt_s: float, nav: NavState) -> PosVel:
+    def step(self, dt_s: float, nav: NavState) -> Track:
         raise NotImplementedError
 
     def arrived(self, nav: NavState) -> bool:
@@ -61,8 +69,8 @@ class Hold(Maneuver):
     def __init__(self, pos_ned_m: np.ndarray) -> None:
         self.pos_ned_m = np.array(pos_ned_m, dtype=float)
 
-    def step(self, dt_s: float, nav: NavState) -> PosVel:
-        return self.pos_ned_m.copy(), np.zeros(3)
+    def step(self, dt_s: float, nav: NavState) -> Track:
+        return Track(self.pos_ned_m.copy(), np.zeros(3), np.zeros(3))
 
     def arrived(self, nav: NavState) -> bool:
         return True
@@ -92,8 +100,9 @@ class GoTo(Maneuver):
     def end_ned_m(self) -> np.ndarray:
         return self.leg.end_ned_m
 
-    def step(self, dt_s: float, nav: NavState) -> PosVel:
-        return self.leg.step(dt_s, nav.pos_ned_m)
+    def step(self, dt_s: float, nav: NavState) -> Track:
+        pos, vel = self.leg.step(dt_s, nav.pos_ned_m)
+        return Track(pos, vel, self.leg.accel_ned_mps2)
 
     def arrived(self, nav: NavState) -> bool:
         dist = float(np.linalg.norm(np.asarray(nav.pos_ned_m) - self.leg.end_ned_m))
@@ -120,7 +129,7 @@ class Land(Maneuver):
         self._z_m = float(start_ned_m[2])
         self._vz_mps = 0.0
 
-    def step(self, dt_s: float, nav: NavState) -> PosVel:
+    def step(self, dt_s: float, nav: NavState) -> Track:
         cfg = self.cfg
         alt = -(self._z_m - self.home_ned_m[2])
         target = cfg.land_mps if alt <= cfg.land_slow_alt_m else cfg.descend_mps
@@ -132,13 +141,18 @@ class Land(Maneuver):
                 math.sqrt(cfg.land_mps**2 + 2.0 * cfg.accel_z_mps2 * above_slow),
             )
         dv = cfg.accel_z_mps2 * dt_s
+        vz_before = self._vz_mps
         self._vz_mps = min(target, self._vz_mps + dv) if target > self._vz_mps else target
         z_floor = self.home_ned_m[2] + LAND_PUSH_BELOW_HOME_M
         self._z_m = min(z_floor, self._z_m + self._vz_mps * dt_s)
-        vz = self._vz_mps if self._z_m < z_floor else 0.0
-        if self.xy_ned_m is None:
-            return np.array([math.nan, math.nan, self._z_m]), np.array([0.0, 0.0, vz])
-        return np.array([*self.xy_ned_m, self._z_m]), np.array([0.0, 0.0, vz])
+        if self._z_m >= z_floor:
+            self._vz_mps = 0.0
+        az = (self._vz_mps - vz_before) / dt_s if dt_s > 0.0 else 0.0
+        az = max(-cfg.accel_z_mps2, min(cfg.accel_z_mps2, az))
+        xy = (math.nan, math.nan) if self.xy_ned_m is None else tuple(self.xy_ned_m)
+        return Track(
+            np.array([*xy, self._z_m]), np.array([0.0, 0.0, self._vz_mps]), np.array([0, 0, az])
+        )
 
 
 def takeoff(nav: NavState, home_ned_m: np.ndarray, alt_m: float, cfg: GuidanceConfig) -> GoTo:
@@ -191,7 +205,7 @@ class Return(Maneuver):
         if isinstance(self._current, GoTo):
             self._current.leg.set_limits(self.limits)
 
-    def step(self, dt_s: float, nav: NavState) -> PosVel:
+    def step(self, dt_s: float, nav: NavState) -> Track:
         if isinstance(self._current, GoTo) and self._current.arrived(nav):
             self._start_next(self._current.end_ned_m)
         return self._current.step(dt_s, nav)

@@ -8,8 +8,8 @@ centre of ALTCTL/POSCTL.
   stabilisation of the paper's data-collection flights; no heading hold).
 - STABILIZED: the same, with the heading held when the yaw stick is centred.
 - ALTCTL: roll/pitch angle from the sticks, throttle to climb rate around a held altitude.
-- POSCTL: sticks to horizontal velocity in the heading frame and climb rate; centred sticks hold
-  position (the setpoint stops where it is).
+- POSCTL: sticks to horizontal velocity in the heading frame (slewed at MPC_ACC_HOR) and climb
+  rate; centred sticks brake and hold position (the setpoint stops where it is).
 NaN components of pos/vel setpoints mean "axis not position/velocity controlled".
 """
 
@@ -58,12 +58,14 @@ class StickModes:
         self._yaw_sp = 0.0
         self._z_sp = 0.0
         self._xy_sp = np.zeros(2)
+        self._v_xy = np.zeros(2)
 
     def reset(self, nav: NavState) -> None:
         """Hold what the vehicle has now: called on entering a stick mode."""
         self._yaw_sp = nav.yaw_rad
         self._z_sp = float(nav.pos_ned_m[2])
         self._xy_sp = np.array(nav.pos_ned_m[:2], dtype=float)
+        self._v_xy = np.zeros(2)
 
     def _attitude(self, sticks: ManualInput, cfg: GuidanceConfig) -> tuple[float, float]:
         dz = cfg.stick_deadzone
@@ -128,7 +130,17 @@ class StickModes:
         fwd = deadzone(sticks.pitch, dz) * cfg.manual_speed_mps
         right = deadzone(sticks.roll, dz) * cfg.manual_speed_mps
         c, s = math.cos(self._yaw_sp), math.sin(self._yaw_sp)
-        v_xy = np.array([fwd * c - right * s, fwd * s + right * c])
+        v_target = np.array([fwd * c - right * s, fwd * s + right * c])
+        # Slew the stick velocity at the horizontal acceleration limit: a stick snapped to full
+        # (or back to centre) gives a smooth speed-up (or a braking stop), not a velocity step.
+        dv = v_target - self._v_xy
+        dv_norm = float(np.linalg.norm(dv))
+        dv_max = cfg.accel_xy_mps2 * dt_s
+        if dv_norm > dv_max:
+            dv *= dv_max / dv_norm
+        v_xy = self._v_xy + dv
+        accel_xy = dv / dt_s if dt_s > 0.0 else np.zeros(2)
+        self._v_xy = v_xy
         xy = self._xy_sp + v_xy * dt_s
         lag = xy - np.asarray(nav.pos_ned_m[:2], dtype=float)
         lag_norm = float(np.linalg.norm(lag))
@@ -140,6 +152,7 @@ class StickModes:
         return Setpoint(
             pos_ned_m=np.array([*self._xy_sp, self._z_sp]),
             vel_ned_mps=np.array([*v_xy, vz]),
+            accel_ned_mps2=np.array([*accel_xy, 0.0]),
             yaw_rad=yaw,
             yaw_rate_radps=rate,
         )

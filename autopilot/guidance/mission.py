@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from autopilot.commander_api import MissionItem
-from autopilot.guidance.maneuvers import GoTo, Hold, Land, Maneuver, PosVel, Return, leg_limits
+from autopilot.guidance.maneuvers import GoTo, Hold, Land, Maneuver, Return, Track, leg_limits
 from autopilot.guidance.params import GuidanceConfig
 from autopilot.nav_state import NavState
 
@@ -224,7 +224,7 @@ class MissionRunner:
             isinstance(self._maneuver, Return) and self._maneuver.phase == "land"
         )
 
-    def step(self, dt_s: float, nav: NavState) -> PosVel:
+    def step(self, dt_s: float, nav: NavState) -> Track:
         if self._maneuver is None:
             raise RuntimeError("mission not started")
         if self._implicit_takeoff and self._maneuver.arrived(nav):
@@ -234,10 +234,10 @@ class MissionRunner:
             self._enter(self.current_seq, nav)
         elif not self.finished and not self._implicit_takeoff:
             self._advance(dt_s, nav)
-        pos, vel = self._maneuver.step(dt_s, nav)
-        if np.all(np.isfinite(pos)):
-            self._sp_ned_m = pos.copy()
-        return pos, vel
+        track = self._maneuver.step(dt_s, nav)
+        if np.all(np.isfinite(track.pos_ned_m)):
+            self._sp_ned_m = track.pos_ned_m.copy()
+        return track
 
     def _advance(self, dt_s: float, nav: NavState) -> None:
         assert self._maneuver is not None

@@ -57,6 +57,7 @@ class StraightLeg:
         self._dir = delta / self.length_m if self.length_m > 1e-9 else np.zeros(3)
         self._s_m = 0.0  # distance of the carrot along the leg
         self._speed_mps = 0.0
+        self._accel_mps2 = 0.0
         self._speed_max_mps = self._max_speed_along(self._dir, limits)
 
     @staticmethod
@@ -90,11 +91,17 @@ class StraightLeg:
     def velocity_ned_mps(self) -> np.ndarray:
         return self._dir * self._speed_mps
 
+    @property
+    def accel_ned_mps2(self) -> np.ndarray:
+        """The carrot's acceleration over the last step (feed-forward), within accel_mps2."""
+        return self._dir * self._accel_mps2
+
     def step(self, dt_s: float, vehicle_ned_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance the carrot by dt_s; returns (position setpoint, velocity feed-forward)."""
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
         lim = self.limits
+        speed_before = self._speed_mps
         remaining = max(self.length_m - self._s_m, 0.0)
         target = min(self._speed_max_mps, math.sqrt(2.0 * lim.accel_mps2 * remaining))
         lead = float(np.linalg.norm(self.carrot_ned_m - np.asarray(vehicle_ned_m, dtype=float)))
@@ -109,6 +116,9 @@ class StraightLeg:
         self._s_m = min(self.length_m, self._s_m + self._speed_mps * dt_s)
         if self.done:
             self._speed_mps = 0.0
+        if dt_s > 0.0:
+            accel = (self._speed_mps - speed_before) / dt_s
+            self._accel_mps2 = max(-lim.accel_mps2, min(lim.accel_mps2, accel))
         return self.carrot_ned_m, self.velocity_ned_mps
 
 

@@ -1,9 +1,9 @@
 """A kinematic stand-in for the vehicle, to test the commander on simulated time.
 
 The setpoint moves a point mass: a PD law on the position setpoint (NaN axes: velocity only) with
-the velocity as feed-forward, an acceleration limit, a floor at z = 0 and first-order yaw. The
-commander sees it through a NavState with a little seeded position noise. Time advances in 10 ms
-steps (100 Hz); every figure a test judges is on this simulated clock.
+the velocity and acceleration as feed-forward, an acceleration limit, a floor at z = 0 and
+first-order yaw. The commander sees it through a NavState with a little seeded position noise.
+Time advances in 10 ms steps (100 Hz); every figure a test judges is on this simulated clock.
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ class PointMassSim:
         self.reached: list[tuple[int, int]] = []  # (seq, t_us)
         self.setpoint: Setpoint = Setpoint(idle=True)
         self.trace: list[tuple[int, np.ndarray, FlightMode, bool]] = []
+        self.setpoints: list[Setpoint] = []  # one per step, beside trace
 
     @property
     def t_s(self) -> float:
@@ -104,9 +105,10 @@ class PointMassSim:
             acc = np.zeros(3)
             vel_sp = np.zeros(3) if sp.vel_ned_mps is None else np.asarray(sp.vel_ned_mps)
             pos_sp = np.full(3, np.nan) if sp.pos_ned_m is None else np.asarray(sp.pos_ned_m)
+            acc_sp = np.zeros(3) if sp.accel_ned_mps2 is None else np.asarray(sp.accel_ned_mps2)
             for axis in range(3):
                 v_sp = 0.0 if math.isnan(vel_sp[axis]) else vel_sp[axis]
-                acc[axis] = self.kd * (v_sp - self.vel[axis])
+                acc[axis] = self.kd * (v_sp - self.vel[axis]) + acc_sp[axis]
                 if not math.isnan(pos_sp[axis]):
                     acc[axis] += self.kp * (pos_sp[axis] - self.pos[axis])
         norm = float(np.linalg.norm(acc))
@@ -136,6 +138,7 @@ class PointMassSim:
         self.events.extend(self.cmd.take_events())
         self.reached.extend((seq, self.t_us) for seq in self.cmd.take_reached())
         self.trace.append((self.t_us, self.pos.copy(), self.cmd.mode, self.cmd.armed))
+        self.setpoints.append(sp)
         return sp
 
     def run(self, seconds: float, until: Callable[[], bool] | None = None) -> float:
@@ -151,6 +154,25 @@ class PointMassSim:
     def settle(self, seconds: float = 0.5) -> None:
         """Let the estimate exist before commanding anything."""
         self.run(seconds)
+
+    def setpoint_speeds_mps(self, first: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Horizontal and vertical speed of the position setpoint between consecutive steps
+        (steps without a finite position setpoint on both sides give 0)."""
+        h, v = [], []
+        for a, b in zip(self.setpoints[first:-1], self.setpoints[first + 1 :], strict=True):
+            pa, pb = a.pos_ned_m, b.pos_ned_m
+            if (
+                pa is None
+                or pb is None
+                or not (np.all(np.isfinite(pa)) and np.all(np.isfinite(pb)))
+            ):
+                h.append(0.0)
+                v.append(0.0)
+                continue
+            d = (np.asarray(pb) - np.asarray(pa)) / (DT_US * 1e-6)
+            h.append(float(np.hypot(d[0], d[1])))
+            v.append(float(abs(d[2])))
+        return np.array(h), np.array(v)
 
     def alt_m(self) -> float:
         return -float(self.pos[2])
