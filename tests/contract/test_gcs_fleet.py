@@ -6,6 +6,7 @@ checks what crossed the wire at the vehicle's end as well as what the GCS report
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Iterator
@@ -239,7 +240,7 @@ def test_velocity_stream_keeps_at_least_10_hz_until_stopped(fleet: Fleet) -> Non
             assert len(stamps) == n_at_stop[p.sysid], "stream went on after stop"
             span = stamps[-1] - stamps[0]
             rate_hz = (len(stamps) - 1) / span
-            gaps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+            gaps = [b - a for a, b in itertools.pairwise(stamps)]
             assert rate_hz >= 10.0 and max(gaps) < 0.1, (rate_hz, max(gaps))
             m = p.messages("SET_POSITION_TARGET_LOCAL_NED")[-1][1]
             assert (m.target_system, m.coordinate_frame) == (p.sysid, mavlink.MAV_FRAME_LOCAL_NED)
@@ -301,7 +302,7 @@ def test_gcs_heartbeat_identity_and_rate(fleet: Fleet) -> None:
         m = hbs[-1][1]
         assert (m.get_srcSystem(), m.get_srcComponent()) == (246, 191)
         assert m.type == mavlink.MAV_TYPE_GCS
-        gaps = [b[0] - a[0] for a, b in zip(hbs, hbs[1:], strict=False)]
+        gaps = [b[0] - a[0] for a, b in itertools.pairwise(hbs)]
         assert all(abs(g - 1.0) < 0.15 for g in gaps)
     finally:
         _stop(peers)
