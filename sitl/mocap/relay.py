@@ -112,7 +112,9 @@ class TrackingRelay:
         self.source = source
         self.config = config
         self.tracks: dict[int, Track] = {}
-        self._mav = codec(RELAY_SYSID, RELAY_COMPID)
+        # One codec per vehicle: each radio link has its own MAVLink packet sequence, so a
+        # vehicle (which sees only its own packets) reads link loss from the seq gaps.
+        self._codecs: dict[int, mavlink.MAVLink] = {}
         self._rng = np.random.default_rng(seed)
         self._last_t_us: int | None = None
         self._pose_slot: int | None = None
@@ -185,8 +187,19 @@ class TrackingRelay:
         self._counts["delivered"] += len(out)
         return out
 
-    def _link(self, t_us: int, dest: int, data: bytes) -> None:
+    def _pack(self, dest: int, msg: mavlink.MAVLink_message) -> bytes:
+        """msg packed for dest's link; pymavlink's pack() leaves the sequence alone, so advance it
+        here (lost packets keep their number: the receiver sees the gap)."""
+        mav = self._codecs.get(dest)
+        if mav is None:
+            mav = self._codecs[dest] = codec(RELAY_SYSID, RELAY_COMPID)
+        data = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        return data
+
+    def _link(self, t_us: int, dest: int, msg: mavlink.MAVLink_message) -> None:
         """The radio: lose the message or queue it for its due time, in order per vehicle."""
+        data = self._pack(dest, msg)
         cfg = self.config
         lost = self._rng.random() < cfg.link_loss
         jitter_ms = self._rng.random() * cfg.link_jitter_ms
@@ -211,12 +224,12 @@ class TrackingRelay:
             return
         self._pose_sent_t_us[dest] = last.capture_t_us
         p, q = last.pos_ned_m, last.q_ned_frd
-        msg = self._mav.att_pos_mocap_encode(
+        msg = mavlink.MAVLink_att_pos_mocap_message(
             last.capture_t_us, [float(x) for x in q], float(p[0]), float(p[1]), float(p[2]),
             self._covariance,
         )  # fmt: skip
         self._counts["poses"] += 1
-        self._link(t_us, dest, msg.pack(self._mav))
+        self._link(t_us, dest, msg)
 
     def _send_neighbors(self, t_us: int, dest: int, views: dict[int, TrackView]) -> None:
         """One neighbour frame for dest: every other listed track, nearest first when dest is
@@ -235,7 +248,7 @@ class TrackingRelay:
             chunk = others[part * NEIGHBORS_PER_MESSAGE : (part + 1) * NEIGHBORS_PER_MESSAGE]
             msg = self._neighbor_message(t_us, seq, part, parts, chunk)
             self._counts["neighbor_messages"] += 1
-            self._link(t_us, dest, msg.pack(self._mav))
+            self._link(t_us, dest, msg)
 
     def _neighbor_message(
         self, t_us: int, seq: int, part: int, parts: int, chunk: list[TrackView]
@@ -252,6 +265,6 @@ class TrackingRelay:
             f = FLAG_VELOCITY_VALID if v.velocity_valid else 0
             f |= (FLAG_POSITION_VALID | FLAG_YAW_VALID) if v.fresh else FLAG_COASTING
             flags[i] = f
-        return self._mav.us_neighbor_list_encode(
+        return mavlink.MAVLink_us_neighbor_list_message(
             t_us, seq, part, parts, len(chunk), sysid, *cols, yaw, age, flags
         )

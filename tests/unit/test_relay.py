@@ -192,6 +192,21 @@ def test_link_loss_fraction_and_seq_gaps():
         missing = (seqs[-1] - seqs[0] + 1) - len(seqs)
         assert missing / (seqs[-1] + 1) == pytest.approx(0.3, abs=0.06)
         assert max(np.diff(seqs)) > 1
+    # Each vehicle's link has its own MAVLink packet sequence (from 0): its gaps, leading ones
+    # included, add up to the losses — all but those after a vehicle's last delivered packet
+    # (a run of losses at p = 0.3: a handful at most over five vehicles).
+    gaps = 0
+    for dest in range(1, 6):
+        packet_seqs = np.array([m.get_seq() for _, m in rx.messages[dest]])
+        gaps += int(packet_seqs[0]) + int(np.sum((np.diff(packet_seqs) - 1) % 256))
+    assert 0 <= stats.lost - gaps <= 10
+
+
+def test_packet_seq_counts_up_per_vehicle_without_loss():
+    _, rx = fly([1, 2, 3], 1.0)
+    for dest in (1, 2, 3):
+        packet_seqs = [m.get_seq() for _, m in rx.messages[dest]]
+        assert packet_seqs == [k % 256 for k in range(len(packet_seqs))]
 
 
 def test_seq_wraps_at_65536():
