@@ -1,0 +1,248 @@
+"""The baseline controller: a cascaded PID, position -> velocity -> attitude -> rate -> mixer.
+
+Loops (NED / FRD, SI units):
+- position (P, 1/s) gives a velocity setpoint, limited to the horizontal and climb/descent speeds;
+- velocity (PID) gives an acceleration setpoint, plus the setpoint's feed-forward acceleration;
+- the acceleration sets the thrust direction (tilt, limited to MPC_TILTMAX) and the collective
+  (thrust over hover thrust, projected on the current thrust axis);
+- attitude (P, 1/s, tilt before yaw) gives body-rate setpoints;
+- rate (PID) gives the swashplate servos (roll, pitch) and the rotor differential (yaw);
+- the coaxial mixer (autopilot.control.mixer) turns them into rotor-speed commands.
+
+Which loops run follows autopilot.setpoint: per axis, a finite position closes position and
+velocity (velocity is then feed-forward); a finite velocity alone closes velocity; otherwise the
+horizontal axes take roll_rad / pitch_rad and the vertical axis thrust_frac (manual and
+stabilised flight). NaN components mean "not set" (the commander's altitude-only setpoints).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from autopilot.control.attitude import attitude_rate_setpoint, tilt_from_accel
+from autopilot.control.mixer import MIXER_PARAMS, CoaxMixer, MixerDemand
+from autopilot.control.pid import PidAxis, PidGains
+from autopilot.hal.frames import ActuatorFrame
+from autopilot.nav_state import NavState
+from autopilot.params import ParamGroup, ParamSpec
+from autopilot.rotation import quat_to_rotmat
+from autopilot.setpoint import Setpoint
+
+GRAVITY_MPS2 = 9.80665
+
+POSITION_PARAMS = ParamGroup(
+    ParamSpec("MPC_XY_P", 0.95, 0.0, 10.0, "1/s", "Horizontal position gain"),
+    ParamSpec("MPC_Z_P", 1.5, 0.0, 10.0, "1/s", "Vertical position gain"),
+    ParamSpec("MPC_XY_VEL_P", 2.0, 0.0, 20.0, "1/s", "Horizontal velocity P gain"),
+    ParamSpec("MPC_XY_VEL_I", 0.4, 0.0, 20.0, "1/s2", "Horizontal velocity I gain"),
+    ParamSpec("MPC_XY_VEL_D", 0.0, 0.0, 5.0, "", "Horizontal velocity D gain"),
+    ParamSpec("MPC_Z_VEL_P", 4.0, 0.0, 30.0, "1/s", "Vertical velocity P gain"),
+    ParamSpec("MPC_Z_VEL_I", 2.0, 0.0, 30.0, "1/s2", "Vertical velocity I gain"),
+    ParamSpec("MPC_XY_VEL_MAX", 0.7, 0.05, 5.0, "m/s", "Largest horizontal speed"),
+    ParamSpec("MPC_Z_VEL_MAX_UP", 1.0, 0.05, 5.0, "m/s", "Largest climb speed"),
+    ParamSpec("MPC_Z_VEL_MAX_DN", 0.7, 0.05, 5.0, "m/s", "Largest descent speed"),
+    ParamSpec("MPC_ACC_HOR_MAX", 3.0, 0.1, 10.0, "m/s2", "Largest horizontal accel setpoint"),
+    ParamSpec("MPC_TILTMAX", math.radians(25.0), 0.05, 1.2, "rad", "Largest tilt"),
+    ParamSpec("MPC_THR_MIN", 0.4, 0.0, 1.0, "", "Least collective (thrust/hover)"),
+    ParamSpec("MPC_THR_MAX", 1.6, 1.0, 3.0, "", "Most collective (thrust/hover)"),
+    ParamSpec("MPC_I_XY_MAX", 1.5, 0.0, 5.0, "m/s2", "Horizontal velocity integrator bound"),
+    ParamSpec("MPC_I_Z_MAX", 3.0, 0.0, 9.0, "m/s2", "Vertical velocity integrator bound"),
+)
+
+ATTITUDE_PARAMS = ParamGroup(
+    ParamSpec("MC_ROLL_P", 6.0, 0.0, 30.0, "1/s", "Roll angle gain"),
+    ParamSpec("MC_PITCH_P", 6.0, 0.0, 30.0, "1/s", "Pitch angle gain"),
+    ParamSpec("MC_YAW_P", 2.5, 0.0, 20.0, "1/s", "Yaw angle gain"),
+    ParamSpec("MC_ROLLRATE_P", 1.0, 0.0, 5.0, "s/rad", "Roll rate P (servo per rad/s)"),
+    ParamSpec("MC_ROLLRATE_I", 3.0, 0.0, 20.0, "1/rad", "Roll rate I"),
+    ParamSpec("MC_ROLLRATE_D", 0.07, 0.0, 1.0, "s2/rad", "Roll rate D"),
+    ParamSpec("MC_PITCHRATE_P", 1.0, 0.0, 5.0, "s/rad", "Pitch rate P (servo per rad/s)"),
+    ParamSpec("MC_PITCHRATE_I", 3.0, 0.0, 20.0, "1/rad", "Pitch rate I"),
+    ParamSpec("MC_PITCHRATE_D", 0.07, 0.0, 1.0, "s2/rad", "Pitch rate D"),
+    ParamSpec("MC_YAWRATE_P", 0.02, 0.0, 1.0, "s/rad", "Yaw rate P (differential per rad/s)"),
+    ParamSpec("MC_YAWRATE_I", 0.02, 0.0, 5.0, "1/rad", "Yaw rate I"),
+    ParamSpec("MC_RP_RATE_MAX", 3.0, 0.1, 20.0, "rad/s", "Largest roll/pitch rate setpoint"),
+    ParamSpec("MC_YAWRATE_MAX", 2.0, 0.1, 20.0, "rad/s", "Largest yaw rate setpoint"),
+    ParamSpec("MC_RATE_I_MAX", 0.5, 0.0, 1.0, "", "Roll/pitch rate integrator bound (servo)"),
+    ParamSpec("MC_YR_I_MAX", 0.05, 0.0, 1.0, "", "Yaw rate integrator bound (differential)"),
+    ParamSpec("MC_DTERM_CUT", 20.0, 0.0, 50.0, "Hz", "Rate D-term low-pass corner (0: off)"),
+)
+
+CONTROL_PARAMS = (POSITION_PARAMS, ATTITUDE_PARAMS, MIXER_PARAMS)
+
+
+def _component(vec: np.ndarray | None, i: int) -> float:
+    """Component i of an optional setpoint vector, NaN when unset."""
+    if vec is None:
+        return math.nan
+    return float(vec[i])
+
+
+def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v * (limit / n) if n > limit else v
+
+
+class CascadedPid:
+    """The baseline Controller (autopilot.control.controller.Controller).
+
+    params: a Mapping with every name of CONTROL_PARAMS (a ParamRegistry works); gains are rebuilt
+    when its `revision` changes (every call, if it has none).
+    """
+
+    def __init__(self, params: Mapping[str, float]) -> None:
+        names = [spec.name for group in CONTROL_PARAMS for spec in group]
+        missing = [n for n in names if n not in params]
+        if missing:
+            raise ValueError(f"CascadedPid: parameters missing: {', '.join(missing)}")
+        self._params = params
+        self._names = names
+        self._revision: object = object()
+        self._p: dict[str, float] = {}
+        self._mixer = CoaxMixer(params)
+        self._vel_xy = [PidAxis(PidGains(0.0)) for _ in range(2)]
+        self._vel_z = PidAxis(PidGains(0.0))
+        self._rate = [PidAxis(PidGains(0.0)) for _ in range(3)]
+        self._refresh_params()
+
+    def _refresh_params(self) -> None:
+        revision = getattr(self._params, "revision", None)
+        if revision is not None and revision == self._revision:
+            return
+        p = {n: float(self._params[n]) for n in self._names}
+        self._p = p
+        self._revision = revision if revision is not None else object()
+        for axis in self._vel_xy:
+            axis.gains = PidGains(
+                p["MPC_XY_VEL_P"], p["MPC_XY_VEL_I"], p["MPC_XY_VEL_D"], p["MPC_I_XY_MAX"]
+            )
+        self._vel_z.gains = PidGains(p["MPC_Z_VEL_P"], p["MPC_Z_VEL_I"], 0.0, p["MPC_I_Z_MAX"])
+        cut = p["MC_DTERM_CUT"]
+        self._rate[0].gains = PidGains(
+            p["MC_ROLLRATE_P"], p["MC_ROLLRATE_I"], p["MC_ROLLRATE_D"], p["MC_RATE_I_MAX"], cut
+        )
+        self._rate[1].gains = PidGains(
+            p["MC_PITCHRATE_P"], p["MC_PITCHRATE_I"], p["MC_PITCHRATE_D"], p["MC_RATE_I_MAX"], cut
+        )
+        self._rate[2].gains = PidGains(p["MC_YAWRATE_P"], p["MC_YAWRATE_I"], 0.0, p["MC_YR_I_MAX"])
+
+    def reset(self) -> None:
+        for axis in (*self._vel_xy, self._vel_z, *self._rate):
+            axis.reset()
+
+    # -- the loops ------------------------------------------------------------------------------
+
+    def _velocity_setpoint(self, sp: Setpoint, nav: NavState) -> np.ndarray:
+        """Velocity setpoint (NED, m/s; NaN where the axis is not velocity-controlled)."""
+        p = self._p
+        vel = np.full(3, math.nan)
+        for i in range(3):
+            pos_i = _component(sp.pos_ned_m, i)
+            ff_i = _component(sp.vel_ned_mps, i)
+            if math.isfinite(pos_i):
+                gain = p["MPC_XY_P"] if i < 2 else p["MPC_Z_P"]
+                vel[i] = gain * (pos_i - float(nav.pos_ned_m[i])) + (
+                    ff_i if math.isfinite(ff_i) else 0.0
+                )
+            elif math.isfinite(ff_i):
+                vel[i] = ff_i
+        if np.all(np.isfinite(vel[:2])):
+            vel[:2] = _clip_norm(vel[:2], p["MPC_XY_VEL_MAX"])
+        if math.isfinite(vel[2]):
+            vel[2] = min(max(vel[2], -p["MPC_Z_VEL_MAX_UP"]), p["MPC_Z_VEL_MAX_DN"])
+        return vel
+
+    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
+        """One control step of dt_s seconds: the actuator frame for nav.t_us."""
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise ValueError(f"dt_s must be a positive finite number, got {dt_s!r}")
+        if setpoint.idle:
+            self.reset()
+            return CoaxMixer.stopped(nav.t_us)
+        self._refresh_params()
+        p = self._p
+        r_ned_frd = quat_to_rotmat(nav.q_ned_frd)
+        yaw_now = nav.yaw_rad
+
+        vel_sp = self._velocity_setpoint(setpoint, nav)
+        accel_ff = np.array([_component(setpoint.accel_ned_mps2, i) for i in range(3)])
+        accel_ff = np.where(np.isfinite(accel_ff), accel_ff, 0.0)
+        horizontal_vel = bool(np.all(np.isfinite(vel_sp[:2])))
+        attitude_given = setpoint.roll_rad is not None and setpoint.pitch_rad is not None
+        if not horizontal_vel and not attitude_given:
+            vel_sp[:2] = 0.0  # nothing asked of the horizontal axes: brake to a stop
+            horizontal_vel = True
+
+        # Yaw setpoint: an angle (with its rate as feed-forward), a rate alone, or hold.
+        yaw_rate_ff = setpoint.yaw_rate_radps if setpoint.yaw_rate_radps is not None else 0.0
+        if not math.isfinite(yaw_rate_ff):
+            yaw_rate_ff = 0.0
+        yaw_sp = setpoint.yaw_rad
+        if yaw_sp is None or not math.isfinite(yaw_sp):
+            yaw_sp = yaw_now  # no angle: only the rate (or nothing) is asked
+
+        accel_sp = accel_ff.copy()
+        if horizontal_vel:
+            err = vel_sp[:2] - nav.vel_ned_mps[:2]
+            for i in range(2):
+                accel_sp[i] += self._vel_xy[i].update(
+                    float(err[i]), dt_s, float(nav.vel_ned_mps[i])
+                )
+            accel_sp[:2] = _clip_norm(accel_sp[:2], p["MPC_ACC_HOR_MAX"])
+        else:
+            for axis in self._vel_xy:
+                axis.reset()
+
+        vertical_vel = math.isfinite(vel_sp[2])
+        if vertical_vel:
+            accel_sp[2] += self._vel_z.update(float(vel_sp[2] - nav.vel_ned_mps[2]), dt_s)
+        else:
+            self._vel_z.reset()
+
+        if horizontal_vel:
+            roll_sp, pitch_sp, force, limited = tilt_from_accel(
+                accel_sp, yaw_sp, p["MPC_TILTMAX"], GRAVITY_MPS2
+            )
+            for i, axis in enumerate(self._vel_xy):
+                axis.report_saturation(int(np.sign(accel_sp[i])) if limited else 0)
+        else:
+            tilt_max = p["MPC_TILTMAX"]
+            roll_sp = min(max(float(setpoint.roll_rad), -tilt_max), tilt_max)  # type: ignore[arg-type]
+            pitch_sp = min(max(float(setpoint.pitch_rad), -tilt_max), tilt_max)  # type: ignore[arg-type]
+            force = np.array([0.0, 0.0, accel_sp[2] - GRAVITY_MPS2])
+
+        # Collective: the thrust along the current thrust axis that gives the vertical demand.
+        cos_tilt = max(float(r_ned_frd[2, 2]), 0.5)
+        if vertical_vel:
+            collective = -min(force[2], 0.0) / (GRAVITY_MPS2 * cos_tilt)
+        elif setpoint.thrust_frac is not None and math.isfinite(setpoint.thrust_frac):
+            frac = min(max(setpoint.thrust_frac, 0.0), 1.0)
+            collective = p["MPC_THR_MIN"] + frac * (p["MPC_THR_MAX"] - p["MPC_THR_MIN"])
+        else:
+            collective = 1.0 / cos_tilt
+        collective_limited = min(max(collective, p["MPC_THR_MIN"]), p["MPC_THR_MAX"])
+
+        # Attitude -> body-rate setpoint, plus the yaw-rate feed-forward seen in body axes.
+        gains = np.array([p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"]])
+        rate_sp = attitude_rate_setpoint(nav.q_ned_frd, roll_sp, pitch_sp, yaw_sp, gains)
+        rate_sp = rate_sp + r_ned_frd.T @ np.array([0.0, 0.0, yaw_rate_ff])
+        rp_max = p["MC_RP_RATE_MAX"]
+        rate_sp[:2] = np.clip(rate_sp[:2], -rp_max, rp_max)
+        rate_sp[2] = min(max(rate_sp[2], -p["MC_YAWRATE_MAX"]), p["MC_YAWRATE_MAX"])
+
+        rate_err = rate_sp - nav.omega_frd_radps
+        omega = nav.omega_frd_radps
+        out = [self._rate[i].update(float(rate_err[i]), dt_s, float(omega[i])) for i in range(3)]
+        result = self._mixer.mix(nav.t_us, MixerDemand(collective_limited, out[2], out[0], out[1]))
+        self._rate[0].report_saturation(result.roll_sat)
+        self._rate[1].report_saturation(result.pitch_sat)
+        self._rate[2].report_saturation(result.yaw_sat)
+        # More collective means accelerating up (negative NED z): the signs flip.
+        sat = result.collective_sat or (
+            1 if collective > p["MPC_THR_MAX"] else (-1 if collective < p["MPC_THR_MIN"] else 0)
+        )
+        self._vel_z.report_saturation(-sat)
+        return result.frame
