@@ -16,7 +16,7 @@ import math
 import queue
 import struct
 import threading
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -135,7 +135,7 @@ class FlightLogWriter:
     def __init__(
         self,
         path: Path | str,
-        params_snapshot: Mapping[str, float],
+        params_snapshot: Mapping[str, float] | None = None,
         meta: Mapping[str, object] | None = None,
         queue_records: int = DEFAULT_QUEUE_RECORDS,
         autostart: bool = True,
@@ -146,7 +146,7 @@ class FlightLogWriter:
         self._dtypes = {rt.type_id: rt.dtype for rt in fmt.RECORD_TYPES}
         self._file = self.path.open("wb")
         try:
-            self._file.write(encode_header(params_snapshot, meta or {}))
+            self._file.write(encode_header(params_snapshot or {}, meta or {}))
         except BaseException:
             self._file.close()
             raise
@@ -198,6 +198,10 @@ class FlightLogWriter:
 
     def write_event(self, event: Event) -> None:
         self._put(fmt.EVENT.type_id, event)
+
+    def write_events(self, events: Iterable[Event]) -> None:
+        for event in events:
+            self.write_event(event)
 
     def write_params(self, t_us: int, values: Mapping[str, float]) -> None:
         """Parameter changes at t_us (names of at most 16 ASCII characters)."""
