@@ -1,0 +1,258 @@
+"""Session logging: the tlog pymavlink reads back, the .rrd rerun reads back, the converter's
+recording equal to the live one, and at most about a second lost when the GCS is killed."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import dialect
+from dialect import mavlink, mavutil_connection
+from gcs.convert import convert_tlog
+from gcs.fleet import Fleet
+from gcs.geo import GeodeticOrigin
+from gcs.links import pack_message
+from gcs.modes import custom_mode_from_name
+from gcs.scripted_peer import ScriptedPeer, telemetry_messages
+from gcs.telemetry_log import SessionRecorder, tlog_record
+
+pytestmark = pytest.mark.contract
+
+T0_WALL_S = 1_765_000_000.0
+ORIGIN = (473977420, 85455940, 488000)
+
+
+def _flight_messages() -> list[Any]:
+    """What one vehicle (sysid 1) says over 2 s of sim time from t = 10 s, plus a mission upload
+    by the GCS (sysid 246), as parsed message objects."""
+    veh, gcs, rx = dialect.codec(1, 1), dialect.codec(246, 191), dialect.codec(0, 0)
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    out: list[Any] = []
+
+    def add(codec: Any, msg: Any) -> None:
+        out.extend(rx.parse_buffer(pack_message(codec, msg)) or [])
+
+    add(
+        veh,
+        veh.heartbeat_encode(mavlink.MAV_TYPE_COAXIAL, 0, base, custom_mode_from_name("HOLD"), 3),
+    )
+    add(veh, veh.gps_global_origin_encode(*ORIGIN, 0))
+    add(gcs, gcs.mission_count_encode(1, 1, 2, 0))
+    for seq, (lat, lon) in enumerate([(473977690, 85455940), (473977690, 85456337)]):
+        add(
+            gcs,
+            gcs.mission_item_int_encode(
+                1, 1, seq, 3, 16, 0, 1, 0, 0, 0, math.nan, lat, lon, 2.0, 0
+            ),
+        )
+    for tick in range(41):
+        t_s = 10.0 + 0.05 * tick
+        for m in telemetry_messages(veh, t_s, 1, tick):
+            add(veh, m)
+        if tick == 20:
+            armed = base | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            add(
+                veh,
+                veh.heartbeat_encode(
+                    mavlink.MAV_TYPE_COAXIAL, 0, armed, custom_mode_from_name("MISSION"), 4
+                ),
+            )
+            add(veh, veh.statustext_encode(mavlink.MAV_SEVERITY_WARNING, b"Battery low"))
+    return out
+
+
+def _record(messages: list[Any], tlog: Path, rrd: Path | None) -> None:
+    clock = iter(T0_WALL_S + 0.001 * i for i in range(10**6))
+    with SessionRecorder(tlog, rrd, wall_clock_s=lambda: next(clock), recording_id="r") as rec:
+        for m in messages:
+            rec.record(m, outgoing=m.get_srcSystem() == 246)
+    assert rec.dropped == 0 and rec.errors == []
+
+
+def _read_rrd(paths: dict[str, Path]) -> dict[str, Any]:
+    import rerun as rr
+
+    with rr.server.Server(
+        host="127.0.0.1", datasets={k: [str(p)] for k, p in paths.items()}
+    ) as srv:
+        client = srv.client()
+        frames = {}
+        for name in paths:
+            dataset = client.get_dataset(name)  # keep each object alive while its query runs
+            reader = dataset.reader(index="sim_time")
+            frames[name] = reader.to_pandas()
+        return frames
+
+
+def _content(df: Any) -> dict[str, list[tuple[float, str]]]:
+    """Per entity component, its (sim_time s, value) pairs — independent of how rerun chunked
+    the rows."""
+    out = {}
+    for col in df.columns:
+        if col in ("rerun_segment_id", "sim_time"):
+            continue
+        pairs = []
+        for t, v in zip(df["sim_time"], df[col], strict=True):
+            if v is None or (isinstance(v, float) and math.isnan(v)):
+                continue
+            pairs.append((t.total_seconds() if hasattr(t, "total_seconds") else -1.0, repr(v)))
+        out[col] = sorted(pairs)
+    return out
+
+
+def test_tlog_is_pymavlink_format_and_holds_every_message(tmp_path: Path) -> None:
+    msgs = _flight_messages()
+    _record(msgs, tmp_path / "f.tlog", None)
+    raw = (tmp_path / "f.tlog").read_bytes()
+    first = bytes(msgs[0].get_msgbuf())
+    assert raw[: 8 + len(first)] == tlog_record(int(T0_WALL_S * 1e6), first)
+    conn = mavutil_connection(str(tmp_path / "f.tlog"), 246, 191)
+    back = []
+    while (m := conn.recv_msg()) is not None:
+        back.append(m)
+    assert [(m.get_type(), m.get_srcSystem(), m.get_seq()) for m in back] == [
+        (m.get_type(), m.get_srcSystem(), m.get_seq()) for m in msgs
+    ]
+    assert [m._timestamp for m in back[:3]] == pytest.approx(
+        [T0_WALL_S, T0_WALL_S + 0.001, T0_WALL_S + 0.002], abs=2e-6
+    )
+    item = next(m for m in back if m.get_type() == "MISSION_ITEM_INT")
+    assert (item.target_system, item.x, item.z) == (1, 473977690, 2.0)
+
+
+def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None:
+    _record(_flight_messages(), tmp_path / "f.tlog", tmp_path / "f.rrd")
+    df = _read_rrd({"live": tmp_path / "f.rrd"})["live"]
+    content = _content(df)
+    expected = [
+        "/world:ViewCoordinates:xyz",
+        "/world/arena:LineStrips3D:strips",
+        "/world/vehicle/1:Transform3D:translation",
+        "/world/vehicle/1:Transform3D:quaternion",
+        "/world/vehicle/1/body:Boxes3D:half_sizes",
+        "/world/trail/1:LineStrips3D:strips",
+        "/world/setpoint/1:Points3D:positions",
+        "/world/mission/1/points:Points3D:positions",
+        "/world/uncertainty/1:Ellipsoids3D:half_sizes",
+        "/plots/1/attitude:Scalars:scalars",
+        "/plots/1/velocity:Scalars:scalars",
+        "/plots/1/battery:Scalars:scalars",
+        "/plots/1/rotors:Scalars:scalars",
+        "/plots/1/estimator:Scalars:scalars",
+        "/events/1:TextLog:text",
+    ]
+    missing = [c for c in expected if c not in content]
+    assert not missing, missing
+    pose_times = [t for t, _ in content["/world/vehicle/1:Transform3D:translation"]]
+    assert min(pose_times) == pytest.approx(10.0) and max(pose_times) == pytest.approx(12.0)
+    # The reader gives one row per sim_time (latest at that time): one per 0.05 s tick.
+    assert pose_times == pytest.approx([10.0 + 0.05 * i for i in range(41)])
+    events = " ".join(v for _, v in content["/events/1:TextLog:text"])
+    assert "-> HOLD" in events and "HOLD -> MISSION" in events and "Battery low" in events
+    assert "armed" in events
+    # The mission is drawn where its items are: 3 m north, then 3 m north 3 m east, 2 m up.
+    origin = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
+    rows = df["/world/mission/1/points:Points3D:positions"].dropna()
+    pts = rows.iloc[-1]
+    want = [
+        origin.ned_from_geodetic(lat / 1e7, lon / 1e7, 490.0)
+        for lat, lon in [(473977690, 85455940), (473977690, 85456337)]
+    ]
+    for got, exp in zip(pts, want, strict=True):
+        assert list(got) == pytest.approx(list(exp), abs=1e-3)
+
+
+def test_converter_output_equals_live_recording(tmp_path: Path) -> None:
+    _record(_flight_messages(), tmp_path / "f.tlog", tmp_path / "live.rrd")
+    n = convert_tlog(tmp_path / "f.tlog", tmp_path / "conv.rrd", recording_id="r")
+    assert n == len(_flight_messages())
+    frames = _read_rrd({"live": tmp_path / "live.rrd", "conv": tmp_path / "conv.rrd"})
+    live, conv = _content(frames["live"]), _content(frames["conv"])
+    assert sorted(live) == sorted(conv)
+    for col in live:
+        assert live[col] == conv[col], col
+
+
+def test_converter_rejects_missing_and_empty_files(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError):
+        convert_tlog(tmp_path / "none.tlog", tmp_path / "x.rrd")
+    (tmp_path / "empty.tlog").write_bytes(b"")
+    with pytest.raises(ValueError, match="no MAVLink"):
+        convert_tlog(tmp_path / "empty.tlog", tmp_path / "x.rrd")
+
+
+def test_live_session_tlog_holds_commands_sent_and_acks(tmp_path: Path) -> None:
+    rec = SessionRecorder(tmp_path / "s.tlog", tmp_path / "s.rrd")
+    fleet = Fleet(["udpin:127.0.0.1:0"], recorder=rec, timeout_s=0.3).start()
+    peer = ScriptedPeer(3, fleet.links[0].address).start()
+    try:
+        assert fleet.wait_for_vehicles(1, 5.0) == [3]
+        assert fleet.arm(3)[3].ok
+        time.sleep(0.3)
+    finally:
+        peer.stop()
+        fleet.close()
+        rec.close()
+    conn = mavutil_connection(str(tmp_path / "s.tlog"), 246, 191)
+    seen = []
+    while (m := conn.recv_msg()) is not None:
+        seen.append((m.get_srcSystem(), m.get_type()))
+    assert (246, "COMMAND_LONG") in seen and (3, "COMMAND_ACK") in seen
+    assert (246, "HEARTBEAT") in seen and (3, "LOCAL_POSITION_NED") in seen
+    assert seen.index((246, "COMMAND_LONG")) < seen.index((3, "COMMAND_ACK"))
+    df = _read_rrd({"s": tmp_path / "s.rrd"})["s"]
+    assert "/world/vehicle/3:Transform3D:translation" in df.columns
+
+
+CHILD = textwrap.dedent(
+    """
+    import sys, time
+    import dialect
+    from gcs.links import pack_message
+    from gcs.telemetry_log import SessionRecorder
+    rec = SessionRecorder(sys.argv[1] + "/k.tlog", sys.argv[1] + "/k.rrd")
+    mav, rx = dialect.codec(1, 1), dialect.codec(0, 0)
+    t0 = time.monotonic()
+    print("started", flush=True)
+    while True:
+        ms = int((time.monotonic() - t0) * 1000)
+        rec.record(rx.parse_buffer(pack_message(mav, mav.attitude_encode(ms, 0, 0, 0, 0, 0, 0)))[0])
+        time.sleep(0.01)
+    """
+)
+
+
+def test_killed_gcs_loses_at_most_about_a_second(tmp_path: Path) -> None:
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(tmp_path)],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=Path(__file__).resolve().parents[2],
+    )
+    try:
+        assert child.stdout is not None and child.stdout.readline().strip() == "started"
+        t0 = time.monotonic()
+        time.sleep(2.5)
+        killed_at_s = time.monotonic() - t0
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=10)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    conn = mavutil_connection(str(tmp_path / "k.tlog"), 246, 191)
+    last_ms = 0
+    while (m := conn.recv_msg()) is not None:
+        last_ms = m.time_boot_ms
+    # Flushed every second: what was recorded more than ~1 s before the kill is on disk.
+    # (0.2 s slack: the child's clock starts a little before the "started" line arrives.)
+    assert last_ms / 1000.0 >= killed_at_s - 1.0 - 0.2, (last_ms, killed_at_s)
+    df = _read_rrd({"k": tmp_path / "k.rrd"})["k"]
+    assert df["sim_time"].max().total_seconds() >= killed_at_s - 1.0 - 0.2
