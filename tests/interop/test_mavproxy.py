@@ -1,0 +1,269 @@
+"""The real MAVProxy (1.8.75, pymavlink 2.4.50) flies our vehicle in SITL at real time.
+
+MAVProxy runs as a subprocess with its console on a pipe (tests/interop/mavproxy_driver.py); the
+tests type the commands an operator would. What each command puts on the wire was read from
+MAVProxy's modules (docs/interop.md has the file references):
+
+- `arm throttle`      mavproxy_arm.py: COMMAND_LONG COMPONENT_ARM_DISARM p1=1 p2=0
+- `disarm`            mavproxy_arm.py: COMMAND_LONG COMPONENT_ARM_DISARM p1=0 to component 0
+- `takeoff ALT`       mavproxy_cmdlong.py: COMMAND_LONG NAV_TAKEOFF p7=ALT, p1..p6 = 0
+- `velocity X Y Z`    mavproxy_cmdlong.py: one SET_POSITION_TARGET_LOCAL_NED, frame 8 (BODY_NED),
+                      type_mask 4039 (velocity only; bit 9 "force" set), per command typed
+- `mode N`            mavproxy_mode.py -> mavutil.set_mode_apm (autopilot GENERIC):
+                      COMMAND_LONG DO_SET_MODE p1=1 (CUSTOM_MODE_ENABLED), p2=N
+- `mode NAME`         as `mode N`, N from mavutil.mode_mapping_byname(MAV_TYPE_COAXIAL), which is
+                      ArduCopter's table (mavutil.AP_MAV_TYPE_MODE_MAP)
+- `wp load FILE`      mission_item_protocol.py: MISSION_COUNT, then MISSION_ITEM_INT for each
+                      MISSION_REQUEST(_INT) addressed to 255/230, home item at seq 0 included
+- `long MISSION_START` mavproxy_cmdlong.py cmd_long: COMMAND_LONG MISSION_START, params 0
+- `param set` / `param fetch NAME`  mavproxy_param.py over pymavlink's mavparm (C-cast floats)
+
+Judged by the vehicle's own reports (an observer on the other GCS port, vehicle clock) and by
+the SITL truth log.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sitl.truth_log import read_truth_log
+from tests.interop.local_geodesy import offset_m
+from tests.interop.mavproxy_driver import MavproxyConsole
+from tests.interop.observer import VehicleObserver, px4_custom_mode
+from tests.interop.truth import track_of, visited_within
+from tests.sitl_harness import running_sitl
+
+pytestmark = pytest.mark.interop
+
+DATA = Path(__file__).parent / "data"
+MISSION_FILE = DATA / "arena_l_then_land.waypoints"
+
+# PX4-layout custom modes (MAVLINK_CONTRACT.md "Identity"), typed as numbers at MAVProxy's prompt.
+MODE_OFFBOARD = px4_custom_mode(6)
+MODE_HOLD = px4_custom_mode(4, 3)
+MODE_MISSION = px4_custom_mode(4, 4)
+MODE_LAND = px4_custom_mode(4, 6)
+
+TAKEOFF_ALT_M = 1.5
+ALT_TOLERANCE_M = 0.2
+VELOCITY_MPS = 0.3
+VELOCITY_DURATION_S = 3.0
+# MAVProxy sends one setpoint per `velocity` command; an operator script repeats it well inside
+# the vehicle's 1.0 s setpoint-loss timeout.
+VELOCITY_REPEAT_S = 0.2
+VISIT_RADIUS_M = 0.305  # the paper's waypoint visit criterion (REFERENCE.md), judged on truth
+WALL_GUARD_S = 20.0
+PREARM_HEALTH_BIT = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
+# One `param show` line: mavproxy_param.py param_show prints "%-16.16s %s" (name, value).
+PARAM_LINE = re.compile(r"(?:^|> )([A-Z][A-Z0-9_]{0,15})\s+(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)\s*$")
+
+
+def _wait_ready_and_arm(mp: MavproxyConsole, obs: VehicleObserver) -> None:
+    mp.wait_output(r"Detected vehicle 1:1|online system 1", 30.0)
+    obs.wait_for(
+        "SYS_STATUS prearm check healthy",
+        lambda o: (
+            o.latest("SYS_STATUS") is not None
+            and o.latest("SYS_STATUS").onboard_control_sensors_health & PREARM_HEALTH_BIT
+        ),
+        30.0,
+    )
+    mp.command("arm throttle")
+    obs.wait_for("HEARTBEAT armed after `arm throttle`", lambda o: o.armed() is True, 5.0)
+
+
+def _take_off(mp: MavproxyConsole, obs: VehicleObserver) -> None:
+    mp.command(f"takeoff {TAKEOFF_ALT_M}")
+    obs.wait_for(
+        f"LOCAL_POSITION_NED within {ALT_TOLERANCE_M} m of {TAKEOFF_ALT_M} m up",
+        lambda o: (
+            o.position_ned_m() is not None
+            and abs(-o.position_ned_m()[2] - TAKEOFF_ALT_M) < ALT_TOLERANCE_M
+        ),
+        WALL_GUARD_S,
+    )
+    obs.wait_vehicle_time(1.5, WALL_GUARD_S)
+    assert abs(-obs.position_ned_m()[2] - TAKEOFF_ALT_M) < ALT_TOLERANCE_M, obs.describe()
+
+
+def _set_mode(mp: MavproxyConsole, obs: VehicleObserver, custom_mode: int, what: str) -> None:
+    mp.command(f"mode {custom_mode}")
+    obs.wait_for(
+        f"HEARTBEAT custom_mode {what} ({custom_mode})",
+        lambda o: o.custom_mode() == custom_mode,
+        5.0,
+    )
+
+
+def _fly_body_velocity(mp: MavproxyConsole, obs: VehicleObserver) -> tuple[float, float, float]:
+    """`velocity 0.3 0 0` (body forward) for 3 s of vehicle time; (t_start, t_end, yaw_rad)."""
+    yaw_rad = float(obs.latest("ATTITUDE").yaw)
+    cmd = f"velocity {VELOCITY_MPS} 0 0"
+    for _ in range(3):  # setpoints must be fresh before OFFBOARD is accepted (contract)
+        mp.command(cmd)
+        time.sleep(VELOCITY_REPEAT_S)
+    mp.command(f"mode {MODE_OFFBOARD}")
+    t_start = obs.vehicle_time_s
+    deadline = time.monotonic() + WALL_GUARD_S
+    while obs.vehicle_time_s < t_start + VELOCITY_DURATION_S:
+        assert time.monotonic() < deadline, obs.describe()
+        mp.command(cmd)
+        time.sleep(VELOCITY_REPEAT_S)
+    t_end = obs.vehicle_time_s
+    modes = {int(r.msg.custom_mode) for r in obs.reports("HEARTBEAT", t_start + 0.5)}
+    modes = {m for m in modes if m}  # reports stamped inside the window
+    assert MODE_OFFBOARD in modes, f"never in OFFBOARD during `velocity`: {modes}; {obs.describe()}"
+    _set_mode(mp, obs, MODE_HOLD, "HOLD")
+    return t_start, t_end, yaw_rad
+
+
+def _check_body_velocity(obs: VehicleObserver, t0: float, t1: float, yaw_rad: float) -> None:
+    fwd = np.array([math.cos(yaw_rad), math.sin(yaw_rad)])
+    right = np.array([-math.sin(yaw_rad), math.cos(yaw_rad)])
+    lp = [r.msg for r in obs.reports("LOCAL_POSITION_NED", t0 + 0.5 * (t1 - t0))]
+    lp = [m for m in lp if m.time_boot_ms / 1000.0 <= t1]
+    assert len(lp) >= 5, f"only {len(lp)} LOCAL_POSITION_NED in the velocity window"
+    v = np.array([[m.vx, m.vy] for m in lp]).mean(axis=0)
+    assert float(v @ fwd) == pytest.approx(VELOCITY_MPS, abs=0.07), (v, yaw_rad, obs.describe())
+    assert abs(float(v @ right)) < 0.07, (v, yaw_rad)
+
+
+def _check_origin_matches_file(obs: VehicleObserver) -> tuple[float, float, float]:
+    """The hand-written mission file assumes the vehicle's default geodetic origin."""
+    obs.wait_for("GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN") is not None, 10.0)
+    o = obs.latest("GPS_GLOBAL_ORIGIN")
+    lat, lon, alt = o.latitude / 1e7, o.longitude / 1e7, o.altitude / 1000.0
+    home = MISSION_FILE.read_text().splitlines()[1].split("\t")
+    assert (float(home[8]), float(home[9]), float(home[10])) == pytest.approx(
+        (lat, lon, alt), abs=1e-6
+    ), f"{MISSION_FILE.name} was written for origin {home[8:11]}, vehicle has {(lat, lon, alt)}"
+    return lat, lon, alt
+
+
+def _mission_targets_ned(origin: tuple[float, float, float], home_d_m: float) -> list[np.ndarray]:
+    """NED of the file's items 1..3 (relative altitudes above home)."""
+    targets = []
+    for line in MISSION_FILE.read_text().splitlines()[2:]:
+        f = line.split("\t")
+        n, e = offset_m(origin[0], origin[1], float(f[8]), float(f[9]))
+        targets.append(np.array([n, e, home_d_m - float(f[10])]))
+    return targets
+
+
+def test_mavproxy_arm_takeoff_velocity_mission_land(tmp_path: Path) -> None:
+    with (
+        running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
+        VehicleObserver(sitl.mavsdk_port) as obs,
+        MavproxyConsole(sitl.gcs_port, tmp_path) as mp,
+    ):
+        _wait_ready_and_arm(mp, obs)
+        origin = _check_origin_matches_file(obs)
+        home_d_m = float(obs.latest("HOME_POSITION").z)
+        _take_off(mp, obs)
+        t0, t1, yaw_rad = _fly_body_velocity(mp, obs)
+        _check_body_velocity(obs, t0, t1, yaw_rad)
+
+        mark = mp.mark()
+        mp.command(f"wp load {MISSION_FILE}")
+        mp.wait_output(r"Sent all 4 waypoints", 10.0, after=mark)
+        t_mission = obs.vehicle_time_s
+        mp.command("long MISSION_START")
+        obs.wait_for("HEARTBEAT in MISSION", lambda o: o.custom_mode() == MODE_MISSION, 5.0)
+        obs.wait_for(
+            "MISSION_ITEM_REACHED 1 and 2",
+            lambda o: {1, 2} <= set(o.reached_seqs(t_mission)),
+            40.0,
+        )
+        obs.wait_for("landed after the mission's NAV_LAND", lambda o: o.landed_state() == 1, 30.0)
+        mp.command("disarm")
+        obs.wait_for("HEARTBEAT disarmed", lambda o: o.armed() is False, 5.0)
+
+    _, runs = read_truth_log(tmp_path / "sitl")
+    tr = track_of(runs, 1)
+    win = (tr.t_s >= t0) & (tr.t_s <= t1)
+    fwd = np.array([math.cos(yaw_rad), math.sin(yaw_rad)])
+    moved = (tr.pos_ned_m[win, :2][-1] - tr.pos_ned_m[win, :2][0]) @ fwd
+    assert 0.6 < moved < 1.05, f"body-forward travel {moved:.2f} m for 0.3 m/s x 3 s"
+    after = tr.t_s >= t_mission
+    targets = _mission_targets_ned(origin, home_d_m)
+    for i, target in enumerate(targets[:2], start=1):
+        dist = visited_within(tr.pos_ned_m[after], target)
+        assert dist <= VISIT_RADIUS_M, f"item {i} at {target}: closest true approach {dist:.3f} m"
+    land_err = np.linalg.norm(tr.pos_ned_m[-1, :2] - targets[2][:2])
+    assert land_err <= VISIT_RADIUS_M, f"landed {land_err:.2f} m from the NAV_LAND item"
+    assert tr.on_ground[-1] and not tr.armed[-1], "vehicle not landed and disarmed at the end"
+
+
+def test_mavproxy_param_fetch_set(tmp_path: Path) -> None:
+    with (
+        running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
+        MavproxyConsole(sitl.gcs_port, tmp_path) as mp,
+    ):
+        mp.wait_output(r"Detected vehicle 1:1|online system 1", 30.0)
+        got = mp.wait_output(r"Received (\d+) parameters", 30.0)
+        count = int(got.group(1))
+        assert count > 0
+        mark = mp.mark()
+        mp.command("param show *")
+        mp.wait_output(PARAM_LINE.pattern, 5.0, after=mark)
+        time.sleep(0.5)  # let the whole listing arrive
+        values = {}
+        for line in mp.output().splitlines()[mark:]:
+            m = PARAM_LINE.search(line)
+            if m:
+                values[m.group(1)] = float(m.group(2))
+        assert len(values) == count, f"`param show *` listed {len(values)} of {count}"
+        pool = sorted(n for n, v in values.items() if v > 0 and n.endswith(("_P", "_I", "_D")))
+        pool = pool or sorted(n for n, v in values.items() if v > 0)
+        name = pool[0]
+        new = values[name] * 0.9
+        mark = mp.mark()
+        mp.command(f"param set {name} {new:.6g}")
+        time.sleep(1.0)
+        mp.command(f"param fetch {name}")
+        got = mp.wait_output(rf"{name} = ([-0-9.e+]+)", 10.0, after=mark)
+        assert float(got.group(1)) == pytest.approx(float(f"{new:.6g}"), rel=1e-6)
+
+
+# MAVProxy resolves `mode NAME` for a GENERIC autopilot of MAV_TYPE_COAXIAL through ArduCopter's
+# table (pymavlink mavutil.AP_MAV_TYPE_MODE_MAP), so these are the names an operator can type.
+# What each name means to an operator, as modes of ours (main, sub) that honour it.
+ACM_NAME_MEANS = {
+    "STABILIZE": {px4_custom_mode(7)},
+    "ALT_HOLD": {px4_custom_mode(2)},
+    "POSHOLD": {px4_custom_mode(3)},
+    "LOITER": {px4_custom_mode(4, 3), px4_custom_mode(3)},
+    "GUIDED": {px4_custom_mode(4, 3), px4_custom_mode(6)},
+    "AUTO": {px4_custom_mode(4, 4)},
+    "RTL": {px4_custom_mode(4, 5)},
+    "LAND": {px4_custom_mode(4, 6)},
+    "ACRO": {px4_custom_mode(5), px4_custom_mode(1)},
+}
+
+
+def test_mavproxy_mode_names_never_select_another_mode(tmp_path: Path) -> None:
+    """`mode NAME` must put the vehicle in the mode the name says, or leave it where it was."""
+    wrong = []
+    with (
+        running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
+        VehicleObserver(sitl.mavsdk_port) as obs,
+        MavproxyConsole(sitl.gcs_port, tmp_path) as mp,
+    ):
+        mp.wait_output(r"Detected vehicle 1:1|online system 1", 30.0)
+        obs.wait_for("a HEARTBEAT", lambda o: o.custom_mode() is not None, 10.0)
+        for name, honest in ACM_NAME_MEANS.items():
+            before = obs.custom_mode()
+            mp.command(f"mode {name}")
+            obs.wait_vehicle_time(1.5, WALL_GUARD_S)
+            after = obs.custom_mode()
+            if after != before and after not in honest:
+                wrong.append(f"`mode {name}`: {before} -> {after}")
+            if after != before:
+                _set_mode(mp, obs, before, "back to the start mode")
+    assert not wrong, "MAVProxy mode names selected other modes: " + "; ".join(wrong)
