@@ -22,6 +22,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import TextIO
 
+import numpy as np
+
 from sitl.mocap.sample import MocapSample
 from sitl.sensors import validate
 
@@ -91,7 +93,7 @@ def read_mocap_csv(source: str | Path | TextIO) -> list[MocapSample]:
             values = [
                 validate.finite(c, float(v)) for c, v in zip(COLUMNS[2:], fields[2:], strict=True)
             ]
-            sample = MocapSample(sysid, t_us, values[0:3], values[3:7])
+            sample = MocapSample(sysid, t_us, np.array(values[0:3]), np.array(values[3:7]))
         except ValueError as exc:
             raise ValueError(f"{name}:{lineno}: {exc}") from exc
         if t_us < last_t:

@@ -265,6 +265,7 @@ class TrackingRelay:
             f = FLAG_VELOCITY_VALID if v.velocity_valid else 0
             f |= (FLAG_POSITION_VALID | FLAG_YAW_VALID) if v.fresh else FLAG_COASTING
             flags[i] = f
+        x, y, z, vx, vy, vz = cols
         return mavlink.MAVLink_us_neighbor_list_message(
-            t_us, seq, part, parts, len(chunk), sysid, *cols, yaw, age, flags
+            t_us, seq, part, parts, len(chunk), sysid, x, y, z, vx, vy, vz, yaw, age, flags
         )

@@ -121,8 +121,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--replay", required=True, help="recording (ultraswarm-mocap v1 CSV)")
     parser.add_argument("--dest", type=_parse_dest, action="append", required=True)
-    parser.add_argument("--pose-hz", type=float, default=RelayConfig.pose_rate_hz)
-    parser.add_argument("--neighbor-hz", type=float, default=RelayConfig.neighbor_rate_hz)
+    defaults = RelayConfig()
+    parser.add_argument("--pose-hz", type=float, default=defaults.pose_rate_hz)
+    parser.add_argument("--neighbor-hz", type=float, default=defaults.neighbor_rate_hz)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
