@@ -18,7 +18,10 @@ Entity layout (arena NED, metres, radians; viewed RIGHT_HAND_Z_DOWN):
     plots/<id>/battery            Scalars voltage (V), remaining (0..1)
     plots/<id>/rotors             Scalars actuator outputs (SERVO_OUTPUT_RAW us, or -1..1)
     plots/<id>/estimator          Scalars innovation test ratios
-    events/<id>                   TextLog: STATUSTEXT, mode and arming changes
+    events/<id>/statustext        TextLog: STATUSTEXT at its severity
+    events/<id>/mode              TextLog: mode changes (from HEARTBEAT)
+    events/<id>/arming            TextLog: armed / disarmed
+    events/<id>/gcs               TextLog: the logger's own remarks (e.g. a mission it cannot draw)
 
 Timeline "sim_time": the vehicle's own clock (time_boot_ms / time_usec since boot), which is sim
 time in SITL. Messages without a time stamp use the sending vehicle's latest time.
@@ -266,22 +269,25 @@ class RerunTelemetry:
         )
 
     # ---- events --------------------------------------------------------------------------------
-    def _event(self, sysid: int, text: str, level: str) -> None:
-        self.rec.log(f"events/{sysid}", rr.TextLog(text, level=level))
+    def _event(self, sysid: int, kind: str, text: str, level: str) -> None:
+        # One entity per kind: events of different kinds often share a sim time.
+        self.rec.log(f"events/{sysid}/{kind}", rr.TextLog(text, level=level))
 
     def _on_statustext(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         text = msg.text if isinstance(msg.text, str) else msg.text.decode("utf-8", "replace")
-        self._event(sysid, text.rstrip("\x00"), _SEVERITY_LEVEL.get(msg.severity, "INFO"))
+        self._event(
+            sysid, "statustext", text.rstrip("\x00"), _SEVERITY_LEVEL.get(msg.severity, "INFO")
+        )
 
     def _on_heartbeat(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         mode = mode_name_from_custom_mode(msg.custom_mode)
         armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         if mode != v.mode:
-            self._event(sysid, f"mode {v.mode or '-'} -> {mode}", rr.TextLogLevel.INFO)
+            self._event(sysid, "mode", f"mode {v.mode or '-'} -> {mode}", rr.TextLogLevel.INFO)
             v.mode = mode
         if armed != v.armed:
             if v.armed is not None or armed:
-                self._event(sysid, "armed" if armed else "disarmed", rr.TextLogLevel.INFO)
+                self._event(sysid, "arming", "armed" if armed else "disarmed", rr.TextLogLevel.INFO)
             v.armed = armed
 
     def _on_gps_global_origin(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
@@ -321,7 +327,7 @@ class RerunTelemetry:
                 down = -it.z if relative else v.origin.alt_m - it.z
                 points.append((n, e, down))
         if not points:
-            self._event(sysid, "mission has no positions to draw (no origin?)", "WARN")
+            self._event(sysid, "gcs", "mission has no positions to draw (no origin?)", "WARN")
             return
         self.rec.log(
             f"world/mission/{sysid}/points",

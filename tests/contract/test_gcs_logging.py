@@ -147,7 +147,9 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
         "/plots/1/battery:Scalars:scalars",
         "/plots/1/rotors:Scalars:scalars",
         "/plots/1/estimator:Scalars:scalars",
-        "/events/1:TextLog:text",
+        "/events/1/mode:TextLog:text",
+        "/events/1/arming:TextLog:text",
+        "/events/1/statustext:TextLog:text",
     ]
     missing = [c for c in expected if c not in content]
     assert not missing, missing
@@ -155,9 +157,15 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
     assert min(pose_times) == pytest.approx(10.0) and max(pose_times) == pytest.approx(12.0)
     # The reader gives one row per sim_time (latest at that time): one per 0.05 s tick.
     assert pose_times == pytest.approx([10.0 + 0.05 * i for i in range(41)])
-    events = " ".join(v for _, v in content["/events/1:TextLog:text"])
-    assert "-> HOLD" in events and "HOLD -> MISSION" in events and "Battery low" in events
-    assert "armed" in events
+    modes = [(t, v) for t, v in content["/events/1/mode:TextLog:text"]]
+    # The first HEARTBEAT comes before any time-stamped message: it sits at sim_time 0.
+    assert [t for t, _ in modes] == pytest.approx([0.0, 11.0])
+    assert "mode - -> HOLD" in modes[0][1] and "mode HOLD -> MISSION" in modes[1][1]
+    assert content["/events/1/arming:TextLog:text"] == [
+        (pytest.approx(11.0), "array(['armed'], dtype=object)")
+    ]
+    statustext = content["/events/1/statustext:TextLog:text"]
+    assert len(statustext) == 1 and "Battery low" in statustext[0][1]
     # The mission is drawn where its items are: 3 m north, then 3 m north 3 m east, 2 m up.
     origin = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
     rows = df["/world/mission/1/points:Points3D:positions"].dropna()
