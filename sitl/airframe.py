@@ -143,7 +143,9 @@ class Airframe:
         of the skids: z = 0 means resting on the floor (skids touching, springs at their static
         deflection), z = -1 puts the skids 1 m above the floor. truth().pos_ned_m is the CG, so
         at rest its z is -(cg_height_at_rest_m).
-    yaw_rad: initial heading (rad, from north towards east), level attitude, at rest.
+    yaw_rad: initial heading (rad, from north towards east); the helicopter starts at rest.
+    roll_rad, pitch_rad: initial roll and pitch (rad, ZYX Euler angles), for starts in the air
+        (e.g. a trim attitude from hover_trim); must be 0 when starting on the floor.
     physics_hz: the JSBSim step rate; 1e6/physics_hz must be a whole number of microseconds.
     wind_ned_mps, turbulence: see set_wind.
     seed: seeds JSBSim's random generator (turbulence).
@@ -160,6 +162,8 @@ class Airframe:
         variation: AirframeVariation | None = None,
         pos_ned_m: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
         yaw_rad: float = 0.0,
+        roll_rad: float = 0.0,
+        pitch_rad: float = 0.0,
         physics_hz: float = 400.0,
         wind_ned_mps: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
         turbulence: float = 0.0,
@@ -175,8 +179,13 @@ class Airframe:
         omega0 = _vec3("initial_omega_frd_radps", initial_omega_frd_radps)
         if pos[2] > 0.0:
             raise ValueError(f"pos_ned_m z = {pos[2]} m is below the floor (z must be <= 0)")
-        if not math.isfinite(yaw_rad):
-            raise ValueError(f"yaw_rad must be finite, got {yaw_rad!r}")
+        for name, angle in (("yaw_rad", yaw_rad), ("roll_rad", roll_rad), ("pitch_rad", pitch_rad)):
+            if not isinstance(angle, int | float) or not math.isfinite(angle):
+                raise ValueError(f"{name} must be a finite number, got {angle!r}")
+        if max(abs(roll_rad), abs(pitch_rad)) > 1.0:
+            raise ValueError(f"initial roll/pitch ({roll_rad}, {pitch_rad}) beyond 1 rad")
+        if pos[2] == 0.0 and (roll_rad != 0.0 or pitch_rad != 0.0):
+            raise ValueError("a helicopter resting on the floor (z = 0) starts level")
         if not isinstance(physics_hz, int | float) or not math.isfinite(physics_hz):
             raise ValueError(f"physics_hz must be a finite number, got {physics_hz!r}")
         if physics_hz <= 0.0:
@@ -239,8 +248,8 @@ class Airframe:
         fdm["ic/long-gc-rad"] = self._lon0_rad + pos[1] / self._r_east_m
         fdm["ic/h-agl-ft"] = u.ft_from_m(cg_height_m)
         fdm["ic/psi-true-rad"] = yaw_rad
-        fdm["ic/phi-rad"] = 0.0
-        fdm["ic/theta-rad"] = 0.0
+        fdm["ic/phi-rad"] = roll_rad
+        fdm["ic/theta-rad"] = pitch_rad
         for name in ("ic/u-fps", "ic/v-fps", "ic/w-fps"):
             fdm[name] = 0.0
         fdm["ic/p-rad_sec"], fdm["ic/q-rad_sec"], fdm["ic/r-rad_sec"] = omega0
@@ -432,16 +441,20 @@ class Airframe:
 
 
 def hover_trim(model: str = "coax", variation: AirframeVariation | None = None) -> dict:
-    """Actuator commands for a level, still hover of a model with a variation, found on the model.
+    """Actuator commands and attitude of a still hover of a model with a variation, found on it.
 
     The helicopter is held still in the air (JSBSim's hold-down: forces are computed, the body
-    does not move), and Newton's method on the actuator commands drives the model's own rotor
-    forces and moments about the CG to: total vertical force = weight, zero roll, pitch and yaw
-    moments. Every evaluation lets the rotor states settle first.
+    does not move) at a trial attitude, and Newton's method on the four actuator commands and
+    the roll and pitch angles drives the model's own rotor, hub and tail forces and moments to
+    balance the weight: zero net force in all three body axes and zero moments about the CG.
+    Every evaluation lets the rotor, swashplate and flybar states settle first. A nominal coax
+    trims level; a single-rotor helicopter hangs a little rolled against its tail rotor's push,
+    and a CG offset tilts any airframe.
 
-    Returns a dict: motor_upper, motor_lower (0..1), servo_roll, servo_pitch (-1..1),
-    omega_upper_radps, omega_lower_radps (the settled rotor speeds), power_w, weight_n,
-    residual_n (the largest remaining force/moment error, N or N*m) and iterations.
+    Returns a dict: motor_upper, motor_lower (0..1), servo_roll, servo_pitch (-1..1), roll_rad,
+    pitch_rad (the trim attitude), omega_upper_radps, omega_lower_radps (the settled rotor
+    speeds), power_w, weight_n, residual_n (the largest remaining force or moment error, N or
+    N*m) and iterations.
     """
     af = Airframe(model, variation=variation, pos_ned_m=(0.0, 0.0, -3.0))
     fdm = af._fdm
@@ -450,34 +463,38 @@ def hover_trim(model: str = "coax", variation: AirframeVariation | None = None) 
     # 9.808 m/s^2 here, not standard gravity). One free step from rest, rotors off, measures it.
     fdm.run()
     weight_n = af.mass_kg * u.m_from_ft(fdm["accelerations/wdot-ft_sec2"])
-    af.hold_body(True)
     settle_steps = round(2.0 / af.physics_dt_s)
 
     def residual(x: np.ndarray) -> np.ndarray:
+        roll, pitch = x[4], x[5]
+        fdm["ic/phi-rad"] = roll
+        fdm["ic/theta-rad"] = pitch
+        if not fdm.run_ic():  # keeps the rotor, swashplate and flybar states
+            raise RuntimeError(f"JSBSim run_ic failed for {model}")
+        af.hold_body(True)
         af.set_actuators(ActuatorFrame(0, x[0], x[1], x[2], x[3], armed=True))
         for _ in range(settle_steps):
             fdm.run()
-        return np.array(
-            [
-                u.n_from_lbf(fdm["forces/fbz-external-lbs"]) + weight_n,
-                u.nm_from_lbfft(fdm["moments/l-external-lbsft"]),
-                u.nm_from_lbfft(fdm["moments/m-external-lbsft"]),
-                u.nm_from_lbfft(fdm["moments/n-external-lbsft"]),
-            ]
+        gravity_frd = weight_n * np.array(
+            [-math.sin(pitch), math.sin(roll) * math.cos(pitch), math.cos(roll) * math.cos(pitch)]
         )
+        force_frd = np.array([u.n_from_lbf(fdm[f"forces/fb{a}-external-lbs"]) for a in "xyz"])
+        moment_frd = np.array([u.nm_from_lbfft(fdm[f"moments/{a}-external-lbsft"]) for a in "lmn"])
+        return np.concatenate([force_frd + gravity_frd, moment_frd])
 
-    x = np.array([0.7, 0.7, 0.0, 0.0])
-    step = np.array([1e-3, 1e-3, 1e-3, 1e-3])
+    x = np.array([0.6, 0.6, 0.0, 0.0, 0.0, 0.0])
+    step = np.full(6, 1e-4)
     iterations = 0
     res = residual(x)
-    for iterations in range(1, 13):  # noqa: B007  (reported below)
-        jac = np.empty((4, 4))
-        for j in range(4):
+    for iterations in range(1, 16):  # noqa: B007  (reported below)
+        jac = np.empty((6, 6))
+        for j in range(6):
             xp = x.copy()
             xp[j] += step[j]
             jac[:, j] = (residual(xp) - res) / step[j]
         x = x - np.linalg.solve(jac, res)
-        if not (0.0 < x[0] < 1.0 and 0.0 < x[1] < 1.0 and np.all(np.abs(x[2:]) < 1.0)):
+        in_range = 0.0 < x[0] < 1.0 and 0.0 < x[1] < 1.0 and np.all(np.abs(x[2:4]) < 1.0)
+        if not in_range or np.any(np.abs(x[4:]) > 0.5):
             raise RuntimeError(f"{model}: no hover trim within the actuator ranges ({x})")
         res = residual(x)
         if np.max(np.abs(res)) < 1e-7:
@@ -489,6 +506,8 @@ def hover_trim(model: str = "coax", variation: AirframeVariation | None = None) 
         "motor_lower": float(x[1]),
         "servo_roll": float(x[2]),
         "servo_pitch": float(x[3]),
+        "roll_rad": float(x[4]),
+        "pitch_rad": float(x[5]),
         "omega_upper_radps": af.property("fcs/rotor/upper-omega-radps"),
         "omega_lower_radps": af.property("fcs/rotor/lower-omega-radps"),
         "power_w": af.property("fcs/rotor/power-W"),

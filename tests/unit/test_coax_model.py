@@ -51,7 +51,13 @@ def hover_frame(trim: dict, **changes: float) -> ActuatorFrame:
 def hovering(trim: dict, **kwargs) -> Airframe:
     """A nominal CoaX 2 m up with its rotors at hover speed, at rest, t_us = 0."""
     kwargs.setdefault("pos_ned_m", (0.0, 0.0, -2.0))
-    af = Airframe("coax", initial_actuators=hover_frame(trim), **kwargs)
+    af = Airframe(
+        "coax",
+        initial_actuators=hover_frame(trim),
+        roll_rad=trim["roll_rad"],
+        pitch_rad=trim["pitch_rad"],
+        **kwargs,
+    )
     af.set_actuators(hover_frame(trim))
     return af
 
@@ -77,6 +83,7 @@ def test_hover_trim_matches_reference_rotor_speeds_and_power(trim: dict) -> None
     assert trim["weight_n"] == pytest.approx(MASS_KG * 9.81, rel=0.003)
     assert trim["power_w"] == pytest.approx(36.0, rel=0.10)
     assert abs(trim["servo_roll"]) < 1e-6 and abs(trim["servo_pitch"]) < 1e-6
+    assert abs(trim["roll_rad"]) < 1e-6 and abs(trim["pitch_rad"]) < 1e-6  # nominal: level
     assert 0.6 < trim["motor_upper"] < 0.8 and 0.6 < trim["motor_lower"] < 0.8
 
 
@@ -368,12 +375,20 @@ def test_varied_airframe_trims_and_hovers() -> None:
     nominal = hover_trim("coax")
     assert tr["residual_n"] < 1e-6
     assert tr["motor_upper"] != pytest.approx(nominal["motor_upper"], rel=1e-3)
-    # The trim cancels the servo offsets and the CG offset's moment.
+    # The trim cancels the servo offsets and the CG offset's moment; the airframe hangs a
+    # little tilted and stays put.
+    assert abs(tr["roll_rad"]) + abs(tr["pitch_rad"]) > 1e-4
     af = Airframe(
-        "coax", variation=var, pos_ned_m=(0.0, 0.0, -2.0), initial_actuators=hover_frame(tr)
+        "coax",
+        variation=var,
+        pos_ned_m=(0.0, 0.0, -2.0),
+        roll_rad=tr["roll_rad"],
+        pitch_rad=tr["pitch_rad"],
+        initial_actuators=hover_frame(tr),
     )
-    af.set_actuators(hover_frame(tr))
-    af.step(round(2.0 / af.physics_dt_s))
+    start = af.truth()
+    af.step(round(3.0 / af.physics_dt_s))
     t = af.truth()
-    assert np.max(np.abs(t.omega_frd_radps)) < 0.02
-    assert abs(t.vel_ned_mps[2]) < 0.02
+    assert np.max(np.abs(t.omega_frd_radps)) < 1e-3
+    assert np.linalg.norm(t.vel_ned_mps) < 0.005
+    assert np.linalg.norm(t.pos_ned_m - start.pos_ned_m) < 0.01
