@@ -1,0 +1,167 @@
+"""`ultraswarm gcs` one-shot commands and the shell, against scripted vehicles on loopback UDP."""
+
+from __future__ import annotations
+
+import io
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from gcs.cli import build_parser, main
+from gcs.commands import GcsSession
+from gcs.fleet import Fleet
+from gcs.scripted_peer import PeerScript, ScriptedPeer
+from gcs.shell import GcsShell
+
+pytestmark = pytest.mark.contract
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "gcs"
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def port_and_peers() -> Iterator[tuple[int, list[ScriptedPeer]]]:
+    port = _free_udp_port()
+    peers = [
+        ScriptedPeer(i, ("127.0.0.1", port), PeerScript(heartbeat_hz=10.0)).start()
+        for i in (1, 2, 3)
+    ]
+    yield port, peers
+    for p in peers:
+        p.stop()
+
+
+def _run(port: int, tmp_path: Path, *words: str) -> tuple[int, str]:
+    out = io.StringIO()
+    argv = [
+        "-c",
+        f"udpin:127.0.0.1:{port}",
+        "--vehicles",
+        "3",
+        "--timeout",
+        "0.3",
+        "--retries",
+        "1",
+        "--log-dir",
+        str(tmp_path / "logs"),
+        *words,
+    ]
+    return main(argv, out=out), out.getvalue()
+
+
+def test_parser_reads_the_documented_script_form() -> None:
+    args = build_parser().parse_args(
+        ["--connect", "udpin:0.0.0.0:14550", "--target", "all", "mission", "upload", "m.plan"]
+    )
+    assert (args.connect, args.target, args.command, args.action) == (
+        ["udpin:0.0.0.0:14550"],
+        "all",
+        "mission",
+        "upload",
+    )
+    assert str(args.file) == "m.plan"
+
+
+def test_usage_errors_exit_2_without_touching_the_network() -> None:
+    assert main(["mode", "WARP"]) == 2
+    assert main(["-g", "7=1,2", "status"]) == 2
+    assert main(["-c", "carrier-pigeon:1", "status"]) == 2
+
+
+def test_mission_upload_prints_each_vehicles_ack(port_and_peers, tmp_path: Path) -> None:
+    port, peers = port_and_peers
+    rc, text = _run(port, tmp_path, "mission", "upload", str(DATA / "square.plan"))
+    assert rc == 0, text
+    lines = [line for line in text.splitlines() if line.startswith("upload vehicle")]
+    assert [line.split(":")[0] for line in lines] == [f"upload vehicle {i}" for i in (1, 2, 3)]
+    assert all("ACCEPTED" in line for line in lines)
+    assert all(len(p.mission) == 6 for p in peers)
+    assert list((tmp_path / "logs").glob("*.tlog")) and list((tmp_path / "logs").glob("*.rrd"))
+
+
+def test_malformed_mission_names_the_line_and_sends_nothing(port_and_peers, tmp_path: Path) -> None:
+    port, peers = port_and_peers
+    bad = tmp_path / "bad.waypoints"
+    lines = (DATA / "square.waypoints").read_text().splitlines()
+    fields = lines[3].split("\t")
+    fields[3] = "sixteen"  # the command column of seq 2, file line 4
+    lines[3] = "\t".join(fields)
+    bad.write_text("\n".join(lines) + "\n")
+    rc, text = _run(port, tmp_path, "mission", "upload", str(bad))
+    assert rc == 1 and "line 4" in text and "nothing was sent" in text
+    assert all(p.messages("MISSION_COUNT") == [] for p in peers)
+
+
+def test_target_list_arm_and_wait(port_and_peers, tmp_path: Path) -> None:
+    port, peers = port_and_peers
+    rc, text = _run(port, tmp_path, "-t", "1,3", "arm")
+    assert rc == 0 and "arm vehicle 1: ACCEPTED" in text and "vehicle 2" not in text
+    assert [p.armed for p in peers] == [True, False, True]
+    rc, text = _run(port, tmp_path, "-g", "odd=1,3", "-t", "odd", "wait", "armed", "--timeout", "2")
+    assert rc == 0 and text.count("REACHED") == 2
+    rc, text = _run(port, tmp_path, "wait", "mission-complete", "--timeout", "0.3")
+    assert rc == 1 and text.count("TIMEOUT") == 3
+
+
+def test_param_save_load_diff_round_trip(port_and_peers, tmp_path: Path) -> None:
+    port, peers = port_and_peers
+    rc, text = _run(port, tmp_path, "-t", "2", "param", "load", str(DATA / "tuning.parm"))
+    assert rc == 0 and "3/3 set" in text
+    assert peers[1].script.params["MPC_Z_VEL_MAX_UP"] == pytest.approx(0.8)
+    saved = tmp_path / "v2.params"
+    rc, _ = _run(port, tmp_path, "-t", "2", "param", "save", str(saved))
+    assert rc == 0 and saved.read_text().splitlines()[-1].startswith("2\t1\t")
+    rc, text = _run(port, tmp_path, "-t", "2", "param", "diff", str(DATA / "tuning.params"))
+    assert rc == 0 and "same as" in text
+    rc, text = _run(port, tmp_path, "-t", "1", "param", "diff", str(DATA / "tuning.params"))
+    assert rc == 1 and "MPC_XY_VEL_MAX" in text  # vehicle 1 kept its 2.0
+
+
+def test_convert_command_replays_a_session_tlog(port_and_peers, tmp_path: Path) -> None:
+    port, _ = port_and_peers
+    rc, _ = _run(port, tmp_path, "status")
+    assert rc == 0
+    tlog = next((tmp_path / "logs").glob("*.tlog"))
+    out = io.StringIO()
+    assert main(["convert", str(tlog), str(tmp_path / "c.rrd")], out=out) == 0
+    assert "messages" in out.getvalue() and (tmp_path / "c.rrd").stat().st_size > 0
+    assert main(["convert", str(tmp_path / "nope.tlog"), str(tmp_path / "d.rrd")]) == 1
+
+
+def test_shell_commands_targets_help_and_completion(port_and_peers) -> None:
+    port, peers = port_and_peers
+    fleet = Fleet([f"udpin:127.0.0.1:{port}"], timeout_s=0.3, retries=1).start()
+    try:
+        assert fleet.wait_for_vehicles(3, 5.0) == [1, 2, 3]
+        out = io.StringIO()
+        shell = GcsShell(GcsSession(fleet, out=out), history_file=None)
+        shell.onecmd("target 2")
+        shell.onecmd("arm")
+        assert [p.armed for p in peers] == [False, True, False]
+        shell.onecmd("mode MISSION -t 3")
+        assert shell.last_status == 0
+        shell.onecmd("group pair 1,3")
+        shell.onecmd("target pair")
+        shell.onecmd("disarm")
+        shell.onecmd("help mission")
+        shell.onecmd("mode WARP")
+        shell.onecmd("fly away")
+        text = out.getvalue()
+        assert "arm vehicle 2: ACCEPTED" in text and "mode MISSION vehicle 3: ACCEPTED" in text
+        assert "disarm vehicle 1: ACCEPTED" in text and "disarm vehicle 3: ACCEPTED" in text
+        assert "upload" in text and "invalid choice" in text and "unknown command 'fly'" in text
+        assert shell.completenames("mi") == ["mission"]
+        assert "OFFBOARD" in shell.completedefault("OFF", "mode OFF", 5, 8)
+        assert shell.completedefault("", "param ", 6, 6)[:2] == ["list", "get"]
+        shell.onecmd("param list")
+        assert "MPC_XY_VEL_MAX" in shell.completedefault("MPC_X", "param get MPC_X", 10, 15)
+        assert shell.onecmd("quit") is True
+    finally:
+        fleet.close()
