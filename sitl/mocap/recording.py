@@ -142,6 +142,7 @@ class ReplayMocap:
         return len(self._queue)
 
     def poll(self, t_us: int) -> list[MocapSample]:
+        t_us = validate.integer("t_us", t_us)
         if self._last_poll_us is not None and t_us < self._last_poll_us:
             raise ValueError(f"t_us {t_us} is before the last poll {self._last_poll_us}")
         self._last_poll_us = t_us

@@ -152,8 +152,7 @@ class TrackingRelay:
     def tick(self, t_us: int) -> list[tuple[int, bytes]]:
         """Poll the feed, update the tracks, make the messages due at t_us, pass them through
         the link model and return those whose link delay has elapsed, in sending order."""
-        if not isinstance(t_us, int) or t_us < 0:
-            raise ValueError(f"t_us must be an int >= 0, got {t_us!r}")
+        t_us = validate.integer("t_us", t_us)
         if self._last_t_us is not None and t_us < self._last_t_us:
             raise ValueError(f"t_us {t_us} is before the last tick {self._last_t_us}")
         self._last_t_us = t_us

@@ -7,6 +7,8 @@ from typing import Protocol
 
 import numpy as np
 
+from sitl.sensors import validate
+
 MAX_VEHICLE_SYSID = 250
 
 
@@ -26,12 +28,12 @@ class MocapSample:
     q_ned_frd: np.ndarray
 
     def __post_init__(self) -> None:
-        if not isinstance(self.sysid, int) or not 1 <= self.sysid <= MAX_VEHICLE_SYSID:
-            raise ValueError(f"MocapSample.sysid must be an int in 1..250, got {self.sysid!r}")
-        if not isinstance(self.capture_t_us, int) or self.capture_t_us < 0:
-            raise ValueError(
-                f"MocapSample.capture_t_us must be an int >= 0, got {self.capture_t_us!r}"
-            )
+        sysid = validate.integer("MocapSample.sysid", self.sysid, minimum=1)
+        if sysid > MAX_VEHICLE_SYSID:
+            raise ValueError(f"MocapSample.sysid must be in 1..250, got {sysid}")
+        t_us = validate.integer("MocapSample.capture_t_us", self.capture_t_us)
+        object.__setattr__(self, "sysid", sysid)
+        object.__setattr__(self, "capture_t_us", t_us)
         pos = np.array(self.pos_ned_m, dtype=float)
         if pos.shape != (3,) or not np.all(np.isfinite(pos)):
             raise ValueError(

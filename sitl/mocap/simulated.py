@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sitl.mocap.recording import MocapCsvWriter
-from sitl.mocap.sample import MocapSample
+from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSample
 from sitl.sensors import validate
 from sitl.sensors.geometry import quat_from_rotation_vector, quat_multiply
 from sitl.truth import TruthState
@@ -110,8 +110,7 @@ class SimulatedMocap:
 
         Returns whether a frame was captured. Raises ValueError on time going backwards or a bad
         truth (and then captures nothing)."""
-        if not isinstance(t_us, int) or t_us < 0:
-            raise ValueError(f"t_us must be an int >= 0, got {t_us!r}")
+        t_us = validate.integer("t_us", t_us)
         if self._last_observe_us is not None and t_us < self._last_observe_us:
             raise ValueError(f"t_us {t_us} is before the last observation {self._last_observe_us}")
         poses = {}
@@ -120,7 +119,7 @@ class SimulatedMocap:
             q = np.asarray(truth.q_ned_frd, dtype=float)
             if pos.shape != (3,) or q.shape != (4,) or not np.all(np.isfinite(pos)):
                 raise ValueError(f"truth of vehicle {sysid} has a bad pose")
-            if not 1 <= sysid <= 250:
+            if validate.integer("sysid", sysid, minimum=1) > MAX_VEHICLE_SYSID:
                 raise ValueError(f"vehicle sysid {sysid} is not in 1..250")
             poses[sysid] = (pos, q / np.linalg.norm(q))
         self._last_observe_us = t_us
@@ -153,6 +152,7 @@ class SimulatedMocap:
 
     def poll(self, t_us: int) -> list[MocapSample]:
         """Samples delivered by t_us (capture_t_us + latency <= t_us), oldest first."""
+        t_us = validate.integer("t_us", t_us)
         if self._last_poll_us is not None and t_us < self._last_poll_us:
             raise ValueError(f"t_us {t_us} is before the last poll {self._last_poll_us}")
         self._last_poll_us = t_us

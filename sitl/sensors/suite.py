@@ -96,18 +96,16 @@ class SensorSuite:
     def sample(self, truth: TruthState, frame: int) -> SensorFrame:
         """The SensorFrame for this frame index, stamped truth.t_us."""
         _check_truth(truth)
-        if not isinstance(frame, int) or frame < 0:
-            raise ValueError(f"frame must be a non-negative int, got {frame!r}")
+        frame = validate.integer("frame", frame)
+        t_us = validate.integer("truth.t_us", truth.t_us)
         if self._last_frame is not None and frame <= self._last_frame:
             raise ValueError(f"frame {frame} does not follow frame {self._last_frame}")
-        if self._last_t_us is not None and truth.t_us <= self._last_t_us:
-            raise ValueError(f"truth.t_us {truth.t_us} does not follow {self._last_t_us}")
+        if self._last_t_us is not None and t_us <= self._last_t_us:
+            raise ValueError(f"truth.t_us {t_us} does not follow {self._last_t_us}")
         dt_frame_s = 1.0 / self.frame_hz
         # The battery integrates over the real interval, so a skipped frame still costs charge.
-        dt_battery_s = (
-            dt_frame_s if self._last_t_us is None else (truth.t_us - self._last_t_us) * 1e-6
-        )
-        self._last_frame, self._last_t_us = frame, truth.t_us
+        dt_battery_s = dt_frame_s if self._last_t_us is None else (t_us - self._last_t_us) * 1e-6
+        self._last_frame, self._last_t_us = frame, t_us
         self._history.append(truth)
         cfg = self.config
 
@@ -139,7 +137,7 @@ class SensorSuite:
             voltage_v, current_a = self.battery.read()
 
         return SensorFrame(
-            t_us=truth.t_us,
+            t_us=t_us,
             frame=frame,
             gyro_frd_radps=gyro,
             accel_frd_mps2=accel,

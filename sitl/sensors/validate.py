@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
 
 def finite(name: str, value: float) -> float:
     v = float(value)
@@ -43,3 +45,14 @@ def vector(name: str, value: Sequence[float], length: int) -> tuple[float, ...]:
     if len(values) != length or not all(math.isfinite(x) for x in values):
         raise ValueError(f"{name} must be {length} finite numbers, got {value!r}")
     return values
+
+
+def integer(name: str, value: object, minimum: int = 0) -> int:
+    """value as a plain int (numpy integers accepted; bools and floats are not: a float time or
+    frame index is a unit mistake waiting to happen)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    v = int(value)
+    if v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {v}")
+    return v

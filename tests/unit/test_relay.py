@@ -270,9 +270,11 @@ def test_bad_relay_config_and_time_going_back():
     with pytest.raises(ValueError, match="coast_max_s"):
         RelayConfig(fresh_age_s=1.0, coast_max_s=0.5)
     relay = TrackingRelay(ReplayMocap.from_samples([]), RelayConfig(), seed=0)
-    relay.tick(1000)
+    relay.tick(np.int64(1000))  # numpy integers are times too
     with pytest.raises(ValueError, match="before"):
         relay.tick(999)
+    with pytest.raises(ValueError, match="integer"):
+        relay.tick(2000.0)  # a float time is a unit mistake
 
 
 class FakeSocket:
