@@ -90,6 +90,7 @@ class CommandContext(Protocol):
     def set_flock_offset(self, cmd: Command) -> CommandResult: ...
     def reboot(self, cmd: Command) -> CommandResult: ...
     def takeoff_default_alt_m(self) -> float: ...
+    def mission_seq_offset(self) -> int: ...
 
 
 def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, str]:
@@ -184,7 +185,9 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         return com.return_to_launch(t)
     if c == mavlink.MAV_CMD_MISSION_START:
         first = cmd.p(1)
-        return com.mission_start(t, int(first) if math.isfinite(first) and first >= 0 else 0)
+        offset = ctx.mission_seq_offset()
+        first_seq = int(first) - offset if math.isfinite(first) and first >= offset else 0
+        return com.mission_start(t, first_seq)
     if c == mavlink.MAV_CMD_DO_REPOSITION:
         pos, why = location_ned(ctx, cmd)
         if pos is None:
@@ -217,9 +220,10 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         return com.pause_continue(t, cmd.p(1) == 0.0)
     if c == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
         seq = cmd.p(1)
-        if not math.isfinite(seq) or seq < 0:
+        offset = ctx.mission_seq_offset()
+        if not math.isfinite(seq) or seq < offset:
             return denied(f"mission item {seq:g} refused")
-        return com.set_mission_current(t, int(seq))
+        return com.set_mission_current(t, int(seq) - offset)
     if c == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
         if cmd.p(1) < 0.5:
             return denied("flight termination cannot be undone")

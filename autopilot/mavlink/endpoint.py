@@ -8,6 +8,7 @@ unsigned link). What is said and answered follows /work/shared/MAVLINK_CONTRACT.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Hashable
 
@@ -148,7 +149,7 @@ class MavlinkEndpoint:
             self._broadcast,
             self.send,
             self.commander.set_mission,
-            lambda: (self.origin, self.home_alt_m()),
+            lambda: (self.origin, self._status().home_ned_m, self.home_alt_m()),
             self._refuse,
         )
 
@@ -216,6 +217,9 @@ class MavlinkEndpoint:
     def home_alt_m(self) -> float:
         return self.origin.to_geodetic(self._status().home_ned_m)[2]
 
+    def mission_seq_offset(self) -> int:
+        return self.mission.seq_offset
+
     def takeoff_default_alt_m(self) -> float:
         if self._takeoff_param in self.params:
             return self.params[self._takeoff_param]
@@ -236,7 +240,9 @@ class MavlinkEndpoint:
         elif msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             self.send(telemetry.heartbeat_of(mav, self._status()), peer)
         elif msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
-            self.send(telemetry.mission_current_of(mav, self._status()), peer)
+            self.send(
+                telemetry.mission_current_of(mav, self._status(), self.mission.seq_offset), peer
+            )
         elif msg_id == getattr(mavlink, "MAVLINK_MSG_ID_AVAILABLE_MODES", None):
             index = int(param2) if math.isfinite(param2) else 0
             try:
@@ -357,9 +363,13 @@ class MavlinkEndpoint:
         elif kind in _MISSION:
             self.mission.handle(msg, peer, t)
         elif kind == "MISSION_SET_CURRENT":
-            result = self.commander.set_mission_current(t, int(msg.seq))
+            result = self.commander.set_mission_current(t, int(msg.seq) - self.mission.seq_offset)
             if result.accepted:
-                self.send(telemetry.mission_current_of(self._broadcast, self.commander.status()))
+                self.send(
+                    telemetry.mission_current_of(
+                        self._broadcast, self.commander.status(), self.mission.seq_offset
+                    )
+                )
             else:
                 self._refuse(result.text or f"mission item {msg.seq} refused")
         elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
@@ -482,12 +492,13 @@ class MavlinkEndpoint:
     ) -> None:
         """Once per vehicle step: events, mission progress, on-change and periodic telemetry."""
         self._t_us = max(self._t_us, view.t_us)
-        self._view = view
         t, st, mav = view.t_us, view.status, self._broadcast
         for ev in events:
             self.statustext(int(ev.severity), ev.text)
+        view = dataclasses.replace(view, mission_seq_offset=self.mission.seq_offset)
+        self._view = view
         for seq in reached:
-            self.send(mav.mission_item_reached_encode(seq))
+            self.send(mav.mission_item_reached_encode(seq + self.mission.seq_offset))
             self.streams.trigger(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, t)
         if st.mode is not self._last_mode:
             # A mode change shows at once: MAVSDK waits for it in the heartbeat.

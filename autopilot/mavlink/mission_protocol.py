@@ -162,12 +162,20 @@ def _param(value: float, index: int, default: float = 0.0) -> float:
 
 
 def to_mission_item(
-    raw: RawItem, origin: GeodeticOrigin, home_alt_m: float, count: int
+    raw: RawItem,
+    origin: GeodeticOrigin,
+    home: tuple[np.ndarray, float],
+    count: int,
+    seq_offset: int = 0,
 ) -> MissionItem:
     """One wire item -> MissionItem in arena NED (MissionItemError when refused).
 
-    A takeoff without lat/lon (0, 0) gets NaN north/east: "climb where you are" to the item's
-    altitude; other position items without lat/lon get pos None ("here")."""
+    home: (home_ned_m, home altitude above the ellipsoid m). count: items the commander gets.
+    seq_offset: 1 when a home item holds MAVLink seq 0 (commander seqs are 0-based list indices,
+    MAVLink seqs are those + seq_offset; DO_JUMP targets are translated the same way).
+    A takeoff without lat/lon (0, 0) climbs where it is: the commander uses only the altitude of
+    a takeoff position, given here above home's north/east. Other position items without
+    lat/lon get pos None ("here")."""
     if raw.command not in SUPPORTED_COMMANDS:
         raise MissionItemError(
             mavlink.MAV_MISSION_UNSUPPORTED, f"item {raw.seq}: command {raw.command} unsupported"
@@ -176,6 +184,7 @@ def to_mission_item(
         raise MissionItemError(
             mavlink.MAV_MISSION_UNSUPPORTED_FRAME, f"item {raw.seq}: frame {raw.frame} unsupported"
         )
+    seq = raw.seq - seq_offset
     p1 = _param(raw.params[0], 1)
     p2 = _param(raw.params[1], 2)
     p3 = _param(raw.params[2], 3)
@@ -184,11 +193,14 @@ def to_mission_item(
         raise MissionItemError(mavlink.MAV_MISSION_INVALID_PARAM4, "param4 not finite")
     pos = None
     if raw.command in NAV_WITH_POSITION:
-        pos = _position(raw, origin, home_alt_m)
-    if raw.command == mavlink.MAV_CMD_DO_JUMP and not (0 <= p1 < count and p2 >= -1):
-        raise MissionItemError(
-            mavlink.MAV_MISSION_INVALID_PARAM1, f"item {raw.seq}: jump to {p1:g} x{p2:g} refused"
-        )
+        pos = _position(raw, origin, home)
+    if raw.command == mavlink.MAV_CMD_DO_JUMP:
+        if not (0 <= p1 - seq_offset < count and p2 >= -1):
+            raise MissionItemError(
+                mavlink.MAV_MISSION_INVALID_PARAM1,
+                f"item {raw.seq}: jump to {p1:g} x{p2:g} refused",
+            )
+        p1 -= seq_offset
     if raw.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and not (p2 in (-1.0, -2.0) or 0 < p2 <= 20):
         raise MissionItemError(
             mavlink.MAV_MISSION_INVALID_PARAM2, f"item {raw.seq}: speed {p2:g} m/s refused"
@@ -197,10 +209,13 @@ def to_mission_item(
         raise MissionItemError(
             mavlink.MAV_MISSION_INVALID_PARAM1, f"item {raw.seq}: time {p1:g} s refused"
         )
-    return MissionItem(raw.seq, raw.command, pos, (p1, p2, p3, p4), bool(raw.autocontinue))
+    return MissionItem(seq, raw.command, pos, (p1, p2, p3, p4), bool(raw.autocontinue))
 
 
-def _position(raw: RawItem, origin: GeodeticOrigin, home_alt_m: float) -> np.ndarray | None:
+def _position(
+    raw: RawItem, origin: GeodeticOrigin, home: tuple[np.ndarray, float]
+) -> np.ndarray | None:
+    home_ned_m, home_alt_m = home
     if raw.frame == mavlink.MAV_FRAME_MISSION:
         raise MissionItemError(
             mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
@@ -217,10 +232,11 @@ def _position(raw: RawItem, origin: GeodeticOrigin, home_alt_m: float) -> np.nda
         no_latlon = raw.x == 0.0 and raw.y == 0.0
         try:
             if no_latlon:
-                down = origin.to_ned(origin.lat_deg, origin.lon_deg, alt)[2]
                 if raw.command != mavlink.MAV_CMD_NAV_TAKEOFF:
                     return None
-                return np.array([math.nan, math.nan, down])
+                above_home = origin.to_geodetic(home_ned_m)
+                down = origin.to_ned(above_home[0], above_home[1], alt)[2]
+                return np.array([home_ned_m[0], home_ned_m[1], down])
             pos = origin.to_ned(raw.x, raw.y, alt)
         except ValueError as exc:
             raise MissionItemError(
@@ -256,17 +272,23 @@ class MissionProtocol:
         mav: mavlink.MAVLink,
         send: Send,
         set_mission: Callable[[list[MissionItem]], CommandResult],
-        geodesy: Callable[[], tuple[GeodeticOrigin, float]],
+        geodesy: Callable[[], tuple[GeodeticOrigin, np.ndarray, float]],
         on_refused: Callable[[str], None],
     ) -> None:
         self._mav = mav
         self._send = send
         self._set_mission = set_mission
-        self._geodesy = geodesy  # () -> (origin, home altitude above the ellipsoid, m)
+        # () -> (origin, home_ned_m, home altitude above the ellipsoid m)
+        self._geodesy = geodesy
         self._on_refused = on_refused
         self._upload: _Upload | None = None
         self.items: list[RawItem] = []  # the accepted mission, as uploaded
         self.has_home_item = False
+
+    @property
+    def seq_offset(self) -> int:
+        """MAVLink seq of the commander's item 0: 1 behind an ArduPilot-style home item."""
+        return 1 if self.has_home_item else 0
 
     @property
     def uploading(self) -> bool:
@@ -367,12 +389,14 @@ class MissionProtocol:
             self._finish(up)
 
     def _finish(self, up: _Upload) -> None:
-        origin, home_alt = self._geodesy()
+        origin, home_ned_m, home_alt = self._geodesy()
         home = bool(up.items) and is_home_item(up.items[0])
+        offset = 1 if home else 0
+        flown = up.items[offset:]
         try:
             items = [
-                to_mission_item(r, origin, home_alt, up.count)
-                for r in (up.items[1:] if home else up.items)
+                to_mission_item(r, origin, (home_ned_m, home_alt), len(flown), offset)
+                for r in flown
             ]
         except MissionItemError as exc:
             self._on_refused(str(exc))

@@ -55,6 +55,7 @@ class TelemetryView:
     origin: GeodeticOrigin
     params: ParamRegistry
     estimator_aligned: bool
+    mission_seq_offset: int = 0  # 1 behind an ArduPilot-style home item at MAVLink seq 0
 
 
 def home_alt_m(view: TelemetryView) -> float:
@@ -270,10 +271,13 @@ def distance_sensor(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLin
 
 
 def mission_current(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
-    return mission_current_of(mav, view.status)
+    return mission_current_of(mav, view.status, view.mission_seq_offset)
 
 
-def mission_current_of(mav: mavlink.MAVLink, st: CommanderStatus) -> mavlink.MAVLink_message:
+def mission_current_of(
+    mav: mavlink.MAVLink, st: CommanderStatus, seq_offset: int = 0
+) -> mavlink.MAVLink_message:
+    """MISSION_CURRENT in MAVLink seqs (commander seq + seq_offset)."""
     if st.mission_count == 0:
         state = mavlink.MISSION_STATE_NO_MISSION
     elif st.mode is FlightMode.MISSION:
@@ -284,10 +288,9 @@ def mission_current_of(mav: mavlink.MAVLink, st: CommanderStatus) -> mavlink.MAV
         state = mavlink.MISSION_STATE_PAUSED
     else:
         state = mavlink.MISSION_STATE_NOT_STARTED
-    seq = max(st.mission_current, 0)
-    return mav.mission_current_encode(
-        seq, st.mission_count, state, 1 if st.mode is FlightMode.MISSION else 0
-    )
+    seq = max(st.mission_current, 0) + seq_offset
+    total = st.mission_count + seq_offset if st.mission_count else 0
+    return mav.mission_current_encode(seq, total, state, 1 if st.mode is FlightMode.MISSION else 0)
 
 
 def position_target_local_ned(mav: mavlink.MAVLink, view: TelemetryView):
