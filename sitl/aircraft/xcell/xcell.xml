@@ -147,8 +147,8 @@
         <input>fcs/rotor/main-thrust-cmd-N</input><c1>20</c1>
       </lag_filter>
       <!-- Momentum-theory mass flow through the disc, mdot = sqrt(rho*A*T/2), A = pi*0.775^2:
-           the heave damping (a descent raises the blades' angle of attack: +mdot*w) and the
-           ram drag of horizontal flight (-mdot*u, -mdot*v at the hub). An estimate. -->
+           the heave damping (a descent raises the blades' angle of attack: +mdot*w), an
+           estimate. -->
       <fcs_function name="fcs/rotor/mdot-kgps">
         <function><pow>
           <product>
@@ -169,8 +169,13 @@
         </sum></function>
       </fcs_function>
       <!-- Flapping: tip-path-plane tilt relative to the shaft, a_pitch positive aft, a_roll
-           positive towards +y; d(a)/dt = -(body rate) - (a - a_cyclic)/tau_f, tau_f = 0.05 s,
-           a_cyclic = servo (+offset) x 8 deg. -->
+           positive towards +y; d(a)/dt = -(body rate) - (a - a_cyclic - a_blowback)/tau_f,
+           tau_f = 0.05 s, a_cyclic = servo (+offset) x 8 deg. Blow-back: the advancing blade's
+           extra lift flaps the disc away from the relative wind, a_blowback = k*(u, -v) with
+           k = 2 (4 theta_0/3 - lambda)/(Omega R) = 1.6e-3 rad per m/s (blade-element hover
+           estimate, theta_0 about 0.1 rad, lambda = 0.032). This speed stability with no
+           attitude restoring moment is what makes the hover of a single-rotor helicopter
+           unstable (a slowly growing pitch/roll-translation oscillation). -->
       <fcs_function name="fcs/tpp/roll-drive-rad">
         <function><difference>
           <product>
@@ -178,6 +183,7 @@
             <sum><property>fcs/servo-roll-cmd</property><property>fcs/var/servo-roll-offset</property></sum>
           </product>
           <product><value>0.05</value><property>velocities/p-rad_sec</property></product>
+          <product><value>0.0004876800</value><property>velocities/v-aero-fps</property></product>
         </difference></function>
       </fcs_function>
       <fcs_function name="fcs/tpp/pitch-drive-rad">
@@ -187,6 +193,7 @@
             <sum><property>fcs/servo-pitch-cmd</property><property>fcs/var/servo-pitch-offset</property></sum>
           </product>
           <product><value>0.05</value><property>velocities/q-rad_sec</property></product>
+          <product><value>-0.0004876800</value><property>velocities/u-aero-fps</property></product>
         </difference></function>
       </fcs_function>
       <lag_filter name="fcs/tpp/roll-rad">
@@ -196,21 +203,15 @@
         <input>fcs/tpp/pitch-drive-rad</input><c1>20</c1>
       </lag_filter>
       <fcs_function name="fcs/rotor/main-fx-N">
-        <function><sum>
-          <product>
-            <value>-1</value><property>fcs/rotor/main-thrust-N</property>
-            <sin><property>fcs/tpp/pitch-rad</property></sin><cos><property>fcs/tpp/roll-rad</property></cos>
-          </product>
-          <product><value>-0.3048</value><property>fcs/rotor/mdot-kgps</property><property>velocities/u-aero-fps</property></product>
-        </sum></function>
+        <function><product>
+          <value>-1</value><property>fcs/rotor/main-thrust-N</property>
+          <sin><property>fcs/tpp/pitch-rad</property></sin><cos><property>fcs/tpp/roll-rad</property></cos>
+        </product></function>
       </fcs_function>
       <fcs_function name="fcs/rotor/main-fy-N">
-        <function><sum>
-          <product>
-            <property>fcs/rotor/main-thrust-N</property><sin><property>fcs/tpp/roll-rad</property></sin>
-          </product>
-          <product><value>-0.3048</value><property>fcs/rotor/mdot-kgps</property><property>velocities/v-aero-fps</property></product>
-        </sum></function>
+        <function><product>
+          <property>fcs/rotor/main-thrust-N</property><sin><property>fcs/tpp/roll-rad</property></sin>
+        </product></function>
       </fcs_function>
       <fcs_function name="fcs/rotor/main-fz-N">
         <function><product>
