@@ -57,7 +57,7 @@ def pd_hover(t: TruthState, trim: dict, target_ned_m: np.ndarray) -> ActuatorFra
     command, for roughly 1 rad/s position, 2 rad/s altitude, 6 rad/s attitude and 4 rad/s
     heading bandwidths."""
     roll, pitch, yaw = euler_rad(t.q_ned_frd)
-    p, q, r = t.omega_frd_radps
+    r = t.omega_frd_radps[2]  # roll/pitch rate damping comes from the rotor's flapping
     err = target_ned_m - t.pos_ned_m
     v = t.vel_ned_mps
     a_n = 1.0 * err[0] - 1.6 * v[0]
