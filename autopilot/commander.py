@@ -13,7 +13,7 @@ Conventions of the setpoints produced: see guidance/maneuvers.py (NaN components
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 import numpy as np
 
@@ -125,7 +125,7 @@ class _Params(Mapping[str, float]):
             return float(self._source[name])
         return self._specs[name].default
 
-    def __iter__(self):  # type: ignore[no-untyped-def]
+    def __iter__(self) -> Iterator[str]:
         return iter(self._specs)
 
     def __len__(self) -> int:

@@ -71,12 +71,12 @@ class RecordType:
 
 def dtype_from_fields(fields: list[dict[str, object]]) -> np.dtype:
     """A packed numpy structured dtype from header field descriptions."""
-    spec = []
+    spec: list[tuple[str, str] | tuple[str, str, tuple[int, ...]]] = []
     for f in fields:
-        shape = tuple(f.get("shape", ()))  # type: ignore[arg-type]
-        spec.append(
-            (str(f["name"]), str(f["dtype"]), shape) if shape else (str(f["name"]), str(f["dtype"]))
-        )
+        raw_shape = f.get("shape", ())
+        shape = tuple(int(n) for n in raw_shape) if isinstance(raw_shape, list | tuple) else ()
+        name, dtype = str(f["name"]), str(f["dtype"])
+        spec.append((name, dtype, shape) if shape else (name, dtype))
     return np.dtype(spec, align=False)
 
 

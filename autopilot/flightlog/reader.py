@@ -79,7 +79,7 @@ def read_flight_log(path: Path | str) -> FlightLog:
             raise FlightLogError(f"{path}: record type {rt['name']} size mismatch")
         types[int(rt["id"])] = (rt["name"], dtype)
 
-    chunks: dict[int, list[bytes]] = {tid: [] for tid in types}
+    chunks: dict[int, list[memoryview]] = {tid: [] for tid in types}
     view = memoryview(data)
     end = len(data)
     truncated = 0

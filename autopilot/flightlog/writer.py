@@ -16,9 +16,9 @@ import math
 import queue
 import struct
 import threading
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -95,7 +95,7 @@ def _pack_status(item: tuple[int, CommanderStatus]) -> tuple[Any, ...]:
     )  # fmt: skip
 
 
-_PACKERS = {
+_PACKERS: dict[int, Callable[[Any], tuple[Any, ...]]] = {
     fmt.SENSORS.type_id: _pack_sensors,
     fmt.NAV.type_id: _pack_nav,
     fmt.SETPOINT.type_id: lambda item: _pack_setpoint(*item),
@@ -254,7 +254,7 @@ class FlightLogWriter:
                 item = self._queue.get()
                 if item is _STOP:
                     break
-                type_id, payload = item  # type: ignore[misc]
+                type_id, payload = cast(tuple[int, object], item)
                 values = _PACKERS[type_id](payload)
                 last_t_us = int(values[0])
                 out.write(self._record(type_id, values))

@@ -20,6 +20,8 @@ import numpy as np
 
 from autopilot.rotation import wrap_pi
 
+_ARRIVED_M = 1e-6  # a carrot this close to the end point is on it (the profile tail is geometric)
+
 
 @dataclass(frozen=True, slots=True)
 class LegLimits:
@@ -103,7 +105,12 @@ class StraightLeg:
         lim = self.limits
         speed_before = self._speed_mps
         remaining = max(self.length_m - self._s_m, 0.0)
-        target = min(self._speed_max_mps, math.sqrt(2.0 * lim.accel_mps2 * remaining))
+        # The braking speed of the discrete profile: v with v^2 = 2 a (remaining - v dt), i.e.
+        # the sqrt(2 a d) curve evaluated where the carrot will be after this step. Evaluated at
+        # the present point instead, the last steps would brake harder than accel_mps2.
+        a_dt = lim.accel_mps2 * dt_s
+        brake = -a_dt + math.sqrt(a_dt * a_dt + 2.0 * lim.accel_mps2 * remaining)
+        target = min(self._speed_max_mps, brake)
         lead = float(np.linalg.norm(self.carrot_ned_m - np.asarray(vehicle_ned_m, dtype=float)))
         if lead > lim.max_lead_m:
             # Wait for the vehicle: fade the carrot's speed out between 1x and 2x the lead limit.
@@ -114,6 +121,8 @@ class StraightLeg:
             # Braking follows the sqrt profile exactly; it never asks more than accel_mps2.
             self._speed_mps = target
         self._s_m = min(self.length_m, self._s_m + self._speed_mps * dt_s)
+        if self.length_m - self._s_m < _ARRIVED_M:
+            self._s_m = self.length_m  # the discrete profile only approaches the end point
         if self.done:
             self._speed_mps = 0.0
         if dt_s > 0.0:

@@ -131,11 +131,10 @@ def test_geofence_breach_stops_and_returns_inside() -> None:
     assert sim.cmd.set_mode(sim.t_us, FlightMode.OFFBOARD).accepted
     start = len(sim.trace)
     sim.run(10.0, until=lambda: sim.cmd.mode is FlightMode.HOLD)
-    breach = next(
-        t for t, p, _, _ in sim.trace[start:] if math.hypot(p[0], p[1]) > 6.0 - 0.5 + 0.01
-    )
-    # Acted on the first step the estimate was past the breach line (GF_RADIUS - GF_MARGIN).
-    assert sim.t_us - breach <= 2 * DT_US
+    # Acted at the breach line (GF_RADIUS - GF_MARGIN = 5.5 m): at 1 m/s one 10 ms step is 1 cm,
+    # and the estimate's noise (2 mm sigma) may trip it a few millimetres early.
+    radius_at_action = math.hypot(sim.pos[0], sim.pos[1])
+    assert radius_at_action == pytest.approx(5.5, abs=0.015)
     assert sim.cmd.status().failsafe == "geofence"
     sim.run(8.0)
     radii = [math.hypot(p[0], p[1]) for _, p, _, _ in sim.trace[start:]]
