@@ -119,21 +119,6 @@ def _vec3(name: str, value: object) -> np.ndarray:
     return arr
 
 
-def _quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
-    """[w, x, y, z] of the ZYX (yaw, pitch, roll) rotation mapping FRD into NED."""
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
-
-
 class Airframe:
     """One simulated helicopter stepped by JSBSim at a fixed physics rate.
 
@@ -289,6 +274,7 @@ class Airframe:
             wow.append(node(name if self._pm.hasNode(name) else f"contact/unit[{i}]/WOW"))
         self._wow_nodes = tuple(wow)
         self._hold_node = node("forces/hold-down")
+        self._truth_cache: TruthState | None = None
         self.set_actuators(ActuatorFrame(0))
         if initial_actuators is not None:
             self._spin_up(initial_actuators)
@@ -401,6 +387,7 @@ class Airframe:
         for _ in range(round(settle_s / self.physics_dt_s)):
             run()
         self.hold_body(False)
+        self._truth_cache = None
         # Re-apply the initial conditions (the hold kept position but zeroed any initial rates);
         # run_ic keeps the flight-control states, so the rotors stay spun up.
         if not self._fdm.run_ic():
@@ -410,28 +397,55 @@ class Airframe:
     # -- output ----------------------------------------------------------------------------------
 
     def truth(self) -> TruthState:
-        """The helicopter now, in SI units and arena frames (see sitl.truth.TruthState)."""
-        (lat, lon, alt_ft, vn, ve, vd, phi, theta, psi, p, q, r, fx, fy, fz, m_slug, wu, wl, pw) = (
+        """The helicopter now, in SI units and arena frames (see sitl.truth.TruthState).
+
+        Cheap by design (it is read every sensor frame): one pass over pre-bound property
+        nodes, plain float arithmetic, one numpy allocation whose read-only slices are the
+        vectors; repeated calls between steps return the same object.
+        """
+        if self._truth_cache is not None and self._truth_cache.t_us == self.t_us:
+            return self._truth_cache
+        (lat, lon, alt_ft, vn, ve, vd, phi, theta, psi, p, q, r, fx, fy, fz, m_slug, wu, wl, pw) = [
             n.get_double_value() for n in self._truth_nodes
+        ]
+        ft = u.M_PER_FT
+        acc = ft / m_slug  # specific force = non-gravitational force / mass, JSBSim units
+        cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+        cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+        cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+        v = np.array(
+            (
+                (lat - self._lat0_rad) * self._r_north_m,
+                (lon - self._lon0_rad) * self._r_east_m,
+                ARENA_FLOOR_ALT_M - alt_ft * ft,
+                vn * ft,
+                ve * ft,
+                vd * ft,
+                cr * cp * cy + sr * sp * sy,  # [w, x, y, z] of the ZYX rotation FRD -> NED
+                sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy,
+                cr * cp * sy - sr * sp * cy,
+                p,
+                q,
+                r,
+                fx * acc,
+                fy * acc,
+                fz * acc,
+            )
         )
-        mass = m_slug  # specific force = non-gravitational force / mass, both in JSBSim units
-        return TruthState(
-            t_us=self.t_us,
-            pos_ned_m=np.array(
-                [
-                    (lat - self._lat0_rad) * self._r_north_m,
-                    (lon - self._lon0_rad) * self._r_east_m,
-                    ARENA_FLOOR_ALT_M - alt_ft * u.M_PER_FT,
-                ]
-            ),
-            vel_ned_mps=np.array([vn, ve, vd]) * u.M_PER_FT,
-            q_ned_frd=_quat_from_euler(phi, theta, psi),
-            omega_frd_radps=np.array([p, q, r]),
-            accel_frd_mps2=np.array([fx, fy, fz]) * (u.M_PER_FT / mass),
-            rotor_speed_radps=(wu, wl),
-            on_ground=any(n.get_double_value() > 0.5 for n in self._wow_nodes),
-            power_w=pw,
+        v.flags.writeable = False
+        self._truth_cache = TruthState(
+            self.t_us,
+            v[0:3],
+            v[3:6],
+            v[6:10],
+            v[10:13],
+            v[13:16],
+            (wu, wl),
+            any(n.get_double_value() > 0.5 for n in self._wow_nodes),
+            pw,
         )
+        return self._truth_cache
 
     def property(self, name: str) -> float:
         """A raw JSBSim property (JSBSim units), for tests and diagnostics only."""
