@@ -89,9 +89,11 @@ class ImuModel:
         """(gyro_frd_radps, accel_frd_mps2), each shape (3,) — or (n, 3) for n consecutive samples
         dt_s apart (long recordings)."""
         # Check both before either noise state moves: bad input changes nothing.
-        gyro, _ = triad_samples("omega_frd_radps", omega_frd_radps)
+        gyro, single = triad_samples("omega_frd_radps", omega_frd_radps)
         accel, _ = triad_samples("accel_frd_mps2", accel_frd_mps2)
         if gyro.shape != accel.shape:
             raise ValueError(f"gyro and accel shapes differ: {gyro.shape} vs {accel.shape}")
-        validate.positive("dt_s", dt_s)
-        return self.gyro.apply(omega_frd_radps, dt_s), self.accel.apply(accel_frd_mps2, dt_s)
+        dt = validate.positive("dt_s", dt_s)
+        return self.gyro.apply_checked(gyro, single, dt), self.accel.apply_checked(
+            accel, single, dt
+        )

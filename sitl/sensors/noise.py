@@ -9,6 +9,7 @@ so a recording's Allan deviation is N / sqrt(tau) at short tau and K * sqrt(tau 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,8 +43,9 @@ def triad_samples(name: str, values: np.ndarray) -> tuple[np.ndarray, bool]:
     """values as a finite (n, 3) float array, and whether it was a single (3,) sample."""
     x = np.asarray(values, dtype=float)
     single = x.ndim == 1
-    x = np.atleast_2d(x)
-    if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] == 0 or not np.all(np.isfinite(x)):
+    if single:
+        x = x[None, :]
+    if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] == 0 or not np.isfinite(x).all():
         raise ValueError(f"{name} must be finite with shape (n, 3) or (3,), got {x.shape}")
     return x, single
 
@@ -63,13 +65,24 @@ class TriadNoise:
         then walks one step. Vectorised so that long recordings (hours) are cheap."""
         dt = validate.positive("dt_s", dt_s)
         x, single = triad_samples("ideal", ideal)
+        return self.apply_checked(x, single, dt)
+
+    def apply_checked(self, x: np.ndarray, single: bool, dt_s: float) -> np.ndarray:
+        """apply() for input already checked by triad_samples and a dt_s > 0 (the per-frame
+        path: the suite checks its inputs once)."""
         n = x.shape[0]
         cfg = self.config
-        white = self._rng.standard_normal((n, 3)) * (cfg.noise_density / np.sqrt(dt))
-        steps = self._rng.standard_normal((n, 3)) * (cfg.random_walk * np.sqrt(dt))
-        walk = np.cumsum(steps, axis=0)
-        # The bias seen by sample k is the bias before step k: an exclusive cumulative sum.
-        bias_per_sample = self.bias + np.vstack([np.zeros((1, 3)), walk[:-1]])
-        self.bias = self.bias + walk[-1]
-        out = np.clip(x + bias_per_sample + white, -cfg.saturation, cfg.saturation)
+        # One draw per sample for white noise and bias step together, so a run's noise is the
+        # same whether it is made sample by sample or as one batch of the same length.
+        z = self._rng.standard_normal((n, 6))
+        out = x + self.bias + z[:, :3] * (cfg.noise_density / math.sqrt(dt_s))
+        steps = z[:, 3:] * (cfg.random_walk * math.sqrt(dt_s))
+        if n == 1:
+            self.bias = self.bias + steps[0]
+        else:
+            walk = np.cumsum(steps, axis=0)
+            # The bias seen by sample k is the bias before step k: an exclusive cumulative sum.
+            out[1:] += walk[:-1]
+            self.bias = self.bias + walk[-1]
+        np.clip(out, -cfg.saturation, cfg.saturation, out=out)
         return out[0] if single else out

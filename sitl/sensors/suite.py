@@ -30,16 +30,17 @@ def _due(frame: int, rate_hz: float | None, frame_hz: float) -> bool:
     return frame == 0 or math.floor(frame * ratio + 1e-9) != math.floor((frame - 1) * ratio + 1e-9)
 
 
-def _check_truth(truth: TruthState) -> None:
+def _checked_rotation(truth: TruthState) -> np.ndarray:
+    """Check the truth's fields; returns its R_ned_frd (every sensor of the frame needs it)."""
     if not isinstance(truth, TruthState):
         raise ValueError(f"truth must be a TruthState, got {type(truth).__name__}")
     for name in ("pos_ned_m", "vel_ned_mps", "omega_frd_radps", "accel_frd_mps2"):
         v = np.asarray(getattr(truth, name), dtype=float)
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
+        if v.shape != (3,) or not np.isfinite(v).all():
             raise ValueError(f"truth.{name} must be finite with shape (3,), got {v!r}")
-    quat_to_rotation(truth.q_ned_frd)  # raises on a bad quaternion
     validate.vector("truth.rotor_speed_radps", truth.rotor_speed_radps, 2)
     validate.non_negative("truth.power_w", truth.power_w)
+    return quat_to_rotation(truth.q_ned_frd)  # raises on a bad quaternion
 
 
 class SensorSuite:
@@ -81,21 +82,24 @@ class SensorSuite:
             config.rotor_encoder.latency_s,
         )
         # Enough history for the longest latency, plus the frame itself.
-        self._history: deque[TruthState] = deque(maxlen=math.ceil(max_latency_s * frame_hz) + 2)
+        self._history: deque[tuple[TruthState, np.ndarray]] = deque(
+            maxlen=math.ceil(max_latency_s * frame_hz) + 2
+        )
 
-    def _delayed(self, latency_s: float) -> TruthState:
-        """The newest remembered truth at least latency_s old (the oldest one at start-up)."""
+    def _delayed(self, latency_s: float) -> tuple[TruthState, np.ndarray]:
+        """(truth, its R_ned_frd), the newest remembered at least latency_s old (the oldest one
+        at start-up)."""
         if latency_s <= 0.0:
             return self._history[-1]
-        cutoff_us = self._history[-1].t_us - round(latency_s * 1e6)
-        for truth in reversed(self._history):
-            if truth.t_us <= cutoff_us:
-                return truth
+        cutoff_us = self._history[-1][0].t_us - round(latency_s * 1e6)
+        for entry in reversed(self._history):
+            if entry[0].t_us <= cutoff_us:
+                return entry
         return self._history[0]
 
     def sample(self, truth: TruthState, frame: int) -> SensorFrame:
         """The SensorFrame for this frame index, stamped truth.t_us."""
-        _check_truth(truth)
+        R_now = _checked_rotation(truth)
         frame = validate.integer("frame", frame)
         t_us = validate.integer("truth.t_us", truth.t_us)
         if self._last_frame is not None and frame <= self._last_frame:
@@ -106,30 +110,28 @@ class SensorSuite:
         # The battery integrates over the real interval, so a skipped frame still costs charge.
         dt_battery_s = dt_frame_s if self._last_t_us is None else (t_us - self._last_t_us) * 1e-6
         self._last_frame, self._last_t_us = frame, t_us
-        self._history.append(truth)
+        self._history.append((truth, R_now))
         cfg = self.config
 
         self.battery.step(truth.power_w, dt_battery_s)
 
-        t_imu = self._delayed(cfg.imu.latency_s)
+        t_imu, _ = self._delayed(cfg.imu.latency_s)
         gyro, accel = self.imu.sample(t_imu.omega_frd_radps, t_imu.accel_frd_mps2, dt_frame_s)
 
         mag = None
         if _due(frame, cfg.mag.rate_hz, self.frame_hz):
-            t_mag = self._delayed(cfg.mag.latency_s)
-            mag = self.mag.sample(quat_to_rotation(t_mag.q_ned_frd), self.battery.current_a)
+            _, R_mag = self._delayed(cfg.mag.latency_s)
+            mag = self.mag.sample(R_mag, self.battery.current_a)
 
         sonar = None
         if _due(frame, cfg.sonar.rate_hz, self.frame_hz):
-            t_son = self._delayed(cfg.sonar.latency_s)
+            t_son, R_son = self._delayed(cfg.sonar.latency_s)
             sonar = self.sonar.sample(
-                np.asarray(t_son.pos_ned_m, dtype=float),
-                quat_to_rotation(t_son.q_ned_frd),
-                t_son.rotor_speed_radps,
+                np.asarray(t_son.pos_ned_m, dtype=float), R_son, t_son.rotor_speed_radps
             )
 
         if _due(frame, cfg.rotor_encoder.rate_hz, self.frame_hz):
-            t_enc = self._delayed(cfg.rotor_encoder.latency_s)
+            t_enc, _ = self._delayed(cfg.rotor_encoder.latency_s)
             self._rotor_reading = self.rotor_encoder.sample(t_enc.rotor_speed_radps)
 
         voltage_v = current_a = float("nan")

@@ -116,3 +116,12 @@ def test_allan_fit_rejects_bad_input():
         overlapping_allan_variance(np.zeros(10), 0.01, np.array([5]))
     with pytest.raises(ValueError):
         fit_white_and_random_walk(np.array([1.0, 2.0]), np.array([1.0, 0.0]))
+
+
+def test_sample_by_sample_equals_one_batch():
+    ideal = np.random.default_rng(0).normal(size=(50, 3))
+    one = TriadNoise(MEMSENSE_GYRO, np.random.default_rng(8))
+    batch = TriadNoise(MEMSENSE_GYRO, np.random.default_rng(8))
+    singles = np.array([one.apply(row, 0.01) for row in ideal])
+    np.testing.assert_array_equal(singles, batch.apply(ideal, 0.01))
+    np.testing.assert_array_equal(one.bias, batch.bias)
