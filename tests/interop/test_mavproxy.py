@@ -172,6 +172,9 @@ def test_mavproxy_arm_takeoff_velocity_mission_land(tmp_path: Path) -> None:
         mark = mp.mark()
         mp.command(f"wp load {MISSION_FILE}")
         mp.wait_output(r"Sent all 4 waypoints", 10.0, after=mark)
+        # mavproxy_link.py prints every MISSION_ACK it gets.
+        ack = mp.wait_output(r"Got MISSION_ACK: TYPE_MISSION: (\w+)", 5.0, after=mark)
+        assert ack.group(1) == "ACCEPTED", mp.output().splitlines()[mark:]
         t_mission = obs.vehicle_time_s
         mp.command("long MISSION_START")
         obs.wait_for("HEARTBEAT in MISSION", lambda o: o.custom_mode() == MODE_MISSION, 5.0)
@@ -249,7 +252,7 @@ ACM_NAME_MEANS = {
 
 def test_mavproxy_mode_names_never_select_another_mode(tmp_path: Path) -> None:
     """`mode NAME` must put the vehicle in the mode the name says, or leave it where it was."""
-    wrong = []
+    wrong, seen = [], []
     with (
         running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
         VehicleObserver(sitl.mavsdk_port) as obs,
@@ -262,8 +265,11 @@ def test_mavproxy_mode_names_never_select_another_mode(tmp_path: Path) -> None:
             mp.command(f"mode {name}")
             obs.wait_vehicle_time(1.5, WALL_GUARD_S)
             after = obs.custom_mode()
+            seen.append(f"{name}: {before}->{after}")
             if after != before and after not in honest:
                 wrong.append(f"`mode {name}`: {before} -> {after}")
             if after != before:
                 _set_mode(mp, obs, before, "back to the start mode")
-    assert not wrong, "MAVProxy mode names selected other modes: " + "; ".join(wrong)
+    assert not wrong, (
+        "MAVProxy mode names selected other modes: " + "; ".join(wrong) + f" (all: {seen})"
+    )

@@ -19,7 +19,7 @@ from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
 from sitl.truth_log import read_truth_log
-from tests.interop.local_geodesy import offset_deg
+from tests.interop.local_geodesy import offset_deg, offset_m
 from tests.interop.mavsdk_session import MavsdkSession, first_where, mavsdk_session
 from tests.interop.observer import VehicleObserver
 from tests.interop.truth import track_of, visited_within
@@ -200,11 +200,7 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
                     10.0,
                     "home position",
                 )
-                obs.wait_for("HOME_POSITION", lambda o: o.latest("HOME_POSITION"), 5.0)
-                home_msg = obs.latest("HOME_POSITION")
-                home_ned = (float(home_msg.x), float(home_msg.y), float(home_msg.z))
                 items = []
-                targets = []
                 for dn, de in MISSION_OFFSETS_M:
                     lat, lon = offset_deg(home.latitude_deg, home.longitude_deg, dn, de)
                     items.append(
@@ -217,9 +213,6 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
                             acceptance_radius_m=0.2,
                         )
                     )
-                    targets.append(
-                        (home_ned[0] + dn, home_ned[1] + de, home_ned[2] - TAKEOFF_ALT_M)
-                    )
                 await s.mission.set_return_to_launch_after_mission(False)
                 await s.mission.upload_mission(MissionPlan(items))
                 downloaded = await s.mission.download_mission()
@@ -231,6 +224,7 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
 
                 await _arm_and_take_off(s, obs)
                 t_mission = obs.vehicle_time_s
+                targets = _targets_ned(obs, items)
                 await s.mission.start_mission()
                 await first_where(
                     s.telemetry.subscribe_flight_mode(),
@@ -261,6 +255,22 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
             f"waypoint {i} at {target}: closest true approach {dist:.3f} m"
         )
     assert tr.on_ground[-1] and not tr.armed[-1], "vehicle not landed and disarmed at the end"
+
+
+def _targets_ned(obs: VehicleObserver, items: list[MissionItem]) -> list[tuple[float, ...]]:
+    """Arena NED of lat/lon items, through the vehicle's GPS_GLOBAL_ORIGIN (converted here, not
+    with the vehicle's code), at relative altitudes above the vehicle's current home."""
+    obs.wait_for("GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN") is not None, 5.0)
+    obs.wait_for("HOME_POSITION", lambda o: o.latest("HOME_POSITION") is not None, 5.0)
+    origin = obs.latest("GPS_GLOBAL_ORIGIN")
+    home_d_m = float(obs.latest("HOME_POSITION").z)
+    out = []
+    for it in items:
+        n, e = offset_m(
+            origin.latitude / 1e7, origin.longitude / 1e7, it.latitude_deg, it.longitude_deg
+        )
+        out.append((n, e, home_d_m - it.relative_altitude_m))
+    return out
 
 
 def test_mavsdk_param_get_set_real32(tmp_path: Path) -> None:
