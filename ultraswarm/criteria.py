@@ -4,7 +4,7 @@ pilot asked for (FlightRecord), in SI units on simulated time.
     [[criterion]]
     kind = "hold_error"      # max distance from the hold point over a window
     window = "hold"
-    alt_m = 1.5              # the point: the vehicle's start north/east at this altitude
+    alt_m = 1.5              # the point: alt_m above where the vehicle rested at the start
     max_m = 0.1
 
 Kinds: hold_error, waypoints_passed (max_m per waypoint), velocity_rms (max_mps, settle_s),
@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sitl.scenario import ARENA_RADIUS_M, Scenario
+from sitl.scenario import ARENA_RADIUS_M
 from ultraswarm.pilot import FlightRecord
 
 Truth = dict[str, np.ndarray]
@@ -71,33 +71,37 @@ def _body_to_ned(run: Truth, idx: np.ndarray, v_body: np.ndarray) -> np.ndarray:
     )
 
 
-def judge(
-    crit: dict[str, Any],
-    sysid: int,
-    run: Truth,
-    record: FlightRecord,
-    scenario: Scenario,
-    events: list[dict[str, Any]],
-    all_runs: dict[int, Truth],
-) -> Verdict:
+@dataclass(frozen=True)
+class Flown:
+    """One vehicle's flight as the criteria see it: its truth, every vehicle's truth, what the
+    pilot asked for, and the world's events."""
+
+    sysid: int
+    run: Truth
+    runs: dict[int, Truth]
+    record: FlightRecord
+    events: list[dict[str, Any]]
+
+
+def judge(crit: dict[str, Any], flown: Flown) -> Verdict:
     kind = str(crit["kind"])
     fn = _JUDGES.get(kind)
     if fn is None:
         raise ValueError(f"unknown criterion kind {kind!r}; known: {', '.join(_JUDGES)}")
-    return fn(crit, sysid, run, record, scenario, events, all_runs)
+    return fn(crit, flown)
 
 
-def _hold_error(crit, sysid, run, record, scenario, _events, _runs) -> Verdict:
-    w = record.window(sysid, crit["window"])
-    start = next(v.start_ned_m for v in scenario.vehicles if v.sysid == sysid)
-    point = np.array([start[0], start[1], start[2] - float(crit["alt_m"])])
-    idx = _in(run, w.start_s, w.end_s)
-    err = np.linalg.norm(_pos(run)[idx] - point, axis=1)
+def _hold_error(crit: dict[str, Any], f: Flown) -> Verdict:
+    w = f.record.window(f.sysid, crit["window"])
+    home = _pos(f.run)[0]  # resting on its skids before take-off: what the vehicle calls home
+    point = home - np.array([0.0, 0.0, float(crit["alt_m"])])
+    idx = _in(f.run, w.start_s, w.end_s)
+    err = np.linalg.norm(_pos(f.run)[idx] - point, axis=1)
     figure = float(err.max()) if err.size else math.nan
     rms = float(np.sqrt((err**2).mean())) if err.size else math.nan
     bound = float(crit["max_m"])
     return Verdict(
-        sysid,
+        f.sysid,
         "hold_error",
         err.size > 0 and figure <= bound,
         figure,
@@ -107,14 +111,14 @@ def _hold_error(crit, sysid, run, record, scenario, _events, _runs) -> Verdict:
     )
 
 
-def _waypoints_passed(crit, sysid, run, record, _scenario, _events, _runs) -> Verdict:
-    points = np.array(record.waypoints[sysid])
-    pos = _pos(run)
+def _waypoints_passed(crit: dict[str, Any], f: Flown) -> Verdict:
+    points = np.array(f.record.waypoints[f.sysid])
+    pos = _pos(f.run)
     misses = [float(np.linalg.norm(pos - p, axis=1).min()) for p in points]
     bound = float(crit.get("max_m", 0.305))
     worst = max(misses) if misses else math.nan
     return Verdict(
-        sysid,
+        f.sysid,
         "waypoints_passed",
         bool(misses) and worst <= bound,
         worst,
@@ -124,21 +128,21 @@ def _waypoints_passed(crit, sysid, run, record, _scenario, _events, _runs) -> Ve
     )
 
 
-def _velocity_rms(crit, sysid, run, record, _scenario, _events, _runs) -> Verdict:
+def _velocity_rms(crit: dict[str, Any], f: Flown) -> Verdict:
     settle = float(crit.get("settle_s", 0.0))
     errs = []
-    for start, end, v_cmd, frame in record.velocity_cmds[sysid]:
-        idx = np.nonzero(_in(run, start + settle, end))[0]
+    for start, end, v_cmd, frame in f.record.velocity_cmds[f.sysid]:
+        idx = np.nonzero(_in(f.run, start + settle, end))[0]
         if idx.size == 0:
             continue
         cmd = np.asarray(v_cmd, dtype=float)
-        target = _body_to_ned(run, idx, cmd) if frame == "body" else np.tile(cmd, (idx.size, 1))
-        errs.append(np.linalg.norm(_vel(run)[idx] - target, axis=1))
+        target = _body_to_ned(f.run, idx, cmd) if frame == "body" else np.tile(cmd, (idx.size, 1))
+        errs.append(np.linalg.norm(_vel(f.run)[idx] - target, axis=1))
     e = np.concatenate(errs) if errs else np.array([])
     rms = float(np.sqrt((e**2).mean())) if e.size else math.nan
     bound = float(crit["max_mps"])
     return Verdict(
-        sysid,
+        f.sysid,
         "velocity_rms",
         e.size > 0 and rms <= bound,
         rms,
@@ -148,30 +152,30 @@ def _velocity_rms(crit, sysid, run, record, _scenario, _events, _runs) -> Verdic
     )
 
 
-def _landed_disarmed(_crit, sysid, run, _record, _scenario, _events, _runs) -> Verdict:
-    ok = bool(run["on_ground"][-1] == 1.0 and run["armed"][-1] == 0.0)
+def _landed_disarmed(_crit: dict[str, Any], f: Flown) -> Verdict:
+    ok = bool(f.run["on_ground"][-1] == 1.0 and f.run["armed"][-1] == 0.0)
     return Verdict(
-        sysid,
+        f.sysid,
         "landed_disarmed",
         ok,
         math.nan,
         math.nan,
         "",
-        f"on_ground {bool(run['on_ground'][-1])}, armed {bool(run['armed'][-1])}",
+        f"on_ground {bool(f.run['on_ground'][-1])}, armed {bool(f.run['armed'][-1])}",
     )
 
 
-def _no_crash(_crit, sysid, _run, _record, _scenario, events, _runs) -> Verdict:
-    crashes = [e for e in events if e.get("event") == "crash" and e.get("sysid") == sysid]
+def _no_crash(_crit: dict[str, Any], f: Flown) -> Verdict:
+    crashes = [e for e in f.events if e.get("event") == "crash" and e.get("sysid") == f.sysid]
     detail = "; ".join(f"{e['kind']} at {e['t_us'] / 1e6:.2f} s: {e['detail']}" for e in crashes)
-    return Verdict(sysid, "no_crash", not crashes, float(len(crashes)), 0.0, "crashes", detail)
+    return Verdict(f.sysid, "no_crash", not crashes, float(len(crashes)), 0.0, "crashes", detail)
 
 
-def _inside_arena(crit, sysid, run, _record, _scenario, _events, _runs) -> Verdict:
-    r = np.hypot(run["n"], run["e"])
+def _inside_arena(crit: dict[str, Any], f: Flown) -> Verdict:
+    r = np.hypot(f.run["n"], f.run["e"])
     bound = ARENA_RADIUS_M - float(crit.get("margin_m", 0.0))
     return Verdict(
-        sysid,
+        f.sysid,
         "inside_arena",
         float(r.max()) <= bound,
         float(r.max()),
@@ -181,20 +185,20 @@ def _inside_arena(crit, sysid, run, _record, _scenario, _events, _runs) -> Verdi
     )
 
 
-def _min_separation(crit, sysid, run, _record, _scenario, _events, runs) -> Verdict:
-    t_us = run["t_us"]
+def _min_separation(crit: dict[str, Any], f: Flown) -> Verdict:
+    t_us = f.run["t_us"]
     worst, other = math.inf, 0
-    for j, other_run in runs.items():
-        if j == sysid:
+    for j, other_run in f.runs.items():
+        if j == f.sysid:
             continue
         common, ia, ib = np.intersect1d(t_us, other_run["t_us"], return_indices=True)
         if common.size:
-            d = np.linalg.norm(_pos(run)[ia] - _pos(other_run)[ib], axis=1)
+            d = np.linalg.norm(_pos(f.run)[ia] - _pos(other_run)[ib], axis=1)
             if d.min() < worst:
                 worst, other = float(d.min()), j
     bound = float(crit["min_m"])
     return Verdict(
-        sysid,
+        f.sysid,
         "min_separation",
         worst >= bound,
         worst,
@@ -210,14 +214,14 @@ def _after(record: FlightRecord, sysid: int, crit: dict[str, Any]) -> tuple[floa
     return start, start + float(crit.get("within_s", math.inf))
 
 
-def _statustext(crit, sysid, _run, record, _scenario, _events, _runs) -> Verdict:
-    start, limit = _after(record, sysid, crit)
+def _statustext(crit: dict[str, Any], f: Flown) -> Verdict:
+    start, limit = _after(f.record, f.sysid, crit)
     words = str(crit["contains"]).lower()
-    hits = [t for t, text in record.statustexts[sysid] if t >= start and words in text.lower()]
+    hits = [t for t, text in f.record.statustexts[f.sysid] if t >= start and words in text.lower()]
     delay = hits[0] - start if hits else math.nan
     ok = bool(hits) and hits[0] <= limit
     return Verdict(
-        sysid,
+        f.sysid,
         f"statustext '{crit['contains']}'",
         ok,
         delay,
@@ -227,14 +231,14 @@ def _statustext(crit, sysid, _run, record, _scenario, _events, _runs) -> Verdict
     )
 
 
-def _mode_reached(crit, sysid, _run, record, _scenario, _events, _runs) -> Verdict:
-    start, limit = _after(record, sysid, crit)
+def _mode_reached(crit: dict[str, Any], f: Flown) -> Verdict:
+    start, limit = _after(f.record, f.sysid, crit)
     modes = {str(m) for m in (crit["mode"] if isinstance(crit["mode"], list) else [crit["mode"]])}
-    hits = [t for t, m in record.mode_changes[sysid] if t >= start and m in modes]
+    hits = [t for t, m in f.record.mode_changes[f.sysid] if t >= start and m in modes]
     delay = hits[0] - start if hits else math.nan
     ok = bool(hits) and hits[0] <= limit
     return Verdict(
-        sysid,
+        f.sysid,
         f"mode {'/'.join(sorted(modes))}",
         ok,
         delay,
@@ -244,15 +248,15 @@ def _mode_reached(crit, sysid, _run, record, _scenario, _events, _runs) -> Verdi
     )
 
 
-def _motors_off(crit, sysid, run, record, _scenario, _events, _runs) -> Verdict:
-    start, limit = _after(record, sysid, crit)
-    t = _t_s(run)
-    off = (t >= start) & (run["motor_upper"] == 0.0) & (run["motor_lower"] == 0.0)
+def _motors_off(crit: dict[str, Any], f: Flown) -> Verdict:
+    start, limit = _after(f.record, f.sysid, crit)
+    t = _t_s(f.run)
+    off = (t >= start) & (f.run["motor_upper"] == 0.0) & (f.run["motor_lower"] == 0.0)
     first = float(t[off][0]) if off.any() else math.nan
     delay = first - start
     ok = off.any() and first <= limit
     return Verdict(
-        sysid,
+        f.sysid,
         "motors_off",
         bool(ok),
         delay,

@@ -17,7 +17,7 @@ from pathlib import Path
 from gcs.fleet import Fleet
 from sitl.scenario import Scenario, ScenarioError, load_scenario, shipped_scenarios
 from sitl.truth_log import read_events, read_truth_log
-from ultraswarm.criteria import Verdict, judge
+from ultraswarm.criteria import Flown, Verdict, judge
 from ultraswarm.pilot import Pilot, PilotError
 from ultraswarm.report import write_report
 from ultraswarm.sitl_process import running_sitl
@@ -77,7 +77,7 @@ def run_scenario(
     for crit in scenario.criteria:
         for sysid in ids:
             try:
-                verdicts.append(judge(crit, sysid, runs[sysid], record, scenario, events, runs))
+                verdicts.append(judge(crit, Flown(sysid, runs[sysid], runs, record, events)))
             except KeyError as exc:  # a window the aborted flight never reached
                 verdicts.append(
                     Verdict(
