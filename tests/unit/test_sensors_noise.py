@@ -123,5 +123,6 @@ def test_sample_by_sample_equals_one_batch():
     one = TriadNoise(MEMSENSE_GYRO, np.random.default_rng(8))
     batch = TriadNoise(MEMSENSE_GYRO, np.random.default_rng(8))
     singles = np.array([one.apply(row, 0.01) for row in ideal])
-    np.testing.assert_array_equal(singles, batch.apply(ideal, 0.01))
-    np.testing.assert_array_equal(one.bias, batch.bias)
+    # The same random numbers; only the order of the bias additions differs (rounding).
+    np.testing.assert_allclose(singles, batch.apply(ideal, 0.01), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(one.bias, batch.bias, rtol=0, atol=1e-12)
