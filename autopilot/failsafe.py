@@ -34,7 +34,7 @@ FAILSAFE_PARAMS = ParamGroup(
     ParamSpec("COM_EKF_T", 1.0, 0.0, 10.0, "s", "Estimator unhealthy this long: land"),
     ParamSpec("COM_TILT_MAX", 60.0, 10.0, 180.0, "deg", "Tilt beyond this counts as a crash"),
     ParamSpec("COM_TILT_T", 0.2, 0.0, 5.0, "s", "Tilt held this long: terminate"),
-    ParamSpec("BAT_N_CELLS", 3.0, 0.0, 12.0, "", "Battery cells in series (0: no monitoring)"),
+    ParamSpec("BAT_N_CELLS", 2.0, 0.0, 12.0, "", "Battery cells in series (0: no monitoring)"),
     ParamSpec("BAT_LOW_V", 3.6, 2.5, 4.3, "V", "Cell voltage for the return failsafe"),
     ParamSpec("BAT_CRIT_V", 3.4, 2.5, 4.3, "V", "Cell voltage for the land failsafe"),
     ParamSpec("BAT_FS_T", 2.0, 0.0, 30.0, "s", "Battery below a threshold this long"),

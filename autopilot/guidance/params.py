@@ -2,6 +2,10 @@
 
 Angles are declared in degrees (as PX4 declares them, for people) and converted to radians here,
 once; everything past `GuidanceConfig` is SI.
+
+The largest horizontal speed is the controller's MPC_XY_VEL_MAX (autopilot/control declares it):
+guidance never asks for more than the controller will fly, and one limit has one home. Without
+it (a commander tested alone) the cruise speed is the only limit.
 """
 
 from __future__ import annotations
@@ -14,7 +18,6 @@ from autopilot.params import ParamGroup, ParamSpec
 
 GUIDANCE_PARAMS = ParamGroup(
     ParamSpec("MPC_XY_CRUISE", 1.0, 0.05, 3.0, "m/s", "Horizontal cruise speed of auto legs"),
-    ParamSpec("MPC_XY_VEL_MAX", 2.0, 0.1, 5.0, "m/s", "Largest horizontal speed guidance asks"),
     ParamSpec("MPC_ACC_HOR", 1.0, 0.1, 5.0, "m/s^2", "Horizontal acceleration of auto legs"),
     ParamSpec("MPC_Z_VEL_UP", 0.5, 0.05, 2.0, "m/s", "Climb speed of auto legs and takeoff"),
     ParamSpec("MPC_Z_VEL_DN", 0.5, 0.05, 2.0, "m/s", "Descent speed of auto legs"),
@@ -41,7 +44,7 @@ class GuidanceConfig:
     """GUIDANCE_PARAMS in SI units (m, m/s, m/s^2, rad, rad/s)."""
 
     cruise_mps: float = 1.0
-    speed_max_mps: float = 2.0
+    speed_max_mps: float = math.inf
     accel_xy_mps2: float = 1.0
     climb_mps: float = 0.5
     descend_mps: float = 0.5
@@ -65,7 +68,7 @@ class GuidanceConfig:
     def from_params(cls, p: Mapping[str, float]) -> GuidanceConfig:
         return cls(
             cruise_mps=p["MPC_XY_CRUISE"],
-            speed_max_mps=p["MPC_XY_VEL_MAX"],
+            speed_max_mps=float(p["MPC_XY_VEL_MAX"]) if "MPC_XY_VEL_MAX" in p else math.inf,
             accel_xy_mps2=p["MPC_ACC_HOR"],
             climb_mps=p["MPC_Z_VEL_UP"],
             descend_mps=p["MPC_Z_VEL_DN"],

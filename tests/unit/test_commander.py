@@ -107,13 +107,13 @@ def test_prearm_refusals_say_why() -> None:
     res = sim.cmd.arm(sim.t_us)
     assert res.result == RESULT_DENIED and res.text == "PREARM: mocap stale"
     sim.mocap_ok = True
-    sim.battery_v = 10.5  # 3.5 V per cell < BAT_ARM_V 3.7
+    sim.battery_v = 3.5 * sim.cells  # 3.5 V per cell < BAT_ARM_V 3.7
     sim.run(0.1)
-    assert sim.cmd.arm(sim.t_us).text == "PREARM: battery low 10.50V"
+    assert sim.cmd.arm(sim.t_us).text == f"PREARM: battery low {3.5 * sim.cells:.2f}V"
     sim.battery_v = math.nan
     sim.run(0.1)
     assert sim.cmd.arm(sim.t_us).text == "PREARM: battery not measured"
-    sim.battery_v = 12.3
+    sim.battery_v = 4.1 * sim.cells
     sim.healthy = False
     sim.run(0.1)
     assert sim.cmd.arm(sim.t_us).text == "PREARM: estimator unhealthy"

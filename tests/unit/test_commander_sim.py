@@ -51,7 +51,8 @@ class PointMassSim:
         self.vel = np.zeros(3)
         self.yaw = 0.0
         self.kp, self.kd, self.accel_max = kp, kd, accel_max_mps2
-        self.battery_v = 12.3
+        self.cells = round(self.registry["BAT_N_CELLS"])
+        self.battery_v = 4.1 * self.cells  # a charged LiPo pack
         self.mocap_ok = True
         self._mocap_t_us = 0
         self.healthy = True

@@ -100,17 +100,17 @@ def test_low_battery_returns_then_critical_lands() -> None:
     sim.armed_and_hovering()
     assert sim.cmd.reposition(sim.t_us, np.array([3.0, 0.0, -1.5]), None).accepted
     sim.run(8.0)
-    sim.battery_v = 3 * 3.55  # below BAT_LOW_V 3.6 per cell
+    sim.battery_v = sim.cells * 3.55  # below BAT_LOW_V 3.6 per cell
     low_s = sim.t_s + STEP_S
     sim.run(5.0, until=lambda: sim.cmd.mode is FlightMode.RETURN)
     assert sim.t_s - low_s == pytest.approx(2.0, abs=1e-6)  # BAT_FS_T
     assert sim.cmd.status().failsafe == "battery"
     # The pack recovers a little under less load: the return goes on (latched).
-    sim.battery_v = 3 * 3.65
+    sim.battery_v = sim.cells * 3.65
     sim.run(2.0)
     assert sim.cmd.mode is FlightMode.RETURN
     assert sim.cmd.set_mode(sim.t_us, FlightMode.MISSION).result == RESULT_DENIED
-    sim.battery_v = 3 * 3.3  # below BAT_CRIT_V 3.4
+    sim.battery_v = sim.cells * 3.3  # below BAT_CRIT_V 3.4
     crit_s = sim.t_s + STEP_S
     sim.run(5.0, until=lambda: sim.cmd.mode is FlightMode.LAND)
     assert sim.t_s - crit_s == pytest.approx(2.0, abs=1e-6)
@@ -218,7 +218,7 @@ def test_precedence_mocap_over_battery_and_handover_when_it_clears() -> None:
     sim.armed_and_hovering()
     loiter_in_mission(sim)
     sim.mocap_ok = False
-    sim.battery_v = 3 * 3.5
+    sim.battery_v = sim.cells * 3.5
     sim.run(3.0)
     st = sim.cmd.status()
     assert st.failsafe == "mocap" and sim.cmd.mode is FlightMode.HOLD
