@@ -241,7 +241,12 @@ class Airframe:
         if not fdm.run_ic():
             raise RuntimeError(f"JSBSim run_ic failed for {path}")
 
-        node = self._pm.get_node
+        def node(name: str) -> jsbsim.FGPropertyNode:
+            n = self._pm.get_node(name)
+            if n is None:
+                raise RuntimeError(f"model {model} ({path}) has no property {name}")
+            return n
+
         self._in = tuple(node(p) for p in _ACTUATOR_PROPS)
         self._truth_nodes = tuple(
             node(p)

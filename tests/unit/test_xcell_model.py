@@ -153,3 +153,16 @@ def test_flyable_by_a_simple_pd_loop(trim: dict) -> None:
     assert worst < 0.5
     assert np.linalg.norm(end.pos_ned_m - target) < 0.1
     assert not end.on_ground
+
+
+def test_resting_on_the_ground_does_not_drift_and_disarmed_is_quiet() -> None:
+    af = Airframe("xcell", pos_ned_m=(2.0, 1.0, 0.0), yaw_rad=-1.0)
+    start = af.truth()
+    af.set_actuators(ActuatorFrame(0, 0.4, 0.6, 0.2, -0.2, armed=False))
+    af.step(round(10.0 / af.physics_dt_s))
+    end = af.truth()
+    assert start.on_ground and end.on_ground
+    assert np.linalg.norm(end.pos_ned_m - start.pos_ned_m) < 2e-4
+    assert np.linalg.norm(end.omega_frd_radps) < 1e-4
+    assert end.rotor_speed_radps == (0.0, 0.0)
+    assert af.property("fcs/rotor/tail-fy-N") == pytest.approx(0.0, abs=1e-9)

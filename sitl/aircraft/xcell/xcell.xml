@@ -255,11 +255,14 @@
       <!-- Tail thrust towards body -y, 25 N * (2 cmd - 1) at rated speed, 0.9 m aft and 0.08 m
            above the CG: positive thrust gives a nose-right (+z) moment. The tail rotor's own
            inflow damping (an estimate, 0.5 N*s/m) acts on the side velocity at the tail,
-           v - 0.91 r - 0.08 p, and gives the airframe its yaw damping. -->
+           v - 0.91 r - 0.08 p, and gives the airframe its yaw damping. Disarmed, the tail
+           pitch goes neutral: the Airframe zeroes the motor commands, which for the tail
+           would otherwise mean full negative pitch while the rotor spools down. -->
       <fcs_function name="fcs/rotor/tail-thrust-N">
         <function><product>
           <value>25</value><property>fcs/var/thrust-scale-lower</property>
           <property>fcs/var/motor-scale-lower</property><property>fcs/rotor/speed-factor</property>
+          <property>fcs/armed</property>
           <difference>
             <product><value>2</value><property>fcs/motor-lower-cmd</property></product>
             <value>1</value>
