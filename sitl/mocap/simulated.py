@@ -53,8 +53,15 @@ class MocapConfig:
             raise ValueError(
                 f"MocapConfig.dropout_mean_frames must be >= 1, got {self.dropout_mean_frames}"
             )
-        for sysid, p in self.dropout_prob_by_sysid.items():
-            validate.probability(f"MocapConfig.dropout_prob_by_sysid[{sysid}]", p)
+        by_sysid = {}
+        for key, p in dict(self.dropout_prob_by_sysid).items():
+            name = f"MocapConfig.dropout_prob_by_sysid[{key!r}]"
+            # Scenario files (TOML) can only have string keys: "3" names vehicle 3.
+            sysid = int(key) if isinstance(key, str) and key.isdigit() else key
+            if validate.integer(name, sysid, minimum=1) > MAX_VEHICLE_SYSID:
+                raise ValueError(f"{name}: not a vehicle sysid in 1..250")
+            by_sysid[int(sysid)] = validate.probability(name, p)
+        object.__setattr__(self, "dropout_prob_by_sysid", by_sysid)
         validate.positive("MocapConfig.volume_radius_m", self.volume_radius_m)
         validate.positive("MocapConfig.volume_height_m", self.volume_height_m)
 

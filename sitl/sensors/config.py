@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from sitl.sensors.battery import BatteryConfig
 from sitl.sensors.imu import ImuConfig
 from sitl.sensors.magnetometer import MagConfig
+from sitl.sensors.overrides import apply_overrides
 from sitl.sensors.rotor_encoder import RotorEncoderConfig
 from sitl.sensors.sonar import SonarConfig
 
@@ -43,3 +46,12 @@ class SensorConfig:
         if name not in PRESETS:
             raise ValueError(f"unknown sensor preset {name!r}: use one of {PRESETS}")
         return SensorConfig(imu=ImuConfig.preset(name))
+
+    @staticmethod
+    def from_mapping(table: Mapping[str, Any]) -> SensorConfig:
+        """A config from a scenario file's [sensors] table: an optional "preset" (default
+        "mpu6000") and nested overrides, e.g. {"preset": "memsense", "sonar": {"dropout_prob":
+        0.1}, "mag": {"earth": {"declination_deg": 2.5}}}. Errors name the dotted field."""
+        rest = dict(table)
+        preset = rest.pop("preset", "mpu6000")
+        return apply_overrides(SensorConfig.preset(str(preset)), rest)

@@ -19,6 +19,7 @@ from sitl.mocap import (
     read_mocap_csv,
 )
 from sitl.sensors.geometry import quat_from_euler, quat_multiply, quat_to_rotation
+from sitl.sensors.overrides import apply_overrides
 from sitl.truth import TruthState
 
 pytestmark = pytest.mark.unit
@@ -110,6 +111,15 @@ def test_dropouts_per_vehicle_fraction_and_length():
     starts = np.flatnonzero(np.diff(lost.astype(int)) == 1)
     assert lost.sum() / len(starts) == pytest.approx(mean_len, rel=0.15)
     assert len(seen[2]) == frames - 1  # this vehicle never drops out
+
+
+def test_mocap_config_from_a_scenario_table():
+    cfg = apply_overrides(MocapConfig(), {"rate_hz": 200.0, "dropout_prob_by_sysid": {"3": 0.5}})
+    assert cfg.rate_hz == 200.0 and cfg.dropout_prob_by_sysid == {3: 0.5}
+    with pytest.raises(ValueError, match="dropout_prob_by_sysid"):
+        MocapConfig(dropout_prob_by_sysid={"x": 0.5})
+    with pytest.raises(ValueError, match=r"1\.\.250"):
+        MocapConfig(dropout_prob_by_sysid={251: 0.5})
 
 
 def test_vehicle_outside_the_tracked_volume_is_not_seen():

@@ -336,3 +336,37 @@ def test_suite_battery_current_shows_in_the_magnetometer():
     dz = hover.mag_frd_gauss[2] - idle.mag_frd_gauss[2]
     assert dz == pytest.approx(0.01 * (hover.battery_current_a - idle.battery_current_a), abs=1e-3)
     assert dz > 0.04  # about 4.7 A more
+
+
+def test_config_from_a_scenario_table():
+    cfg = SensorConfig.from_mapping(
+        {
+            "preset": "memsense",
+            "sonar": {"dropout_prob": 0.1, "mount_frd_m": [0.0, 0.0, 0.04]},
+            "mag": {
+                "earth": {"declination_deg": 2.5},
+                "soft_iron": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+            },
+        }
+    )
+    assert cfg.imu == SensorConfig.preset("memsense").imu
+    assert cfg.sonar.dropout_prob == 0.1 and cfg.sonar.mount_frd_m == (0.0, 0.0, 0.04)
+    assert cfg.mag.earth.declination_deg == 2.5
+    assert cfg.mag.earth.inclination_deg == EarthFieldConfig().inclination_deg
+    assert cfg.mag.soft_iron[0] == (1.02, 0, 0)
+    assert SensorConfig.from_mapping({}) == SensorConfig.preset("mpu6000")
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ({"sonar": {"dropout_proba": 0.1}}, r"sonar\.dropout_proba: unknown field"),
+        ({"mag": {"earth": {"inclination_deg": 120.0}}}, r"mag\.earth: .*inclination_deg"),
+        ({"battery": {"capacity_ah": -1}}, r"battery: .*capacity_ah"),
+        ({"preset": "adis"}, "unknown sensor preset"),
+        ({"imu": 3}, "imu"),
+    ],
+)
+def test_config_from_a_bad_table_names_the_field(table, message):
+    with pytest.raises(ValueError, match=message):
+        SensorConfig.from_mapping(table)
