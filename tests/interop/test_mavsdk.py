@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mavsdk.asyncio.plugins.mission import MissionItem, MissionPlan
+from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
@@ -303,3 +304,35 @@ def _pick_tunable(float_params: list) -> str:
     pool = gains or [p for p in float_params if p.value > 0]
     assert pool, "no positive float parameter to try"
     return sorted(pool, key=lambda p: p.name)[0].name
+
+
+QGC_WPL_FILE = Path(__file__).parent / "data" / "arena_l_then_land.waypoints"
+
+
+def test_mavsdk_mission_raw_uploads_hand_written_qgc_wpl_file(tmp_path: Path) -> None:
+    """MAVSDK's own QGC WPL 110 importer reads our hand-written file (home at seq 0 included) and
+    the vehicle takes it: upload accepted, and the download gives the same navigation items."""
+
+    async def run() -> None:
+        with running_sitl(tmp_path, vehicles=1, speed="1") as sitl:
+            async with mavsdk_session(sitl.mavsdk_port) as s:
+                raw = MissionRawAsync(s.system)
+                try:
+                    imported = await raw.import_mission_planner_mission(str(QGC_WPL_FILE))
+                    items = imported.mission_items
+                    assert [it.seq for it in items] == [0, 1, 2, 3]
+                    assert [it.command for it in items] == [16, 16, 16, 21]
+                    await raw.upload_mission(items)
+                    down = await raw.download_mission()
+                finally:
+                    raw.destroy()
+                # The home item may or may not come back (vehicles differ); the rest must.
+                nav_up = [(it.command, it.x, it.y, it.z) for it in items[1:]]
+                nav_down = [(it.command, it.x, it.y, it.z) for it in down if it.frame != 0]
+                assert len(nav_down) == len(nav_up), down
+                for (c0, x0, y0, z0), (c1, x1, y1, z1) in zip(nav_up, nav_down, strict=True):
+                    assert c1 == c0
+                    assert abs(x1 - x0) <= 1 and abs(y1 - y0) <= 1  # 1e-7 deg, about 1 cm
+                    assert z1 == pytest.approx(z0, abs=0.01)
+
+    asyncio.run(run())
