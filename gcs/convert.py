@@ -39,6 +39,7 @@ def convert_tlog(
             count += 1
     finally:
         conn.close()
+        telemetry.flush()
         rec.flush(timeout_sec=60.0)
         rec.disconnect()
     if count == 0:

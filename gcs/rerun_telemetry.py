@@ -25,6 +25,12 @@ Entity layout (arena NED, metres, radians; viewed RIGHT_HAND_Z_DOWN):
 
 Timeline "sim_time": the vehicle's own clock (time_boot_ms / time_usec since boot), which is sim
 time in SITL. Messages without a time stamp use the sending vehicle's latest time.
+
+The high-rate series (pose, setpoint, plots) are buffered per entity and sent as columns
+(`send_columns`) every 256 samples or 5 s of sim time, whichever first, and on `flush()` (the live
+logger flushes every second of wall time, so a killed GCS still loses at most that): one
+`rr.log` per sample costs ~50 us, which 50 vehicles' telemetry cannot afford. The buffering
+depends only on the messages, so live and converted recordings hold the same data.
 """
 
 from __future__ import annotations
@@ -48,8 +54,9 @@ TIMELINE = "sim_time"
 ARENA_RADIUS_M = 6.0
 ARENA_HEIGHT_M = 6.0
 _BODY_HALF_SIZE_M = (0.17, 0.17, 0.12)  # 0.342 m rotor disc, ~0.24 m tall
-_TRAIL_POINTS = 300
-_TRAIL_PERIOD_S = 0.2
+_TRAIL_POINTS = 200  # sampled at 10 Hz: the last 20 s of flight
+_TRAIL_SAMPLE_S = 0.1
+_TRAIL_PERIOD_S = 0.5
 _MAX_BOOT_TIME_US = 10**13
 _SEVERITY_LEVEL = {
     0: rr.TextLogLevel.CRITICAL,
@@ -80,6 +87,46 @@ _TIMED_US = (
 )
 
 
+_BATCH_ROWS = 256
+_BATCH_SPAN_S = 5.0
+
+
+class _ColumnBuffer:
+    """Samples of one entity waiting to go out as one send_columns call."""
+
+    def __init__(self, entity: str, kind: str) -> None:
+        self.entity, self.kind = entity, kind
+        self.times_s: list[float] = []
+        self.rows: list[Any] = []
+
+    def add(self, rec: rr.RecordingStream, t_s: float, row: Any) -> None:
+        if self.rows and (
+            len(self.rows) >= _BATCH_ROWS
+            or t_s - self.times_s[0] >= _BATCH_SPAN_S
+            or len(row) != len(self.rows[0])
+        ):
+            self.flush(rec)
+        self.times_s.append(t_s)
+        self.rows.append(row)
+
+    def flush(self, rec: rr.RecordingStream) -> None:
+        if not self.rows:
+            return
+        arr = np.asarray(self.rows, dtype=np.float64)
+        if self.kind == "scalars":
+            columns = rr.Scalars.columns(scalars=arr)
+        elif self.kind == "pose":
+            columns = rr.Transform3D.columns(translation=arr[:, :3], quaternion=arr[:, 3:])
+        else:
+            columns = rr.Points3D.columns(positions=arr)
+        rec.send_columns(
+            self.entity,
+            indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(self.times_s))],
+            columns=columns,
+        )
+        self.times_s, self.rows = [], []
+
+
 @dataclass
 class _VehicleLog:
     time_s: float = 0.0
@@ -89,6 +136,7 @@ class _VehicleLog:
         default_factory=lambda: deque(maxlen=_TRAIL_POINTS)
     )
     trail_logged_s: float = -math.inf
+    trail_sampled_s: float = -math.inf
     mode: str | None = None
     armed: bool | None = None
     origin: GeodeticOrigin | None = None
@@ -118,6 +166,8 @@ class RerunTelemetry:
         self.rec = rec
         self.gcs_sysid = gcs_sysid
         self._vehicles: dict[int, _VehicleLog] = {}
+        self._time_set_s: float | None = None
+        self._buffers: dict[str, _ColumnBuffer] = {}
         self.messages_logged = 0
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
         rec.log(
@@ -125,6 +175,17 @@ class RerunTelemetry:
             rr.LineStrips3D(arena_outline(), colors=[(120, 120, 120)], radii=0.01),
             static=True,
         )
+
+    def _buffered(self, entity: str, kind: str, t_s: float, row: Any) -> None:
+        buf = self._buffers.get(entity)
+        if buf is None:
+            buf = self._buffers[entity] = _ColumnBuffer(entity, kind)
+        buf.add(self.rec, t_s, row)
+
+    def flush(self) -> None:
+        """Send every buffered sample (call before closing, and periodically when live)."""
+        for buf in self._buffers.values():
+            buf.flush(self.rec)
 
     def _vehicle(self, sysid: int) -> _VehicleLog:
         v = self._vehicles.get(sysid)
@@ -139,6 +200,26 @@ class RerunTelemetry:
             )
             for group, names in _SERIES_NAMES.items():
                 self.rec.log(f"plots/{sysid}/{group}", rr.SeriesLines(names=names), static=True)
+            # Styles are static: per-message logs then carry only the data, which is what makes
+            # thousands of messages a second affordable.
+            self.rec.log(
+                f"world/setpoint/{sysid}",
+                rr.Points3D.from_fields(radii=[0.03], colors=[(255, 160, 0)]),
+                static=True,
+            )
+            self.rec.log(
+                f"world/truth/{sysid}",
+                rr.Points3D.from_fields(radii=[0.02], colors=[(0, 200, 0)]),
+                static=True,
+            )
+            self.rec.log(
+                f"world/trail/{sysid}", rr.LineStrips3D.from_fields(radii=[0.005]), static=True
+            )
+            self.rec.log(
+                f"world/uncertainty/{sysid}",
+                rr.Ellipsoids3D.from_fields(colors=[(80, 160, 255, 80)]),
+                static=True,
+            )
         return v
 
     def log_message(self, msg: Any) -> None:
@@ -161,7 +242,9 @@ class RerunTelemetry:
         t_s = self._message_time_s(msg, mtype)
         if t_s is not None and src != self.gcs_sysid:
             v.time_s = t_s
-        self.rec.set_time(TIMELINE, duration=v.time_s)
+        if v.time_s != self._time_set_s:
+            self.rec.set_time(TIMELINE, duration=v.time_s)
+            self._time_set_s = v.time_s
         handler(sysid, v, msg)
         self.messages_logged += 1
 
@@ -178,34 +261,34 @@ class RerunTelemetry:
     def _log_pose(self, sysid: int, v: _VehicleLog) -> None:
         if v.pos is None:
             return
-        self.rec.log(
-            f"world/vehicle/{sysid}",
-            rr.Transform3D(translation=v.pos, quaternion=rr.Quaternion(xyzw=v.q_xyzw)),
-        )
+        self._buffered(f"world/vehicle/{sysid}", "pose", v.time_s, (*v.pos, *v.q_xyzw))
 
     def _on_local_position_ned(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         v.pos = (msg.x, msg.y, msg.z)
         self._log_pose(sysid, v)
-        self.rec.log(f"plots/{sysid}/velocity", rr.Scalars([msg.vx, msg.vy, msg.vz]))
-        v.trail.append(v.pos)
+        self._buffered(f"plots/{sysid}/velocity", "scalars", v.time_s, (msg.vx, msg.vy, msg.vz))
+        if v.time_s - v.trail_sampled_s >= _TRAIL_SAMPLE_S:
+            v.trail_sampled_s = v.time_s
+            v.trail.append(v.pos)
         if v.time_s - v.trail_logged_s >= _TRAIL_PERIOD_S:
             v.trail_logged_s = v.time_s
-            self.rec.log(f"world/trail/{sysid}", rr.LineStrips3D([list(v.trail)], radii=0.005))
+            self.rec.log(
+                f"world/trail/{sysid}", rr.LineStrips3D.from_fields(strips=[list(v.trail)])
+            )
 
     def _on_attitude_quaternion(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
+        # Kept for the next LOCAL_POSITION_NED: one pose per position sample (they stream at
+        # the same rate), not two half-updated ones.
         v.q_xyzw = (msg.q2, msg.q3, msg.q4, msg.q1)
-        self._log_pose(sysid, v)
 
     def _on_attitude(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
-        self.rec.log(f"plots/{sysid}/attitude", rr.Scalars([msg.roll, msg.pitch, msg.yaw]))
+        row = (msg.roll, msg.pitch, msg.yaw)
+        self._buffered(f"plots/{sysid}/attitude", "scalars", v.time_s, row)
 
     def _on_position_target_local_ned(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         if msg.type_mask & 0b111 == 0b111:
             return  # no position in this setpoint (a velocity setpoint)
-        self.rec.log(
-            f"world/setpoint/{sysid}",
-            rr.Points3D([(msg.x, msg.y, msg.z)], radii=0.03, colors=[(255, 160, 0)]),
-        )
+        self._buffered(f"world/setpoint/{sysid}", "points", v.time_s, (msg.x, msg.y, msg.z))
 
     def _on_hil_state_quaternion(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         if v.origin is None:
@@ -213,7 +296,7 @@ class RerunTelemetry:
         ned = v.origin.ned_from_geodetic(
             mu.deg_from_dege7(msg.lat), mu.deg_from_dege7(msg.lon), mu.m_from_mm(msg.alt)
         )
-        self.rec.log(f"world/truth/{sysid}", rr.Points3D([ned], radii=0.02, colors=[(0, 200, 0)]))
+        self.rec.log(f"world/truth/{sysid}", rr.Points3D.from_fields(positions=[ned]))
 
     # ---- estimator -----------------------------------------------------------------------------
     def _on_odometry(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
@@ -225,18 +308,8 @@ class RerunTelemetry:
         self._log_uncertainty(sysid, (msg.x, msg.y, msg.z), sigma)
 
     def _on_estimator_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
-        self.rec.log(
-            f"plots/{sysid}/estimator",
-            rr.Scalars(
-                [
-                    msg.vel_ratio,
-                    msg.pos_horiz_ratio,
-                    msg.pos_vert_ratio,
-                    msg.mag_ratio,
-                    msg.hagl_ratio,
-                ]
-            ),
-        )
+        row = (msg.vel_ratio, msg.pos_horiz_ratio, msg.pos_vert_ratio, msg.mag_ratio)
+        self._buffered(f"plots/{sysid}/estimator", "scalars", v.time_s, (*row, msg.hagl_ratio))
         if v.pos is not None and msg.pos_horiz_accuracy > 0:
             h, vert = msg.pos_horiz_accuracy, msg.pos_vert_accuracy
             self._log_uncertainty(sysid, v.pos, [h, h, vert])
@@ -244,29 +317,36 @@ class RerunTelemetry:
     def _log_uncertainty(self, sysid: int, center: Any, sigma_m: list[float]) -> None:
         self.rec.log(
             f"world/uncertainty/{sysid}",
-            rr.Ellipsoids3D(centers=[center], half_sizes=[sigma_m], colors=[(80, 160, 255, 80)]),
+            rr.Ellipsoids3D.from_fields(centers=[center], half_sizes=[sigma_m]),
         )
 
     # ---- outputs, power ------------------------------------------------------------------------
     def _on_servo_output_raw(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
-        raw = [getattr(msg, f"servo{i}_raw") for i in range(1, 17)]
-        used = [float(x) for x in raw if x != 0]
+        raw = (
+            msg.servo1_raw,
+            msg.servo2_raw,
+            msg.servo3_raw,
+            msg.servo4_raw,
+            msg.servo5_raw,
+            msg.servo6_raw,
+            msg.servo7_raw,
+            msg.servo8_raw,
+        )
+        used = tuple(float(x) for x in raw if x != 0)
         if used:
-            self.rec.log(f"plots/{sysid}/rotors", rr.Scalars(used))
+            self._buffered(f"plots/{sysid}/rotors", "scalars", v.time_s, used)
 
     def _on_actuator_output_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         n = min(msg.active, len(msg.actuator))
         if n:
-            self.rec.log(f"plots/{sysid}/rotors", rr.Scalars(list(msg.actuator[:n])))
+            self._buffered(f"plots/{sysid}/rotors", "scalars", v.time_s, tuple(msg.actuator[:n]))
 
     def _on_sys_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         if msg.voltage_battery == 0xFFFF:
             return
         remaining = msg.battery_remaining / 100.0 if msg.battery_remaining >= 0 else math.nan
-        self.rec.log(
-            f"plots/{sysid}/battery",
-            rr.Scalars([mu.volt_from_mv(msg.voltage_battery), remaining]),
-        )
+        row = (mu.volt_from_mv(msg.voltage_battery), remaining)
+        self._buffered(f"plots/{sysid}/battery", "scalars", v.time_s, row)
 
     # ---- events --------------------------------------------------------------------------------
     def _event(self, sysid: int, kind: str, text: str, level: str) -> None:

@@ -45,12 +45,71 @@ def open_recording(rrd_path: str | Path, recording_id: str | None = None) -> Any
     return rec
 
 
-class SessionRecorder:
-    """Queue + writer thread for a tlog and (optionally) a rerun recording.
+class _Writer:
+    """One queue and one thread draining it into `write`, with `flush` every period."""
 
-    record(msg, outgoing) is what the Fleet calls; it never blocks: when the queue is full the
-    message is dropped and counted in `dropped` (the tlog would rather lose a packet than the
-    vehicle lose its GCS). wall_clock_s: seconds since the epoch, injectable for tests."""
+    def __init__(
+        self,
+        name: str,
+        write: Callable[[int, Any], None],
+        flush: Callable[[], None],
+        period_s: float,
+        queue_max: int,
+        monotonic_s: Callable[[], float],
+    ) -> None:
+        self.write, self.flush, self.period_s, self.monotonic_s = (
+            write,
+            flush,
+            period_s,
+            monotonic_s,
+        )
+        self.queue: queue.Queue[tuple[int, Any] | None] = queue.Queue(maxsize=queue_max)
+        self.dropped = 0
+        self.written = 0
+        self.errors: list[str] = []
+        self.thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.thread.start()
+
+    def offer(self, item: tuple[int, Any]) -> None:
+        try:
+            self.queue.put_nowait(item)
+        except queue.Full:
+            self.dropped += 1
+
+    def _run(self) -> None:
+        next_flush = self.monotonic_s() + self.period_s
+        while True:
+            try:
+                item = self.queue.get(timeout=self.period_s / 4)
+            except queue.Empty:
+                item = ()  # type: ignore[assignment]
+            if item is None:
+                break
+            if item:
+                try:
+                    self.write(*item)
+                    self.written += 1
+                except Exception as exc:  # a bad message must not end the session's logging
+                    self.errors.append(f"{type(exc).__name__}: {exc}")
+            if self.monotonic_s() >= next_flush:
+                self.flush()
+                next_flush = self.monotonic_s() + self.period_s
+        self.flush()
+
+    def close(self, timeout_s: float) -> None:
+        if self.thread.is_alive():
+            self.queue.put(None)
+            self.thread.join(timeout=timeout_s)
+
+
+class SessionRecorder:
+    """A tlog writer and a rerun writer, each with its own queue and thread.
+
+    record(msg, outgoing) is what the Fleet calls; it never blocks. The two writers are apart so
+    the tlog — the complete record, from which `convert_tlog` can always rebuild the .rrd — never
+    waits for the slower rerun encoding: when a queue is full the message is dropped from that
+    log only and counted (`tlog_dropped`, `rerun_dropped`). wall_clock_s: seconds since the
+    epoch for tlog stamps, injectable for tests."""
 
     def __init__(
         self,
@@ -72,77 +131,87 @@ class SessionRecorder:
         self.rrd_path = Path(rrd_path) if rrd_path is not None else None
         self.flush_period_s = flush_period_s
         self.wall_clock_s = wall_clock_s
-        self.monotonic_s = monotonic_s
-        self._queue: queue.Queue[tuple[int, Any] | None] = queue.Queue(maxsize=queue_max)
-        self.dropped = 0
-        self.written = 0
-        self.errors: list[str] = []
         self._tlog: BinaryIO | None = None
+        self._tlog_writer: _Writer | None = None
+        self._rerun_writer: _Writer | None = None
+        self._rec = None
         if self.tlog_path is not None:
             self.tlog_path.parent.mkdir(parents=True, exist_ok=True)
             self._tlog = open(self.tlog_path, "wb")  # noqa: SIM115 - held for the session
-        self._rerun = None
-        self._rec = None
+            self._tlog_writer = _Writer(
+                "gcs-tlog",
+                self._write_tlog,
+                self._tlog.flush,
+                flush_period_s,
+                queue_max,
+                monotonic_s,
+            )
         if self.rrd_path is not None:
             from gcs.rerun_telemetry import RerunTelemetry
 
             self.rrd_path.parent.mkdir(parents=True, exist_ok=True)
             self._rec = open_recording(self.rrd_path, recording_id)
             self._rerun = RerunTelemetry(self._rec, gcs_sysid)
-        self._thread = threading.Thread(target=self._run, name="gcs-logger", daemon=True)
-        self._thread.start()
+            self._rerun_writer = _Writer(
+                "gcs-rerun",
+                lambda _t, msg: self._rerun.log_message(msg),
+                self._flush_rerun,
+                flush_period_s,
+                queue_max,
+                monotonic_s,
+            )
+
+    def _write_tlog(self, t_us: int, msg: Any) -> None:
+        assert self._tlog is not None
+        self._tlog.write(tlog_record(t_us, bytes(msg.get_msgbuf())))
+
+    def _flush_rerun(self) -> None:
+        self._rerun.flush()
+        assert self._rec is not None
+        self._rec.flush(timeout_sec=self.flush_period_s)
 
     def record(self, msg: Any, outgoing: bool = False) -> None:
-        """Queue one packed/parsed message for both logs (outgoing: sent by us)."""
-        t_us = int(self.wall_clock_s() * 1e6)
-        try:
-            self._queue.put_nowait((t_us, msg))
-        except queue.Full:
-            self.dropped += 1
+        """Queue one message (parsed, or packed by us when outgoing) for both logs."""
+        item = (int(self.wall_clock_s() * 1e6), msg)
+        for writer in (self._tlog_writer, self._rerun_writer):
+            if writer is not None:
+                writer.offer(item)
 
-    def _write(self, t_us: int, msg: Any) -> None:
-        if self._tlog is not None:
-            self._tlog.write(tlog_record(t_us, bytes(msg.get_msgbuf())))
-        if self._rerun is not None:
-            self._rerun.log_message(msg)
-        self.written += 1
+    def _writers(self) -> list[_Writer]:
+        return [w for w in (self._tlog_writer, self._rerun_writer) if w is not None]
 
-    def _flush(self) -> None:
-        if self._tlog is not None:
-            self._tlog.flush()
-        if self._rec is not None:
-            self._rec.flush(timeout_sec=self.flush_period_s)
+    @property
+    def tlog_dropped(self) -> int:
+        return self._tlog_writer.dropped if self._tlog_writer else 0
 
-    def _run(self) -> None:
-        next_flush = self.monotonic_s() + self.flush_period_s
-        while True:
-            try:
-                item = self._queue.get(timeout=self.flush_period_s / 4)
-            except queue.Empty:
-                item = ()  # type: ignore[assignment]
-            if item is None:
-                break
-            if item:
-                try:
-                    self._write(*item)
-                except Exception as exc:  # a bad message must not end the session's logging
-                    self.errors.append(f"{type(exc).__name__}: {exc}")
-            if self.monotonic_s() >= next_flush:
-                self._flush()
-                next_flush = self.monotonic_s() + self.flush_period_s
-        self._flush()
+    @property
+    def rerun_dropped(self) -> int:
+        return self._rerun_writer.dropped if self._rerun_writer else 0
 
-    def close(self, timeout_s: float = 30.0) -> None:
+    @property
+    def dropped(self) -> int:
+        """Messages missing from at least one of the logs."""
+        return max((w.dropped for w in self._writers()), default=0)
+
+    @property
+    def written(self) -> int:
+        """Messages written to every log kept (the slower writer's count)."""
+        return min((w.written for w in self._writers()), default=0)
+
+    @property
+    def errors(self) -> list[str]:
+        return [e for w in self._writers() for e in w.errors]
+
+    def close(self, timeout_s: float = 60.0) -> None:
         """Write everything queued, flush and close both files."""
-        if not self._thread.is_alive():
-            return
-        self._queue.put(None)
-        self._thread.join(timeout=timeout_s)
-        if self._tlog is not None:
+        for w in self._writers():
+            w.close(timeout_s)
+        if self._tlog is not None and not self._tlog.closed:
             self._tlog.close()
         if self._rec is not None:
             self._rec.flush(timeout_sec=timeout_s)
             self._rec.disconnect()
+            self._rec = None
 
     def __enter__(self) -> SessionRecorder:
         return self
