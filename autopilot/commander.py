@@ -464,7 +464,9 @@ class Commander:
     def _prearm_checks(self) -> tuple[str, ...]:
         active = [fs.name for fs in self._fs_active if fs.name != "terminate"]
         failures = list(
-            prearm_failures(self._nav, self._battery_v, active, self._p, self._terminated)
+            prearm_failures(
+                self._nav, self._battery_v, active, self._p, self._terminated, self._fcfg
+            )
         )
         if self._mode not in ARMABLE_MODES:
             failures.append(f"PREARM: arming not allowed in {self._mode.name}")

@@ -27,11 +27,13 @@ def prearm_failures(
     active_failsafes: Iterable[str],
     p: Mapping[str, float],
     terminated: bool = False,
+    fence: FailsafeConfig | None = None,
 ) -> tuple[str, ...]:
     """All reasons not to arm now, most basic first; () when arming is allowed.
 
     battery_voltage_v: pack voltage (NaN: not measured, refused while BAT_N_CELLS > 0).
     active_failsafes: names of failsafes in effect.
+    fence: the failsafe configuration already built from p (saves building it again).
     """
     failures: list[str] = []
     if terminated:
@@ -59,6 +61,6 @@ def prearm_failures(
         elif battery_voltage_v / cells < p["BAT_ARM_V"]:
             failures.append(f"PREARM: battery low {battery_voltage_v:.2f}V")
     failures.extend(f"PREARM: failsafe {name}" for name in active_failsafes)
-    if fence_breach(nav.pos_ned_m, FailsafeConfig.from_params(p)):
+    if fence_breach(nav.pos_ned_m, fence or FailsafeConfig.from_params(p)):
         failures.append("PREARM: outside arena")
     return tuple(failures)
