@@ -345,7 +345,7 @@ def test_config_from_a_scenario_table():
             "sonar": {"dropout_prob": 0.1, "mount_frd_m": [0.0, 0.0, 0.04]},
             "mag": {
                 "earth": {"declination_deg": 2.5},
-                "soft_iron": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+                "soft_iron": [[1.02, 0, 0], [0, 0.98, 0], [0, 0, 1]],
             },
         }
     )
