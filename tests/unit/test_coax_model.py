@@ -392,3 +392,27 @@ def test_varied_airframe_trims_and_hovers() -> None:
     assert np.max(np.abs(t.omega_frd_radps)) < 1e-3
     assert np.linalg.norm(t.vel_ned_mps) < 0.005
     assert np.linalg.norm(t.pos_ned_m - start.pos_ned_m) < 0.01
+
+
+def test_flybar_tilt_turns_with_the_body_in_yaw() -> None:
+    """Free fall, rotors off, the body rolling and yawing (torque-free, so p and q wander): the
+    bar's tilt in body axes is what its gyroscope equation gives for the rates the body
+    actually had, d(beta)/dt = -omega_xy - (omega x beta)_xy - beta/tau_bar; without the yaw
+    rate's frame-rotation term the answer would be far off."""
+    af = Airframe("coax", pos_ned_m=(0.0, 0.0, -300.0), initial_omega_frd_radps=(0.05, 0.0, 0.5))
+    dt_s = af.physics_dt_s
+    beta = np.zeros(2)
+    beta_no_yaw = np.zeros(2)
+    for _ in range(round(6.0 / dt_s)):
+        p, q, r = af.truth().omega_frd_radps  # the rates the step will see
+        af.step()
+        # The same ODE integrated independently (explicit, the model's order of updates).
+        rate = np.array([-p + r * beta[1], -q - r * beta[0]]) - beta / TAU_BAR_S
+        beta = beta + rate * dt_s
+        beta_no_yaw = beta_no_yaw + (np.array([-p, -q]) - beta_no_yaw / TAU_BAR_S) * dt_s
+    model = np.array(
+        [af.property("fcs/flybar/beta-roll-rad"), af.property("fcs/flybar/beta-pitch-rad")]
+    )
+    assert abs(af.truth().omega_frd_radps[0] - 0.05) > 0.05  # the rates did change
+    assert model == pytest.approx(beta, abs=2e-4)
+    assert np.max(np.abs(model - beta_no_yaw)) > 0.01

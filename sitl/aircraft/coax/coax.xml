@@ -117,6 +117,9 @@
     <property value="0">fcs/servo-roll-cmd</property>
     <property value="0">fcs/servo-pitch-cmd</property>
     <property value="0">fcs/armed</property>
+    <!-- The flybar's rates feed its integrators before they are computed (a loop). -->
+    <property value="0">fcs/flybar/beta-roll-rate</property>
+    <property value="0">fcs/flybar/beta-pitch-rate</property>
     <!-- Per-airframe variation (sitl/variation.py writes these; 1 and 0 are the nominal
          airframe): motor constant (scales Omega_max), thrust factor k_T, drag-moment factor k_M
          per rotor, and the swashplate trim offsets as fractions of full tilt. -->
@@ -238,25 +241,37 @@
       <lag_filter name="fcs/tpp/lower-pitch-rad">
         <input>fcs/tpp/lower-pitch-drive-rad</input><c1>12.5</c1>
       </lag_filter>
-      <!-- Upper rotor: stabiliser bar tilt beta relative to the body obeys
-           d(beta)/dt = -(body rate) - beta/tau_bar, tau_bar = 1.6 s; as a transfer function
-           beta = -tau_bar*rate * (1/tau_bar)/(s + 1/tau_bar): the gain then a lag filter with
-           C1 = 1/tau_bar (JSBSim's Tustin discretisation of exactly that ODE).
-           roll tilt positive = thrust towards body +y; pitch tilt positive = thrust aft, so a
-           positive roll rate p drives beta_roll negative and a positive q drives beta_pitch
-           negative (the bar keeps its inertial attitude while the body turns). -->
-      <pure_gain name="fcs/flybar/roll-drive">
-        <input>velocities/p-rad_sec</input><gain>-1.6</gain>
-      </pure_gain>
-      <pure_gain name="fcs/flybar/pitch-drive">
-        <input>velocities/q-rad_sec</input><gain>-1.6</gain>
-      </pure_gain>
-      <lag_filter name="fcs/flybar/beta-roll-rad">
-        <input>fcs/flybar/roll-drive</input><c1>0.625</c1>
-      </lag_filter>
-      <lag_filter name="fcs/flybar/beta-pitch-rad">
-        <input>fcs/flybar/pitch-drive</input><c1>0.625</c1>
-      </lag_filter>
+      <!-- Upper rotor: the stabiliser bar is a gyroscope that keeps its inertial attitude and
+           relaxes to the shaft in tau_bar = 1.6 s; the upper rotor's tip-path plane follows it.
+           beta = (beta_roll, beta_pitch) is the bar's tilt relative to the body as a small
+           rotation about body x and y (roll positive = thrust towards +y, pitch positive =
+           thrust aft). In body axes
+             d(beta)/dt = -omega_xy - (omega x beta)_xy - beta/tau_bar,
+           i.e. d(beta_roll)/dt  = -p + r*beta_pitch - beta_roll/tau_bar,
+                d(beta_pitch)/dt = -q - r*beta_roll  - beta_pitch/tau_bar:
+           body rates turn the body under the bar (a positive p drives beta_roll negative), and a
+           yaw rate turns an existing tilt in body axes. Two integrators; each rate uses the
+           previous step's tilts (dt/tau_bar = 1.6e-3). -->
+      <integrator name="fcs/flybar/beta-roll-rad">
+        <input>fcs/flybar/beta-roll-rate</input><c1>1</c1>
+      </integrator>
+      <integrator name="fcs/flybar/beta-pitch-rad">
+        <input>fcs/flybar/beta-pitch-rate</input><c1>1</c1>
+      </integrator>
+      <fcs_function name="fcs/flybar/beta-roll-rate">
+        <function><sum>
+          <product><value>-1</value><property>velocities/p-rad_sec</property></product>
+          <product><property>velocities/r-rad_sec</property><property>fcs/flybar/beta-pitch-rad</property></product>
+          <product><value>-0.625</value><property>fcs/flybar/beta-roll-rad</property></product>
+        </sum></function>
+      </fcs_function>
+      <fcs_function name="fcs/flybar/beta-pitch-rate">
+        <function><sum>
+          <product><value>-1</value><property>velocities/q-rad_sec</property></product>
+          <product><value>-1</value><property>velocities/r-rad_sec</property><property>fcs/flybar/beta-roll-rad</property></product>
+          <product><value>-0.625</value><property>fcs/flybar/beta-pitch-rad</property></product>
+        </sum></function>
+      </fcs_function>
     </channel>
 
     <channel name="rotor forces">
