@@ -138,6 +138,11 @@ class Airframe:
         is held still while they settle; sim time still starts at 0), e.g. for a test that
         starts in hover.
     initial_omega_frd_radps: initial body rates p, q, r (rad/s); zero unless a test needs them.
+
+    Attributes: physics_dt_s and physics_dt_us (the step), t_us (sim time), mass_kg (with the
+    variation's payload), cg_height_at_rest_m (CG above the floor resting on the skids).
+    Unknown model: FileNotFoundError naming the missing XML path; bad arguments: ValueError or
+    TypeError before anything is built.
     """
 
     def __init__(
