@@ -99,10 +99,12 @@ def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, 
     (GLOBAL), COMMAND_INT ones follow its frame; local frames give metres directly."""
     here = ctx.position_ned_m()
     x, y, z = cmd.p(5), cmd.p(6), cmd.p(7)
+    if any(math.isinf(v) for v in (x, y, z)):
+        return None, "location not finite"  # NaN is "not given"; infinity is an error
     frame = mavlink.MAV_FRAME_GLOBAL if cmd.frame is None else cmd.frame
     if frame in (mavlink.MAV_FRAME_LOCAL_NED,):
         pos = np.array([x, y, z])
-        pos = np.where(np.isfinite(pos), pos, here)
+        pos = np.where(np.isnan(pos), here, pos)
         return pos, ""
     relative = frame in (
         mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -112,13 +114,13 @@ def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, 
         return None, f"frame {frame} not supported"
     here_lat, here_lon, here_alt = ctx.origin.to_geodetic(here)
     if cmd.frame is None:
-        lat = x if math.isfinite(x) else here_lat
-        lon = y if math.isfinite(y) else here_lon
+        lat = here_lat if math.isnan(x) else x
+        lon = here_lon if math.isnan(y) else y
     else:
         # COMMAND_INT x/y are int32 1e7 deg; 0 and INT32_MAX mean "not given".
         lat = units.deg_from_deg_e7(int(x)) if x not in (0, units.INT32_MAX) else here_lat
         lon = units.deg_from_deg_e7(int(y)) if y not in (0, units.INT32_MAX) else here_lon
-    alt = (z + ctx.home_alt_m() if relative else z) if math.isfinite(z) else here_alt
+    alt = here_alt if math.isnan(z) else (z + ctx.home_alt_m() if relative else z)
     try:
         return ctx.origin.to_ned(lat, lon, alt), ""
     except ValueError as exc:

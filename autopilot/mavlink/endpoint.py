@@ -335,7 +335,11 @@ class MavlinkEndpoint:
                 if kind == "COMMAND_LONG"
                 else commands.Command.from_int(msg)
             )
-            result = commands.handle(self, cmd, peer)
+            try:
+                result = commands.handle(self, cmd, peer)
+            except (ValueError, OverflowError) as exc:
+                # A parameter no conversion takes (inf where an index goes): never silence.
+                result = commands.denied(f"bad parameter: {exc}")
             self._ack(cmd.command, result, msg, peer)
         elif kind == "SET_MODE":
             if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:

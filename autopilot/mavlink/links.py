@@ -57,9 +57,9 @@ class Link:
     def setup_signing(self, key: bytes, initial_timestamp: int, t_us: int, armed: bool) -> None:
         """Apply SETUP_SIGNING's key; all zeros (with timestamp 0) disables signing."""
         if not self.trusted:
-            raise SigningError("signing keys are only taken over a trusted link")
+            raise SigningError("keys only over a trusted link")
         if armed:
-            raise SigningError("signing keys are not changed while armed")
+            raise SigningError("keys not changed while armed")
         if len(key) != SIGNING_KEY_LEN:
             raise SigningError(f"signing key must be {SIGNING_KEY_LEN} bytes")
         if not any(key):

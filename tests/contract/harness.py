@@ -8,6 +8,7 @@ judge the MAVLink side, not the control law.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable
 from pathlib import Path
 
@@ -97,6 +98,19 @@ class Gcs:
         self.inbox = [m for m in self.inbox if m.get_type() != kind]
         return out
 
+    def texts(self) -> list[str]:
+        """STATUSTEXTs received, chunked ones (same non-zero id) joined."""
+        out: list[str] = []
+        ids: dict[int, int] = {}
+        for m in self.take("STATUSTEXT"):
+            if m.id and m.id in ids:
+                out[ids[m.id]] += m.text
+                continue
+            if m.id:
+                ids[m.id] = len(out)
+            out.append(m.text)
+        return out
+
     def command_long(self, command: int, *params: float, target=(1, 1)) -> None:
         p = [*params, *([0.0] * (7 - len(params)))]
         self.send(self.mav.command_long_encode(target[0], target[1], command, 0, *p))
@@ -110,7 +124,9 @@ class Gcs:
 class RestingWorld:
     """Synthetic sensor frames of a vehicle resting on the floor, plus the relay's mocap."""
 
-    def __init__(self, vehicle: Vehicle, seed: int = 7, mocap: bool = True) -> None:
+    def __init__(
+        self, vehicle: Vehicle, seed: int = 7, mocap: bool = True, yaw_rad: float = 0.0
+    ) -> None:
         self.vehicle = vehicle
         self.rng = np.random.default_rng(seed)
         self.t_us = 0
@@ -118,6 +134,10 @@ class RestingWorld:
         self.mocap = mocap
         self.relay = dialect.codec(RELAY_SYSID, 1)
         self.acts: list[ActuatorFrame] = []
+        # Heading yaw_rad, level: the relay's attitude and the field seen in body axes.
+        self.relay_q = [math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)]
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        self.mag_frd_gauss = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ MAG_NED_GAUSS
 
     def sensor_frame(self) -> SensorFrame:
         rng = self.rng
@@ -126,7 +146,7 @@ class RestingWorld:
             frame=self.frame,
             gyro_frd_radps=rng.normal(0.0, 0.002, 3),
             accel_frd_mps2=np.array([0.0, 0.0, -GRAVITY_MPS2]) + rng.normal(0.0, 0.02, 3),
-            mag_frd_gauss=MAG_NED_GAUSS + rng.normal(0.0, 0.002, 3)
+            mag_frd_gauss=self.mag_frd_gauss + rng.normal(0.0, 0.002, 3)
             if self.frame % 4 == 0
             else None,
             sonar_range_m=0.06 + rng.normal(0.0, 0.005) if self.frame % 40 == 0 else None,
@@ -141,7 +161,7 @@ class RestingWorld:
             self.frame += 1
             if self.mocap and self.frame % 4 == 0:  # 100 Hz mocap, sent before the HAL frame
                 pos = REST_POS_NED_M + self.rng.normal(0.0, 0.001, 3)
-                msg = self.relay.att_pos_mocap_encode(self.t_us, [1.0, 0.0, 0.0, 0.0], *pos)
+                msg = self.relay.att_pos_mocap_encode(self.t_us, self.relay_q, *pos)
                 self.vehicle.receive_mavlink(msg.pack(self.relay), ("127.0.0.1", 14600))
             self.acts.append(self.vehicle.step(self.sensor_frame()))
 
