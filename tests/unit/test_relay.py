@@ -333,3 +333,30 @@ def test_same_seed_same_bytes():
         assert [m.get_msgbuf() for _, m in a.messages[dest]] == [
             m.get_msgbuf() for _, m in b.messages[dest]
         ]
+
+
+def test_velocity_filter_noise_on_still_vehicles_matches_its_design():
+    """Still vehicles seen with 1 mm white noise at 120 Hz: the first-order filter on finite
+    differences gives sigma_v = sigma_p * alpha / dt * sqrt(2 / (2 - alpha)) with
+    alpha = 1 - exp(-dt / tau) (the filtered MA(1) difference), about 1.9 cm/s for tau = 50 ms."""
+    rng = np.random.default_rng(12)
+    sigma_m, dt_us = 0.001, 8333
+    samples = []
+    for k in range(120 * 40):
+        for sysid in (1, 2, 3):
+            p = np.array([float(sysid), 0.0, -1.0]) + rng.normal(0.0, sigma_m, 3)
+            samples.append(MocapSample(sysid, k * dt_us, p, np.array([1.0, 0.0, 0.0, 0.0])))
+    relay = TrackingRelay(ReplayMocap.from_samples(samples), RelayConfig(), seed=0)
+    rx = Receiver()
+    for k in range(40_000):
+        rx.take(k * 1000, relay.tick(k * 1000))
+    v = np.array(
+        [[m.vx[i], m.vy[i], m.vz[i]] for t, m in rx.of(1, "US_NEIGHBOR_LIST") if t > 1_000_000
+         for i in range(m.count)]
+    )  # fmt: skip
+    dt_s = dt_us * 1e-6
+    alpha = 1.0 - math.exp(-dt_s / RelayConfig().velocity_tau_s)
+    expected = sigma_m * alpha / dt_s * math.sqrt(2.0 / (2.0 - alpha))
+    assert len(v) > 2000
+    np.testing.assert_allclose(np.std(v, axis=0), expected, rtol=0.1)
+    np.testing.assert_allclose(np.mean(v, axis=0), 0.0, atol=0.003)
