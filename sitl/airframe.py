@@ -329,8 +329,9 @@ class Airframe:
             (m/s) of JSBSim's Tustin-form Dryden model: sigma_w = 0.1 * turbulence, the
             horizontal sigmas about 2.7 times that near the floor. 0 turns turbulence off.
             JSBSim's Dryden model is a frozen field the vehicle flies through: its time scales
-            are L/airspeed, so it does nothing at zero airspeed (hover in still air) and acts
-            with a wind or in forward flight.
+            are L/airspeed (L = 3 m vertical, about 23 m horizontal near the floor), so it is
+            exactly off at zero airspeed and slow in a still-air hover; it acts fully with a
+            wind or in forward flight.
         """
         wind = _vec3("wind_ned_mps", wind_ned_mps)
         if not isinstance(turbulence, int | float) or not math.isfinite(turbulence):
