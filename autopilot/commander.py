@@ -216,9 +216,16 @@ class Commander:
             return np.array(sp, dtype=float)
         return np.array(self._nav.pos_ned_m, dtype=float)
 
+    def _gcs_link_back(self) -> bool:
+        if self._gcs_last_t_us is None or self._t_us is None:
+            return False
+        return (self._t_us - self._gcs_last_t_us) * 1e-6 <= self._fcfg.link_loss_s
+
     def _failsafe_blocks(self, mode: FlightMode) -> str | None:
         """Why a failsafe in effect refuses the user's mode, or None."""
         for fs in self._fs_active:
+            if fs.name == "gcs_link" and self._gcs_link_back():
+                continue  # a heartbeat came in since the last step: the link is back
             need = _ACTION_RANK[fs.action]
             rank = _SAFETY_RANK.get(mode, 0)
             if fs.name == "geofence" and mode is FlightMode.HOLD:
@@ -339,8 +346,22 @@ class Commander:
             return
         self._fs_applied = (top.name, top.action)
         self._fs_shown = top.name
+        if self._already_safer(top):
+            self._event(t_us, top.severity, f"Failsafe {top.name}: continuing {self._mode.name}")
+            return
         self._event(t_us, top.severity, top.text)
         self._apply_action(t_us, top)
+
+    def _already_safer(self, fs: ActiveFailsafe) -> bool:
+        """The vehicle already does something at least as safe as the failsafe asks (e.g. a
+        low-battery return while landing): keep doing it. Termination, the blind landing, the
+        fence recovery (it has a place to go) and the mocap hold (stop moving on dead reckoning)
+        always act."""
+        if fs.action in (FailsafeAction.TERMINATE, FailsafeAction.LAND_BLIND):
+            return False
+        if fs.target_ned_m is not None or fs.name == "mocap":
+            return False
+        return self._armed and _SAFETY_RANK.get(self._mode, 0) >= _ACTION_RANK[fs.action]
 
     def _apply_action(self, t_us: int, fs: ActiveFailsafe) -> None:
         if fs.action is FailsafeAction.TERMINATE:

@@ -29,7 +29,10 @@ def setpoint_problem(sp: Setpoint) -> str | None:
         "pitch": sp.pitch_rad,
         "thrust": sp.thrust_frac,
     }
-    any_set = sp.idle
+    if sp.idle:
+        # Stopping the motors is disarm's or termination's job, never a setpoint stream's.
+        return "offboard idle refused"
+    any_set = False
     for name, vec in vectors.items():
         if vec is None:
             continue

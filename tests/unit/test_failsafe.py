@@ -271,3 +271,26 @@ def test_every_failsafe_at_once_is_ordered_by_the_documented_precedence() -> Non
     # Disarmed: nothing but a requested termination.
     idle = FailsafeInputs(0, False, FlightMode.HOLD, _nav(0), 9.0, 0, 9.0, 9.0, False)
     assert mon.update(idle, cfg) == []
+
+
+def test_a_failsafe_does_not_undo_a_safer_mode() -> None:
+    """Low battery while already landing: keep landing (no climb for a return)."""
+    sim = PointMassSim()
+    sim.armed_and_hovering(2.5)
+    assert sim.cmd.land(sim.t_us).accepted
+    sim.run(1.0)
+    sim.battery_v = sim.cells * 3.55
+    sim.run(3.0)
+    assert sim.cmd.mode is FlightMode.LAND and sim.cmd.status().failsafe == "battery"
+    assert "Failsafe battery: continuing LAND" in sim.event_texts()
+    sim.run(20.0, until=lambda: not sim.cmd.armed)
+    assert not sim.cmd.armed
+    alts = [-p[2] for t, p, _, _ in sim.trace]
+    assert max(alts[-2000:]) <= 2.5 + 0.05  # never climbed back
+
+
+def test_offboard_stream_may_not_stop_the_motors() -> None:
+    sim = PointMassSim()
+    sim.armed_and_hovering()
+    res = sim.cmd.offboard_setpoint(sim.t_us, Setpoint(idle=True))
+    assert res.result == RESULT_DENIED and res.text == "offboard idle refused"
