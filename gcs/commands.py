@@ -117,7 +117,7 @@ class GcsSession:
     # ---- streams -------------------------------------------------------------------------------
     def cmd_velocity(self, args: argparse.Namespace, target: str) -> int:
         if args.values == ["stop"]:
-            self.fleet.stop_streams(target, "setpoint")
+            self.fleet.stop_streams(target, "velocity")
             self.say("velocity stream stopped")
             return 0
         if len(args.values) != 3:
@@ -153,8 +153,8 @@ class GcsSession:
             try:
                 time.sleep(duration)
             finally:
-                self.fleet.stop_streams(ids, "setpoint")
-                sent = {s: self.fleet.stream_sent.get((s, "setpoint"), 0) for s in ids}
+                self.fleet.stop_streams(ids, "velocity")
+                sent = {s: self.fleet.stream_sent.get((s, "velocity"), 0) for s in ids}
                 self.say(f"velocity stream stopped after {duration:g} s; setpoints sent {sent}")
         return status
 

@@ -40,6 +40,8 @@ _IGNORE_ACC = 0b111 << 6
 _IGNORE_YAW = 1 << 10
 _IGNORE_YAW_RATE = 1 << 11
 _MAX_PARALLEL = 64
+STREAM_KINDS = ("velocity", "manual")
+_STREAM_ALIASES = {"setpoint": "velocity"}
 
 
 class Recorder(Protocol):
@@ -165,6 +167,8 @@ class Fleet:
         self._threads: list[threading.Thread] = []
         self._t0_s = clock()
         self.messages_received = 0
+        # False pauses the GCS HEARTBEAT (to exercise a vehicle's GCS-loss failsafe).
+        self.heartbeat_enabled = True
 
     # ---- lifecycle -----------------------------------------------------------------------------
     def start(self) -> Fleet:
@@ -351,10 +355,15 @@ class Fleet:
 
     def _heartbeat_loop(self) -> None:
         while not self._stop.is_set():
-            hb = self._packer.heartbeat_encode(
-                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-            )
-            self.send(None, hb)
+            if self.heartbeat_enabled:
+                hb = self._packer.heartbeat_encode(
+                    mavlink.MAV_TYPE_GCS,
+                    mavlink.MAV_AUTOPILOT_INVALID,
+                    0,
+                    0,
+                    mavlink.MAV_STATE_ACTIVE,
+                )
+                self.send(None, hb)
             self._stop.wait(self.heartbeat_period_s)
 
     # ---- per-vehicle fan-out -------------------------------------------------------------------
@@ -676,7 +685,7 @@ class Fleet:
                     rate,
                 )
 
-            self._set_stream(sysid, "setpoint", build)
+            self._set_stream(sysid, "velocity", build)
         return ids
 
     def start_manual(
@@ -697,7 +706,12 @@ class Fleet:
         return ids
 
     def stop_streams(self, target: Target = "all", kind: str | None = None) -> None:
-        """Stop setpoint ('setpoint'), manual ('manual') or all streams to the targets."""
+        """Stop the velocity-setpoint ('velocity'), manual ('manual') or all (None) streams to
+        the targets. ValueError for any other kind."""
+        if kind is not None:
+            kind = _STREAM_ALIASES.get(kind, kind)
+            if kind not in STREAM_KINDS:
+                raise ValueError(f"stream kind {kind!r}: use one of {', '.join(STREAM_KINDS)}")
         ids = set(self.resolve_targets(target))
         with self._stream_lock:
             for key in list(self._streams):

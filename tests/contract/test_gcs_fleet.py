@@ -230,8 +230,11 @@ def test_velocity_stream_keeps_at_least_10_hz_until_stopped(fleet: Fleet) -> Non
     try:
         ids = fleet.start_velocity("all", (0.5, -0.2, 0.0), yaw_rate_radps=0.1)
         assert ids == [1, 2, 3]
+        fleet.start_manual(1, 0.0, 0.0, 0.5, 0.0)
         time.sleep(2.0)
-        fleet.stop_streams("all")
+        with pytest.raises(ValueError, match="stream kind"):
+            fleet.stop_streams("all", "thrust")
+        fleet.stop_streams("all", "velocity")
         time.sleep(0.2)
         n_at_stop = {p.sysid: len(p.messages("SET_POSITION_TARGET_LOCAL_NED")) for p in peers}
         time.sleep(0.3)
@@ -246,6 +249,11 @@ def test_velocity_stream_keeps_at_least_10_hz_until_stopped(fleet: Fleet) -> Non
             assert (m.target_system, m.coordinate_frame) == (p.sysid, mavlink.MAV_FRAME_LOCAL_NED)
             assert (m.vx, m.vy, m.vz, m.yaw_rate) == pytest.approx((0.5, -0.2, 0.0, 0.1))
             assert m.type_mask & 0b111 == 0b111 and not m.type_mask & (1 << 11)
+        # Stopping the velocity stream left vehicle 1's manual stream running.
+        n_manual = len(peers[0].messages("MANUAL_CONTROL"))
+        time.sleep(0.3)
+        assert len(peers[0].messages("MANUAL_CONTROL")) >= n_manual + 4
+        fleet.stop_streams(1)
     finally:
         _stop(peers)
 
@@ -304,6 +312,21 @@ def test_gcs_heartbeat_identity_and_rate(fleet: Fleet) -> None:
         assert m.type == mavlink.MAV_TYPE_GCS
         gaps = [b[0] - a[0] for a, b in itertools.pairwise(hbs)]
         assert all(abs(g - 1.0) < 0.15 for g in gaps)
+    finally:
+        _stop(peers)
+
+
+def test_gcs_heartbeat_can_be_paused(fleet: Fleet) -> None:
+    peers = _peers(fleet, [1])
+    try:
+        fleet.heartbeat_enabled = False
+        time.sleep(0.2)
+        n = len(peers[0].messages("HEARTBEAT"))
+        time.sleep(1.5)
+        assert len(peers[0].messages("HEARTBEAT")) == n
+        fleet.heartbeat_enabled = True
+        time.sleep(1.2)
+        assert len(peers[0].messages("HEARTBEAT")) > n
     finally:
         _stop(peers)
 
