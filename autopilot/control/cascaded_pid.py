@@ -36,8 +36,8 @@ GRAVITY_MPS2 = 9.80665
 POSITION_PARAMS = ParamGroup(
     ParamSpec("MPC_XY_P", 0.95, 0.0, 10.0, "1/s", "Horizontal position gain"),
     ParamSpec("MPC_Z_P", 1.5, 0.0, 10.0, "1/s", "Vertical position gain"),
-    ParamSpec("MPC_XY_VEL_P", 2.0, 0.0, 20.0, "1/s", "Horizontal velocity P gain"),
-    ParamSpec("MPC_XY_VEL_I", 0.4, 0.0, 20.0, "1/s2", "Horizontal velocity I gain"),
+    ParamSpec("MPC_XY_VEL_P", 4.0, 0.0, 20.0, "1/s", "Horizontal velocity P gain"),
+    ParamSpec("MPC_XY_VEL_I", 0.2, 0.0, 20.0, "1/s2", "Horizontal velocity I gain"),
     ParamSpec("MPC_XY_VEL_D", 0.0, 0.0, 5.0, "", "Horizontal velocity D gain"),
     ParamSpec("MPC_Z_VEL_P", 4.0, 0.0, 30.0, "1/s", "Vertical velocity P gain"),
     ParamSpec("MPC_Z_VEL_I", 2.0, 0.0, 30.0, "1/s2", "Vertical velocity I gain"),
@@ -132,6 +132,7 @@ class CascadedPid:
     def reset(self) -> None:
         for axis in (*self._vel_xy, self._vel_z, *self._rate):
             axis.reset()
+        self._mixer.reset()
 
     # -- the loops ------------------------------------------------------------------------------
 
@@ -161,7 +162,7 @@ class CascadedPid:
             raise ValueError(f"dt_s must be a positive finite number, got {dt_s!r}")
         if setpoint.idle:
             self.reset()
-            return CoaxMixer.stopped(nav.t_us)
+            return self._mixer.stopped(nav.t_us)
         self._refresh_params()
         p = self._p
         r_ned_frd = quat_to_rotmat(nav.q_ned_frd)
@@ -236,7 +237,8 @@ class CascadedPid:
         rate_err = rate_sp - nav.omega_frd_radps
         omega = nav.omega_frd_radps
         out = [self._rate[i].update(float(rate_err[i]), dt_s, float(omega[i])) for i in range(3)]
-        result = self._mixer.mix(nav.t_us, MixerDemand(collective_limited, out[2], out[0], out[1]))
+        demand = MixerDemand(collective_limited, out[2], out[0], out[1])
+        result = self._mixer.mix(nav.t_us, demand, dt_s)
         self._rate[0].report_saturation(result.roll_sat)
         self._rate[1].report_saturation(result.pitch_sat)
         self._rate[2].report_saturation(result.yaw_sat)

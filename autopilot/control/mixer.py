@@ -13,6 +13,13 @@ trim (MOT_HOVER_U, MOT_HOVER_L) the thrust carries the weight and the two drag t
   drag torque is +z FRD: nose right (positive r).
 - Cyclic: servo_roll / servo_pitch pass through (fractions of the 15 deg swashplate tilt).
 
+Rotor-lag matching: the two rotors follow their speed commands with different lags (upper 0.185 s,
+lower 0.115 s), so every collective change would briefly unbalance the drag torques and yaw the
+vehicle (from rest, by tens of degrees on a spin-up). The faster rotor's command therefore passes
+through (tau_fast s + 1) / (tau_slow s + 1), which makes its speed follow with the slower lag:
+the two speeds then move together and the torque balance holds through the transient. This filter
+never overshoots its input, so it cannot push a command out of range.
+
 Saturation priority: collective first (clamped to what both rotors can give with y = 0), then
 yaw is limited to what the rotors have left; servos are clipped on their own. The returned flags
 tell the controllers which way each demand was clipped, for their anti-windup.
@@ -32,6 +39,8 @@ MIXER_PARAMS = ParamGroup(
     ParamSpec("MOT_HOVER_L", 0.7470, 0.05, 0.98, "", "Lower motor command at hover trim"),
     ParamSpec("MOT_UP_SHARE", 0.3923, 0.05, 0.95, "", "Upper rotor share of hover thrust"),
     ParamSpec("MOT_MIN", 0.15, 0.0, 0.9, "", "Lowest motor command while flying"),
+    ParamSpec("MOT_TAU_U", 0.185, 0.0, 2.0, "s", "Upper rotor speed time constant"),
+    ParamSpec("MOT_TAU_L", 0.115, 0.0, 2.0, "s", "Lower rotor speed time constant"),
 )
 
 
@@ -76,12 +85,37 @@ class CoaxMixer:
         if missing:
             raise ValueError(f"CoaxMixer: parameters missing: {', '.join(missing)}")
         self._params = params
+        self.reset()
 
-    def mix(self, t_us: int, demand: MixerDemand) -> MixerResult:
-        """Actuator commands for the demand at t_us (armed=True)."""
-        values = (demand.collective, demand.yaw, demand.servo_roll, demand.servo_pitch)
+    def reset(self, rotors_stopped: bool = False) -> None:
+        """Forget the lag-matching filter. rotors_stopped: the rotors are known to stand still
+        (the filter then starts from 0); otherwise it starts from the next command, as if the
+        rotors had settled on it."""
+        self._lag_state: float | None = 0.0 if rotors_stopped else None
+
+    def _match_lags(self, motor_u: float, motor_l: float, dt_s: float) -> tuple[float, float]:
+        tau_u, tau_l = float(self._params["MOT_TAU_U"]), float(self._params["MOT_TAU_L"])
+        if dt_s <= 0.0 or tau_u == tau_l:
+            return motor_u, motor_l
+        fast_is_lower = tau_l < tau_u
+        tau_fast, tau_slow = (tau_l, tau_u) if fast_is_lower else (tau_u, tau_l)
+        x = motor_l if fast_is_lower else motor_u
+        # (tau_f s + 1)/(tau_s s + 1) = tau_f/tau_s + (1 - tau_f/tau_s) * 1/(tau_s s + 1); the
+        # low-pass is discretised exactly for a command held over dt_s.
+        if self._lag_state is None:
+            self._lag_state = x
+        else:
+            self._lag_state += (x - self._lag_state) * (1.0 - math.exp(-dt_s / tau_slow))
+        ratio = tau_fast / tau_slow
+        y = ratio * x + (1.0 - ratio) * self._lag_state
+        return (motor_u, y) if fast_is_lower else (y, motor_l)
+
+    def mix(self, t_us: int, demand: MixerDemand, dt_s: float = 0.0) -> MixerResult:
+        """Actuator commands for the demand at t_us (armed=True); dt_s since the previous call
+        drives the rotor-lag matching (0: no filtering, e.g. for a single evaluation)."""
+        values = (demand.collective, demand.yaw, demand.servo_roll, demand.servo_pitch, dt_s)
         if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"mixer demand must be finite, got {demand}")
+            raise ValueError(f"mixer demand and dt_s must be finite, got {demand}, {dt_s}")
         p = self._params
         hu, hl = float(p["MOT_HOVER_U"]), float(p["MOT_HOVER_L"])
         share_u = float(p["MOT_UP_SHARE"])
@@ -98,6 +132,7 @@ class CoaxMixer:
         y, y_sat = _clip(demand.yaw, y_lo, y_hi)
         motor_u = hu * math.sqrt(max(t * (1.0 - y), 0.0))
         motor_l = hl * math.sqrt(max(t * (1.0 + rho * y), 0.0))
+        motor_u, motor_l = self._match_lags(motor_u, motor_l, dt_s)
         roll, roll_sat = _clip(demand.servo_roll, -1.0, 1.0)
         pitch, pitch_sat = _clip(demand.servo_pitch, -1.0, 1.0)
         frame = ActuatorFrame(
@@ -110,7 +145,8 @@ class CoaxMixer:
         )
         return MixerResult(frame, t, y, t_sat, y_sat, roll_sat, pitch_sat)
 
-    @staticmethod
-    def stopped(t_us: int) -> ActuatorFrame:
-        """Motors stopped and servos centred (idle on the ground)."""
+    def stopped(self, t_us: int) -> ActuatorFrame:
+        """Motors stopped and servos centred (idle on the ground); the lag matching restarts
+        from standing rotors."""
+        self.reset(rotors_stopped=True)
         return ActuatorFrame(t_us=int(t_us), armed=True)

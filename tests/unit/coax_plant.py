@@ -24,8 +24,14 @@ import numpy as np
 
 from autopilot.hal.frames import ActuatorFrame
 from autopilot.nav_state import EstimatorHealth, NavState
-from autopilot.rotation import quat_from_euler, quat_from_rotvec, quat_multiply, quat_normalize
-from autopilot.rotation import quat_to_euler, quat_to_rotmat
+from autopilot.rotation import (
+    quat_from_euler,
+    quat_from_rotvec,
+    quat_multiply,
+    quat_normalize,
+    quat_to_euler,
+    quat_to_rotmat,
+)
 
 GRAVITY_MPS2 = 9.80665
 RHO_KGPM3 = 1.225
