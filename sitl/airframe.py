@@ -13,6 +13,7 @@ by under 3 um, far below the mocap's error, so truth uses the tangent-plane mapp
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -479,8 +480,16 @@ def hover_trim(model: str = "coax", variation: AirframeVariation | None = None) 
     Returns a dict: motor_upper, motor_lower (0..1), servo_roll, servo_pitch (-1..1), roll_rad,
     pitch_rad (the trim attitude), omega_upper_radps, omega_lower_radps (the settled rotor
     speeds), power_w, weight_n, residual_n (the largest remaining force or moment error, N or
-    N*m) and iterations.
+    N*m) and iterations; a fresh dict each call. The solution is a pure function of the model
+    file and the variation, so it is computed once per (model, variation) and process.
     """
+    variation = AirframeVariation() if variation is None else variation
+    return dict(_solve_hover_trim(model, variation))
+
+
+@functools.lru_cache(maxsize=256)
+def _solve_hover_trim(model: str, variation: AirframeVariation) -> tuple[tuple[str, float], ...]:
+    """The solver behind hover_trim, as an immutable (cacheable) tuple of items."""
     af = Airframe(model, variation=variation, pos_ned_m=(0.0, 0.0, -3.0))
     fdm = af._fdm
     # The weight the rotors must carry is the mass times the gravity the model feels at the
@@ -526,7 +535,7 @@ def hover_trim(model: str = "coax", variation: AirframeVariation | None = None) 
             break
     else:
         raise RuntimeError(f"{model}: hover trim did not converge (residual {res})")
-    return {
+    result = {
         "motor_upper": float(x[0]),
         "motor_lower": float(x[1]),
         "servo_roll": float(x[2]),
@@ -540,3 +549,4 @@ def hover_trim(model: str = "coax", variation: AirframeVariation | None = None) 
         "residual_n": float(np.max(np.abs(res))),
         "iterations": iterations,
     }
+    return tuple(result.items())
