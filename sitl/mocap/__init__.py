@@ -4,6 +4,7 @@ recording format, and the tracking relay that serves each vehicle its pose and i
     mocap = SimulatedMocap(MocapConfig(), seed=7)           # world: mocap.observe(t_us, truths)
     relay = TrackingRelay(mocap, RelayConfig(), seed=11)    # world: relay.tick(t_us) -> packets
     RelayService(...)                                       # the same relay on a UDP socket
+    ReplayMocap(path), UdpCsvMocap(...)                     # recorded and live arena feeds
 """
 
 from sitl.mocap.recording import MocapCsvWriter, ReplayMocap, read_mocap_csv
@@ -18,6 +19,7 @@ from sitl.mocap.relay import (
 from sitl.mocap.sample import MocapSample, MocapSource
 from sitl.mocap.simulated import MocapConfig, SimulatedMocap
 from sitl.mocap.tracks import Track, TrackView
+from sitl.mocap.udp_source import UdpCsvMocap
 
 __all__ = [
     "NEIGHBORS_PER_MESSAGE",
@@ -34,5 +36,6 @@ __all__ = [
     "Track",
     "TrackView",
     "TrackingRelay",
+    "UdpCsvMocap",
     "read_mocap_csv",
 ]

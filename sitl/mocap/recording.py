@@ -85,22 +85,26 @@ def read_mocap_csv(source: str | Path | TextIO) -> list[MocapSample]:
     samples: list[MocapSample] = []
     last_t = -1
     for lineno, line in rows:
-        fields = next(csv.reader([line]))
-        if len(fields) != len(COLUMNS):
-            raise ValueError(f"{name}:{lineno}: expected {len(COLUMNS)} fields, got {len(fields)}")
         try:
-            t_us, sysid = int(fields[0]), int(fields[1])
-            values = [
-                validate.finite(c, float(v)) for c, v in zip(COLUMNS[2:], fields[2:], strict=True)
-            ]
-            sample = MocapSample(sysid, t_us, np.array(values[0:3]), np.array(values[3:7]))
+            sample = parse_row(line)
         except ValueError as exc:
             raise ValueError(f"{name}:{lineno}: {exc}") from exc
-        if t_us < last_t:
-            raise ValueError(f"{name}:{lineno}: t_us {t_us} goes back from {last_t}")
-        last_t = t_us
+        if sample.capture_t_us < last_t:
+            raise ValueError(f"{name}:{lineno}: t_us {sample.capture_t_us} goes back from {last_t}")
+        last_t = sample.capture_t_us
         samples.append(sample)
     return samples
+
+
+def parse_row(line: str) -> MocapSample:
+    """One data row of the format (t_us,sysid,n,e,d,qw,qx,qy,qz) as a sample; ValueError if
+    malformed."""
+    fields = next(csv.reader([line.strip()]), [])
+    if len(fields) != len(COLUMNS):
+        raise ValueError(f"expected {len(COLUMNS)} fields, got {len(fields)}")
+    t_us, sysid = int(fields[0]), int(fields[1])
+    values = [validate.finite(c, float(v)) for c, v in zip(COLUMNS[2:], fields[2:], strict=True)]
+    return MocapSample(sysid, t_us, np.array(values[0:3]), np.array(values[3:7]))
 
 
 class ReplayMocap:

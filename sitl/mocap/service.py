@@ -6,7 +6,8 @@ says; the relay itself stays pure.
 
     python -m sitl.mocap.service --replay flight.csv --dest 1=127.0.0.1:14561 --dest 2=...
 
-serves a recorded feed on the wall clock (the recording's first capture is played at start).
+serves a recorded feed on the wall clock (the recording's first capture is played at start);
+`--udp-in 5005` serves a live feed instead (see sitl.mocap.udp_source).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import Protocol
 from sitl.mocap.recording import ReplayMocap
 from sitl.mocap.relay import RelayConfig, TrackingRelay
 from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSource
+from sitl.mocap.udp_source import UdpCsvMocap
 
 
 class DatagramSocket(Protocol):
@@ -117,9 +119,19 @@ def _parse_dest(text: str) -> tuple[int, tuple[str, int]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        description="Serve a recorded mocap feed as the UltraSwarm tracking relay over UDP."
+        description="The UltraSwarm tracking relay over UDP, serving a recorded or a live feed."
     )
-    parser.add_argument("--replay", required=True, help="recording (ultraswarm-mocap v1 CSV)")
+    feed = parser.add_mutually_exclusive_group(required=True)
+    feed.add_argument("--replay", help="recording to play (ultraswarm-mocap v1 CSV)")
+    feed.add_argument(
+        "--udp-in", type=int, metavar="PORT", help="receive live rows of the format on this port"
+    )
+    parser.add_argument(
+        "--stamp-on-arrival",
+        type=float,
+        metavar="LATENCY_S",
+        help="live feed: stamp captures on arrival minus this latency (no shared clock)",
+    )
     parser.add_argument("--dest", type=_parse_dest, action="append", required=True)
     defaults = RelayConfig()
     parser.add_argument("--pose-hz", type=float, default=defaults.pose_rate_hz)
@@ -127,16 +139,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
-    probe = ReplayMocap(args.replay)
-    if probe.first_capture_t_us is None:
-        print(f"{args.replay}: no samples", file=sys.stderr)
-        return 1
-    start_us = wall_clock_us()
-    source = ReplayMocap(args.replay, time_offset_us=start_us - probe.first_capture_t_us)
+    source: ReplayMocap | UdpCsvMocap
+    if args.replay is not None:
+        probe = ReplayMocap(args.replay)
+        if probe.first_capture_t_us is None:
+            print(f"{args.replay}: no samples", file=sys.stderr)
+            return 1
+        # Play the recording's first capture now, on the relay's wall clock.
+        offset_us = wall_clock_us() - probe.first_capture_t_us
+        replay = ReplayMocap(args.replay, time_offset_us=offset_us)
+        source, done = replay, lambda: replay.remaining == 0
+    else:
+        stamp = args.stamp_on_arrival is not None
+        source = UdpCsvMocap(
+            ("0.0.0.0", args.udp_in), stamp_on_arrival=stamp, latency_s=args.stamp_on_arrival or 0.0
+        )
+        done = lambda: False  # noqa: E731 - until interrupted
     config = RelayConfig(pose_rate_hz=args.pose_hz, neighbor_rate_hz=args.neighbor_hz)
     service = RelayService(source, dict(args.dest), wall_clock_us, config, args.seed)
     try:
-        service.run(lambda: source.remaining == 0)
+        service.run(done)
     except KeyboardInterrupt:
         pass
     finally:

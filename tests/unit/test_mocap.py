@@ -16,6 +16,7 @@ from sitl.mocap import (
     MocapSample,
     ReplayMocap,
     SimulatedMocap,
+    UdpCsvMocap,
     read_mocap_csv,
 )
 from sitl.sensors.geometry import quat_from_euler, quat_multiply, quat_to_rotation
@@ -205,3 +206,39 @@ def test_replay_of_a_file(tmp_path):
 def test_bad_recording_names_the_line(text, message):
     with pytest.raises(ValueError, match=message):
         read_mocap_csv(io.StringIO(text))
+
+
+class FakeReceiver:
+    """A non-blocking datagram socket with queued datagrams."""
+
+    def __init__(self, datagrams: list[bytes]) -> None:
+        self.datagrams = list(datagrams)
+
+    def recvfrom(self, bufsize: int, /) -> tuple[bytes, object]:
+        if not self.datagrams:
+            raise BlockingIOError
+        return self.datagrams.pop(0), ("10.0.0.9", 40000)
+
+    def close(self) -> None:
+        pass
+
+
+def test_live_udp_feed_rows_become_samples_and_bad_rows_are_counted():
+    frame = b"2000,2,1.0,2.0,-1.5,1,0,0,0\n1000,1,0.5,0.0,-1.0,1,0,0,0\n"
+    junk = b"# comment\n3000,1,0.5,0.0\nnot,a,row\n"
+    rejected = []
+    feed = UdpCsvMocap(
+        sock=FakeReceiver([frame, junk]), on_reject=lambda row, _e: rejected.append(row)
+    )
+    got = feed.poll(5000)
+    assert [(s.sysid, s.capture_t_us) for s in got] == [(1, 1000), (2, 2000)]
+    np.testing.assert_allclose(got[1].pos_ned_m, [1.0, 2.0, -1.5])
+    assert (feed.received, feed.rejected) == (2, 2) and len(rejected) == 2
+    assert feed.poll(6000) == []
+
+
+def test_live_udp_feed_stamped_on_arrival():
+    feed = UdpCsvMocap(stamp_on_arrival=True, latency_s=0.004,
+                       sock=FakeReceiver([b"123,3,0,0,-1,1,0,0,0\n"]))  # fmt: skip
+    (s,) = feed.poll(50_000)
+    assert s.capture_t_us == 46_000
