@@ -348,10 +348,10 @@ class Fleet:
             for link in self.links:
                 link.send(data, None)
             return
-        link = self._link_of.get(sysid)
-        if link is None:
+        target_link = self._link_of.get(sysid)
+        if target_link is None:
             raise LookupError(f"no link to vehicle {sysid}: it has not been heard")
-        link.send(data, sysid)
+        target_link.send(data, sysid)
 
     def _heartbeat_loop(self) -> None:
         while not self._stop.is_set():
@@ -418,11 +418,15 @@ class Fleet:
         retries: int | None = None,
     ) -> dict[int, VehicleResult]:
         """COMMAND_INT (positions as ints: 1e7 deg or 1e4 m) with the same ACK/retry handling."""
-        p = (list(params) + [math.nan] * 4)[:4]
+        if len(params) > 4:
+            raise ValueError(f"COMMAND_INT has 4 float parameters, got {len(params)}")
+        p = [float(v) for v in params] + [math.nan] * (4 - len(params))
 
         def build(sysid: int, _confirmation: int) -> Any:
             compid = self._autopilot_compid(sysid)
-            return self._packer.command_int_encode(sysid, compid, frame, command, 0, 0, *p, x, y, z)
+            return self._packer.command_int_encode(
+                sysid, compid, frame, command, 0, 0, p[0], p[1], p[2], p[3], x, y, z
+            )
 
         return self.for_each(target, lambda s: self._command(s, command, build, timeout_s, retries))
 
@@ -696,11 +700,11 @@ class Fleet:
             if not lo <= v <= 1.0:
                 raise ValueError(f"manual {name}={v} outside {lo}..1")
         ids = [i for i in self.resolve_targets(target) if i in self._link_of]
-        scaled = [round(v * 1000) for v in (x, y, z, r)]
+        xi, yi, zi, ri = (round(v * 1000) for v in (x, y, z, r))
         for sysid in ids:
 
             def build(s: int = sysid) -> Any:
-                return self._packer.manual_control_encode(s, *scaled, buttons)
+                return self._packer.manual_control_encode(s, xi, yi, zi, ri, buttons)
 
             self._set_stream(sysid, "manual", build)
         return ids

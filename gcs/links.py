@@ -126,7 +126,7 @@ class UdpInLink(_SocketLink):
     def _read_chunks(self, timeout_s: float) -> list[tuple[bytes, Any]]:
         if not self._wait_readable(timeout_s):
             return []
-        chunks = []
+        chunks: list[tuple[bytes, Any]] = []
         self.sock.setblocking(False)
         try:
             while len(chunks) < 256:

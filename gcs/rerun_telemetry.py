@@ -349,7 +349,7 @@ class RerunTelemetry:
         self._buffered(f"plots/{sysid}/battery", "scalars", v.time_s, row)
 
     # ---- events --------------------------------------------------------------------------------
-    def _event(self, sysid: int, kind: str, text: str, level: str) -> None:
+    def _event(self, sysid: int, kind: str, text: str, level: Any) -> None:
         # One entity per kind: events of different kinds often share a sim time.
         self.rec.log(f"events/{sysid}/{kind}", rr.TextLog(text, level=level))
 

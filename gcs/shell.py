@@ -80,7 +80,7 @@ class GcsShell(cmd.Cmd):
     def emptyline(self) -> bool:
         return False  # do not repeat the last command: that could re-arm a vehicle
 
-    def default(self, line: str) -> bool:
+    def default(self, line: str) -> bool:  # type: ignore[override]
         try:
             words = shlex.split(line)
         except ValueError as exc:
@@ -104,7 +104,7 @@ class GcsShell(cmd.Cmd):
             self.session.say("interrupted")
         return False
 
-    def do_help(self, arg: str) -> bool:  # type: ignore[override]
+    def do_help(self, arg: str) -> bool:
         """help [command]: list commands, or explain one."""
         name = arg.strip()
         if name in self._subparsers:

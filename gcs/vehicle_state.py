@@ -202,7 +202,8 @@ class VehicleState:
         self.alt_msl_m = mu.m_from_mm(msg.alt)
         self.rel_alt_m = mu.m_from_mm(msg.relative_alt)
         if self.vel_ned_mps is None:
-            self.vel_ned_mps = tuple(mu.mps_from_cmps(v) for v in (msg.vx, msg.vy, msg.vz))
+            vx, vy, vz = (mu.mps_from_cmps(v) for v in (msg.vx, msg.vy, msg.vz))
+            self.vel_ned_mps = (vx, vy, vz)
 
     def _attitude(self, msg: Any, _rx: float) -> None:
         self.roll_rad, self.pitch_rad, self.yaw_rad = msg.roll, msg.pitch, msg.yaw

@@ -9,6 +9,7 @@ integers happens in `to_int_fields` / `from_int_fields`, nowhere else.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -66,6 +67,7 @@ class MissionItem:
     def to_int_fields(self) -> tuple[int, int, float]:
         """(x, y, z) as MISSION_ITEM_INT carries them: 1e7 deg, 1e4 m, or the raw value."""
         x, y, z = self.params[4], self.params[5], self.params[6]
+        conv: Callable[[float], int]
         if self.frame in GLOBAL_FRAMES:
             conv = mu.dege7_from_deg
         elif self.frame in LOCAL_FRAMES:

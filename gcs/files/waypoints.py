@@ -51,8 +51,8 @@ def parse_waypoints(text: str, path: str = "<waypoints>") -> Mission:
         items.append(item)
     if not items:
         raise FileFormatError(path, "line 2", "no home line")
-    home = items[0]
-    return Mission(items=items, home=home.params[4:7], home_in_items=True)  # type: ignore[arg-type]
+    home = items[0].params
+    return Mission(items=items, home=(home[4], home[5], home[6]), home_in_items=True)
 
 
 def _fmt(v: float) -> str:

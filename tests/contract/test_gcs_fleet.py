@@ -340,3 +340,25 @@ def test_raw_subscription_sees_one_vehicles_types(fleet: Fleet) -> None:
         assert {m.get_srcSystem() for m in got} == {2}
     finally:
         _stop(peers)
+
+
+def test_command_int_carries_integer_positions(fleet: Fleet) -> None:
+    peers = _peers(fleet, [2])
+    try:
+        r = fleet.command_int(
+            2,
+            mavlink.MAV_CMD_DO_SET_HOME,
+            mavlink.MAV_FRAME_GLOBAL,
+            (0.0,),
+            473977500,
+            85456000,
+            488.5,
+        )[2]
+        assert r.ok
+        m = peers[0].messages("COMMAND_INT")[-1][1]
+        assert (m.command, m.frame, m.x, m.y) == (179, 0, 473977500, 85456000)
+        assert m.z == pytest.approx(488.5) and m.param1 == 0.0 and math.isnan(m.param2)
+        with pytest.raises(ValueError, match="4 float parameters"):
+            fleet.command_int(2, 179, 0, (0, 0, 0, 0, 0), 0, 0, 0.0)
+    finally:
+        _stop(peers)
