@@ -416,3 +416,19 @@ def test_flybar_tilt_turns_with_the_body_in_yaw() -> None:
     assert abs(af.truth().omega_frd_radps[0] - 0.05) > 0.05  # the rates did change
     assert model == pytest.approx(beta, abs=2e-4)
     assert np.max(np.abs(model - beta_no_yaw)) > 0.01
+
+
+def test_a_tipped_over_helicopter_comes_to_rest_on_its_structure() -> None:
+    """Dropped rolled 57 deg and rolling, motors off: it lands on a skid and the rotor rim,
+    reports ground contact and comes to rest lying tilted, without numerical trouble."""
+    af = Airframe(
+        "coax", pos_ned_m=(0.0, 0.0, -0.3), roll_rad=1.0, initial_omega_frd_radps=(2.0, 0.0, 0.0)
+    )
+    af.step(round(1.0 / af.physics_dt_s))
+    t = af.truth()
+    assert t.on_ground
+    assert np.all(np.isfinite(t.pos_ned_m))
+    assert np.linalg.norm(t.vel_ned_mps) < 1e-3 and np.linalg.norm(t.omega_frd_radps) < 1e-2
+    roll = euler_rad(t.q_ned_frd)[0]
+    assert abs(roll) > math.radians(20.0)  # lying on its side, not back on its skids
+    assert -0.3 < t.pos_ned_m[2] < 0.0  # CG above the floor
