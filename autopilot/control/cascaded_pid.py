@@ -62,12 +62,12 @@ ATTITUDE_PARAMS = ParamGroup(
     ParamSpec("MC_PITCHRATE_P", 1.0, 0.0, 5.0, "s/rad", "Pitch rate P (servo per rad/s)"),
     ParamSpec("MC_PITCHRATE_I", 3.0, 0.0, 20.0, "1/rad", "Pitch rate I"),
     ParamSpec("MC_PITCHRATE_D", 0.07, 0.0, 1.0, "s2/rad", "Pitch rate D"),
-    ParamSpec("MC_YAWRATE_P", 0.02, 0.0, 1.0, "s/rad", "Yaw rate P (differential per rad/s)"),
-    ParamSpec("MC_YAWRATE_I", 0.02, 0.0, 5.0, "1/rad", "Yaw rate I"),
+    ParamSpec("MC_YAWRATE_P", 0.07, 0.0, 1.0, "s/rad", "Yaw rate P (differential per rad/s)"),
+    ParamSpec("MC_YAWRATE_I", 0.15, 0.0, 5.0, "1/rad", "Yaw rate I"),
     ParamSpec("MC_RP_RATE_MAX", 3.0, 0.1, 20.0, "rad/s", "Largest roll/pitch rate setpoint"),
     ParamSpec("MC_YAWRATE_MAX", 2.0, 0.1, 20.0, "rad/s", "Largest yaw rate setpoint"),
     ParamSpec("MC_RATE_I_MAX", 0.5, 0.0, 1.0, "", "Roll/pitch rate integrator bound (servo)"),
-    ParamSpec("MC_YR_I_MAX", 0.05, 0.0, 1.0, "", "Yaw rate integrator bound (differential)"),
+    ParamSpec("MC_YR_I_MAX", 0.3, 0.0, 1.0, "", "Yaw rate integrator bound (differential)"),
     ParamSpec("MC_DTERM_CUT", 20.0, 0.0, 50.0, "Hz", "Rate D-term low-pass corner (0: off)"),
 )
 
