@@ -248,7 +248,17 @@ class FailsafeMonitor:
         if self._crash_latched_t_us is not None:
             found.append(("crash", FailsafeAction.TERMINATE, self._crash_latched_t_us, None))
 
-        since = self._held_for("estimator", not nav.health.healthy, t, cfg.ekf_s)
+        # An estimator that stops being healthy because mocap stopped is the mocap failsafe's
+        # business (hold, then land on its own timeline): the estimator counts a stale mocap and
+        # the position uncertainty it grows as unhealthy. A non-finite estimate always counts.
+        finite = bool(
+            np.all(np.isfinite(nav.pos_ned_m))
+            and np.all(np.isfinite(nav.vel_ned_mps))
+            and np.all(np.isfinite(nav.q_ned_frd))
+        )
+        mocap_fresh = nav.health.mocap_age_s <= cfg.mocap_loss_s
+        estimator_bad = not finite or (not nav.health.healthy and mocap_fresh)
+        since = self._held_for("estimator", estimator_bad, t, cfg.ekf_s)
         if since is not None:
             found.append(("estimator", FailsafeAction.LAND_BLIND, since, None))
 

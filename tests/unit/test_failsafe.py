@@ -95,6 +95,22 @@ def test_mocap_loss_holds_after_half_a_second_and_lands_after_five() -> None:
     assert not sim.cmd.armed
 
 
+def test_mocap_loss_that_makes_the_estimator_unhealthy_is_still_the_mocap_failsafe() -> None:
+    """The flight estimator marks itself unhealthy when mocap goes stale: that must not cut the
+    mocap hold short with the estimator's blind landing."""
+    sim = PointMassSim()
+    sim.armed_and_hovering()
+    last_fix_s = sim.t_s
+    sim.mocap_ok = False
+    sim.healthy = False
+    sim.run(4.0)
+    assert sim.cmd.mode is FlightMode.HOLD and sim.cmd.status().failsafe == "mocap"
+    sim.run(2.0, until=lambda: sim.cmd.mode is FlightMode.LAND)
+    assert 5.0 < sim.t_s - last_fix_s <= 5.0 + STEP_S + 1e-9
+    assert sim.cmd.status().failsafe == "mocap"
+    assert math.isfinite(sim.step().pos_ned_m[0])  # a position-held landing, not the blind one
+
+
 def test_low_battery_returns_then_critical_lands() -> None:
     sim = PointMassSim()
     sim.armed_and_hovering()
@@ -234,7 +250,7 @@ def _nav(t_us: int, **health: object) -> NavState:
     return NavState(
         t_us=t_us,
         pos_ned_m=np.array([9.0, 0.0, -1.0]),  # outside the fence
-        vel_ned_mps=np.zeros(3),
+        vel_ned_mps=np.array([0.0, 0.0, np.nan]) if health.get("healthy") is False else np.zeros(3),
         q_ned_frd=quat_from_euler(math.radians(80.0), 0.0, 0.0),
         euler_rad=np.array([math.radians(80.0), 0.0, 0.0]),
         omega_frd_radps=np.zeros(3),
@@ -246,7 +262,9 @@ def test_every_failsafe_at_once_is_ordered_by_the_documented_precedence() -> Non
     mon = FailsafeMonitor()
     cfg = FailsafeConfig()
     active = []
-    for k in range(0, 3_000_001, 10_000):  # 3 s with everything wrong
+    # 3 s with everything wrong (the estimate non-finite, so the estimator failsafe holds even
+    # with mocap stale)
+    for k in range(0, 3_000_001, 10_000):
         inp = FailsafeInputs(
             t_us=20_000_000 + k,
             armed=True,
