@@ -108,9 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     except (AutopilotExited, AutopilotNotAnswering) as exc:
         print(f"ultraswarm sitl: {exc}; every process stopped", file=sys.stderr)
         return 1
+    rtf = result.sim_s / result.wall_s if result.wall_s > 0 else float("nan")
     print(
-        f"SITL stopped after {result.sim_s:.1f} s sim ({result.frames} frames); "
-        f"{len(result.crashes)} crash(es)",
+        f"SITL stopped after {result.sim_s:.1f} s sim ({result.frames} frames, lockstep wall "
+        f"{result.wall_s:.2f} s, {rtf:.2f}x real time); {len(result.crashes)} crash(es)",
         flush=True,
     )
     return 0

@@ -17,7 +17,13 @@ from pathlib import Path
 from types import FrameType
 
 from sitl.lockstep import UdpLockstep
-from sitl.ports import DEFAULT_GCS_PORTS, HAL_PORT_BASE, MAVLINK_PORT_BASE
+from sitl.ports import (
+    DEFAULT_GCS_PORTS,
+    GCS_PORT,
+    HAL_PORT_BASE,
+    MAVLINK_PORT_BASE,
+    MAVSDK_PORT,
+)
 from sitl.runner import RunResult, run_lockstep
 from sitl.scenario import Scenario
 from sitl.world import World
@@ -52,17 +58,20 @@ class Sitl:
         self._stop_reason = ""
 
     def describe(self) -> str:
-        ports = ", ".join(str(p) for p in self.config.gcs_ports)
+        ports = self.config.gcs_ports
+        gcs = ports[0] if ports else GCS_PORT
+        mavsdk = ports[1] if len(ports) > 1 else MAVSDK_PORT
         lines = [
             f"SITL: {len(self.hal_ports)} vehicle(s), system ids "
-            f"{', '.join(str(i) for i in self.hal_ports)}; every vehicle sends to UDP {ports}",
-            "  our GCS:   ultraswarm gcs --connect udpin:0.0.0.0:14550",
-            "  MAVProxy:  mavproxy.py --master=udpin:0.0.0.0:14550",
-            "  MAVSDK:    await System().connect(system_address='udpin://0.0.0.0:14540')",
-            "  QGC:       listens on UDP 14550 by default",
+            f"{', '.join(str(i) for i in self.hal_ports)}; every vehicle sends to UDP "
+            f"{', '.join(str(p) for p in ports)}",
+            f"  our GCS:   ultraswarm gcs --connect udpin:0.0.0.0:{gcs}",
+            f"  MAVProxy:  mavproxy.py --master=udpin:0.0.0.0:{gcs}",
+            f"  MAVSDK:    System().connect('udpin://0.0.0.0:{mavsdk}')",
+            f"  QGC:       listens on UDP {gcs}" + (" by default" if gcs == GCS_PORT else ""),
         ]
         if self.config.log_dir:
-            lines.append(f"  truth log: {self.config.log_dir}")
+            lines.append(f"  logs:      {self.config.log_dir}")
         return "\n".join(lines)
 
     def start(self) -> None:
