@@ -1,0 +1,152 @@
+"""The GCS library against the real autopilot (in-process, resting on the arena floor) over
+real loopback UDP: a bridge thread steps the contract harness's vehicle about as fast as real
+time (its clock is sim time; our timeouts are wall time) and forwards its MAVLink both ways.
+
+This proves the GCS side of the contract with the vehicle that will fly, before the full SITL
+process tree (`ultraswarm sitl`) can be used in tests.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from gcs.files import load_mission
+from gcs.fleet import Fleet
+from gcs.telemetry_log import SessionRecorder
+
+pytestmark = pytest.mark.contract
+
+harness = pytest.importorskip("tests.contract.harness")
+DATA = Path(__file__).resolve().parents[1] / "data" / "gcs"
+STEP_S = 0.01
+
+
+class VehicleBridge:
+    """One in-process vehicle on its own UDP port, sending to the GCS address."""
+
+    def __init__(self, sysid: int, gcs_address: tuple[str, int], tmp_path: Path) -> None:
+        self.vehicle = harness.make_vehicle(params_path=tmp_path / f"v{sysid}.params", sysid=sysid)
+        self.world = harness.RestingWorld(self.vehicle, seed=sysid)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.gcs_address = gcs_address
+        self.sim_s = 0.0
+        self.error: BaseException | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"bridge-{sysid}", daemon=True)
+
+    def _run(self) -> None:
+        try:
+            t0 = time.monotonic()
+            while not self._stop.is_set():
+                while True:
+                    try:
+                        data, addr = self.sock.recvfrom(65535)
+                    except BlockingIOError:
+                        break
+                    self.vehicle.receive_mavlink(data, addr)
+                self.world.run_s(STEP_S)
+                self.sim_s += STEP_S
+                for peer, data in self.vehicle.take_outgoing():
+                    if peer is None or peer == self.gcs_address:
+                        self.sock.sendto(data, self.gcs_address)
+                ahead_s = self.sim_s - (time.monotonic() - t0)
+                if ahead_s > 0:
+                    time.sleep(ahead_s)
+        except BaseException as exc:  # surfaced by the test, not lost in a thread
+            self.error = exc
+
+    def start(self) -> VehicleBridge:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        self.sock.close()
+        assert self.error is None, self.error
+
+
+@pytest.fixture
+def session(tmp_path: Path) -> Iterator[tuple[Fleet, VehicleBridge, SessionRecorder]]:
+    recorder = SessionRecorder(tmp_path / "s.tlog", tmp_path / "s.rrd")
+    fleet = Fleet(["udpin:127.0.0.1:0"], recorder=recorder, timeout_s=0.5, retries=2).start()
+    bridge = VehicleBridge(1, fleet.links[0].address, tmp_path).start()
+    try:
+        assert fleet.wait_for_vehicles(1, 10.0) == [1]
+        # Past the estimator's ground alignment, as the harness's own fixtures wait.
+        fleet.wait_until(1, lambda s: (s.vehicle_time_s or 0.0) >= 2.5, 15.0)
+        yield fleet, bridge, recorder
+    finally:
+        bridge.stop()
+        fleet.close()
+        recorder.close()
+
+
+def test_state_from_the_real_vehicle(session) -> None:
+    fleet, _, _ = session
+    st = fleet.state(1)
+    assert st.mode_name == "HOLD" and not st.armed and st.landed_state == "ON_GROUND"
+    assert st.pos_ned_m is not None
+    assert math.dist(st.pos_ned_m, (0.5, -0.25, -0.06)) < 0.05  # the harness's resting pose
+    assert st.battery_v == pytest.approx(11.8, abs=0.1)
+    # ESTIMATOR_STATUS comes at a few Hz: the aligned flags may need one more report.
+    assert fleet.wait_until(1, lambda s: s.estimator_health == "OK", 3.0)[1].ok
+    assert st.origin is not None and st.origin.lat_deg == pytest.approx(47.3977)
+    assert st.link_quality_frac == 1.0
+
+
+def test_params_list_set_refuse_against_the_vehicle(session) -> None:
+    fleet, _, _ = session
+    listed = fleet.param_list(1)[1]
+    assert listed.ok and len(listed.value) > 20 and "COM_DISARM_LAND" in listed.value
+    assert fleet.param_set(1, "COM_DISARM_LAND", 3.5)[1].ok
+    assert fleet.param_get(1, "COM_DISARM_LAND")[1].value == pytest.approx(3.5)
+    refused = fleet.param_set(1, "COM_DISARM_LAND", 99.0)[1]  # range 0..20 s
+    assert refused.status == "REJECTED" and refused.value == pytest.approx(3.5)
+
+
+@pytest.mark.parametrize("name", ["square.plan", "square.waypoints"])
+def test_mission_files_upload_and_download_against_the_vehicle(session, name: str) -> None:
+    fleet, _, _ = session
+    items = load_mission(DATA / name).items
+    up = fleet.mission_upload(1, items)[1]
+    assert up.ok, up.line()
+    down = fleet.mission_download(1)[1]
+    assert down.ok and len(down.value) == len(items)
+    for a, b in zip(items, down.value, strict=True):
+        assert (a.command, a.frame) == (b.command, b.frame)
+        assert b.params[4:6] == pytest.approx(a.params[4:6], abs=2e-7)
+    assert fleet.mission_clear(1)[1].ok
+    assert fleet.mission_download(1)[1].value == []
+
+
+def test_mode_arm_and_refusals_come_back_as_acks(session) -> None:
+    fleet, _, _ = session
+    assert fleet.set_mode(1, "POSCTL")[1].ok
+    assert fleet.wait_until(1, lambda s: s.mode_name == "POSCTL", 3.0)[1].ok
+    assert fleet.arm(1)[1].ok
+    assert fleet.wait_until(1, lambda s: s.armed, 3.0)[1].ok
+    goto = fleet.goto(1, (0.0, 0.0, -1.0))[1]  # on the ground: the vehicle refuses
+    assert goto.status == "DENIED" and goto.attempts == 1
+    assert fleet.disarm(1, force=True)[1].ok
+    assert fleet.wait_until(1, lambda s: not s.armed, 3.0)[1].ok
+    texts = [s.text for s in fleet.state(1).statustexts]
+    assert any("refused" in t.lower() for t in texts), texts
+
+
+def test_session_logs_hold_the_real_vehicles_telemetry(session, tmp_path: Path) -> None:
+    fleet, _, recorder = session
+    time.sleep(1.0)
+    st = fleet.state(1)
+    assert st.msg_counts.get("LOCAL_POSITION_NED", 0) > 10
+    assert st.msg_counts.get("ATTITUDE_QUATERNION", 0) > 10
+    assert recorder.dropped == 0
