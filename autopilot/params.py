@@ -13,7 +13,7 @@ see MAVLINK_CONTRACT.md); names are at most 16 characters, as PARAM_VALUE allows
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +22,13 @@ PARAM_NAME_MAX = 16
 
 class ParamError(ValueError):
     """A parameter name, value or file that was refused; nothing was changed."""
+
+
+class UnknownParamError(ParamError, KeyError):
+    """No parameter of that name (a KeyError too, so Mapping.get and `in` work)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,8 +66,9 @@ class ParamGroup(tuple[ParamSpec, ...]):
         return super().__new__(cls, specs)
 
 
-class ParamRegistry:
-    """Current values of all declared parameters, in a stable order (for PARAM_VALUE indices)."""
+class ParamRegistry(Mapping[str, float]):
+    """Current values of all declared parameters, in a stable order (for PARAM_VALUE indices).
+    A read-only Mapping of name -> value; change values with set / update / load."""
 
     def __init__(self, groups: Iterable[Iterable[ParamSpec]]) -> None:
         self._specs: dict[str, ParamSpec] = {}
@@ -86,13 +94,13 @@ class ParamRegistry:
         try:
             return self._values[name]
         except KeyError:
-            raise ParamError(f"no parameter {name!r}") from None
+            raise UnknownParamError(f"no parameter {name!r}") from None
 
     def spec(self, name: str) -> ParamSpec:
         try:
             return self._specs[name]
         except KeyError:
-            raise ParamError(f"no parameter {name!r}") from None
+            raise UnknownParamError(f"no parameter {name!r}") from None
 
     def index(self, name: str) -> int:
         self.spec(name)
