@@ -26,6 +26,8 @@ from gcs.manual_keys import Sticks, apply_key
 from gcs.results import VehicleResult, all_ok
 from gcs.status_table import format_table
 
+HEARTBEAT_PERIOD_S = 1.1  # a vehicle's 1 Hz HEARTBEAT period, plus margin
+
 
 def per_vehicle_path(path: Path, sysid: int, many: bool) -> Path:
     """path itself for one vehicle; NAME-<sysid>.ext when several vehicles share one name."""
@@ -55,11 +57,18 @@ class GcsSession:
 
     # ---- dispatch ------------------------------------------------------------------------------
     def await_targets(self, target: str, count: int, timeout_s: float) -> None:
-        """Give discovery time: for 'all' until `count` vehicles are heard, else until every
-        named vehicle is, or timeout_s passes (then the unheard ones report NO_LINK)."""
-        deadline = time.monotonic() + timeout_s
+        """Give discovery time. For 'all': until `count` vehicles are heard and at least one
+        heartbeat period (1.1 s) has passed — vehicles beat at 1 Hz, so by then every one on the
+        link has been heard, not just the first. For named vehicles: until each is heard.
+        Never longer than timeout_s; vehicles still unheard then report NO_LINK."""
+        start = time.monotonic()
+        deadline = start + timeout_s
         if target.strip().lower() == "all":
-            self.fleet.wait_for_vehicles(count, timeout_s)
+            settle = start + min(HEARTBEAT_PERIOD_S, timeout_s)
+            while time.monotonic() < deadline and (
+                len(self.fleet.vehicles()) < count or time.monotonic() < settle
+            ):
+                time.sleep(0.02)
             return
         wanted = set(self.fleet.resolve_targets(target))
         while time.monotonic() < deadline and not wanted <= set(self.fleet.vehicles()):

@@ -119,6 +119,7 @@ class VehicleState:
     msg_counts: dict[str, int] = field(default_factory=dict)
     last_messages: dict[str, Any] = field(default_factory=dict)
     mode_changes: list[tuple[float, str]] = field(default_factory=list)
+    _statustext_id: int = 0
 
     # ---- derived -------------------------------------------------------------------------------
     @property
@@ -256,7 +257,14 @@ class VehicleState:
 
     def _statustext(self, msg: Any, rx_time_s: float) -> None:
         text = msg.text if isinstance(msg.text, str) else msg.text.decode("utf-8", "replace")
-        entry = StatusText(rx_time_s, msg.severity, text.rstrip("\x00"))
+        text = text.rstrip("\x00")
+        chunk_id = getattr(msg, "id", 0)
+        last = self.last_statustext
+        if chunk_id and last is not None and self._statustext_id == chunk_id:
+            last.text += text  # a long text in 50-character chunks sharing one id
+            return
+        self._statustext_id = chunk_id
+        entry = StatusText(rx_time_s, msg.severity, text)
         self.last_statustext = entry
         self.statustexts.append(entry)
 

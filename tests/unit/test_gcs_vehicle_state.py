@@ -227,3 +227,17 @@ def test_manual_keys_move_and_clip_sticks() -> None:
         s = apply_key(s, "f")
     assert s.z == 0.0
     assert apply_key(s, "?") == s and apply_key(s, "x") is None
+
+
+def test_chunked_statustext_is_joined() -> None:
+    mav = dialect.codec(7, 1)
+    long_text = "Prearm: mocap lost for more than the allowed time, check the tracking relay"
+    chunks = [long_text[:50].encode(), long_text[50:].encode()]
+    msgs = _wire(
+        [mav.statustext_encode(mavlink.MAV_SEVERITY_ERROR, c, 9, i) for i, c in enumerate(chunks)]
+        + [mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, b"Mode HOLD", 0, 0)]
+    )
+    st = VehicleState(sysid=7)
+    for m in msgs:
+        st.apply(m, 0.0)
+    assert [s.text for s in st.statustexts] == [long_text, "Mode HOLD"]
