@@ -8,6 +8,22 @@ cycle and hands the setpoint to the controller.
 Arena NED, SI units; altitude above home = -(z - home_z). Home defaults to where the vehicle arms.
 Conventions of the setpoints produced: see guidance/maneuvers.py (NaN components of pos/vel mean
 "axis not controlled") and guidance/manual.py (stick modes).
+
+Modes (FlightMode) and what they do:
+    MANUAL      sticks -> roll/pitch angle, collective, yaw rate (data-collection flights)
+    STABILIZED  as MANUAL, heading held when the yaw stick is centred
+    ALTCTL      sticks -> attitude, throttle -> climb rate about a held altitude
+    POSCTL      sticks -> horizontal velocity and climb rate; centred sticks hold position
+    HOLD        hold the braking point where entered (a DO_REPOSITION flies to its target)
+    TAKEOFF     climb at MPC_Z_VEL_UP to the height above home, then HOLD   (needs armed)
+    LAND        descend (MPC_Z_VEL_DN, then MPC_LAND_SPEED below MPC_LAND_ALT); touchdown from
+                the land detector; disarm COM_DISARM_LAND later
+    RETURN      climb to RTL_RETURN_ALT if lower, fly home, land
+    MISSION     guidance/mission.py; at the end hold or land (MIS_END_ACTION)
+    OFFBOARD    the offboard stream; entered only while it is fresh (COM_OF_RATE_MIN)
+    FLOCK       refused ("flock mode not available") until the flocking issue lands
+Arming only in HOLD, POSCTL, MANUAL, STABILIZED and ALTCTL, after the prearm checks
+(autopilot/prearm.py); failsafes and their precedence: autopilot/failsafe.py, docs/failsafes.md.
 """
 
 from __future__ import annotations
@@ -664,6 +680,8 @@ class Commander:
         t_us = self._now(t_us)
         if not self._armed:
             return _denied("Takeoff refused: not armed")
+        if math.isnan(alt_m):
+            alt_m = self._gcfg.takeoff_alt_m  # MAVLink: NaN altitude = the default
         # The highest takeoff height keeps the vehicle below the fence's breach line.
         home_alt_m = -float(self._home_ned_m[2])
         alt_max_m = self._fcfg.fence_alt_m - self._fcfg.fence_margin_m - home_alt_m
