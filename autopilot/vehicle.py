@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Hashable, Iterable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -33,6 +33,9 @@ from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, Telemetr
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry, ParamSpec
 from autopilot.setpoint import Setpoint
+
+if TYPE_CHECKING:
+    from autopilot.flightlog import FlightRecorder
 
 # A ground-truthed default: the ETH Zurich Flying Machine Arena's neighbourhood (any fixed origin
 # works; missions in lat/lon only need the GCS and the vehicle to agree on it).
@@ -121,7 +124,6 @@ class _SensorTimes:
     mocap_rx_us: int | None = None
     imu_ok: bool = False
     imu_faults: int = 0
-    extra: dict[str, int] = field(default_factory=dict)
 
 
 class Vehicle:
@@ -148,6 +150,7 @@ class Vehicle:
         self._last_act = ActuatorFrame(0)
         self._was_armed = False
         self.flight_log = _open_flight_log(config)
+        self._params_view = _ParamsView(self.params)
         self.events: list[Event] = []  # every commander event, for batch runs to inspect
 
     # ---------------------------------------------------------------- MAVLink side
@@ -176,13 +179,16 @@ class Vehicle:
         """PREFLIGHT_REBOOT_SHUTDOWN accepted: 1 reboot, 2 shutdown (the shell acts on it)."""
         return self.endpoint.reboot_requested
 
-    def _params_changed(self, _name: str, _value: float) -> None:
+    def _params_changed(self, name: str, value: float) -> None:
         if self.config.params_path is not None:
             self.params.save(self.config.params_path)
-        if self.flight_log is not None and hasattr(self.flight_log, "write_params"):
-            self.flight_log.write_params(
-                self.endpoint.now_us(), dict((n, self.params[n]) for n in self.params)
-            )
+        if self.flight_log is not None:
+            self.flight_log.write_params(self.endpoint.now_us(), {name: value})
+
+    def close(self) -> None:
+        """Finish the flight log (if any); the vehicle takes no more steps after this."""
+        if self.flight_log is not None:
+            self.flight_log.close()
 
     # ---------------------------------------------------------------- the loop
     def step(self, frame: SensorFrame) -> ActuatorFrame:
@@ -226,8 +232,16 @@ class Vehicle:
             estimator_aligned=bool(self.estimator.aligned),
         )
         self.endpoint.publish(view, events, reached)
-        if self.flight_log is not None:
-            _log_step(self.flight_log, frame, nav, setpoint, act, events)
+        log = self.flight_log
+        if log is not None:
+            log.update(t, status.armed, self._params_view)
+            log.write_sensors(frame)
+            log.write_nav(nav)
+            log.write_setpoint(t, setpoint)
+            log.write_actuators(act)
+            log.write_status(t, status)
+            for ev in events:
+                log.write_event(ev)
         return act
 
     def _estimate(self, frame: SensorFrame, t: int) -> None:
@@ -272,35 +286,32 @@ class Vehicle:
         )
 
 
-def _open_flight_log(config: VehicleConfig) -> object | None:
+class _ParamsView(Mapping[str, float]):
+    """The registry as a read-only Mapping (what the flight log's header snapshot takes)."""
+
+    def __init__(self, registry: ParamRegistry) -> None:
+        self._reg = registry
+
+    def __getitem__(self, name: str) -> float:
+        if name not in self._reg:
+            raise KeyError(name)
+        return self._reg[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._reg)
+
+    def __len__(self) -> int:
+        return len(self._reg)
+
+
+def _open_flight_log(config: VehicleConfig) -> FlightRecorder | None:
+    """One log file per flight (arming to disarming) under log_dir; None without a log_dir."""
     if config.log_dir is None:
         return None
-    try:
-        from autopilot.flightlog import FlightLogWriter  # type: ignore[attr-defined]
-    except ImportError as exc:
-        raise RuntimeError(f"log_dir given but the flight log is not available: {exc}") from None
-    config.log_dir.mkdir(parents=True, exist_ok=True)
-    return FlightLogWriter(config.log_dir / f"vehicle{config.sysid}.uslog")
+    from autopilot.flightlog import FlightRecorder
 
-
-def _log_step(
-    log: object,
-    frame: SensorFrame,
-    nav: NavState,
-    setpoint: Setpoint,
-    act: ActuatorFrame,
-    events: list[Event],
-) -> None:
-    # The writer's API is written elsewhere; each record goes out only if it has the method.
-    for method, args in (
-        ("write_sensors", (frame,)),
-        ("write_nav", (nav,)),
-        ("write_setpoint", (frame.t_us, setpoint)),
-        ("write_actuators", (act,)),
-    ):
-        fn = getattr(log, method, None)
-        if fn is not None:
-            fn(*args)
-    fn = getattr(log, "write_events", None)
-    if fn is not None and events:
-        fn(events)
+    return FlightRecorder(
+        config.log_dir,
+        config.sysid,
+        meta={"origin": [config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m]},
+    )

@@ -165,6 +165,11 @@ class MavlinkEndpoint:
     def signed_peers(self) -> frozenset[Hashable]:
         return frozenset(p for p, link in self._links.items() if link.signed)
 
+    def telemetry_peers(self) -> frozenset[Hashable]:
+        """Peers that get broadcast telemetry: every one that spoke as something other than the
+        tracking relay (the relay only feeds us; flooding it would be waste)."""
+        return frozenset(p for p, link in self._links.items() if link.sysids - {MOCAP_RELAY_SYSID})
+
     def send(self, msg: mavlink.MAVLink_message, peer: Hashable | None = None) -> None:
         """Queue msg for one peer, or (None) for every link: unsigned links get one shared copy,
         each signed link its own signed copy."""

@@ -34,6 +34,7 @@ class Link:
         self.mav = dialect.codec(sysid, compid)
         self._signing_base: tuple[int, int] | None = None  # (timestamp_10us, t_us) at setup
         self.rejected = 0  # packets dropped: bad CRC, bad or missing signature, garbage
+        self.sysids: set[int] = set()  # source systems heard on this link
 
     @property
     def signed(self) -> bool:
@@ -51,6 +52,7 @@ class Link:
             if m.get_type() in ("BAD_DATA", "UNKNOWN"):
                 self.rejected += 1
             else:
+                self.sysids.add(m.get_srcSystem())
                 out.append(m)
         return out
 

@@ -1,0 +1,48 @@
+"""The HAL over a serial port (the MCU board of the real helicopter): the same MAVLink frames as
+the SITL HAL, as a byte stream, through pyserial."""
+
+from __future__ import annotations
+
+from autopilot.hal.frames import ActuatorFrame, SensorFrame
+from autopilot.hal.udp_lockstep import HalFrameReader
+
+DEFAULT_BAUD = 921_600
+
+
+def parse_serial_spec(spec: str) -> tuple[str, int]:
+    """'/dev/ttyUSB0' or '/dev/ttyUSB0:921600' -> (device, baud)."""
+    device, sep, baud = spec.rpartition(":")
+    if sep and baud.isdigit() and device:
+        return device, int(baud)
+    return spec, DEFAULT_BAUD
+
+
+class SerialHal:
+    """Reads sensor frames from, and writes actuator frames to, a serial device."""
+
+    def __init__(self, device: str, baud: int, sysid: int, compid: int = 1) -> None:
+        import serial  # pyserial: only the real vehicle's shell needs it
+
+        if baud <= 0:
+            raise ValueError(f"baud {baud} must be positive")
+        self._port = serial.Serial(device, baud, timeout=0, write_timeout=0.1)
+        self._reader = HalFrameReader(sysid, compid)
+
+    @property
+    def rejected(self) -> int:
+        return self._reader.rejected
+
+    def fileno(self) -> int:
+        return self._port.fileno()
+
+    def read_frames(self) -> list[SensorFrame]:
+        waiting = self._port.in_waiting
+        if not waiting:
+            return []
+        return self._reader.feed(self._port.read(waiting))
+
+    def send(self, act: ActuatorFrame) -> None:
+        self._port.write(self._reader.encode(act))
+
+    def close(self) -> None:
+        self._port.close()

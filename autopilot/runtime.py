@@ -1,0 +1,214 @@
+"""The autopilot process: sockets, the wall-clock guard and signals around the pure Vehicle.
+
+Loop: wait on the HAL and the MAVLink socket. MAVLink datagrams are handed to the vehicle as they
+come; when HAL frames arrive, the MAVLink socket is drained first (in SITL the world sends the
+relay's mocap for time t just before the HAL frame of t, so a run is deterministic), then the
+vehicle steps and the actuator answer goes back at once. Outgoing MAVLink goes to the configured
+ground stations and to every peer that sent us something (signed links get their own copies).
+The wall clock is read here only, to say "no HAL frames for N s" when the simulator or MCU is
+silent. SIGTERM / SIGINT end the loop cleanly; an accepted reboot re-executes the process.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import select
+import signal
+import socket
+import sys
+import time
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+from autopilot.hal.frames import ActuatorFrame, SensorFrame
+from autopilot.mavlink.geo import GeodeticOrigin
+from autopilot.vehicle import DEFAULT_ORIGIN, Vehicle, VehicleConfig
+
+log = logging.getLogger("autopilot")
+
+RECV_BYTES = 65535
+POLL_S = 0.5
+
+
+class HalLink(Protocol):
+    def fileno(self) -> int: ...
+    def read_frames(self) -> list[SensorFrame]: ...
+    def send(self, act: ActuatorFrame) -> None: ...
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """hal: 'udp:HOST:PORT' or 'serial:/dev/X[:baud]'. gcs: where all MAVLink goes (HOST, PORT).
+    trusted_hosts: peers on these hosts may set signing keys. hal_silence_s: warn after this long
+    without a HAL frame (wall clock)."""
+
+    sysid: int
+    hal: str
+    mavlink_host: str = "0.0.0.0"
+    mavlink_port: int | None = None
+    gcs: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
+    params_path: Path | None = None
+    log_dir: Path | None = None
+    origin: GeodeticOrigin = DEFAULT_ORIGIN
+    trusted_hosts: frozenset[str] = field(default_factory=lambda: frozenset({"127.0.0.1"}))
+    hal_silence_s: float = 5.0
+
+    @property
+    def port(self) -> int:
+        return self.mavlink_port if self.mavlink_port is not None else 18570 + self.sysid
+
+
+def open_hal(spec: str, sysid: int) -> HalLink:
+    """'udp:HOST:PORT' -> UdpLockstepHal bound there; 'serial:DEVICE[:BAUD]' -> SerialHal."""
+    kind, _, rest = spec.partition(":")
+    if kind == "udp":
+        host, _, port = rest.rpartition(":")
+        if not host or not port.isdigit():
+            raise ValueError(f"--hal {spec!r}: expected udp:HOST:PORT")
+        from autopilot.hal.udp_lockstep import UdpLockstepHal
+
+        return UdpLockstepHal(host, int(port), sysid)
+    if kind == "serial":
+        from autopilot.hal.serial_link import SerialHal, parse_serial_spec
+
+        device, baud = parse_serial_spec(rest)
+        return SerialHal(device, baud, sysid)
+    raise ValueError(f"--hal {spec!r}: expected udp:HOST:PORT or serial:/dev/X[:baud]")
+
+
+class Runtime:
+    """One autopilot process. `run()` returns the exit code."""
+
+    def __init__(
+        self,
+        config: RuntimeConfig,
+        hal: HalLink | None = None,
+        vehicle_factory: Callable[[VehicleConfig], Vehicle] = Vehicle,
+    ) -> None:
+        self.config = config
+        self.vehicle = vehicle_factory(
+            VehicleConfig(config.sysid, config.origin, config.params_path, config.log_dir)
+        )
+        self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
+        self.mav_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.mav_sock.bind((config.mavlink_host, config.port))
+        self.mav_sock.setblocking(False)
+        self._peers: dict[Hashable, None] = {}  # ordered set of peers that sent us something
+        self._last: ActuatorFrame | None = None
+        self._stop = 0
+        self.frames = 0
+
+    # ------------------------------------------------------------------ MAVLink side
+    def _drain_mavlink(self) -> None:
+        trusted = self.config.trusted_hosts
+        while True:
+            try:
+                data, addr = self.mav_sock.recvfrom(RECV_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionRefusedError:
+                continue  # an ICMP error from an earlier send to a closed port
+            self._peers.setdefault(addr, None)
+            self.vehicle.receive_mavlink(data, addr, trusted=addr[0] in trusted)
+
+    def _flush_mavlink(self) -> None:
+        out = self.vehicle.take_outgoing()
+        if not out:
+            return
+        signed = self.vehicle.signed_peers()
+        talkers = self.vehicle.endpoint.telemetry_peers()
+        everyone = list(
+            dict.fromkeys([*self.config.gcs, *(p for p in self._peers if p in talkers)])
+        )
+        for peer, data in out:
+            targets = everyone if peer is None else [peer]
+            for addr in targets:
+                if peer is None and addr in signed:
+                    continue
+                try:
+                    self.mav_sock.sendto(data, addr)  # type: ignore[arg-type]
+                except OSError as exc:
+                    # A GCS that is not there yet (ECONNREFUSED from loopback, unreachable net):
+                    # telemetry is best effort.
+                    log.debug("send to %s failed: %s", addr, exc)
+
+    # ------------------------------------------------------------------ HAL side
+    def _on_frame(self, frame: SensorFrame) -> None:
+        last = self._last
+        if last is not None and frame.t_us == last.t_us:
+            self.hal.send(last)  # the simulator resent a frame we answered: same answer
+            return
+        if last is not None and frame.t_us < last.t_us:
+            log.warning(
+                "HAL frame %d at %d us is older than the last; ignored", frame.frame, frame.t_us
+            )
+            return
+        act = self.vehicle.step(frame)
+        self.hal.send(act)
+        self._last = act
+        self.frames += 1
+
+    def request_stop(self, signum: int = signal.SIGTERM) -> None:
+        self._stop = signum
+
+    def run(self) -> int:
+        """Serve until SIGTERM/SIGINT (or request_stop); 0 on a clean stop."""
+        old = {
+            s: signal.signal(s, lambda n, _f: self.request_stop(n))
+            for s in (signal.SIGTERM, signal.SIGINT)
+        }
+        log.info(
+            "autopilot %d: HAL %s, MAVLink port %d, GCS %s",
+            self.config.sysid,
+            self.config.hal,
+            self.config.port,
+            ", ".join(f"{h}:{p}" for h, p in self.config.gcs),
+        )
+        last_frame_wall = time.monotonic()
+        warned_at = 0.0
+        try:
+            while not self._stop and not self.vehicle.reboot_requested:
+                try:
+                    ready, _, _ = select.select([self.hal, self.mav_sock], [], [], POLL_S)
+                except InterruptedError:
+                    continue
+                if self.hal in ready:
+                    frames = self.hal.read_frames()
+                    if frames:
+                        self._drain_mavlink()
+                        for frame in frames:
+                            self._on_frame(frame)
+                        last_frame_wall = time.monotonic()
+                        warned_at = 0.0
+                if self.mav_sock in ready:
+                    self._drain_mavlink()
+                self._flush_mavlink()
+                silent_s = time.monotonic() - last_frame_wall
+                if silent_s >= self.config.hal_silence_s and silent_s - warned_at >= (
+                    self.config.hal_silence_s
+                ):
+                    log.warning("no HAL frames for %.0f s", silent_s)
+                    warned_at = silent_s
+        finally:
+            for s, handler in old.items():
+                signal.signal(s, handler)
+            self.close()
+        if self.vehicle.reboot_requested:
+            log.info("reboot requested (%d)", self.vehicle.reboot_requested)
+        else:
+            log.info("stopped by %s after %d frames", signal.Signals(self._stop).name, self.frames)
+        return 0
+
+    def close(self) -> None:
+        self.vehicle.close()
+        self.hal.close()
+        self.mav_sock.close()
+
+
+def reexec(argv: Sequence[str]) -> None:
+    """PREFLIGHT_REBOOT_SHUTDOWN 1: start this process afresh, same arguments."""
+    os.execv(sys.executable, [sys.executable, "-m", "autopilot.cli", *argv])
