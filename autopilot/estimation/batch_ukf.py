@@ -31,15 +31,20 @@ class BatchUkf(UnscentedKalmanFilter):
         # filterpy's predict, minus its final redraw of sigma points from the predicted (x, P):
         # the navigation filter changes x (attitude reset) before any update and redraws then.
         dt = self._dt if dt is None else dt
-        self.compute_process_sigmas(dt, fx, **fx_args)
-        self.x, self.P = unscented_transform(self.sigmas_f, self.Wm, self.Wc, self.Q)
+        sigmas_f = self._propagate_sigmas(dt, fx, **fx_args)
+        self.x, self.P = unscented_transform(sigmas_f, self.Wm, self.Wc, self.Q)
         self.x_prior = self.x.copy()
         self.P_prior = self.P.copy()
 
     def compute_process_sigmas(self, dt: float, fx: BatchFn | None = None, **fx_args: Any) -> None:
+        self._propagate_sigmas(dt, fx, **fx_args)
+
+    def _propagate_sigmas(self, dt: float, fx: BatchFn | None, **fx_args: Any) -> np.ndarray:
         fx = self.fx if fx is None else fx
         sigmas = self.points_fn.sigma_points(self.x, self.P)
-        self.sigmas_f = fx(sigmas, dt, **fx_args)
+        sigmas_f: np.ndarray = fx(sigmas, dt, **fx_args)
+        self.sigmas_f = sigmas_f
+        return sigmas_f
 
     def update(
         self,

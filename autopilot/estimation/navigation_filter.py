@@ -71,7 +71,7 @@ ESTIMATION_PARAMS = (
     ParamGroup(
         ParamSpec("EKF_MOC_P_NOISE", 3e-3, 1e-4, 1.0, "m", "Mocap position 1-sigma"),
         ParamSpec("EKF_MOC_Y_NOISE", 1e-2, 1e-4, 1.0, "rad", "Mocap yaw 1-sigma"),
-        ParamSpec("EKF_MOC_DELAY", 7e-3, 0.0, 0.5, "s", "Mocap latency not in its t_us"),
+        ParamSpec("EKF_MOC_DELAY", 0.0, 0.0, 0.5, "s", "Mocap latency not in its t_us"),
         ParamSpec("EKF_MOC_GATE", 5.0, 1.0, 100.0, "SD", "Mocap innovation gate"),
         ParamSpec("EKF_MOC_TOUT", 0.5, 0.01, 10.0, "s", "Mocap age beyond which unhealthy"),
         ParamSpec("EKF_MAG_NOISE", 5e-3, 1e-5, 1.0, "gauss", "Magnetometer 1-sigma"),
@@ -239,8 +239,13 @@ class NavigationFilter:
         self._fold_attitude()
 
     def update_mocap(self, t_us: int, pos_ned_m: object, q_ned_frd: object) -> bool:
-        """Fuse a mocap pose (arena NED position m, attitude [w,x,y,z]) taken at t_us; only its
-        yaw is used for the attitude. True when fused."""
+        """Fuse a mocap pose (arena NED position m, attitude [w,x,y,z]) captured at t_us; only
+        its yaw is used for the attitude. True when fused.
+
+        t_us should be the capture time (the runtime passes the mocap stamp when it is
+        plausible); the pose is compared with the state taken back to then. When the caller
+        can only give arrival times, EKF_MOC_DELAY adds the known capture-to-arrival latency.
+        """
         pos = _finite_vector("pos_ned_m", pos_ned_m, 3)
         q = _finite_vector("q_ned_frd", q_ned_frd, 4)
         if np.linalg.norm(q) < 1e-6:

@@ -120,6 +120,7 @@ def fly(
     outlier_every: int = 0,
     with_mag: bool = True,
     with_mocap: bool = True,
+    stamp_arrival: bool = False,
 ) -> tuple[NavigationFilter, list, dict]:
     """Feed the sensors to a filter; returns the filter, the NavStates after each IMU step and
     counts of what was fused."""
@@ -153,7 +154,9 @@ def fly(
                 np.array([0.0, 0.0, rng.normal(0.0, sensors.mocap_yaw_sigma_rad)])
             )
             q_meas = quat_multiply(dq, q_true)
-            counts["mocap"] += nf.update_mocap(int(t_us), pos, q_meas)
+            # Stamped with its capture time, as the runtime passes it, or with its arrival.
+            stamp = int(t_us) if stamp_arrival else int(t_us) - MOCAP_LATENCY_US
+            counts["mocap"] += nf.update_mocap(stamp, pos, q_meas)
         if with_mag and k % 2 == 0:
             mag = quat_to_rotmat(truth.q[k]).T @ MAG_REF_NED_GAUSS
             counts["mag"] += nf.update_mag(
@@ -322,6 +325,20 @@ def test_batch_filter_agrees_with_filterpy_reference(manoeuvre_truth: Truth) -> 
     np.testing.assert_allclose(fast.state, ref.state, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(fast.covariance, ref.covariance, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(fast_states[-1].q_ned_frd, ref_states[-1].q_ned_frd, atol=1e-12)
+
+
+def test_arrival_stamped_mocap_needs_the_delay_parameter(manoeuvre_truth: Truth) -> None:
+    sensors = Sensors(gyro_bias_radps=GYRO_BIAS_RADPS)
+    registry = ParamRegistry(ESTIMATION_PARAMS)
+    registry.set("EKF_MOC_DELAY", MOCAP_LATENCY_US * 1e-6)
+    _, states, _ = fly(
+        manoeuvre_truth, sensors, seed=11, nav_filter=NavigationFilter(registry), stamp_arrival=True
+    )
+    err = steady_errors(manoeuvre_truth, states, from_s=8.0)
+    assert err["pos_max_m"] < 0.02 and err["att_max_deg"] < 1.0, err
+    # Without it, the 7 ms lag at ~1 m/s shows as a position bias of several millimetres.
+    _, naive, _ = fly(manoeuvre_truth, sensors, seed=11, stamp_arrival=True)
+    assert steady_errors(manoeuvre_truth, naive, from_s=8.0)["pos_max_m"] > err["pos_max_m"]
 
 
 def test_parameter_change_takes_effect_through_revision(hover_truth: Truth) -> None:
