@@ -63,8 +63,8 @@ def test_frames_across_split_writes_and_garbage(pty_hal) -> None:
     # simulator or MCU resends, and nothing wrong is ever delivered.
     numbers = [f.frame for f in got]
     assert numbers[:2] == [1, 2] and numbers[-2:] == [4, 5] and numbers == sorted(set(numbers))
-    assert got[1].sonar_range_m is None and got[1].t_us == 5000
-    assert got[0].sonar_range_m == pytest.approx(0.5)
+    assert got[0].sonar_range_m is None and got[1].t_us == 5000  # odd frames carry no sonar
+    assert got[1].sonar_range_m == pytest.approx(0.5)
     assert np.allclose(got[2].gyro_frd_radps, [0.01, -0.02, 0.03], atol=1e-6)
     assert got[3].rotor_speed_radps == pytest.approx((210.0, 230.0))
 
