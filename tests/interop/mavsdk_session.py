@@ -76,10 +76,15 @@ async def mavsdk_session(port: int) -> AsyncIterator[MavsdkSession]:
 
 
 async def first_where(
-    stream: AsyncIterator[T], predicate: Callable[[T], bool], timeout_wall_s: float, what: str
+    stream: AsyncIterator[T],
+    predicate: Callable[[T], bool],
+    timeout_wall_s: float,
+    what: str,
+    context: Callable[[], str] | None = None,
 ) -> T:
     """The first item of a MAVSDK subscription that satisfies `predicate`; AssertionError naming
-    `what` and the last item seen when none does within `timeout_wall_s`."""
+    `what`, the last item seen and `context()` (e.g. the vehicle's reported state) when none does
+    within `timeout_wall_s`."""
     last: list[Any] = []
 
     async def scan() -> T:
@@ -93,6 +98,7 @@ async def first_where(
         return await asyncio.wait_for(scan(), timeout_wall_s)
     except TimeoutError:
         seen = last[0] if last else "nothing"
+        extra = f"; {context()}" if context is not None else ""
         raise AssertionError(
-            f"MAVSDK: no {what} within {timeout_wall_s:g} s; last seen: {seen}"
+            f"MAVSDK: no {what} within {timeout_wall_s:g} s; last seen: {seen}{extra}"
         ) from None

@@ -118,7 +118,11 @@ def _fly_body_velocity(mp: MavproxyConsole, obs: VehicleObserver) -> tuple[float
     t_end = obs.vehicle_time_s
     modes = {int(r.msg.custom_mode) for r in obs.reports("HEARTBEAT", t_start + 0.5)}
     modes = {m for m in modes if m}  # reports stamped inside the window
-    assert MODE_OFFBOARD in modes, f"never in OFFBOARD during `velocity`: {modes}; {obs.describe()}"
+    if MODE_OFFBOARD not in modes:
+        said = [ln for ln in mp.output().splitlines() if "AP:" in ln or "COMMAND_ACK" in ln]
+        raise AssertionError(
+            f"never in OFFBOARD during `velocity`: {modes}; {obs.describe()}; MAVProxy: {said[-6:]}"
+        )
     _set_mode(mp, obs, MODE_HOLD, "HOLD")
     return t_start, t_end, yaw_rad
 

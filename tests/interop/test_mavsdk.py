@@ -79,6 +79,7 @@ async def _land_and_disarm(s: MavsdkSession, obs: VehicleObserver) -> None:
         lambda st: st == LandedState.ON_GROUND,
         30.0,
         "landed_state ON_GROUND after land",
+        obs.describe,
     )
     obs.wait_for(
         "EXTENDED_SYS_STATE landed_state ON_GROUND",
@@ -136,6 +137,7 @@ def test_mavsdk_takeoff_offboard_velocity_land(tmp_path: Path) -> None:
                     lambda m: m == FlightMode.OFFBOARD,
                     3.0,
                     "flight mode OFFBOARD",
+                    obs.describe,
                 )
                 t_start = obs.vehicle_time_s
                 while obs.vehicle_time_s < t_start + OFFBOARD_DURATION_S:
@@ -162,9 +164,24 @@ def _check_offboard_reports(obs: VehicleObserver, t_start: float, t_end: float) 
     assert len(lp) >= 5, f"only {len(lp)} LOCAL_POSITION_NED in the offboard window"
     vn = np.mean([m.vx for m in lp])
     ve = np.mean([m.vy for m in lp])
-    assert vn == pytest.approx(OFFBOARD_SPEED_MPS, abs=0.07), (vn, obs.describe())
-    assert abs(ve) < 0.07, (ve, obs.describe())
+    series = _velocity_series(obs, t_start, t_end)
+    assert vn == pytest.approx(OFFBOARD_SPEED_MPS, abs=0.07), (vn, series)
+    assert abs(ve) < 0.07, (ve, series)
     assert all(abs(-m.z - TAKEOFF_ALT_M) < ALT_TOLERANCE_M for m in lp), obs.describe()
+
+
+def _velocity_series(obs: VehicleObserver, t0: float, t1: float) -> str:
+    """LOCAL_POSITION_NED (t, vx, vy) at about 4 Hz from t0 - 1 s to t1 + 1 s, for diagnosis."""
+    out, last = [], -1.0
+    for r in obs.reports("LOCAL_POSITION_NED", t0 - 1.0):
+        m = r.msg
+        t = m.time_boot_ms / 1000.0
+        if t > t1 + 1.0:
+            break
+        if t - last >= 0.25:
+            out.append(f"{t - t0:+.2f}s:({m.vx:+.2f},{m.vy:+.2f})")
+            last = t
+    return " ".join(out)
 
 
 def _check_offboard_truth(log_dir: Path, t_start: float, t_end: float) -> None:
@@ -232,12 +249,14 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
                     lambda m: m == FlightMode.MISSION,
                     3.0,
                     "flight mode MISSION",
+                    obs.describe,
                 )
                 progress = await first_where(
                     s.mission.subscribe_mission_progress(),
                     lambda p: p.total == len(items) and p.current == p.total,
                     40.0,
                     "mission progress current == total",
+                    obs.describe,
                 )
                 assert progress.total == len(items)
                 assert await s.mission.is_mission_finished()
