@@ -363,7 +363,8 @@ class Commander:
         self._fs_applied = (top.name, top.action)
         self._fs_shown = top.name
         if self._already_safer(top):
-            self._event(t_us, top.severity, f"Failsafe {top.name}: continuing {self._mode.name}")
+            cause = top.text.split(",")[0]  # "Failsafe: GCS link lost"
+            self._event(t_us, top.severity, f"{cause}, continuing {self._mode.name}")
             return
         self._event(t_us, top.severity, top.text)
         self._apply_action(t_us, top)
