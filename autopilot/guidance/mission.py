@@ -1,10 +1,11 @@
 """Mission execution: walks a validated list of commander_api.MissionItem in arena NED.
 
 Supported items (MAV_CMD values): NAV_WAYPOINT (param1 hold s, param2 acceptance radius m, 0 =
-NAV_ACC_RAD, param4 yaw deg, NaN = keep heading), NAV_LOITER_UNLIM, NAV_LOITER_TIME (param1 s),
-NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF (altitude from the item's z, or MIS_TAKEOFF_ALT when
-it has no position), NAV_DELAY (param1 s), DO_CHANGE_SPEED (param2 m/s, -1 = unchanged), DO_JUMP
-(param1 target seq, param2 repeat count: the jump is taken that many times, -1 = forever).
+NAV_ACC_RAD, param4 yaw deg; NaN = the MIS_YAW_MODE policy: keep the heading or face the leg),
+NAV_LOITER_UNLIM, NAV_LOITER_TIME (param1 s), NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF
+(altitude from the item's z, or MIS_TAKEOFF_ALT when it has no position), NAV_DELAY (param1 s),
+DO_CHANGE_SPEED (param2 m/s, -1 = unchanged), DO_JUMP (param1 target seq, param2 repeat count:
+the jump is taken that many times, -1 = forever).
 
 Positions: an item without a position means "here" (the current setpoint). Reached items are
 reported when the vehicle is within the acceptance radius (waypoints, loiters, takeoff), when a
@@ -186,8 +187,11 @@ class MissionRunner:
             acc = p2 if item.command == NAV_WAYPOINT and p2 > 0 else cfg.acceptance_m
             self._maneuver = GoTo(here, target, limits, acc)
             self._wait_s = p1 if item.command in (NAV_WAYPOINT, NAV_LOITER_TIME) else math.inf
+            leg_xy = target[:2] - here[:2]
             if item.command == NAV_WAYPOINT and math.isfinite(p4):
                 self.yaw_target_rad = math.radians(p4)
+            elif cfg.face_leg and float(np.hypot(*leg_xy)) > acc:
+                self.yaw_target_rad = math.atan2(leg_xy[1], leg_xy[0])
         elif item.command == NAV_TAKEOFF:
             z = self._home_ned_m[2] - cfg.takeoff_alt_m if item.pos_ned_m is None else target[2]
             self._maneuver = GoTo(here, np.array([here[0], here[1], z]), limits, cfg.acceptance_m)

@@ -29,6 +29,7 @@ GUIDANCE_PARAMS = ParamGroup(
     ParamSpec("NAV_MAX_LEAD", 1.0, 0.1, 5.0, "m", "Setpoint lead over vehicle before it waits"),
     ParamSpec("MIS_TAKEOFF_ALT", 1.0, 0.2, 5.5, "m", "Default takeoff height above home"),
     ParamSpec("MIS_END_ACTION", 0.0, 0.0, 1.0, "", "After the last item: 0 hold, 1 land"),
+    ParamSpec("MIS_YAW_MODE", 0.0, 0.0, 1.0, "", "Mission heading: 0 keep, 1 face the leg"),
     ParamSpec("RTL_RETURN_ALT", 1.5, 0.3, 5.5, "m", "Return height above home (climb if lower)"),
     ParamSpec("RTL_MIN_DIST", 0.5, 0.0, 5.0, "m", "Closer to home than this: land straight"),
     ParamSpec("MPC_VEL_MANUAL", 1.0, 0.1, 3.0, "m/s", "POSCTL horizontal speed at full stick"),
@@ -56,6 +57,7 @@ class GuidanceConfig:
     max_lead_m: float = 1.0
     takeoff_alt_m: float = 1.0
     end_action_land: bool = False
+    face_leg: bool = False
     return_alt_m: float = 1.5
     return_min_dist_m: float = 0.5
     manual_speed_mps: float = 1.0
@@ -80,6 +82,7 @@ class GuidanceConfig:
             max_lead_m=p["NAV_MAX_LEAD"],
             takeoff_alt_m=p["MIS_TAKEOFF_ALT"],
             end_action_land=p["MIS_END_ACTION"] >= 0.5,
+            face_leg=p["MIS_YAW_MODE"] >= 0.5,
             return_alt_m=p["RTL_RETURN_ALT"],
             return_min_dist_m=p["RTL_MIN_DIST"],
             manual_speed_mps=p["MPC_VEL_MANUAL"],

@@ -353,3 +353,50 @@ def test_mission_return_item_lands_at_home_and_is_reached_at_touchdown() -> None
     np.testing.assert_allclose(sim.pos, [0.0, 0.0, 0.0], atol=0.05)
     # The return climbed to RTL_RETURN_ALT (1.5 m) from the 1 m waypoint before flying home.
     assert max(-p[2] for _, p, _, _ in sim.trace) == pytest.approx(1.5, abs=0.05)
+
+
+def test_mission_heading_keeps_by_default_faces_the_leg_when_asked_and_obeys_param4() -> None:
+    def fly(params: dict[str, float], items: list[MissionItem]) -> PointMassSim:
+        sim = PointMassSim(params=params)
+        sim.armed_and_hovering(1.0)
+        assert sim.cmd.set_mission(items).accepted
+        assert sim.cmd.mission_start(sim.t_us).accepted
+        sim.run(20.0, until=lambda: len(sim.reached) == len(items))
+        sim.run(5.0)  # a half turn at MPC_YAWRAUTO_MAX 45 deg/s takes 4 s
+        return sim
+
+    east = [wp(0, 0.0, 3.0, 1.0)]
+    keep = fly({}, east)
+    assert all(sp.yaw_rad == pytest.approx(0.0, abs=1e-9) for sp in keep.setpoints[-500:])
+    face = fly({"MIS_YAW_MODE": 1.0}, east)
+    # The leg starts at the hold point, a few millimetres off the origin (seeded nav noise): over
+    # 3 m that turns the leg by well under 2 mrad.
+    assert face.setpoints[-1].yaw_rad == pytest.approx(math.pi / 2, abs=2e-3)
+    south = [MissionItem(0, NAV_WAYPOINT, np.array([1.0, 0.0, -1.0]), (0.0, 0.0, 0.0, 180.0))]
+    assert abs(fly({"MIS_YAW_MODE": 1.0}, south).setpoints[-1].yaw_rad) == pytest.approx(math.pi)
+
+
+def test_home_speed_yaw_and_mission_current_commands() -> None:
+    sim = PointMassSim()
+    sim.settle()
+    assert (
+        sim.cmd.set_home(sim.t_us, np.array([9.0, 0.0, 0.0])).text == "Home refused: outside arena"
+    )
+    assert sim.cmd.set_home(sim.t_us, np.array([1.0, 1.0, 0.0])).accepted
+    assert sim.cmd.arm(sim.t_us).accepted
+    np.testing.assert_allclose(sim.cmd.status().home_ned_m, [1.0, 1.0, 0.0])  # kept at arming
+    assert sim.cmd.condition_yaw(sim.t_us, 0.5, relative=True).accepted  # HOLD is an auto mode
+    items = [wp(0, 3.0, 0.0, 1.0), wp(1, 3.0, 3.0, 1.0), wp(2, 0.0, 3.0, 1.0)]
+    assert sim.cmd.set_mission(items).accepted
+    assert sim.cmd.set_mission_current(sim.t_us, 5).result == RESULT_DENIED
+    assert sim.cmd.set_mission_current(sim.t_us, 1).accepted
+    assert sim.cmd.mission_start(sim.t_us, 1).accepted
+    assert sim.cmd.status().mission_current == 1
+    sim.run(4.0)
+    assert sim.cmd.change_speed(sim.t_us, 0.4).accepted  # mid-leg
+    start = len(sim.setpoints)
+    sim.run(30.0, until=lambda: [s for s, _ in sim.reached] == [1, 2])
+    assert [s for s, _ in sim.reached] == [1, 2]  # started at item 1
+    horiz, _ = sim.setpoint_speeds_mps(start + 100)  # after the slow-down from 1 m/s
+    assert horiz.max() == pytest.approx(0.4, abs=1e-6)
+    assert sim.cmd.condition_yaw(sim.t_us, math.inf, relative=False).result == RESULT_DENIED

@@ -300,7 +300,7 @@ def test_a_failsafe_does_not_undo_a_safer_mode() -> None:
     sim.battery_v = sim.cells * 3.55
     sim.run(3.0)
     assert sim.cmd.mode is FlightMode.LAND and sim.cmd.status().failsafe == "battery"
-    assert "Failsafe battery: continuing LAND" in sim.event_texts()
+    assert "Failsafe: battery low, continuing LAND" in sim.event_texts()
     sim.run(20.0, until=lambda: not sim.cmd.armed)
     assert not sim.cmd.armed
     alts = [-p[2] for t, p, _, _ in sim.trace]
@@ -312,3 +312,24 @@ def test_offboard_stream_may_not_stop_the_motors() -> None:
     sim.armed_and_hovering()
     res = sim.cmd.offboard_setpoint(sim.t_us, Setpoint(idle=True))
     assert res.result == RESULT_DENIED and res.text == "offboard idle refused"
+
+
+def test_precedence_geofence_over_link_loss() -> None:
+    """Link lost (hold) while drifting out of the fence: the fence recovery wins and the vehicle
+    is brought back inside; the link loss waits underneath."""
+    sim = PointMassSim()
+    sim.gcs_alive = True
+    sim.armed_and_hovering()
+    assert sim.cmd.reposition(sim.t_us, np.array([0.0, 4.5, -1.5]), None).accepted
+    sim.run(10.0)
+    sim.gcs_alive = False
+    sim.run(11.0, until=lambda: sim.cmd.status().failsafe == "gcs_link")
+    assert sim.cmd.status().failsafe == "gcs_link"
+    sim.pos[1] = 5.7  # a gust carries it past the breach line
+    sim.step()
+    assert sim.cmd.status().failsafe == "geofence"  # outranks the link loss at once
+    sim.run(6.0)
+    assert "Failsafe: geofence breach, back inside" in sim.event_texts()
+    assert math.hypot(sim.pos[0], sim.pos[1]) == pytest.approx(5.0, abs=0.05)
+    # Back inside, the link loss (still on) is the failsafe in effect again; it keeps the hold.
+    assert sim.cmd.status().failsafe == "gcs_link" and sim.cmd.mode is FlightMode.HOLD
