@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, cast
 
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.geo import GeodeticOrigin
@@ -130,7 +130,7 @@ class Runtime:
                 if peer is None and addr in signed:
                     continue
                 try:
-                    self.mav_sock.sendto(data, addr)  # type: ignore[arg-type]
+                    self.mav_sock.sendto(data, cast(tuple[str, int], addr))
                 except OSError as exc:
                     # A GCS that is not there yet (ECONNREFUSED from loopback, unreachable net):
                     # telemetry is best effort.
@@ -168,15 +168,16 @@ class Runtime:
             self.config.port,
             ", ".join(f"{h}:{p}" for h, p in self.config.gcs),
         )
+        hal_fd, mav_fd = self.hal.fileno(), self.mav_sock.fileno()
         last_frame_wall = time.monotonic()
         warned_at = 0.0
         try:
             while not self._stop and not self.vehicle.reboot_requested:
                 try:
-                    ready, _, _ = select.select([self.hal, self.mav_sock], [], [], POLL_S)
+                    ready, _, _ = select.select([hal_fd, mav_fd], [], [], POLL_S)
                 except InterruptedError:
                     continue
-                if self.hal in ready:
+                if hal_fd in ready:
                     frames = self.hal.read_frames()
                     if frames:
                         self._drain_mavlink()
@@ -184,7 +185,7 @@ class Runtime:
                             self._on_frame(frame)
                         last_frame_wall = time.monotonic()
                         warned_at = 0.0
-                if self.mav_sock in ready:
+                if mav_fd in ready:
                     self._drain_mavlink()
                 self._flush_mavlink()
                 silent_s = time.monotonic() - last_frame_wall

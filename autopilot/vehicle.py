@@ -19,7 +19,7 @@ import math
 from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -46,7 +46,8 @@ MAG_TIMEOUT_US = 1_000_000
 
 
 class Estimator(Protocol):
-    aligned: bool
+    @property
+    def aligned(self) -> bool: ...
 
     def predict(
         self, t_us: int, gyro_frd_radps: np.ndarray, accel_frd_mps2: np.ndarray
@@ -91,12 +92,12 @@ def default_core() -> VehicleCore:
     )
 
 
-def _groups(declared: object) -> tuple[Iterable[ParamSpec], ...]:
+def _groups(declared: Iterable[Any]) -> tuple[Iterable[ParamSpec], ...]:
     """A module's PARAMS as a tuple of groups, whether it declared one group or several."""
-    items = tuple(declared)  # type: ignore[arg-type]
+    items = tuple(declared)
     if items and isinstance(items[0], ParamSpec):
-        return (items,)  # type: ignore[return-value]
-    return items  # type: ignore[return-value]
+        return (items,)
+    return items
 
 
 @dataclass(frozen=True, slots=True)

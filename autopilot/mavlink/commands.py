@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -46,29 +46,33 @@ class Command:
     x/y as the raw integers, param7 z); frame: COMMAND_INT's frame, None for COMMAND_LONG."""
 
     command: int
-    params: tuple[float, float, float, float, float, float, float]
+    params: tuple[float, ...]
     frame: int | None
     source: tuple[int, int]
 
     @classmethod
-    def from_long(cls, msg: mavlink.MAVLink_command_long_message) -> Command:
+    def from_long(cls, msg: Any) -> Command:
         p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         return cls(
             msg.command,
             tuple(float(v) for v in p),
-            None,  # type: ignore[arg-type]
+            None,
             (msg.get_srcSystem(), msg.get_srcComponent()),
         )
 
     @classmethod
-    def from_int(cls, msg: mavlink.MAVLink_command_int_message) -> Command:
+    def from_int(cls, msg: Any) -> Command:
         p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
         return cls(
             msg.command,
             tuple(float(v) for v in p),
-            msg.frame,  # type: ignore[arg-type]
+            msg.frame,
             (msg.get_srcSystem(), msg.get_srcComponent()),
         )
+
+    def __post_init__(self) -> None:
+        if len(self.params) != 7:
+            raise ValueError(f"a command has 7 params, got {len(self.params)}")
 
     def p(self, i: int) -> float:
         return self.params[i - 1]

@@ -34,7 +34,7 @@ from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose_from_message
 from autopilot.mavlink.neighbors import NeighborTable
 from autopilot.mavlink.params_protocol import ParamProtocol
-from autopilot.mavlink.streams import StreamError, StreamScheduler
+from autopilot.mavlink.streams import MSG_ID_CURRENT_MODE, StreamError, StreamScheduler
 from autopilot.modes import FlightMode
 from autopilot.params import ParamRegistry
 from dialect import mavlink
@@ -263,10 +263,10 @@ class MavlinkEndpoint:
         elif msg_id in telemetry.BUILDERS:
             if self._view is None:
                 return CommandResult(RESULT_TEMPORARILY_REJECTED, "")
-            m = telemetry.BUILDERS[msg_id](mav, self._view)
-            if m is None:
+            built = telemetry.BUILDERS[msg_id](mav, self._view)
+            if built is None:
                 return CommandResult(RESULT_DENIED, "")  # e.g. no sonar echo, no setpoint
-            self.send(m, peer)
+            self.send(built, peer)
         else:
             return CommandResult(RESULT_DENIED, "")
         return ACCEPTED
@@ -513,8 +513,8 @@ class MavlinkEndpoint:
             # A mode change shows at once: MAVSDK waits for it in the heartbeat.
             self._last_mode = st.mode
             self.streams.trigger(mavlink.MAVLINK_MSG_ID_HEARTBEAT, t)
-            if telemetry.BUILDERS.get(getattr(mavlink, "MAVLINK_MSG_ID_CURRENT_MODE", -1)):
-                self.streams.trigger(mavlink.MAVLINK_MSG_ID_CURRENT_MODE, t)
+            if MSG_ID_CURRENT_MODE is not None:
+                self.streams.trigger(MSG_ID_CURRENT_MODE, t)
         home = np.asarray(st.home_ned_m, dtype=float)
         if self._last_home is None or not np.array_equal(home, self._last_home):
             self._last_home = home.copy()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,7 @@ class RawItem:
     z: float
 
     @classmethod
-    def from_message(cls, msg: mavlink.MAVLink_message) -> RawItem:
+    def from_message(cls, msg: Any) -> RawItem:
         is_int = msg.get_type() == "MISSION_ITEM_INT"
         frame = msg.frame
         x, y = float(msg.x), float(msg.y)
@@ -313,7 +314,7 @@ class MissionProtocol:
         )
         up.last_request_us = t_us
 
-    def handle(self, msg: mavlink.MAVLink_message, peer: Hashable, t_us: int) -> None:
+    def handle(self, msg: Any, peer: Hashable, t_us: int) -> None:
         kind = msg.get_type()
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)

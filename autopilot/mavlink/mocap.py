@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -67,7 +68,7 @@ def quaternion_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> 
     )
 
 
-def _fix(stamp_us: int, arrival_us: int, pos, q) -> PoseFix:
+def _fix(stamp_us: int, arrival_us: int, pos: Any, q: Any) -> PoseFix:
     p = np.array(pos, dtype=float)
     quat = np.array(q, dtype=float)
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(quat))):
@@ -80,7 +81,7 @@ def _fix(stamp_us: int, arrival_us: int, pos, q) -> PoseFix:
     return PoseFix(int(stamp_us), int(arrival_us), p, quat / norm)
 
 
-def pose_from_message(msg: mavlink.MAVLink_message, arrival_us: int) -> PoseFix:
+def pose_from_message(msg: Any, arrival_us: int) -> PoseFix:
     """ATT_POS_MOCAP, VISION_POSITION_ESTIMATE or ODOMETRY -> PoseFix (MocapError if refused)."""
     kind = msg.get_type()
     if kind == "ATT_POS_MOCAP":
