@@ -14,7 +14,7 @@ import select
 import sys
 import time
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from gcs.conditions import parse_condition
 from gcs.files import FileFormatError, ParamFile, load_mission, load_params, save_mission
@@ -27,6 +27,9 @@ from gcs.results import VehicleResult, all_ok
 from gcs.status_table import format_table
 
 HEARTBEAT_PERIOD_S = 1.1  # a vehicle's 1 Hz HEARTBEAT period, plus margin
+STATUSTEXT_GRACE_S = 0.1  # a refusal's STATUSTEXT may trail its COMMAND_ACK
+STREAM_LEAD_S = 0.5  # setpoints streamed before asking for OFFBOARD (PX4: >= 2 Hz, 2 samples)
+ECHO_TOL_MPS = 0.05
 
 
 def per_vehicle_path(path: Path, sysid: int, many: bool) -> Path:
@@ -43,17 +46,33 @@ class GcsSession:
         self.target = default_target
         self.shell_mode = False
         self.param_names: set[str] = set()  # for shell completion
+        self._command_t_s = fleet.clock()
 
     def say(self, text: str) -> None:
         print(text, file=self.out, flush=True)
 
     def report(self, results: dict[int, VehicleResult], what: str = "") -> int:
+        """One line per vehicle; for a vehicle that failed, the STATUSTEXTs it sent since the
+        command began (its reason, e.g. 'OFFBOARD refused: no setpoint stream')."""
         if not results:
             self.say(f"{what}: no vehicles targeted" if what else "no vehicles targeted")
             return 1
+        failed = [r.sysid for r in results.values() if not r.ok and r.status != "NO_LINK"]
+        if failed:
+            time.sleep(STATUSTEXT_GRACE_S)
         for r in results.values():
             self.say(f"{what + ' ' if what else ''}{r.line()}")
+            if r.sysid in failed:
+                for text in self._texts_since_command(r.sysid):
+                    self.say(f"  vehicle {r.sysid} says: [{text.severity_name}] {text.text}")
         return 0 if all_ok(results) else 1
+
+    def _texts_since_command(self, sysid: int) -> list[Any]:
+        try:
+            texts = list(self.fleet.state(sysid).statustexts)
+        except KeyError:
+            return []
+        return [t for t in texts if t.rx_time_s >= self._command_t_s]
 
     # ---- dispatch ------------------------------------------------------------------------------
     def await_targets(self, target: str, count: int, timeout_s: float) -> None:
@@ -77,6 +96,7 @@ class GcsSession:
     def run(self, args: argparse.Namespace) -> int:
         target = getattr(args, "target_override", None) or self.target
         handler = getattr(self, "cmd_" + args.command.replace("-", "_"))
+        self._command_t_s = self.fleet.clock()
         try:
             return handler(args, target)
         except FileFormatError as exc:
@@ -133,10 +153,6 @@ class GcsSession:
             raise ValueError("velocity needs VN VE VD (m/s) or 'stop'")
         v = [float(x) for x in args.values]
         yaw_rate = None if args.yaw_rate_degps is None else math.radians(args.yaw_rate_degps)
-        before = {
-            s: st.msg_counts.get("POSITION_TARGET_LOCAL_NED", 0)
-            for s, st in self.fleet.states().items()
-        }
         ids = self.fleet.start_velocity(target, v, yaw_rate, args.frame)
         if not ids:
             self.say("velocity: no vehicles targeted")
@@ -145,15 +161,38 @@ class GcsSession:
         self.say(f"velocity {v} m/s ({args.frame}) streaming at {hz:.0f} Hz to {ids}")
         status = 0
         if args.mode:
+            time.sleep(STREAM_LEAD_S)  # the vehicle enters OFFBOARD only once setpoints flow
             status |= self.report(self.fleet.set_mode(ids, args.mode), f"mode {args.mode}")
-        # A vehicle following the setpoint echoes it as POSITION_TARGET_LOCAL_NED.
+        speed = math.dist(v, (0.0, 0.0, 0.0))
+
+        def following(st: Any) -> bool:
+            # The vehicle echoes the setpoint it follows as POSITION_TARGET_LOCAL_NED. In the
+            # body frame only the speed survives the rotation to NED.
+            m = st.last_messages.get("POSITION_TARGET_LOCAL_NED")
+            if m is None or m.get_srcSystem() != st.sysid:
+                return False
+            if args.frame == "ned":
+                return math.dist((m.vx, m.vy, m.vz), v) <= ECHO_TOL_MPS
+            return abs(math.dist((m.vx, m.vy, m.vz), (0.0, 0.0, 0.0)) - speed) <= ECHO_TOL_MPS
+
         echo = self.fleet.wait_until(
             ids,
-            lambda st: st.msg_counts.get("POSITION_TARGET_LOCAL_NED", 0) > before.get(st.sysid, 0),
+            following,
             self.fleet.timeout_s * (self.fleet.retries + 1),
-            "setpoint echo",
-            "ECHOED",
+            "setpoint echoed",
+            "FOLLOWING",
         )
+        for sysid, r in echo.items():
+            if not r.ok:
+                mode = self.fleet.state(sysid).mode_name
+                echo[sysid] = VehicleResult(
+                    sysid,
+                    False,
+                    "NOT_FOLLOWING",
+                    1,
+                    r.elapsed_s,
+                    f"streaming, but the vehicle ({mode}) does not echo it; OFFBOARD needed?",
+                )
         status |= self.report(echo, "velocity")
         duration = (
             args.duration if args.duration is not None else (None if self.shell_mode else 5.0)

@@ -111,8 +111,9 @@ class UdpInLink(_SocketLink):
     """Bound UDP socket; remembers each system's address."""
 
     def __init__(self, spec: str, host: str, port: int) -> None:
+        # No SO_REUSEADDR: a second GCS binding the same port would silently take part of the
+        # traffic; better it fails to start with a clear error.
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         # A burst from 50 vehicles must not overflow the kernel buffer between two reads.
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 * 1024 * 1024)
         try:

@@ -53,6 +53,7 @@ def telemetry_messages(
     sysid: int,
     tick: int,
     target_ned_m: tuple[float, float, float] | None = None,
+    target_vel_ned_mps: tuple[float, float, float] | None = None,
 ) -> list[Any]:
     """A realistic telemetry set (not packed) for one tick of a vehicle circling 1.5 m up.
 
@@ -67,6 +68,7 @@ def telemetry_messages(
     yaw = math.atan2(ve, vn)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
     tn, te, td = target_ned_m if target_ned_m is not None else (north, east, down)
+    tvn, tve, tvd = target_vel_ned_mps if target_vel_ned_mps is not None else (0.0, 0.0, 0.0)
     msgs = [
         mav.attitude_encode(boot_ms, 0.02, -0.01, yaw, 0.0, 0.0, 0.5),
         mav.attitude_quaternion_encode(boot_ms, cy, 0.0, 0.0, sy, 0.0, 0.0, 0.5, [0, 0, 0, 0]),
@@ -74,13 +76,13 @@ def telemetry_messages(
         mav.position_target_local_ned_encode(
             boot_ms,
             mavlink.MAV_FRAME_LOCAL_NED,
-            0b110111111000,
+            0b110111000000,
             tn,
             te,
             td,
-            0,
-            0,
-            0,
+            tvn,
+            tve,
+            tvd,
             0,
             0,
             0,
@@ -158,6 +160,7 @@ class ScriptedPeer:
         self._t0 = time.monotonic()
         self._mission_drops_left = self.script.drop_mission_items
         self.target_ned_m: tuple[float, float, float] | None = None
+        self.target_vel_ned_mps: tuple[float, float, float] | None = None
         self._tick = 0
 
     # ---- lifecycle -----------------------------------------------------------------------------
@@ -206,7 +209,12 @@ class ScriptedPeer:
                 next_hb += 1.0 / self.script.heartbeat_hz
             if self.script.telemetry_hz > 0 and now >= next_tel:
                 for m in telemetry_messages(
-                    self.mav, now - self._t0, self.sysid, self._tick, self.target_ned_m
+                    self.mav,
+                    now - self._t0,
+                    self.sysid,
+                    self._tick,
+                    self.target_ned_m,
+                    self.target_vel_ned_mps,
                 ):
                     self.send(m)
                 self._tick += 1
@@ -273,8 +281,11 @@ class ScriptedPeer:
         self.send(self._heartbeat())  # report the change at once, as a vehicle should
 
     def _on_set_position_target_local_ned(self, msg: Any) -> None:
-        if msg.type_mask & 0b111 == 0:  # a position setpoint: echo it from now on
+        # Echo what it follows from now on, as a vehicle does (no flight dynamics here).
+        if msg.type_mask & 0b111 == 0:
             self.target_ned_m = (msg.x, msg.y, msg.z)
+        if msg.type_mask & 0b111000 == 0:
+            self.target_vel_ned_mps = (msg.vx, msg.vy, msg.vz)
 
     def _param_value(self, name: str) -> Any:
         names = list(self.script.params)
