@@ -292,3 +292,19 @@ def test_origin_can_be_set_when_disarmed(world, gcs) -> None:
     world.run_s(0.5)
     glob = gcs.take("GLOBAL_POSITION_INT")[-1]
     assert glob.lat == pytest.approx(473000000 + REST_POS_NED_M[0] / 111_200 * 1e7, abs=20)
+
+
+def test_runs_are_deterministic_on_the_vehicle_clock() -> None:
+    """Same seed, same inputs: byte-identical MAVLink out (no wall clock leaks into the core)."""
+
+    def run() -> list[bytes]:
+        v = make_vehicle()
+        w = RestingWorld(v, seed=5)
+        g = Gcs(v)
+        w.run_s(1.5)
+        g.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        w.run_s(0.5)
+        return [data for _, data in v.take_outgoing()]
+
+    a, b = run(), run()
+    assert len(a) > 100 and a == b

@@ -12,7 +12,7 @@ from autopilot.mavlink.mission_protocol import ITEM_TIMEOUT_US, MAX_ITEMS, MAX_R
 from dialect import mavlink
 from tests.contract.harness import ORIGIN
 
-pytestmark = pytest.mark.contract
+pytestmark = [pytest.mark.contract, pytest.mark.quick_vehicle]
 
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 WP = mavlink.MAV_CMD_NAV_WAYPOINT

@@ -9,7 +9,7 @@ import pytest
 from dialect import mavlink
 from tests.contract.harness import make_vehicle
 
-pytestmark = pytest.mark.contract
+pytestmark = [pytest.mark.contract, pytest.mark.quick_vehicle]
 
 
 def name(msg) -> str:
