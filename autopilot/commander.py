@@ -232,6 +232,15 @@ class Commander:
             return np.array(sp, dtype=float)
         return np.array(self._nav.pos_ned_m, dtype=float)
 
+    def _position_ok(self) -> bool:
+        """The estimate has a finite position and velocity to fly auto modes on."""
+        nav = self._nav
+        return (
+            nav is not None
+            and bool(np.all(np.isfinite(nav.pos_ned_m)))
+            and bool(np.all(np.isfinite(nav.vel_ned_mps)))
+        )
+
     def _gcs_link_back(self) -> bool:
         if self._gcs_last_t_us is None or self._t_us is None:
             return False
@@ -272,7 +281,20 @@ class Commander:
             self._touchdown_t_us = None
             self._ground_since_t_us = t_us
         yaw_now = self._setpoint.yaw_rad if self._setpoint.yaw_rad is not None else nav.yaw_rad
+        if not math.isfinite(yaw_now):
+            yaw_now = 0.0
         self._yaw = YawPlanner(yaw_now, cfg.yaw_rate_auto_radps)
+        if mode in AUTO_MODES and not self._position_ok():
+            # Only failsafes get here without a position (commands are refused first): hold on
+            # velocity alone, or descend on velocity alone for anything that would land.
+            if mode is FlightMode.HOLD:
+                self._maneuver = Hold(np.full(3, math.nan))
+            else:
+                self._mode = FlightMode.LAND
+                self._maneuver = Land(nav.pos_ned_m, None, self._home_ned_m, cfg)
+            if changed:
+                self._event(t_us, Severity.INFO, f"Mode {self._mode.name} (no position)")
+            return
         if mode is FlightMode.HOLD:
             self._maneuver = Hold(braking_point(nav, cfg.accel_xy_mps2))
         elif mode is FlightMode.TAKEOFF:
@@ -648,6 +670,8 @@ class Commander:
             blocked = self._failsafe_blocks(mode)
             if blocked:
                 return _denied(blocked)
+            if mode in AUTO_MODES | {FlightMode.POSCTL} and not self._position_ok():
+                return _denied(f"{mode.name} refused: no position estimate")
         if mode is FlightMode.MISSION:
             return self.mission_start(
                 t_us, max(self._mission.current_seq, 0) if self._mission else 0
@@ -683,6 +707,8 @@ class Commander:
             return _denied("Takeoff refused: not armed")
         if math.isnan(alt_m):
             alt_m = self._gcfg.takeoff_alt_m  # MAVLink: NaN altitude = the default
+        if not self._position_ok():
+            return _denied("Takeoff refused: no position estimate")
         # The highest takeoff height keeps the vehicle below the fence's breach line.
         home_alt_m = -float(self._home_ned_m[2])
         alt_max_m = self._fcfg.fence_alt_m - self._fcfg.fence_margin_m - home_alt_m
@@ -715,6 +741,8 @@ class Commander:
             return _denied(f"Mission refused: no item {first}")
         if not self._armed:
             return _denied("Mission refused: not armed")
+        if not self._position_ok():
+            return _denied("Mission refused: no position estimate")
         blocked = self._failsafe_blocks(FlightMode.MISSION)
         if blocked:
             return _denied(blocked)
@@ -750,6 +778,8 @@ class Commander:
         t_us = self._now(t_us)
         if not self._armed or self._land.landed:
             return _denied("Reposition refused: not flying")
+        if not self._position_ok():
+            return _denied("Reposition refused: no position estimate")
         target = np.array(pos_ned_m, dtype=float).reshape(-1)
         if target.shape != (3,) or np.any(np.isinf(target)):
             return _denied("Reposition refused: bad position")
@@ -833,6 +863,8 @@ class Commander:
             return ACCEPTED
         if self._mode is not FlightMode.HOLD or self._paused_mode is None:
             return _denied("Continue refused: nothing paused")
+        if not self._position_ok():
+            return _denied("Continue refused: no position estimate")
         mode, self._paused_mode = self._paused_mode, None
         blocked = self._failsafe_blocks(mode)
         if blocked:

@@ -274,7 +274,8 @@ class FailsafeMonitor:
         if self._battery_latched is not FailsafeAction.NONE:
             found.append(("battery", self._battery_latched, self._battery_since_t_us, None))
 
-        if fence_breach(nav.pos_ned_m, cfg):
+        # A non-finite estimate is the estimator failsafe's; the fence needs a position to act.
+        if np.all(np.isfinite(nav.pos_ned_m)) and fence_breach(nav.pos_ned_m, cfg):
             if self._fence_target is None:
                 self._fence_target = fence_recovery_point(nav.pos_ned_m, cfg)
             since = self._since.setdefault("geofence", t)

@@ -3,6 +3,7 @@ after a spell low and still. Pure; time enters as dt_s."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -37,6 +38,11 @@ class LandDetector:
         """Advance by dt_s; returns True on the step touchdown is confirmed."""
         alt = alt_above_home_m(np.asarray(nav.pos_ned_m), home_ned_m)
         vz = float(nav.vel_ned_mps[2])
+        if not (math.isfinite(alt) and math.isfinite(vz)):
+            # No estimate, no decision: a NaN height must never read as "on the floor" (that
+            # would idle the motors in the air).
+            self._still_s = 0.0
+            return False
         if alt > p["LNDMC_ALT_GND"]:
             self.landed = False
             self.ever_airborne = True

@@ -127,10 +127,20 @@ class Land(Maneuver):
         self.home_ned_m = np.array(home_ned_m, dtype=float)
         self.cfg = cfg
         self._z_m = float(start_ned_m[2])
+        # Without a height (non-finite estimate) the descent runs on vertical speed alone and
+        # never stops by itself: only a land detector with an estimate can say "on the floor".
+        self._z_blind = not math.isfinite(self._z_m)
         self._vz_mps = 0.0
 
     def step(self, dt_s: float, nav: NavState) -> Track:
         cfg = self.cfg
+        if self._z_blind:
+            vz_before = self._vz_mps
+            self._vz_mps = min(cfg.land_mps, self._vz_mps + cfg.accel_z_mps2 * dt_s)
+            az = (self._vz_mps - vz_before) / dt_s if dt_s > 0.0 else 0.0
+            return Track(
+                np.full(3, math.nan), np.array([0.0, 0.0, self._vz_mps]), np.array([0, 0, az])
+            )
         alt = -(self._z_m - self.home_ned_m[2])
         target = cfg.land_mps if alt <= cfg.land_slow_alt_m else cfg.descend_mps
         # Slow down before the slow-landing height so the change of speed is smooth.

@@ -333,3 +333,38 @@ def test_precedence_geofence_over_link_loss() -> None:
     assert math.hypot(sim.pos[0], sim.pos[1]) == pytest.approx(5.0, abs=0.05)
     # Back inside, the link loss (still on) is the failsafe in effect again; it keeps the hold.
     assert sim.cmd.status().failsafe == "gcs_link" and sim.cmd.mode is FlightMode.HOLD
+
+
+def test_a_non_finite_estimate_never_raises_and_lands_blind() -> None:
+    """The estimator blows up mid-mission: the loop keeps running, commands needing a position
+    are refused with a reason, and the estimator failsafe lands on velocity alone."""
+    sim = PointMassSim()
+    sim.armed_and_hovering()
+    loiter_in_mission(sim)
+    real_nav = sim.nav
+
+    def broken_nav() -> NavState:
+        nav = real_nav()
+        return NavState(
+            t_us=nav.t_us,
+            pos_ned_m=np.full(3, np.nan),
+            vel_ned_mps=nav.vel_ned_mps,
+            q_ned_frd=nav.q_ned_frd,
+            euler_rad=nav.euler_rad,
+            omega_frd_radps=nav.omega_frd_radps,
+            health=EstimatorHealth(converged=False, healthy=False, mocap_age_s=0.01),
+        )
+
+    sim.nav = broken_nav  # type: ignore[method-assign]
+    bad_s = sim.t_s + STEP_S
+    sim.run(0.5)
+    assert sim.cmd.takeoff(sim.t_us, 2.0).text == "Takeoff refused: no position estimate"
+    assert sim.cmd.reposition(sim.t_us, np.zeros(3), None).text.endswith("no position estimate")
+    assert sim.cmd.set_mode(sim.t_us, FlightMode.POSCTL).text.endswith("no position estimate")
+    sim.run(2.0, until=lambda: sim.cmd.mode is FlightMode.LAND)
+    assert sim.t_s - bad_s == pytest.approx(1.0, abs=1e-6)
+    assert sim.cmd.status().failsafe == "estimator"
+    sim.run(1.0)
+    sp = sim.step()
+    # No height either: descending on vertical speed alone, at MPC_LAND_SPEED once ramped up.
+    assert np.all(np.isnan(sp.pos_ned_m)) and sp.vel_ned_mps[2] == pytest.approx(0.3)

@@ -196,3 +196,12 @@ def test_land_detector_needs_a_second_low_and_still() -> None:
     det2.update(DT, nav_at(np.array([0, 0, -1.0])), home, p)
     for _ in range(300):
         assert not det2.update(DT, nav_at(np.array([0, 0, -0.1]), np.array([0, 0, 0.3])), home, p)
+
+
+def test_land_detector_makes_no_decision_on_a_non_finite_estimate() -> None:
+    p = ParamRegistry(COMMANDER_PARAMS)
+    det = LandDetector()
+    det.update(DT, nav_at(np.array([0, 0, -1.0])), np.zeros(3), p)
+    for _ in range(500):
+        assert not det.update(DT, nav_at(np.array([0, 0, np.nan])), np.zeros(3), p)
+    assert not det.landed
