@@ -28,17 +28,36 @@ def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray | float:
 def quat_normalize(q: np.ndarray) -> np.ndarray:
     """Unit quaternion(s) with non-negative scalar part (q and -q are the same rotation)."""
     q = np.asarray(q, dtype=float)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(norm == 0.0) or not np.all(np.isfinite(q)):
+    norm = np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    # A non-finite component makes the norm non-finite, so one check covers both faults.
+    if not (np.all(norm > 0.0) and np.all(np.isfinite(norm))):
         raise ValueError("quaternion must be finite and non-zero")
     q = q / norm
     return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def _left_matrix(p: np.ndarray) -> np.ndarray:
+    """L(p) with p ⊗ q = L(p) @ q, for one quaternion p."""
+    w, x, y, z = p
+    return np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
+
+
+def _right_matrix(q: np.ndarray) -> np.ndarray:
+    """R(q) with p ⊗ q = R(q) @ p, for one quaternion q."""
+    w, x, y, z = q
+    return np.array([[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]])
 
 
 def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p ⊗ q, shapes (..., 4); broadcasting like numpy."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
+    # One quaternion against a stack (the filter's reference against its sigma points) is a
+    # single matrix product.
+    if p.ndim == 1 and q.ndim > 1:
+        return q @ _left_matrix(p).T
+    if q.ndim == 1 and p.ndim > 1:
+        return p @ _right_matrix(q).T
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
     qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     out = np.empty(np.broadcast_shapes(p.shape, q.shape))
@@ -59,13 +78,10 @@ def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
     """Unit quaternion(s) of rotation vector(s) (axis * angle, rad), shape (..., 3) -> (..., 4)."""
     rv = np.asarray(rotvec_rad, dtype=float)
     angle = np.sqrt(np.sum(rv * rv, axis=-1, keepdims=True))
-    half = 0.5 * angle
-    small = angle < _SMALL_ANGLE_RAD
-    # sin(half)/angle, with its series 1/2 - angle^2/48 near zero.
-    scale = np.where(small, 0.5 - angle**2 / 48.0, np.sin(half) / np.where(small, 1.0, angle))
     out = np.empty((*rv.shape[:-1], 4))
-    out[..., :1] = np.cos(half)
-    out[..., 1:] = rv * scale
+    out[..., :1] = np.cos(0.5 * angle)
+    # sin(angle/2)/angle = sinc(angle / 2pi) / 2 with numpy's normalised sinc, exact at zero.
+    out[..., 1:] = rv * (0.5 * np.sinc(angle / (2.0 * np.pi)))
     return out
 
 

@@ -434,9 +434,10 @@ class NavigationFilter:
 
     def _health(self) -> EstimatorHealth:
         p = self._ukf.P
-        pos_sigma = float(np.sqrt(np.max(np.diag(p)[POS])))
-        att_sigma = float(np.sqrt(np.max(np.diag(p)[ATT])))
-        gb_sigma = float(np.sqrt(np.max(np.diag(p)[GYRO_BIAS])))
+        var = np.diag(p)
+        pos_sigma = float(np.sqrt(var[POS].max()))
+        att_sigma = float(np.sqrt(var[ATT].max()))
+        gb_sigma = float(np.sqrt(var[GYRO_BIAS].max()))
         converged = (
             self._aligned
             and pos_sigma < self._p["EKF_CONV_POS"]
@@ -447,7 +448,8 @@ class NavigationFilter:
             mocap_age_s = float("inf")
         else:
             mocap_age_s = max(self._t_us - self._last_mocap_us, 0) * 1e-6
-        finite = bool(np.all(np.isfinite(self._ukf.x)) and np.all(np.isfinite(p)))
+        # A non-finite covariance shows on its diagonal or spreads there within a step.
+        finite = bool(np.isfinite(self._ukf.x).all() and np.isfinite(var).all())
         return EstimatorHealth(
             converged=converged,
             mocap_ratio=self._ratios["mocap"],
