@@ -234,3 +234,16 @@ def test_sixty_second_flight_at_100hz(tmp_path: Path) -> None:
     texts = [e[2] for e in log.events()]
     assert "Mode MISSION" in texts and "Mission complete" in texts
     assert set(log["status"]["custom_mode"]) >= {FlightMode.MISSION.custom_mode}
+
+
+def test_summary_command_reads_a_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from autopilot.flightlog.__main__ import main
+
+    path = tmp_path / "x.usflog"
+    with FlightLogWriter(path, {}) as w:
+        w.write_actuators(ActuatorFrame(1_000_000))
+        w.write_event(Event(3_500_000, Severity.INFO, "Armed"))
+    assert main([str(path), "--events"]) == 0
+    out = capsys.readouterr().out
+    assert "2.50 s, 0 dropped" in out and "Armed" in out
+    assert main([str(tmp_path / "missing.usflog")]) == 1
