@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Awaitable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from mavsdk.asyncio import MavsdkError
 from mavsdk.asyncio.plugins.mission import MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
@@ -37,6 +39,14 @@ VISIT_RADIUS_M = 0.305  # the paper's waypoint visit criterion (REFERENCE.md), j
 WALL_GUARD_S = 20.0  # wall-clock guard for any one phase at speed 1
 
 
+async def _act(what: str, call: Awaitable[object], obs: VehicleObserver) -> None:
+    """Await one MAVSDK action; its error becomes an AssertionError with the vehicle's state."""
+    try:
+        await call
+    except MavsdkError as exc:
+        raise AssertionError(f"MAVSDK {what} failed: {exc}; {obs.describe()}") from exc
+
+
 async def _wait_healthy_and_armable(s: MavsdkSession) -> None:
     # health_all_ok needs GPS and home: a mocap-only vehicle passes on local position health and
     # is_armable (MAVLINK_CONTRACT.md "MAVSDK health").
@@ -51,10 +61,10 @@ async def _wait_healthy_and_armable(s: MavsdkSession) -> None:
 async def _arm_and_take_off(s: MavsdkSession, obs: VehicleObserver) -> None:
     await s.action.set_takeoff_altitude(TAKEOFF_ALT_M)
     assert await s.action.get_takeoff_altitude() == pytest.approx(TAKEOFF_ALT_M)
-    await s.action.arm()
+    await _act("action.arm()", s.action.arm(), obs)
     await first_where(s.telemetry.subscribe_armed(), bool, 5.0, "armed=True")
     obs.wait_for("HEARTBEAT armed", lambda o: o.armed() is True, 5.0)
-    await s.action.takeoff()
+    await _act("action.takeoff()", s.action.takeoff(), obs)
     await first_where(
         s.telemetry.subscribe_in_air(), bool, WALL_GUARD_S, "in_air=True after takeoff"
     )
@@ -73,7 +83,7 @@ async def _arm_and_take_off(s: MavsdkSession, obs: VehicleObserver) -> None:
 
 
 async def _land_and_disarm(s: MavsdkSession, obs: VehicleObserver) -> None:
-    await s.action.land()
+    await _act("action.land()", s.action.land(), obs)
     await first_where(
         s.telemetry.subscribe_landed_state(),
         lambda st: st == LandedState.ON_GROUND,
@@ -87,7 +97,7 @@ async def _land_and_disarm(s: MavsdkSession, obs: VehicleObserver) -> None:
         5.0,
     )
     # The vehicle may disarm on its own after landing; a disarm then must still be accepted.
-    await s.action.disarm()
+    await _act("action.disarm()", s.action.disarm(), obs)
     obs.wait_for("HEARTBEAT disarmed", lambda o: o.armed() is False, 5.0)
 
 
@@ -131,7 +141,7 @@ def test_mavsdk_takeoff_offboard_velocity_land(tmp_path: Path) -> None:
                 hold = VelocityNedYaw(0.0, 0.0, 0.0, 0.0)
                 go = VelocityNedYaw(OFFBOARD_SPEED_MPS, 0.0, 0.0, 0.0)
                 await s.offboard.set_velocity_ned(hold)
-                await s.offboard.start()
+                await _act("offboard.start()", s.offboard.start(), obs)
                 await first_where(
                     s.telemetry.subscribe_flight_mode(),
                     lambda m: m == FlightMode.OFFBOARD,
@@ -147,7 +157,7 @@ def test_mavsdk_takeoff_offboard_velocity_land(tmp_path: Path) -> None:
                 for _ in range(10):
                     await s.offboard.set_velocity_ned(hold)
                     await asyncio.sleep(SETPOINT_PERIOD_S)
-                await s.offboard.stop()
+                await _act("offboard.stop()", s.offboard.stop(), obs)
                 assert not await s.offboard.is_active()
                 _check_offboard_reports(obs, t_start, t_end)
                 await _land_and_disarm(s, obs)
@@ -243,7 +253,7 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
                 await _arm_and_take_off(s, obs)
                 t_mission = obs.vehicle_time_s
                 targets = _targets_ned(obs, items)
-                await s.mission.start_mission()
+                await _act("mission.start_mission()", s.mission.start_mission(), obs)
                 await first_where(
                     s.telemetry.subscribe_flight_mode(),
                     lambda m: m == FlightMode.MISSION,
