@@ -83,6 +83,7 @@ _TARGETED = frozenset(
         "REQUEST_DATA_STREAM",
         "SETUP_SIGNING",
         "FILE_TRANSFER_PROTOCOL",
+        "US_FLOCK_PARAMS",
     }
 )
 _MISSION = frozenset(
@@ -370,7 +371,11 @@ class MavlinkEndpoint:
             if m is not None:
                 self.send(m)  # every GCS should see the new value
         elif kind in _MISSION:
+            before = self.mission.items
             self.mission.handle(msg, peer, t)
+            if self.mission.items is not before:
+                # A new (or cleared) mission shows in MISSION_CURRENT at once.
+                self.streams.trigger(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, t)
         elif kind == "MISSION_SET_CURRENT":
             result = self.commander.set_mission_current(t, int(msg.seq) - self.mission.seq_offset)
             if result.accepted:
@@ -396,6 +401,9 @@ class MavlinkEndpoint:
             self._set_origin(msg, peer)
         elif kind == "US_NEIGHBOR_LIST":
             self.neighbors.add(msg)
+        elif kind == "US_FLOCK_PARAMS":
+            # The flock mode and its parameters are a later issue: say so rather than ignore it.
+            self.statustext(Severity.WARNING, "flock parameters not available yet", peer)
         elif kind == "MANUAL_CONTROL":
             if msg.target in (0, self.sysid):
                 self.commander.manual_input(self._sticks(msg, t))

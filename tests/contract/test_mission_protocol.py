@@ -301,3 +301,13 @@ def test_empty_upload_clears(vehicle, gcs) -> None:
     gcs.send(gcs.mav.mission_count_encode(1, 1, 0, 0))
     assert gcs.take("MISSION_ACK")[0].type == mavlink.MAV_MISSION_ACCEPTED
     assert commander_items(vehicle) == []
+
+
+def test_mission_current_follows_an_upload_at_once(world, gcs) -> None:
+    world.run_s(0.01)
+    gcs.take()
+    upload(gcs, [item_int(gcs, i, p) for i, p in enumerate(ARENA_POINTS)])
+    world.run_s(0.01)  # one step, far less than the 1 Hz period
+    (mc,) = gcs.take("MISSION_CURRENT")
+    assert mc.total == 3 and mc.seq == 0
+    assert mc.mission_state == mavlink.MISSION_STATE_NOT_STARTED

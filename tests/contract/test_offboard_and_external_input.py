@@ -290,3 +290,10 @@ def test_manual_control_and_gcs_heartbeats(vehicle, gcs) -> None:
         peer.heartbeat_encode(mavlink.MAV_TYPE_COAXIAL, 0, 0, 0, 0).pack(peer), "heli2"
     )
     assert len(beats) == 1
+
+
+def test_flock_params_are_answered_not_ignored(vehicle, gcs) -> None:
+    gcs.send(gcs.mav.us_flock_params_encode(1, 1, 1, 1, 0.5, 3, 1, 0.5, 1, 0))
+    assert any("flock" in t for t in gcs.texts())
+    gcs.send(gcs.mav.us_flock_params_encode(1, 1, 1, 1, 0.5, 3, 1, 0.5, 9, 0))  # not ours
+    assert gcs.texts() == []
