@@ -40,8 +40,11 @@ def next_flight_log_path(directory: Path | str, system_id: int) -> Path:
 
 
 class FlightRecorder:
-    """Keeps one FlightLogWriter open from arming to disarming. Call update() every loop step;
-    the write_* calls are ignored while no flight is open."""
+    """Keeps one FlightLogWriter open from arming to disarming. Call update() every loop step
+    before that step's write_* calls; they are ignored while no flight is open.
+
+    The step that sees the disarm still belongs to the flight (its records and events, such as
+    "Landed, disarmed", go into the file); the file is closed at the next update() or close()."""
 
     def __init__(
         self,
@@ -56,8 +59,11 @@ class FlightRecorder:
         self.queue_records = queue_records
         self.writer: FlightLogWriter | None = None
         self.paths: list[Path] = []  # every flight written, oldest first
+        self._closing = False
 
     def update(self, t_us: int, armed: bool, params: Mapping[str, float]) -> None:
+        if self._closing:
+            self.close()
         if armed and self.writer is None:
             self.directory.mkdir(parents=True, exist_ok=True)
             path = next_flight_log_path(self.directory, self.system_id)
@@ -65,9 +71,11 @@ class FlightRecorder:
             self.writer = FlightLogWriter(path, dict(params.items()), meta, self.queue_records)
             self.paths.append(path)
         elif not armed and self.writer is not None:
-            self.close()
+            self._closing = True
 
     def close(self) -> None:
+        """Close the open flight, if any (call at shutdown)."""
+        self._closing = False
         if self.writer is not None:
             writer, self.writer = self.writer, None
             writer.close()

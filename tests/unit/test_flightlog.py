@@ -177,6 +177,9 @@ def test_one_file_per_flight(tmp_path: Path) -> None:
         rec.update(flight * 10 + 1, armed=True, params=params)
         rec.write_actuators(ActuatorFrame(flight * 10 + 2, 0.3, 0.3, armed=True))
         rec.update(flight * 10 + 3, armed=False, params=params)
+        # The disarming step still belongs to the flight ("Landed, disarmed" must be in it).
+        rec.write_event(Event(flight * 10 + 3, Severity.INFO, "Landed, disarmed"))
+    rec.close()
     names = [p.name for p in rec.paths]
     assert names == ["sys3_flight0000.usflog", "sys3_flight0001.usflog"]
     assert next_flight_log_path(tmp_path / "logs", 3).name == "sys3_flight0002.usflog"
@@ -185,6 +188,7 @@ def test_one_file_per_flight(tmp_path: Path) -> None:
         log = read_flight_log(p)
         assert list(log["actuators"]["t_us"]) == [i * 10 + 2]
         assert log.meta["armed_t_us"] == i * 10 + 1
+        assert log.events() == [(i * 10 + 3, int(Severity.INFO), "Landed, disarmed")]
 
 
 def test_sixty_second_flight_at_100hz(tmp_path: Path) -> None:
