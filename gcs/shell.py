@@ -22,7 +22,7 @@ HISTORY_FILE = Path.home() / ".ultraswarm_gcs_history"
 
 
 def build_shell_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="", add_help=False)
+    parser = _Parser(prog="gcs", add_help=False)
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     add_commands(sub)
     for p in sub.choices.values():
@@ -31,6 +31,7 @@ def build_shell_parser() -> argparse.ArgumentParser:
             "--target",
             dest="target_override",
             default=None,
+            metavar="TARGET",
             help="this command's target (default: the shell's)",
         )
     return parser
