@@ -29,6 +29,7 @@ from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
 
 DEFAULT_QUEUE_RECORDS = 4096  # about 10 s of a 100 Hz loop's four record kinds
+FLUSH_RECORDS = 256  # about 0.6 s of a 100 Hz loop
 _STOP = object()
 _NAN3 = (math.nan, math.nan, math.nan)
 
@@ -247,6 +248,7 @@ class FlightLogWriter:
 
     def _run(self) -> None:
         reported_drops = 0
+        unflushed = 0
         last_t_us = 0
         out = self._file
         try:
@@ -262,6 +264,12 @@ class FlightLogWriter:
                 if self._dropped != reported_drops:
                     reported_drops = self._dropped
                     out.write(self._record(fmt.DROPPED.type_id, (last_t_us, reported_drops)))
+                unflushed += 1
+                if unflushed >= FLUSH_RECORDS and self._queue.empty():
+                    # Caught up: hand the buffer to the OS, so a crash of the process loses at
+                    # most the last FLUSH_RECORDS records, and a reader can follow the flight.
+                    out.flush()
+                    unflushed = 0
             out.write(self._record(fmt.DROPPED.type_id, (last_t_us, self._dropped)))
         except BaseException as exc:  # kept for close(): a logging failure must not kill flight
             self._error = exc

@@ -251,3 +251,21 @@ def test_summary_command_reads_a_log(tmp_path: Path, capsys: pytest.CaptureFixtu
     out = capsys.readouterr().out
     assert "2.50 s, 0 dropped" in out and "Armed" in out
     assert main([str(tmp_path / "missing.usflog")]) == 1
+
+
+def test_an_open_log_is_readable_while_the_flight_goes_on(tmp_path: Path) -> None:
+    """The writer hands its buffer to the OS once caught up: a reader (or a crash) sees all but
+    the last few hundred records without close()."""
+    import time
+
+    path = tmp_path / "live.usflog"
+    w = FlightLogWriter(path, {})
+    for i in range(1000):
+        w.write_actuators(ActuatorFrame(i * 10_000, 0.5, 0.5))
+    deadline = time.monotonic() + 10.0  # wall-clock guard only; the judged figure is a count
+    while w.written < 1000 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    live = read_flight_log(path)
+    assert len(live["actuators"]) >= 1000 - 256
+    w.close()
+    assert len(read_flight_log(path)["actuators"]) == 1000
