@@ -74,6 +74,12 @@ class Command:
         if len(self.params) != 7:
             raise ValueError(f"a command has 7 params, got {len(self.params)}")
 
+    def i(self, index: int, default: int) -> int:
+        """param<index> as an integer; default when it is NaN or infinite (MAVLink lets any
+        unused param be NaN, and MAVSDK sends NaN in every one it does not use)."""
+        v = self.params[index - 1]
+        return int(v) if math.isfinite(v) else default
+
     def p(self, i: int) -> float:
         return self.params[i - 1]
 
@@ -145,22 +151,24 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
     """Carry out one command; the result for its COMMAND_ACK."""
     c, t, com = cmd.command, ctx.now_us(), ctx.commander
     if c == mavlink.MAV_CMD_REQUEST_MESSAGE:
-        return ctx.request_message(int(cmd.p(1)), cmd.p(2), peer)
+        return ctx.request_message(cmd.i(1, -1), cmd.p(2), peer)
     if c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
         return ctx.request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0.0, peer)
     if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-        return ctx.set_message_interval(int(cmd.p(1)), cmd.p(2))
+        return ctx.set_message_interval(cmd.i(1, -1), cmd.p(2))
     if c == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
-        return ctx.send_message_interval(int(cmd.p(1)), peer)
+        return ctx.send_message_interval(cmd.i(1, -1), peer)
     if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-        force = int(cmd.p(2)) == FORCE_MAGIC
+        force = cmd.i(2, 0) == FORCE_MAGIC
         if cmd.p(1) == 1.0:
             return com.arm(t, force)
         if cmd.p(1) == 0.0:
             return com.disarm(t, force)
         return denied(f"arm param1 {cmd.p(1):g} is neither 0 nor 1")
     if c == mavlink.MAV_CMD_DO_SET_MODE:
-        if not int(cmd.p(1)) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        # A base mode not given (NaN) is taken as custom: custom modes are all we have.
+        base = cmd.i(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        if not base & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return denied("only custom modes can be set")
         try:
             mode = _mode_from_do_set_mode(cmd)
@@ -168,7 +176,7 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
             return denied(str(exc))
         return com.set_mode(t, mode)
     if c == mavlink.MAV_CMD_DO_SET_STANDARD_MODE:
-        std = mode_info.STANDARD_MODES.get(int(cmd.p(1)))
+        std = mode_info.STANDARD_MODES.get(cmd.i(1, -1))
         if std is None:
             return denied(f"standard mode {cmd.p(1):g} not available")
         return com.set_mode(t, std)

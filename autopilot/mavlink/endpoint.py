@@ -280,6 +280,8 @@ class MavlinkEndpoint:
         return ACCEPTED
 
     def send_message_interval(self, msg_id: int, peer: Hashable) -> CommandResult:
+        if not 0 <= msg_id <= 0xFFFF:
+            return commands.denied(f"message id {msg_id} refused")
         # 0 = "not available" in MESSAGE_INTERVAL for messages we never stream.
         interval = self.streams.interval_us(msg_id) if self.streams.streamable(msg_id) else 0
         self.send(self._broadcast.message_interval_encode(msg_id, interval), peer)

@@ -95,7 +95,10 @@ def _heading_rotation(yaw_rad: float) -> np.ndarray:
 
 
 def _check_mask(mask: int) -> None:
-    if mask & _FORCE:
+    # FORCE_SET only means something with accelerations given: MAVProxy's `velocity` and
+    # `position` set it beside all three acceleration-ignore bits (type_mask 4039 / 3576), and
+    # ArduPilot disregards it there too.
+    if mask & _FORCE and mask & _ACC != _ACC:
         raise SetpointError("force setpoints are not supported")
     if mask & _POS == _POS and mask & _VEL == _VEL and mask & _ACC == _ACC:
         raise SetpointError(f"type_mask {mask:#x} ignores position, velocity and acceleration")

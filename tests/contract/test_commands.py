@@ -363,3 +363,24 @@ def test_every_contract_command_is_answered_once(world, gcs, as_int) -> None:
         ), (command, ack.result)
         assert (ack.target_system, ack.target_component) == (245, 190)
         world.run_s(0.01)
+
+
+def test_nan_in_unused_params_means_not_given(world, gcs) -> None:
+    """MAVSDK v4 fills every unused param with NaN (arm: p2..p7)."""
+    nan = math.nan
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, nan, nan, nan, nan, nan, nan)
+    assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
+    assert world.vehicle.commander.status().armed
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, nan, 4, 3, nan, nan, nan, nan)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == ACCEPTED
+    for command in (
+        mavlink.MAV_CMD_REQUEST_MESSAGE,
+        mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+        mavlink.MAV_CMD_GET_MESSAGE_INTERVAL,
+        mavlink.MAV_CMD_DO_SET_STANDARD_MODE,
+    ):
+        gcs.command_long(command, *([nan] * 7))
+        assert gcs.ack(command).result == DENIED
+    gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, nan, nan, nan, nan, nan, nan)
+    assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
+    assert not world.vehicle.commander.status().armed

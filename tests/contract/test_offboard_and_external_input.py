@@ -74,7 +74,7 @@ def test_refused_setpoints_never_reach_the_commander(vehicle, gcs) -> None:
         local(gcs, mavlink.MAV_FRAME_LOCAL_NED, 0b1001_1111_1100),  # x,y given, z ignored
         local(gcs, mavlink.MAV_FRAME_LOCAL_NED, 0b0000_1101_1111_1111),  # nothing given
         local(gcs, mavlink.MAV_FRAME_LOCAL_NED, VEL_ONLY, vel=(300.0, 0, 0)),
-        local(gcs, mavlink.MAV_FRAME_LOCAL_NED, POS_ONLY | 512),  # force
+        local(gcs, mavlink.MAV_FRAME_LOCAL_NED, 0b1010_0011_1111, acc=(0, 0, 1)),  # forces
         local(gcs, mavlink.MAV_FRAME_GLOBAL_INT, POS_ONLY),
         local(gcs, mavlink.MAV_FRAME_LOCAL_NED, VEL_ONLY, yaw_rate=math.inf),
     ]
@@ -297,3 +297,14 @@ def test_flock_params_are_answered_not_ignored(vehicle, gcs) -> None:
     assert any("flock" in t for t in gcs.texts())
     gcs.send(gcs.mav.us_flock_params_encode(1, 1, 1, 1, 0.5, 3, 1, 0.5, 9, 0))  # not ours
     assert gcs.texts() == []
+
+
+def test_mavproxy_velocity_and_position_masks(vehicle, gcs) -> None:
+    """MAVProxy sets FORCE_SET beside all acceleration-ignore bits: it means nothing there."""
+    seen = record_setpoints(vehicle)
+    gcs.send(local(gcs, mavlink.MAV_FRAME_BODY_NED, 4039, vel=(0.3, 0.0, 0.0)))
+    assert seen[-1].vel_ned_mps is not None and seen[-1].pos_ned_m is None
+    assert seen[-1].yaw_rad is None and seen[-1].yaw_rate_radps is None
+    gcs.send(local(gcs, mavlink.MAV_FRAME_BODY_NED, 3576, pos=(1.0, 0.5, -1.0)))
+    assert np.allclose(seen[-1].pos_ned_m, [1.0, 0.5, -1.0])
+    assert len(seen) == 2 and gcs.texts() == []
