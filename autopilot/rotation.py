@@ -14,6 +14,8 @@ Every function accepts a single item or a stack along leading axes (shape (..., 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 # Below this angle (rad) exp/log use their Taylor series: sin(x)/x loses precision near zero.
@@ -28,6 +30,11 @@ def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray | float:
 def quat_normalize(q: np.ndarray) -> np.ndarray:
     """Unit quaternion(s) with non-negative scalar part (q and -q are the same rotation)."""
     q = np.asarray(q, dtype=float)
+    if q.shape == (4,):
+        n1 = math.sqrt(float(q @ q))
+        if not (n1 > 0.0 and math.isfinite(n1)):
+            raise ValueError("quaternion must be finite and non-zero")
+        return q / (n1 if q[0] >= 0.0 else -n1)
     norm = np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
     # A non-finite component makes the norm non-finite, so one check covers both faults.
     if not (np.all(norm > 0.0) and np.all(np.isfinite(norm))):
@@ -58,6 +65,17 @@ def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
         return q @ _left_matrix(p).T
     if q.ndim == 1 and p.ndim > 1:
         return p @ _right_matrix(q).T
+    if p.shape == (4,) and q.shape == (4,):
+        pw, px, py, pz = (float(v) for v in p)
+        qw, qx, qy, qz = (float(v) for v in q)
+        return np.array(
+            [
+                pw * qw - px * qx - py * qy - pz * qz,
+                pw * qx + px * qw + py * qz - pz * qy,
+                pw * qy - px * qz + py * qw + pz * qx,
+                pw * qz + px * qy - py * qx + pz * qw,
+            ]
+        )
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
     qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     out = np.empty(np.broadcast_shapes(p.shape, q.shape))
@@ -77,6 +95,11 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
     """Unit quaternion(s) of rotation vector(s) (axis * angle, rad), shape (..., 3) -> (..., 4)."""
     rv = np.asarray(rotvec_rad, dtype=float)
+    if rv.shape == (3,):  # one vector: scalar maths is several times faster than numpy's
+        x, y, z = float(rv[0]), float(rv[1]), float(rv[2])
+        angle_1 = math.sqrt(x * x + y * y + z * z)
+        k = 0.5 - angle_1 * angle_1 / 48.0 if angle_1 < 1e-4 else math.sin(0.5 * angle_1) / angle_1
+        return np.array([math.cos(0.5 * angle_1), x * k, y * k, z * k])
     angle = np.sqrt(np.sum(rv * rv, axis=-1, keepdims=True))
     out = np.empty((*rv.shape[:-1], 4))
     out[..., :1] = np.cos(0.5 * angle)
