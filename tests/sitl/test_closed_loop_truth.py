@@ -1,10 +1,11 @@
 """The baseline controller flying the JSBSim coax model in-process on truth-derived navigation.
 
-No estimator, no sockets: the JSBSim airframe (sitl.airframe, 400 Hz physics) and the cascaded PID
-(100 Hz, the HAL frame rate) on one simulated clock. Judged in metres on simulated time. The
-airframes are the nominal model and seeded per-airframe variations (motor, thrust, torque
-constants, servo trims, payload), all flown with the default parameters: the controller does not
-know which airframe it flies.
+No sockets: the JSBSim airframe (sitl.airframe, 400 Hz physics) and the cascaded PID (100 Hz, the
+HAL frame rate) on one simulated clock. Judged in metres on simulated time. The airframes are the
+nominal model and seeded per-airframe variations (motor, thrust, torque constants, servo trims,
+payload), all flown with the default parameters: the controller does not know which airframe it
+flies. The last test closes the same loop through the navigation filter instead of truth (sensor
+models of sitl.sensors, simulated mocap), to show what estimation costs.
 """
 
 from __future__ import annotations
@@ -15,11 +16,15 @@ import numpy as np
 import pytest
 
 from autopilot.control import CONTROL_PARAMS, CascadedPid
+from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_to_euler
+from autopilot.rotation import quat_conjugate, quat_multiply, quat_to_euler, rotvec_from_quat
 from autopilot.setpoint import Setpoint
 from sitl.airframe import Airframe, hover_trim
+from sitl.mocap.simulated import MocapConfig, SimulatedMocap
+from sitl.sensors.config import SensorConfig
+from sitl.sensors.suite import SensorSuite
 from sitl.truth import TruthState
 from sitl.variation import AirframeVariation
 
@@ -116,3 +121,60 @@ def test_position_step_of_one_waypoint_spacing(seed: int) -> None:
     assert dist[log["t"] >= 22.0].max() < 0.05
     # Altitude held through the move.
     assert np.abs(log["pos"][after, 2] - HOVER_Z_M).max() < 0.1
+
+
+@pytest.mark.parametrize("preset", ["mpu6000", "memsense"])
+def test_hover_and_step_on_the_estimate(preset: str) -> None:
+    """Sensors -> NavigationFilter -> CascadedPid -> JSBSim: on the ground until the filter is
+    aligned and healthy, then take-off, 8 s of hover at 1.5 m, and a 5.33 m step."""
+    seed = 7
+    registry = ParamRegistry((*ESTIMATION_PARAMS, *CONTROL_PARAMS))
+    nav_filter, ctl = NavigationFilter(registry), CascadedPid(registry)
+    airframe = Airframe("coax", variation=variation(seed), pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=0.4)
+    sensors = SensorSuite(SensorConfig.preset(preset), seed=seed, frame_hz=1 / CONTROL_DT_S)
+    mocap = SimulatedMocap(MocapConfig(), seed=seed)
+    start = np.array([0.0, 0.0, HOVER_Z_M])
+    goal = start + WAYPOINT_SPACING_M * np.array([math.cos(0.6), math.sin(0.6), 0.0])
+    physics_steps = round(CONTROL_DT_S / airframe.physics_dt_s)
+    t_takeoff = None
+    t, pos, est_err_m, att_err_rad = [], [], [], []
+    for k in range(round(30.0 / CONTROL_DT_S)):
+        truth = airframe.truth()
+        frame = sensors.sample(truth, k)
+        mocap.observe(truth.t_us, {1: truth})
+        nav_filter.predict(frame.t_us, frame.gyro_frd_radps, frame.accel_frd_mps2)
+        for sample in mocap.poll(truth.t_us):
+            nav_filter.update_mocap(sample.capture_t_us, sample.pos_ned_m, sample.q_ned_frd)
+        if frame.mag_frd_gauss is not None:
+            nav_filter.update_mag(frame.t_us, frame.mag_frd_gauss)
+        if frame.sonar_range_m is not None:
+            nav_filter.update_sonar(frame.t_us, frame.sonar_range_m)
+        nav = nav_filter.nav_state()
+        t_s = k * CONTROL_DT_S
+        if t_takeoff is None and nav.health.healthy:
+            t_takeoff = t_s
+        if t_takeoff is None:
+            sp = Setpoint(idle=True)
+        else:
+            sp = Setpoint(pos_ned_m=start if t_s < t_takeoff + 10.0 else goal, yaw_rad=0.4)
+        airframe.set_actuators(ctl.update(sp, nav, CONTROL_DT_S))
+        airframe.step(physics_steps)
+        t.append(t_s)
+        pos.append(truth.pos_ned_m)
+        if nav_filter.aligned:
+            est_err_m.append(float(np.linalg.norm(nav.pos_ned_m - truth.pos_ned_m)))
+            dq = quat_multiply(quat_conjugate(truth.q_ned_frd), nav.q_ned_frd)
+            att_err_rad.append(float(np.linalg.norm(rotvec_from_quat(dq))))
+    assert t_takeoff is not None and t_takeoff < 5.0, "filter never became healthy on the ground"
+    t_arr, pos_arr = np.array(t), np.array(pos)
+    hover = (t_arr >= t_takeoff + 2.0) & (t_arr < t_takeoff + 10.0)
+    assert np.linalg.norm(pos_arr[hover] - start, axis=1).max() < 0.1
+    dist = np.linalg.norm(pos_arr - goal, axis=1)
+    after = t_arr >= t_takeoff + 10.0
+    inside = after & (dist < VISIT_RADIUS_M)
+    assert inside.any() and t_arr[inside][0] - (t_takeoff + 10.0) < 12.0
+    assert dist[t_arr >= t_arr[inside][0]].max() < VISIT_RADIUS_M
+    # The estimate itself: mm-level position (mocap), attitude within a few degrees (tilt is
+    # observable only through the accelerometer bias and mocap position).
+    assert max(est_err_m) < 0.02
+    assert math.degrees(max(att_err_rad[round(2.0 / CONTROL_DT_S) :])) < 3.0
