@@ -9,6 +9,14 @@ Identity: the relay packs as system 251, component 197 (MAV_COMP_ID_VISUAL_INERT
 is outside the vehicles' ids (1..250) and is not 255 (QGC's, which MAVSDK ignores) nor MAVSDK's
 245; ATT_POS_MOCAP has no target fields, so a vehicle accepts mocap from any identity and tells the
 relay apart by this one.
+
+Neighbour entries: a fresh track (last capture at most fresh_age_s old) is sent as measured, with
+POSITION_VALID and YAW_VALID, age = time_usec - capture time. A coasting track (markers lost) is
+sent with COASTING and without POSITION_VALID — the dialect reserves that flag for fresh
+measurements — its position extrapolated on its velocity to time_usec, its age still that of the
+last capture; a consumer that fuses only measurements skips it. Past coast_max_s it is left out.
+VELOCITY_VALID marks a filtered finite-difference velocity (two captures within
+velocity_reset_s).
 """
 
 from __future__ import annotations
@@ -37,7 +45,10 @@ FLAG_COASTING = mavlink.US_NEIGHBOR_FLAGS_COASTING
 
 @dataclass(frozen=True, slots=True)
 class RelayConfig:
-    """pose_rate_hz: ATT_POS_MOCAP per vehicle per second (at most one per new capture).
+    """pose_rate_hz: ATT_POS_MOCAP per vehicle per second: at the first tick of each period the
+        newest capture not sent yet (so never more than the capture rate, and never a capture
+        twice; the wait for the period adds up to 1 / pose_rate_hz of delay, which time_usec
+        lets the vehicle compensate).
     neighbor_rate_hz: US_NEIGHBOR_LIST frames per vehicle per second.
     link_loss: probability that one MAVLink message is lost on the radio link.
     link_delay_ms, link_jitter_ms: extra link delay, plus a uniform random part; packets stay in
