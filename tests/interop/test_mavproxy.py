@@ -134,6 +134,7 @@ def _check_body_velocity(obs: VehicleObserver, t0: float, t1: float, yaw_rad: fl
     lp = [m for m in lp if m.time_boot_ms / 1000.0 <= t1]
     assert len(lp) >= 5, f"only {len(lp)} LOCAL_POSITION_NED in the velocity window"
     v = np.array([[m.vx, m.vy] for m in lp]).mean(axis=0)
+    print(f"figure: MAVProxy velocity reported forward {v @ fwd:.3f} m/s, right {v @ right:+.3f}")
     assert float(v @ fwd) == pytest.approx(VELOCITY_MPS, abs=0.07), (v, yaw_rad, obs.describe())
     assert abs(float(v @ right)) < 0.07, (v, yaw_rad)
 
@@ -196,13 +197,16 @@ def test_mavproxy_arm_takeoff_velocity_mission_land(tmp_path: Path) -> None:
     win = (tr.t_s >= t0) & (tr.t_s <= t1)
     fwd = np.array([math.cos(yaw_rad), math.sin(yaw_rad)])
     moved = (tr.pos_ned_m[win, :2][-1] - tr.pos_ned_m[win, :2][0]) @ fwd
+    print(f"figure: MAVProxy velocity body-forward true travel {moved:.3f} m in {t1 - t0:.2f} s")
     assert 0.6 < moved < 1.05, f"body-forward travel {moved:.2f} m for 0.3 m/s x 3 s"
     after = tr.t_s >= t_mission
     targets = _mission_targets_ned(origin, home_d_m)
     for i, target in enumerate(targets[:2], start=1):
         dist = visited_within(tr.pos_ned_m[after], target)
+        print(f"figure: MAVProxy mission item {i} closest true approach {dist:.3f} m")
         assert dist <= VISIT_RADIUS_M, f"item {i} at {target}: closest true approach {dist:.3f} m"
     land_err = np.linalg.norm(tr.pos_ned_m[-1, :2] - targets[2][:2])
+    print(f"figure: MAVProxy NAV_LAND true touchdown error {land_err:.3f} m")
     assert land_err <= VISIT_RADIUS_M, f"landed {land_err:.2f} m from the NAV_LAND item"
     assert tr.on_ground[-1] and not tr.armed[-1], "vehicle not landed and disarmed at the end"
 

@@ -137,10 +137,13 @@ def test_mavsdk_takeoff_offboard_velocity_land(tmp_path: Path) -> None:
                 await _wait_healthy_and_armable(s)
                 await _arm_and_take_off(s, obs)
 
-                # Offboard needs a setpoint before start (MAVSDK refuses otherwise) and a stream.
+                # Offboard needs a setpoint before start (MAVSDK refuses otherwise) and the
+                # vehicle a stream (PX4's entry rule): after the first set_*, MAVSDK itself
+                # repeats the last setpoint at 20 Hz, so half a second gives about ten.
                 hold = VelocityNedYaw(0.0, 0.0, 0.0, 0.0)
                 go = VelocityNedYaw(OFFBOARD_SPEED_MPS, 0.0, 0.0, 0.0)
                 await s.offboard.set_velocity_ned(hold)
+                obs.wait_vehicle_time(0.5, 5.0)
                 await _act("offboard.start()", s.offboard.start(), obs)
                 await first_where(
                     s.telemetry.subscribe_flight_mode(),
@@ -203,6 +206,12 @@ def _check_offboard_truth(log_dir: Path, t_start: float, t_end: float) -> None:
     assert np.mean(tr.v_ned_mps[half, 0]) == pytest.approx(OFFBOARD_SPEED_MPS, abs=0.07)
     assert abs(np.mean(tr.v_ned_mps[half, 1])) < 0.07
     moved_n = tr.pos_ned_m[win, 0][-1] - tr.pos_ned_m[win, 0][0]
+    print(
+        f"figure: MAVSDK offboard truth mean v_n {np.mean(tr.v_ned_mps[half, 0]):.3f} m/s, "
+        f"v_e {np.mean(tr.v_ned_mps[half, 1]):+.3f} m/s, travel north {moved_n:.3f} m in "
+        f"{t_end - t_start:.2f} s, alt error max "
+        f"{np.max(np.abs(-tr.pos_ned_m[win, 2] - TAKEOFF_ALT_M)):.3f} m"
+    )
     # 0.3 m/s for 3 s is 0.9 m; the speed-up from hover costs a little of it.
     assert 0.6 < moved_n < 1.05, moved_n
     assert np.all(np.abs(-tr.pos_ned_m[win, 2] - TAKEOFF_ALT_M) < ALT_TOLERANCE_M)
@@ -281,6 +290,7 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
     after = tr.t_s >= t_mission
     for i, target in enumerate(targets):
         dist = visited_within(tr.pos_ned_m[after], np.array(target))
+        print(f"figure: MAVSDK mission waypoint {i} closest true approach {dist:.3f} m")
         assert dist <= VISIT_RADIUS_M, (
             f"waypoint {i} at {target}: closest true approach {dist:.3f} m"
         )
