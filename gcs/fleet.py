@@ -167,6 +167,7 @@ class Fleet:
         self._threads: list[threading.Thread] = []
         self._t0_s = clock()
         self.messages_received = 0
+        self.link_errors: list[str] = []
         # False pauses the GCS HEARTBEAT (to exercise a vehicle's GCS-loss failsafe).
         self.heartbeat_enabled = True
 
@@ -204,10 +205,11 @@ class Fleet:
         while not self._stop.is_set() and not link.closed:
             try:
                 msgs = link.receive(0.1)
-            except OSError:
-                if self._stop.is_set():
-                    return
-                raise
+            except OSError as exc:
+                if not self._stop.is_set():
+                    # Kept for the caller to see (a serial adapter unplugged, a TCP peer gone).
+                    self.link_errors.append(f"{link.spec}: {exc}")
+                return
             for msg in msgs:
                 self._on_message(msg, link)
 
@@ -725,18 +727,17 @@ class Fleet:
     def _set_stream(self, sysid: int, kind: str, build: Callable[[], Any]) -> None:
         with self._stream_lock:
             self._streams[(sysid, kind)] = build
-        self.send(sysid, build())  # the first setpoint goes out now, not a period later
-        self.stream_sent[(sysid, kind)] = self.stream_sent.get((sysid, kind), 0) + 1
+            self.send(sysid, build())  # the first setpoint goes out now, not a period later
+            self.stream_sent[(sysid, kind)] = self.stream_sent.get((sysid, kind), 0) + 1
 
     def _stream_loop(self) -> None:
         next_s = self.clock()
         while not self._stop.is_set():
             next_s += self.stream_period_s
             with self._stream_lock:
-                streams = list(self._streams.items())
-            for key, build in streams:
-                self.send(key[0], build())
-                self.stream_sent[key] = self.stream_sent.get(key, 0) + 1
+                for key, build in self._streams.items():
+                    self.send(key[0], build())
+                    self.stream_sent[key] = self.stream_sent.get(key, 0) + 1
             delay = next_s - self.clock()
             if delay < -self.stream_period_s:
                 next_s = self.clock()  # fell far behind (suspended?): do not burst to catch up
