@@ -154,6 +154,9 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         return ctx.request_message(cmd.i(1, -1), cmd.p(2), peer)
     if c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
         return ctx.request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0.0, peer)
+    if c == mavlink.MAV_CMD_GET_HOME_POSITION:
+        # Deprecated for REQUEST_MESSAGE, but MAVProxy sends it on every connect.
+        return ctx.request_message(mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0.0, peer)
     if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
         return ctx.set_message_interval(cmd.i(1, -1), cmd.p(2))
     if c == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:

@@ -310,6 +310,7 @@ def test_unknown_commands_are_unsupported_never_silent(world, gcs) -> None:
 CONTRACT_COMMANDS = (
     (mavlink.MAV_CMD_REQUEST_MESSAGE, (mavlink.MAVLINK_MSG_ID_HEARTBEAT,)),
     (mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,)),
+    (mavlink.MAV_CMD_GET_HOME_POSITION, ()),
     (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (mavlink.MAVLINK_MSG_ID_ATTITUDE, 0)),
     (mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, (mavlink.MAVLINK_MSG_ID_ATTITUDE,)),
     (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,)),
@@ -384,3 +385,9 @@ def test_nan_in_unused_params_means_not_given(world, gcs) -> None:
     gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, nan, nan, nan, nan, nan, nan)
     assert gcs.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
     assert not world.vehicle.commander.status().armed
+
+
+def test_get_home_position_as_mavproxy_asks(world, gcs) -> None:
+    gcs.command_long(mavlink.MAV_CMD_GET_HOME_POSITION)
+    assert gcs.ack(mavlink.MAV_CMD_GET_HOME_POSITION).result == ACCEPTED
+    assert len(gcs.take("HOME_POSITION")) == 1
