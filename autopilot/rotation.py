@@ -66,14 +66,14 @@ def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     if q.ndim == 1 and p.ndim > 1:
         return p @ _right_matrix(q).T
     if p.shape == (4,) and q.shape == (4,):
-        pw, px, py, pz = (float(v) for v in p)
-        qw, qx, qy, qz = (float(v) for v in q)
+        a, b, c, d = (float(v) for v in p)
+        e, f, g, h = (float(v) for v in q)
         return np.array(
             [
-                pw * qw - px * qx - py * qy - pz * qz,
-                pw * qx + px * qw + py * qz - pz * qy,
-                pw * qy - px * qz + py * qw + pz * qx,
-                pw * qz + px * qy - py * qx + pz * qw,
+                a * e - b * f - c * g - d * h,
+                a * f + b * e + c * h - d * g,
+                a * g - b * h + c * e + d * f,
+                a * h + b * g - c * f + d * e,
             ]
         )
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]

@@ -81,6 +81,29 @@ def _component(vec: np.ndarray | None, i: int) -> float:
     return float(vec[i])
 
 
+def _check_inputs(setpoint: Setpoint, nav: NavState, dt_s: float) -> None:
+    """Raise ValueError (before any state changes) on inputs the loops cannot use."""
+    if not (math.isfinite(dt_s) and dt_s > 0.0):
+        raise ValueError(f"dt_s must be a positive finite number, got {dt_s!r}")
+    for name in ("pos_ned_m", "vel_ned_mps", "accel_ned_mps2"):
+        vec = getattr(setpoint, name)
+        if vec is not None and np.shape(vec) != (3,):
+            raise ValueError(f"setpoint.{name} must have shape (3,), got {np.shape(vec)}")
+    if setpoint.idle:
+        return
+    for name in ("pos_ned_m", "vel_ned_mps", "omega_frd_radps"):
+        vec = np.asarray(getattr(nav, name), dtype=float)
+        if vec.shape != (3,) or not np.all(np.isfinite(vec)):
+            raise ValueError(f"nav.{name} must be finite with shape (3,), got {vec!r}")
+    q = np.asarray(nav.q_ned_frd, dtype=float)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(float(q @ q) - 1.0) > 1e-3:
+        raise ValueError(f"nav.q_ned_frd must be a unit quaternion, got {q!r}")
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    return value if value is not None and math.isfinite(value) else None
+
+
 def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v * (limit / n) if n > limit else v
@@ -106,6 +129,7 @@ class CascadedPid:
         self._vel_xy = [PidAxis(PidGains(0.0)) for _ in range(2)]
         self._vel_z = PidAxis(PidGains(0.0))
         self._rate = [PidAxis(PidGains(0.0)) for _ in range(3)]
+        self._yaw_hold: float | None = None
         self._refresh_params()
 
     def _refresh_params(self) -> None:
@@ -133,6 +157,7 @@ class CascadedPid:
         for axis in (*self._vel_xy, self._vel_z, *self._rate):
             axis.reset()
         self._mixer.reset()
+        self._yaw_hold = None
 
     # -- the loops ------------------------------------------------------------------------------
 
@@ -158,8 +183,7 @@ class CascadedPid:
 
     def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
         """One control step of dt_s seconds: the actuator frame for nav.t_us."""
-        if not (math.isfinite(dt_s) and dt_s > 0.0):
-            raise ValueError(f"dt_s must be a positive finite number, got {dt_s!r}")
+        _check_inputs(setpoint, nav, dt_s)
         if setpoint.idle:
             self.reset()
             return self._mixer.stopped(nav.t_us)
@@ -172,18 +196,26 @@ class CascadedPid:
         accel_ff = np.array([_component(setpoint.accel_ned_mps2, i) for i in range(3)])
         accel_ff = np.where(np.isfinite(accel_ff), accel_ff, 0.0)
         horizontal_vel = bool(np.all(np.isfinite(vel_sp[:2])))
-        attitude_given = setpoint.roll_rad is not None and setpoint.pitch_rad is not None
-        if not horizontal_vel and not attitude_given:
+        roll_in, pitch_in = _finite_or_none(setpoint.roll_rad), _finite_or_none(setpoint.pitch_rad)
+        if not horizontal_vel and (roll_in is None or pitch_in is None):
             vel_sp[:2] = 0.0  # nothing asked of the horizontal axes: brake to a stop
             horizontal_vel = True
 
-        # Yaw setpoint: an angle (with its rate as feed-forward), a rate alone, or hold.
-        yaw_rate_ff = setpoint.yaw_rate_radps if setpoint.yaw_rate_radps is not None else 0.0
-        if not math.isfinite(yaw_rate_ff):
-            yaw_rate_ff = 0.0
-        yaw_sp = setpoint.yaw_rad
-        if yaw_sp is None or not math.isfinite(yaw_sp):
-            yaw_sp = yaw_now  # no angle: only the rate (or nothing) is asked
+        # Yaw setpoint: an angle (with its rate as feed-forward), a rate alone (the heading is
+        # then wherever the rate leaves it), or neither: hold the heading it had then.
+        yaw_rate_in = _finite_or_none(setpoint.yaw_rate_radps)
+        yaw_in = _finite_or_none(setpoint.yaw_rad)
+        yaw_rate_ff = 0.0 if yaw_rate_in is None else yaw_rate_in
+        if yaw_in is not None:
+            yaw_sp = yaw_in
+            self._yaw_hold = None
+        elif yaw_rate_in is not None:
+            yaw_sp = yaw_now
+            self._yaw_hold = None
+        else:
+            if self._yaw_hold is None:
+                self._yaw_hold = yaw_now
+            yaw_sp = self._yaw_hold
 
         accel_sp = accel_ff.copy()
         if horizontal_vel:
@@ -210,9 +242,10 @@ class CascadedPid:
             for i, axis in enumerate(self._vel_xy):
                 axis.report_saturation(int(np.sign(accel_sp[i])) if limited else 0)
         else:
+            assert roll_in is not None and pitch_in is not None  # else horizontal_vel is set
             tilt_max = p["MPC_TILTMAX"]
-            roll_sp = min(max(float(setpoint.roll_rad), -tilt_max), tilt_max)  # type: ignore[arg-type]
-            pitch_sp = min(max(float(setpoint.pitch_rad), -tilt_max), tilt_max)  # type: ignore[arg-type]
+            roll_sp = min(max(roll_in, -tilt_max), tilt_max)
+            pitch_sp = min(max(pitch_in, -tilt_max), tilt_max)
             force = np.array([0.0, 0.0, accel_sp[2] - GRAVITY_MPS2])
 
         # Collective: the thrust along the current thrust axis that gives the vertical demand.

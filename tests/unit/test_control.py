@@ -194,3 +194,20 @@ def test_bad_input_refused(registry: ParamRegistry) -> None:
             ctl.update(Setpoint(idle=True), nav, dt)
     with pytest.raises(ValueError, match="MPC_XY_P"):
         CascadedPid({})
+    with pytest.raises(ValueError, match="pos_ned_m"):
+        ctl.update(Setpoint(pos_ned_m=np.zeros(2)), nav, DT_S)
+    bad_nav = CoaxPlant().nav_state()
+    bad_nav.vel_ned_mps[1] = math.nan
+    with pytest.raises(ValueError, match="vel_ned_mps"):
+        ctl.update(Setpoint(pos_ned_m=np.zeros(3)), bad_nav, DT_S)
+    # Refused calls changed nothing: the controller answers as a fresh one does.
+    sp = Setpoint(pos_ned_m=np.array([1.0, 0.0, -1.0]), yaw_rad=0.0)
+    assert ctl.update(sp, nav, DT_S) == CascadedPid(registry).update(sp, nav, DT_S)
+
+
+def test_heading_held_when_no_yaw_is_asked(registry: ParamRegistry) -> None:
+    plant = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.5), yaw_rad=1.0)
+    ctl = CascadedPid(registry)
+    sp = Setpoint(pos_ned_m=np.array([0.0, 2.0, -1.5]))  # no yaw, no yaw rate
+    log = fly(plant, ctl, lambda t: sp, 10.0)
+    assert np.abs(log["euler"][:, 2] - 1.0).max() < math.radians(2.0)
