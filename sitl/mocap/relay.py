@@ -110,8 +110,22 @@ def _slot(t_us: int, rate_hz: float) -> int:
     return math.floor(t_us * rate_hz / 1e6 + 1e-9)
 
 
-def _neighbor_fields(view: TrackView) -> tuple[float, ...]:
-    return (*view.pos_ned_m, *view.vel_ned_mps)
+# One neighbour entry as packed: sysid, x, y, z, vx, vy, vz (m, m/s), yaw (cdeg), age (ms), flags.
+_Entry = tuple[int, float, float, float, float, float, float, int, int, int]
+
+
+def _entry(v: TrackView) -> _Entry:
+    flags = FLAG_VELOCITY_VALID if v.velocity_valid else 0
+    flags |= (FLAG_POSITION_VALID | FLAG_YAW_VALID) if v.fresh else FLAG_COASTING
+    p, vel = v.pos_ned_m, v.vel_ned_mps
+    return (
+        v.sysid,
+        float(p[0]), float(p[1]), float(p[2]),
+        float(vel[0]), float(vel[1]), float(vel[2]),
+        max(-18000, min(18000, round(math.degrees(v.yaw_rad) * 100.0))),
+        min(round(v.age_s * 1000.0), 65535),
+        flags,
+    )  # fmt: skip
 
 
 class TrackingRelay:
@@ -186,9 +200,12 @@ class TrackingRelay:
             views = {
                 sysid: track.view(t_us, cfg.fresh_age_s) for sysid, track in self.tracks.items()
             }
-            views = {s: v for s, v in views.items() if v.age_s <= cfg.coast_max_s}
+            listed = sorted(s for s, v in views.items() if v.age_s <= cfg.coast_max_s)
+            # Entries and distances once per frame, shared by every vehicle's list.
+            entries = [_entry(views[s]) for s in listed]
+            pos = np.array([views[s].pos_ned_m for s in listed]).reshape(-1, 3)
             for dest in self.destinations():
-                self._send_neighbors(t_us, dest, views)
+                self._send_neighbors(t_us, dest, listed, pos, entries)
 
         out = []
         while self._queue and self._queue[0][0] <= t_us:
@@ -241,14 +258,28 @@ class TrackingRelay:
         self._counts["poses"] += 1
         self._link(t_us, dest, msg)
 
-    def _send_neighbors(self, t_us: int, dest: int, views: dict[int, TrackView]) -> None:
+    def _send_neighbors(
+        self,
+        t_us: int,
+        dest: int,
+        listed: list[int],
+        pos_ned_m: np.ndarray,
+        entries: list[_Entry],
+    ) -> None:
         """One neighbour frame for dest: every other listed track, nearest first when dest is
-        tracked itself (so a vehicle that reads only part 0 has its closest neighbours), else by
-        sysid. An empty flock still gets one message with count 0, so seq keeps counting."""
-        own = views.get(dest)
-        others = [v for s, v in sorted(views.items()) if s != dest]
-        if own is not None:
-            others.sort(key=lambda v: float(np.linalg.norm(v.pos_ned_m - own.pos_ned_m)))
+        listed itself (so a vehicle that reads only part 0 has its closest neighbours), else by
+        sysid. An empty flock still gets one message with count 0, so seq keeps counting.
+
+        listed: sysids in ascending order; pos_ned_m: their positions, shape (len(listed), 3);
+        entries: their packed fields, in the same order."""
+        if dest in listed:
+            i_own = listed.index(dest)
+            dist = np.linalg.norm(pos_ned_m - pos_ned_m[i_own], axis=1)
+            # Stable: equal distances stay in sysid order, so the lists are deterministic.
+            order = [int(i) for i in np.argsort(dist, kind="stable") if i != i_own]
+        else:
+            order = list(range(len(listed)))
+        others = [entries[i] for i in order]
         seq = self._seq.get(dest, -1) + 1
         seq %= _SEQ_MOD
         self._seq[dest] = seq
@@ -261,21 +292,11 @@ class TrackingRelay:
             self._link(t_us, dest, msg)
 
     def _neighbor_message(
-        self, t_us: int, seq: int, part: int, parts: int, chunk: list[TrackView]
+        self, t_us: int, seq: int, part: int, parts: int, chunk: list[_Entry]
     ) -> mavlink.MAVLink_us_neighbor_list_message:
-        n = NEIGHBORS_PER_MESSAGE
-        sysid, yaw, age, flags = [0] * n, [0] * n, [0] * n, [0] * n
-        cols: list[list[float]] = [[0.0] * n for _ in range(6)]
-        for i, v in enumerate(chunk):
-            sysid[i] = v.sysid
-            for c, value in enumerate(_neighbor_fields(v)):
-                cols[c][i] = float(value)
-            yaw[i] = max(-18000, min(18000, round(math.degrees(v.yaw_rad) * 100.0)))
-            age[i] = min(round(v.age_s * 1000.0), 65535)
-            f = FLAG_VELOCITY_VALID if v.velocity_valid else 0
-            f |= (FLAG_POSITION_VALID | FLAG_YAW_VALID) if v.fresh else FLAG_COASTING
-            flags[i] = f
-        x, y, z, vx, vy, vz = cols
+        pad = NEIGHBORS_PER_MESSAGE - len(chunk)
+        cols = [list(c) + [0] * pad for c in zip(*chunk, strict=True)] if chunk else [[0] * 8] * 10
+        sysid, x, y, z, vx, vy, vz, yaw, age, flags = cols
         return mavlink.MAVLink_us_neighbor_list_message(
             t_us, seq, part, parts, len(chunk), sysid, x, y, z, vx, vy, vz, yaw, age, flags
         )
