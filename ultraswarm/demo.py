@@ -61,22 +61,33 @@ def demo_missions(
 def fly_demo(
     fleet: Fleet, ids: list[int], starts: dict[int, tuple[float, float, float]], out: Path
 ) -> dict[int, list[tuple[float, float, float]]]:
+    """Arm, take off into layers, fly each vehicle's .plan file, return home; the planned
+    waypoints in arena NED."""
     pilot = Pilot(fleet, ids, say=lambda s: print(s, flush=True))
     pilot.fly([{"do": "arm", "timeout_s": 60}])
-    for k, sysid in enumerate(ids):
-        Pilot(fleet, [sysid], say=pilot.say).fly(
-            [{"do": "takeoff", "alt_m": FIRST_ALT_M + LAYER_M * k, "timeout_s": 40}]
-        )
-    plans = demo_missions(fleet, starts, out)
+    alt = {sysid: FIRST_ALT_M + LAYER_M * k for k, sysid in enumerate(ids)}
+    for sysid in ids:
+        pilot.check(f"takeoff to {alt[sysid]} m", fleet.takeoff([sysid], alt[sysid]))
+    pilot.wait_sim(
+        lambda st: (
+            st.rel_alt_m is not None
+            and abs(st.rel_alt_m - alt[st.sysid]) < 0.1
+            and st.mode_name == "HOLD"
+        ),
+        40.0,
+        "every helicopter at its altitude",
+    )
     planned: dict[int, list[tuple[float, float, float]]] = {}
-    for sysid, path in plans.items():
+    for sysid, path in demo_missions(fleet, starts, out).items():
         mission = load_mission(path)  # fly what the file says, as a user would
-        origin = fleet.state(sysid).origin
-        assert origin is not None
-        planned[sysid] = [
-            origin.ned_from_geodetic(it.params[4], it.params[5], it.params[6])
-            for it in mission.items
-        ]
+        state = fleet.state(sysid)
+        origin, home = state.origin, state.home_ned_m
+        if origin is None or home is None:
+            raise PilotError(f"vehicle {sysid} has not sent its origin and home")
+        planned[sysid] = []
+        for it in mission.items:  # relative altitude: above home, where the vehicle armed
+            north, east, _ = origin.ned_from_geodetic(it.params[4], it.params[5], origin.alt_m)
+            planned[sysid].append((north, east, home[2] - it.params[6]))
         pilot.check(f"mission upload {path.name}", fleet.mission_upload([sysid], mission.items))
         print(f"  uploaded {path}", flush=True)
     pilot.check("mission start", fleet.mission_start(ids))

@@ -72,7 +72,8 @@ class FlightRecord:
 class Pilot:
     def __init__(self, fleet: Fleet, vehicles: list[int], say: Callable[[str], None] = print):
         self.fleet = fleet
-        self.vehicles = vehicles
+        self.all_vehicles = list(vehicles)  # whose events are followed
+        self.vehicles = list(vehicles)  # whom the current step flies
         self.record = FlightRecord()
         self.say = say
         self._seen_texts: dict[int, int] = {}
@@ -93,7 +94,7 @@ class Pilot:
         return math.nan if t is None else t
 
     def _poll_events(self) -> None:
-        for i in self.vehicles:
+        for i in self.all_vehicles:
             st = self.fleet.state(i)
             t = self.sim_s(i)
             texts = list(st.statustexts)
