@@ -13,12 +13,13 @@ Targets: an int system id, a list of them, "all", a comma list "1,2,3", or a gro
 
 from __future__ import annotations
 
+import contextlib
 import math
 import queue
 import struct
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Protocol
 
@@ -94,7 +95,7 @@ class Subscription:
         deadline = self.fleet.clock() + timeout_s
         while True:
             remaining = deadline - self.fleet.clock()
-            if remaining <= 0:
+            if remaining <= 0 or self.fleet._stop.is_set():
                 return None
             msg = self.get(remaining)
             if msg is not None and predicate(msg):
@@ -132,6 +133,7 @@ class Fleet:
         stream_hz: float = 20.0,
         timeout_s: float = 1.0,
         retries: int = 3,
+        ask_origin: bool = True,
     ) -> None:
         if not connections:
             raise ValueError("at least one connection string is needed")
@@ -142,6 +144,7 @@ class Fleet:
         self.sysid, self.compid = sysid, compid
         self.clock = clock
         self.timeout_s, self.retries = timeout_s, retries
+        self.ask_origin = ask_origin
         self.heartbeat_period_s = 1.0 / heartbeat_hz
         self.stream_period_s = 1.0 / stream_hz
         self.groups: dict[str, list[int]] = {k: list(v) for k, v in (groups or {}).items()}
@@ -225,12 +228,18 @@ class Fleet:
             state = self._states.get(src)
             if state is None:
                 state = self._states[src] = VehicleState(sysid=src)
+            was_heard = state.last_heartbeat_s is not None
             state.apply(msg, now)
             self._link_of[src] = link
             subs = list(self._subs)
+            discovered = not was_heard and state.last_heartbeat_s is not None
         for sub in subs:
             if sub.wants(msg):
                 sub.offer(msg)
+        if discovered and self.ask_origin and state.origin is None:
+            # The vehicle sends its origin on change and on request (MAVLINK_CONTRACT.md); ask
+            # once, as MAVSDK does, so positions in lat/lon (missions, truth) can be placed.
+            self._spawn(self._ask_origin, f"gcs-origin-{src}", src)
 
     def subscribe(
         self, sysid: int | None = None, types: Iterable[str] | None = None
@@ -354,6 +363,24 @@ class Fleet:
         if target_link is None:
             raise LookupError(f"no link to vehicle {sysid}: it has not been heard")
         target_link.send(data, sysid)
+
+    def _ask_origin(self, sysid: int) -> None:
+        with self._stop_guard():
+            self.command_long(
+                sysid,
+                mavlink.MAV_CMD_REQUEST_MESSAGE,
+                (mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,),
+                retries=1,
+            )
+
+    @contextlib.contextmanager
+    def _stop_guard(self) -> Iterator[None]:
+        """Background requests end quietly when the fleet closes under them."""
+        try:
+            yield
+        except (OSError, LookupError):
+            if not self._stop.is_set():
+                raise
 
     def _heartbeat_loop(self) -> None:
         while not self._stop.is_set():

@@ -29,7 +29,7 @@ class PeerScript:
     """What the peer does. command_results: MAV_CMD -> MAV_RESULT (default ACCEPTED).
     drop_first: MAV_CMD -> how many of its first COMMAND_LONGs to ignore. silent: commands never
     answered. param_limits: name -> (min, max); out-of-range sets are refused by echoing the old
-    value. drop_mission_requests: how many MISSION_ITEM_INT answers to ignore (the first ones)."""
+    value. drop_mission_items: how many MISSION_ITEM_INT to ignore (the first ones)."""
 
     command_results: dict[int, int] = field(default_factory=dict)
     drop_first: dict[int, int] = field(default_factory=dict)
@@ -43,6 +43,7 @@ class PeerScript:
     )
     param_limits: dict[str, tuple[float, float]] = field(default_factory=dict)
     drop_mission_items: int = 0
+    announce_origin: bool = True  # False: GPS_GLOBAL_ORIGIN only on request
     telemetry_hz: float = 20.0
     heartbeat_hz: float = 1.0
 
@@ -198,7 +199,7 @@ class ScriptedPeer:
 
     def _run(self) -> None:
         next_hb = next_tel = time.monotonic()
-        origin_sent = False
+        origin_sent = not self.script.announce_origin
         while not self._stop.is_set():
             now = time.monotonic()
             if now >= next_hb:

@@ -38,6 +38,13 @@ def _peers(fleet: Fleet, ids: list[int], **scripts: PeerScript) -> list[Scripted
     return peers
 
 
+def _commands(peer: ScriptedPeer) -> list:
+    """COMMAND_LONGs the peer got, less the GCS's own origin request at discovery."""
+    return [
+        m for _, m in peer.messages("COMMAND_LONG") if m.command != mavlink.MAV_CMD_REQUEST_MESSAGE
+    ]
+
+
 def _stop(peers: list[ScriptedPeer]) -> None:
     for p in peers:
         p.stop()
@@ -68,7 +75,7 @@ def test_arm_acks_per_vehicle_and_goes_to_each_own_address(fleet: Fleet) -> None
         assert all(r.ok and r.status == "ACCEPTED" and r.attempts == 1 for r in results.values())
         # Commands reached the right vehicles only (the pymavlink udpin pitfall would send both
         # to whichever vehicle spoke last).
-        cmds = {p.sysid: [m for _, m in p.messages("COMMAND_LONG")] for p in peers}
+        cmds = {p.sysid: _commands(p) for p in peers}
         assert [m.target_system for m in cmds[1]] == [1]
         assert cmds[2] == []
         assert [m.target_system for m in cmds[3]] == [3]
@@ -101,7 +108,7 @@ def test_retries_then_succeeds_and_timeouts_are_reported(fleet: Fleet) -> None:
         # Vehicles are asked in parallel: the silent one costs its own timeouts only.
         assert wall_s < 1.3
         # Retries carry an increasing confirmation number, as COMMAND_LONG says.
-        confirmations = [m.confirmation for _, m in peers[1].messages("COMMAND_LONG")]
+        confirmations = [m.confirmation for m in _commands(peers[1])]
         assert confirmations == [0, 1, 2]
     finally:
         _stop(peers)
@@ -112,7 +119,7 @@ def test_set_mode_by_name_uses_px4_layout(fleet: Fleet) -> None:
     try:
         r = fleet.set_mode(5, "flock")[5]
         assert r.ok
-        cmd = peers[0].messages("COMMAND_LONG")[-1][1]
+        cmd = _commands(peers[0])[-1]
         assert cmd.command == mavlink.MAV_CMD_DO_SET_MODE
         assert (cmd.param1, cmd.param2, cmd.param3) == (
             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -133,7 +140,7 @@ def test_takeoff_land_return_send_contract_commands(fleet: Fleet) -> None:
         assert fleet.land(1)[1].ok
         assert fleet.return_to_launch(1)[1].ok
         assert fleet.mission_start(1)[1].ok
-        sent = [m for _, m in peers[0].messages("COMMAND_LONG")]
+        sent = _commands(peers[0])
         assert [m.command for m in sent] == [22, 21, 20, 300]
         assert sent[0].param7 == pytest.approx(1.5)
         with pytest.raises(ValueError):
@@ -360,5 +367,21 @@ def test_command_int_carries_integer_positions(fleet: Fleet) -> None:
         assert m.z == pytest.approx(488.5) and m.param1 == 0.0 and math.isnan(m.param2)
         with pytest.raises(ValueError, match="4 float parameters"):
             fleet.command_int(2, 179, 0, (0, 0, 0, 0, 0), 0, 0, 0.0)
+    finally:
+        _stop(peers)
+
+
+def test_fleet_asks_a_new_vehicle_for_its_origin(fleet: Fleet) -> None:
+    peers = _peers(fleet, [8], v8=PeerScript(announce_origin=False))
+    try:
+        got = fleet.wait_until(8, lambda s: s.origin is not None, 3.0)[8]
+        assert got.ok
+        asks = [
+            m
+            for _, m in peers[0].messages("COMMAND_LONG")
+            if m.command == mavlink.MAV_CMD_REQUEST_MESSAGE
+        ]
+        assert [m.param1 for m in asks] == [mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN]
+        assert fleet.state(8).origin == GeodeticOrigin(47.397742, 8.545594, 488.0)
     finally:
         _stop(peers)
