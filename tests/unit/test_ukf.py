@@ -350,6 +350,21 @@ def test_parameter_change_takes_effect_through_revision(hover_truth: Truth) -> N
     assert states[-1].health.mocap_rejected > 50
 
 
+def test_imu_gap_restarts_alignment(hover_truth: Truth) -> None:
+    nf, _, _ = fly(hover_truth, Sensors(), seed=12)
+    assert nf.aligned
+    t = nf.t_us + 200_000  # 0.2 s without IMU samples: more than EKF_MAX_DT
+    still_accel = quat_to_rotmat(hover_truth.q[-1]).T @ -GRAVITY_NED_MPS2
+    nf.predict(t, np.zeros(3), still_accel)
+    assert not nf.aligned and nf.realignments == 1
+    assert not nf.nav_state().health.healthy
+    for k in range(1, 110):  # 1.1 s of still samples, then a mocap fix gives the yaw
+        nf.predict(t + k * IMU_DT_US, np.zeros(3), still_accel)
+        nf.update_mocap(t + k * IMU_DT_US, hover_truth.pos[-1], hover_truth.q[-1])
+    assert nf.aligned
+    assert attitude_error_rad(nf.nav_state().q_ned_frd, hover_truth.q[-1]) < np.radians(0.5)
+
+
 def test_missing_parameter_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="EKF_GYR_NOISE"):
         NavigationFilter({})
