@@ -15,6 +15,7 @@ from sitl.sensors.noise import TriadNoise, TriadNoiseConfig
 from sitl.sensors.rotor_encoder import RotorEncoderConfig, RotorEncoderModel
 from sitl.sensors.sonar import SonarConfig, SonarModel, slant_range_m
 from sitl.sensors.suite import SensorSuite
+from sitl.sensors.vibration import RotorVibration, VibrationConfig
 
 __all__ = [
     "BatteryConfig",
@@ -26,11 +27,13 @@ __all__ = [
     "MagModel",
     "RotorEncoderConfig",
     "RotorEncoderModel",
+    "RotorVibration",
     "SensorConfig",
     "SensorSuite",
     "SonarConfig",
     "SonarModel",
     "TriadNoise",
     "TriadNoiseConfig",
+    "VibrationConfig",
     "slant_range_m",
 ]

@@ -14,6 +14,7 @@ import numpy as np
 
 from sitl.sensors import validate
 from sitl.sensors.noise import TriadNoise, TriadNoiseConfig, triad_samples
+from sitl.sensors.vibration import VibrationConfig
 
 G0_MPS2 = 9.80665
 DEG = math.pi / 180.0
@@ -51,18 +52,22 @@ MEMSENSE_ACCEL = TriadNoiseConfig(
 @dataclass(frozen=True, slots=True)
 class ImuConfig:
     """gyro in rad/s, accel in m/s^2 (see TriadNoiseConfig); latency_s: the reading describes the
-    truth this long ago. The IMU is sampled once per HAL frame, so its sample rate is the frame
-    rate."""
+    truth this long ago (whole HAL frames: the newest truth at least this old); vibration: rotor
+    vibration (off by default). The IMU is sampled once per HAL frame, so its sample rate is the
+    frame rate."""
 
     gyro: TriadNoiseConfig = field(default_factory=lambda: MPU6000_GYRO)
     accel: TriadNoiseConfig = field(default_factory=lambda: MPU6000_ACCEL)
     latency_s: float = 0.0
+    vibration: VibrationConfig = field(default_factory=VibrationConfig)
 
     def __post_init__(self) -> None:
         validate.non_negative("ImuConfig.latency_s", self.latency_s)
         for name in ("gyro", "accel"):
             if not isinstance(getattr(self, name), TriadNoiseConfig):
                 raise ValueError(f"ImuConfig.{name} must be a TriadNoiseConfig")
+        if not isinstance(self.vibration, VibrationConfig):
+            raise ValueError("ImuConfig.vibration must be a VibrationConfig")
 
     @staticmethod
     def preset(name: str) -> ImuConfig:

@@ -16,6 +16,7 @@ from sitl.sensors.imu import ImuModel
 from sitl.sensors.magnetometer import MagModel
 from sitl.sensors.rotor_encoder import RotorEncoderModel
 from sitl.sensors.sonar import SonarModel
+from sitl.sensors.vibration import RotorVibration
 from sitl.truth import TruthState
 
 
@@ -66,12 +67,15 @@ class SensorSuite:
             if rate is not None and rate > frame_hz:
                 raise ValueError(f"SensorConfig.{name} = {rate} exceeds frame_hz = {frame_hz}")
         self.config = config
-        imu_rng, mag_rng, sonar_rng, enc_rng, bat_rng = np.random.default_rng(seed).spawn(5)
+        imu_rng, mag_rng, sonar_rng, enc_rng, bat_rng, vib_rng = np.random.default_rng(seed).spawn(
+            6
+        )
         self.imu = ImuModel(config.imu, imu_rng)
         self.mag = MagModel(config.mag, mag_rng)
         self.sonar = SonarModel(config.sonar, sonar_rng)
         self.rotor_encoder = RotorEncoderModel(config.rotor_encoder, enc_rng)
         self.battery = BatteryModel(config.battery, bat_rng)
+        self.vibration = RotorVibration(config.imu.vibration, vib_rng)
         self._rotor_reading = (0.0, 0.0)
         self._last_frame: int | None = None
         self._last_t_us: int | None = None
@@ -116,7 +120,12 @@ class SensorSuite:
         self.battery.step(truth.power_w, dt_battery_s)
 
         t_imu, _ = self._delayed(cfg.imu.latency_s)
-        gyro, accel = self.imu.sample(t_imu.omega_frd_radps, t_imu.accel_frd_mps2, dt_frame_s)
+        omega, specific_force = t_imu.omega_frd_radps, t_imu.accel_frd_mps2
+        if cfg.imu.vibration.enabled:
+            shake_accel, shake_gyro = self.vibration.step(t_imu.rotor_speed_radps, dt_frame_s)
+            omega = np.asarray(omega, dtype=float) + shake_gyro
+            specific_force = np.asarray(specific_force, dtype=float) + shake_accel
+        gyro, accel = self.imu.sample(omega, specific_force, dt_frame_s)
 
         mag = None
         if _due(frame, cfg.mag.rate_hz, self.frame_hz):

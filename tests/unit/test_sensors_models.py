@@ -13,6 +13,7 @@ from sitl.sensors import (
     BatteryConfig,
     BatteryModel,
     EarthFieldConfig,
+    ImuConfig,
     MagConfig,
     MagModel,
     RotorEncoderConfig,
@@ -21,6 +22,8 @@ from sitl.sensors import (
     SensorSuite,
     SonarConfig,
     SonarModel,
+    TriadNoiseConfig,
+    VibrationConfig,
 )
 from sitl.sensors.geometry import quat_from_euler, quat_to_rotation
 from sitl.truth import TruthState
@@ -370,3 +373,30 @@ def test_config_from_a_scenario_table():
 def test_config_from_a_bad_table_names_the_field(table, message):
     with pytest.raises(ValueError, match=message):
         SensorConfig.from_mapping(table)
+
+
+def test_rotor_vibration_shows_at_the_rotor_frequency_and_stops_with_the_rotors():
+    quiet = TriadNoiseConfig(noise_density=0.0, random_walk=0.0, turn_on_bias_max=0.0,
+                             saturation=1e3)  # fmt: skip
+    vib = VibrationConfig(accel_mps2=1.0, ref_rotor_speed_radps=220.0, direction_frd=(0, 0, 1))
+    cfg = replace(SensorConfig(), imu=ImuConfig(gyro=quiet, accel=quiet, vibration=vib))
+    frame_hz = 200.0
+    # Rotors at different speeds, so their sum's mean square is the sum of theirs whatever the
+    # phases: amplitude (omega / 220)^2 each, mean square half the amplitude squared.
+    for rotors in ((200.0, 240.0), (110.0, 0.0)):
+        expected_rms = math.sqrt(sum((w / 220.0) ** 4 for w in rotors) / 2.0)
+        frames = run_suite(SensorSuite(cfg, seed=1, frame_hz=frame_hz), 10.0, rotors=rotors)
+        shake = np.array([f.accel_frd_mps2 for f in frames]) - [0.0, 0.0, -9.80665]
+        np.testing.assert_allclose(shake[:, :2], 0.0, atol=1e-12)
+        assert np.sqrt(np.mean(shake[:, 2] ** 2)) == pytest.approx(expected_rms, rel=0.05)
+        spectrum = np.abs(np.fft.rfft(shake[:, 2]))
+        peak_hz = np.fft.rfftfreq(len(shake), 1.0 / frame_hz)[np.argmax(spectrum)]
+        assert peak_hz == pytest.approx(max(rotors) / (2 * math.pi), abs=0.1)
+    still = run_suite(SensorSuite(cfg, seed=1, frame_hz=frame_hz), 1.0, rotors=(0.0, 0.0))
+    assert all(np.array_equal(f.accel_frd_mps2, [0.0, 0.0, -9.80665]) for f in still)
+
+
+def test_vibration_off_by_default_leaves_the_noise_unchanged():
+    assert not SensorConfig().imu.vibration.enabled
+    with pytest.raises(ValueError, match="direction_frd"):
+        VibrationConfig(direction_frd=(0.0, 0.0, 0.0))
