@@ -180,9 +180,10 @@ class TrackingRelay:
         t_us = validate.integer("t_us", t_us)
         if self._last_t_us is not None and t_us < self._last_t_us:
             raise ValueError(f"t_us {t_us} is before the last tick {self._last_t_us}")
+        samples = self.source.poll(t_us)  # a source that refuses t_us leaves the relay as it was
         self._last_t_us = t_us
         cfg = self.config
-        for sample in sorted(self.source.poll(t_us), key=lambda s: s.capture_t_us):
+        for sample in sorted(samples, key=lambda s: s.capture_t_us):
             track = self.tracks.get(sample.sysid)
             if track is None:
                 self.tracks[sample.sysid] = Track(sample, cfg.velocity_tau_s, cfg.velocity_reset_s)
