@@ -9,7 +9,8 @@ the jump is taken that many times, -1 = forever).
 
 Positions: an item without a position means "here" (the current setpoint). Reached items are
 reported when the vehicle is within the acceptance radius (waypoints, loiters, takeoff), when a
-delay has elapsed, and at touchdown (land, return).
+delay has elapsed, at touchdown (land, return), and for DO items when carried out (a DO_JUMP
+when it is passed with its repeats used up).
 """
 
 from __future__ import annotations
@@ -161,9 +162,12 @@ class MissionRunner:
                 return
             item = self.items[seq]
             p1, p2, _, p4 = item.params
+            # DO items are "reached" when carried out, as PX4 reports them: MAVSDK counts a
+            # mission finished only once the last item, often a DO_CHANGE_SPEED, is reached.
             if item.command == DO_CHANGE_SPEED:
                 if p2 > 0:
                     self.cruise_mps = p2
+                self._reached.append(item.seq)
                 seq += 1
                 continue
             if item.command == DO_JUMP:
@@ -172,6 +176,7 @@ class MissionRunner:
                     self._jumps_done[seq] = done + 1
                     seq = int(p1)
                 else:
+                    self._reached.append(item.seq)  # passed: its repeats are used up
                     seq += 1
                 continue
             break

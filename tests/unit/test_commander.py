@@ -222,8 +222,9 @@ def test_mission_with_do_jump_loiter_time_delay_and_speed() -> None:
     assert sim.cmd.mission_start(sim.t_us).accepted
     sim.run(120.0, until=lambda: not sim.cmd.armed)
     seqs = [s for s, _ in sim.reached]
-    # Jump taken twice: items 2 and 3 flown three times; then the delay; then MIS_END_ACTION land.
-    assert seqs == [0, 2, 3, 2, 3, 2, 3, 5]
+    # Jump taken twice: items 2 and 3 flown three times, the jump reached once passed; then the
+    # delay; then MIS_END_ACTION land. DO items count as reached when carried out (as PX4).
+    assert seqs == [0, 1, 2, 3, 2, 3, 2, 3, 4, 5]
     times = {}
     for seq, t in sim.reached:
         times.setdefault(seq, []).append(t * 1e-6)
