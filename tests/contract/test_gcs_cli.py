@@ -165,3 +165,63 @@ def test_shell_commands_targets_help_and_completion(port_and_peers) -> None:
         assert shell.onecmd("quit") is True
     finally:
         fleet.close()
+
+
+def test_manual_keyboard_streams_sticks_from_a_terminal(port_and_peers, tmp_path: Path) -> None:
+    import os
+    import pty
+    import select
+    import subprocess
+    import sys
+    import time
+
+    port, peers = port_and_peers
+    master, slave = pty.openpty()
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ultraswarm",
+            "gcs",
+            "-c",
+            f"udpin:127.0.0.1:{port}",
+            "--vehicles",
+            "3",
+            "--no-log",
+            "-t",
+            "2",
+            "manual",
+        ],
+        stdin=slave,
+        stdout=slave,
+        stderr=slave,
+        cwd=repo,
+        close_fds=True,
+    )
+    os.close(slave)
+    try:
+        out = b""
+        deadline = time.monotonic() + 20.0
+        while b"quit" not in out and time.monotonic() < deadline:
+            # The key help is printed once streaming starts.
+            if select.select([master], [], [], 0.2)[0]:
+                out += os.read(master, 4096)
+        assert b"quit" in out, out
+        os.write(master, b"ww")  # pitch forward twice: x = 0.2
+        time.sleep(0.3)
+        os.write(master, b"r")  # throttle up: z = 0.6
+        time.sleep(0.5)
+        os.write(master, b"x")
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        os.close(master)
+    got = [m for _, m in peers[1].messages("MANUAL_CONTROL")]
+    assert got and all(m.target == 2 for m in got)
+    assert (got[0].x, got[0].z) == (0, 500)
+    assert (got[-1].x, got[-1].y, got[-1].z, got[-1].r) == (200, 0, 600, 0)
+    stamps = [t for t, m in peers[1].messages("MANUAL_CONTROL")]
+    assert len(stamps) / (stamps[-1] - stamps[0]) >= 10.0
+    assert peers[0].messages("MANUAL_CONTROL") == []
