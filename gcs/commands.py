@@ -113,7 +113,9 @@ class GcsSession:
         while True:
             states = {s: st for s, st in self.fleet.states().items() if s in ids}
             if args.watch and n:
-                self.say("")
+                tty = getattr(self.out, "isatty", lambda: False)()
+                # On a terminal the table redraws in place; in a log, tables follow each other.
+                self.say("\x1b[H\x1b[2J" if tty else "")
             self.say(format_table(states, time.monotonic()))
             n += 1
             if not args.watch or (args.count is not None and n >= args.count):
