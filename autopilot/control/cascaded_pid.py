@@ -154,9 +154,13 @@ class CascadedPid:
         self._rate[2].gains = PidGains(p["MC_YAWRATE_P"], p["MC_YAWRATE_I"], 0.0, p["MC_YR_I_MAX"])
 
     def reset(self) -> None:
+        """Forget integrators, filters and the held heading. The rotors are taken to stand
+        still (the runtime resets on arming), so the mixer's rotor-lag matching starts from
+        zero; a freshly constructed controller instead assumes the rotors settled on its first
+        command (e.g. a test that starts in hover)."""
         for axis in (*self._vel_xy, self._vel_z, *self._rate):
             axis.reset()
-        self._mixer.reset()
+        self._mixer.reset(rotors_stopped=True)
         self._yaw_hold = None
 
     # -- the loops ------------------------------------------------------------------------------

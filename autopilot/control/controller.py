@@ -16,7 +16,7 @@ from autopilot.setpoint import Setpoint
 @runtime_checkable
 class Controller(Protocol):
     def reset(self) -> None:
-        """Forget all internal state (integrators, filters)."""
+        """Forget all internal state (integrators, filters); called on arming, rotors still."""
 
     def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
         """The actuator frame for nav.t_us after dt_s seconds (> 0) since the previous call.

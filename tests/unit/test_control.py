@@ -176,6 +176,19 @@ def test_idle_stops_motors_and_resets_integrators(registry: ParamRegistry) -> No
     assert a == b
 
 
+def test_reset_means_rotors_at_rest(registry: ParamRegistry) -> None:
+    # On arming the runtime resets the controller: the faster (lower) rotor's first command is
+    # then lag-matched from rest, while a fresh controller assumes settled rotors.
+    nav = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.0)).nav_state()
+    sp = Setpoint(pos_ned_m=np.array([0.0, 0.0, -1.0]), yaw_rad=0.0)
+    fresh = CascadedPid(registry).update(sp, nav, DT_S)
+    armed = CascadedPid(registry)
+    armed.reset()
+    first = armed.update(sp, nav, DT_S)
+    assert first.motor_upper == pytest.approx(fresh.motor_upper)
+    assert first.motor_lower < 0.7 * fresh.motor_lower
+
+
 def test_parameter_change_applies_through_revision(registry: ParamRegistry) -> None:
     plant = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.5))
     ctl = CascadedPid(registry)
