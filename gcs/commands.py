@@ -17,8 +17,14 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from gcs.conditions import parse_condition
-from gcs.files import FileFormatError, ParamFile, load_mission, load_params, save_mission
-from gcs.files.mission_item import Mission
+from gcs.files import (
+    FileFormatError,
+    ParamFile,
+    load_mission,
+    load_params,
+    mission_from_items,
+    save_mission,
+)
 from gcs.files.params_file import diff_params, save_params
 from gcs.fleet import Fleet
 from gcs.manual_keys import HELP as MANUAL_HELP
@@ -260,7 +266,7 @@ class GcsSession:
             for sysid, r in results.items():
                 if r.ok:
                     path = per_vehicle_path(args.file, sysid, many)
-                    save_mission(Mission(items=r.value), path)
+                    save_mission(mission_from_items(r.value), path)
                     results[sysid] = VehicleResult(
                         r.sysid,
                         r.ok,

@@ -4,7 +4,13 @@ MAVProxy and QGC parameter files. Every reader either returns the whole file's c
 """
 
 from gcs.files.errors import FileFormatError
-from gcs.files.mission_item import Mission, MissionItem, load_mission, save_mission
+from gcs.files.mission_item import (
+    Mission,
+    MissionItem,
+    load_mission,
+    mission_from_items,
+    save_mission,
+)
 from gcs.files.params_file import ParamFile, load_params, save_params
 
 __all__ = [
@@ -14,6 +20,7 @@ __all__ = [
     "ParamFile",
     "load_mission",
     "load_params",
+    "mission_from_items",
     "save_mission",
     "save_params",
 ]

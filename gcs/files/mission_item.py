@@ -131,6 +131,24 @@ class Mission:
     hover_speed_mps: float | None = None
 
 
+_ABSOLUTE_GLOBAL = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT})
+
+
+def mission_from_items(items: list[MissionItem]) -> Mission:
+    """A downloaded item list as a Mission. A NAV_WAYPOINT in an absolute global frame at seq 0
+    is the home that ArduPilot-style tools put there (the vehicle keeps it as sent): it becomes
+    the mission's home, so a .plan gets it as plannedHomePosition and a .waypoints file as line 2.
+    """
+    first = items[0] if items else None
+    if (
+        first is not None
+        and first.command == mavlink.MAV_CMD_NAV_WAYPOINT
+        and (first.frame in _ABSOLUTE_GLOBAL)
+    ):
+        return Mission(items=list(items), home=first.params[4:7], home_in_items=True)
+    return Mission(items=list(items))
+
+
 def load_mission(path: str | Path) -> Mission:
     """Read a .plan (JSON) or .waypoints / .txt (QGC WPL 110) file."""
     from gcs.files import plan, waypoints

@@ -15,6 +15,7 @@ from gcs.files import (
     ParamFile,
     load_mission,
     load_params,
+    mission_from_items,
     save_mission,
     save_params,
 )
@@ -206,3 +207,14 @@ def test_params_diff_reports_changed_and_missing() -> None:
 def test_format_params_rejects_unknown_format() -> None:
     with pytest.raises(ValueError, match="format"):
         format_params(ParamFile({"A": 1.0}, fmt="ini"))
+
+
+def test_downloaded_home_item_becomes_the_home(tmp_path: Path) -> None:
+    wpl = load_mission(DATA / "square.waypoints")
+    down = mission_from_items(wpl.items)  # what the vehicle gives back after a WPL upload
+    assert down.home_in_items and down.home == pytest.approx((47.397742, 8.545594, 488.0))
+    save_mission(down, tmp_path / "d.plan")
+    plan = load_mission(tmp_path / "d.plan")
+    assert plan.home == pytest.approx(down.home) and len(plan.items) == len(wpl.items) - 1
+    px4_style = mission_from_items(load_mission(DATA / "square.plan").items)
+    assert not px4_style.home_in_items and px4_style.home is None
