@@ -100,6 +100,7 @@ class Runtime:
         self._peers: dict[Hashable, None] = {}  # ordered set of peers that sent us something
         self._last: ActuatorFrame | None = None
         self._stop = 0
+        self._hal_rejected = 0
         self.frames = 0
 
     # ------------------------------------------------------------------ MAVLink side
@@ -152,6 +153,16 @@ class Runtime:
         self._last = act
         self.frames += 1
 
+    def _report_hal_rejects(self) -> None:
+        rejected = getattr(self.hal, "rejected", 0)
+        if rejected != self._hal_rejected:
+            self._hal_rejected = rejected
+            log.warning(
+                "HAL input rejected (%d so far): %s",
+                rejected,
+                getattr(self.hal, "last_error", "") or "bad packet",
+            )
+
     def request_stop(self, signum: int = signal.SIGTERM) -> None:
         self._stop = signum
 
@@ -179,6 +190,7 @@ class Runtime:
                     continue
                 if hal_fd in ready:
                     frames = self.hal.read_frames()
+                    self._report_hal_rejects()
                     if frames:
                         self._drain_mavlink()
                         for frame in frames:

@@ -32,6 +32,10 @@ class SerialHal:
     def rejected(self) -> int:
         return self._reader.rejected
 
+    @property
+    def last_error(self) -> str:
+        return self._reader.last_error
+
     def fileno(self) -> int:
         return self._port.fileno()
 

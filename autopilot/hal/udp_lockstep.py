@@ -62,6 +62,10 @@ class UdpLockstepHal:
     def rejected(self) -> int:
         return self._reader.rejected
 
+    @property
+    def last_error(self) -> str:
+        return self._reader.last_error
+
     def fileno(self) -> int:
         return self._sock.fileno()
 

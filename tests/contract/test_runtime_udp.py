@@ -253,3 +253,32 @@ def test_bad_arguments_are_clear_errors(tmp_path) -> None:
     assert main(["--sysid", "3", "--hal", "tcp:1.2.3.4"]) == 2
     args = build_parser().parse_args(["--sysid", "3", "--gcs", "10.0.0.2:14550"])
     assert args.gcs == [("10.0.0.2", 14550)] and math.isclose(args.origin.lat_deg, 47.3769)
+
+
+def test_reboot_restarts_the_process_and_it_answers_again(tmp_path) -> None:
+    hal_port, mav_port = free_port(), free_port()
+    gcs = GcsSocket()
+    proc = start_autopilot(tmp_path, hal_port, mav_port, gcs.port)
+    sim = FakeSimulator(hal_port, mav_port)
+    try:
+        sim.step(timeout_s=30.0)
+        sim.run_s(0.5)
+        gcs.send(
+            gcs.mav.command_long_encode(
+                SYSID, 1, mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, 0, 0, 0, 0, 0, 0
+            ),
+            ("127.0.0.1", mav_port),
+        )
+        assert gcs.wait_for("COMMAND_ACK").result == mavlink.MAV_RESULT_ACCEPTED
+        # The same process (pid) comes back with a fresh vehicle: its clock restarts, so the
+        # simulator starts its time again too, as after a real MCU reset.
+        sim.t_us, sim.frame = 0, 0
+        sim.step(timeout_s=30.0)
+        sim.run_s(1.2)
+        hb = gcs.wait_for("HEARTBEAT", timeout_s=10.0)
+        assert hb.get_srcSystem() == SYSID and proc.poll() is None
+    finally:
+        code, err = stop(proc)
+        sim.close()
+    assert code == 0, err
+    assert "reboot requested" in err
