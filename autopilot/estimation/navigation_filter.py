@@ -6,7 +6,9 @@ rotation vector δθ of the attitude about a reference quaternion q_ref carried 
 into q_ref and zeroed. Chosen over Euler angles because it has no singularity at ±90° pitch, no
 ±180° yaw wrap inside the state (so filterpy's plain weighted mean and subtractive residual are
 exact for the state), the error stays small where the unscented transform is accurate, and the
-covariance keeps one meaning (body-axis attitude error) at every attitude.
+covariance keeps one meaning (body-axis attitude error) at every attitude. The covariance is kept
+as it is through each reset: the reset's Jacobian differs from identity by half the folded angle,
+which is a small fraction of a degree at 100 Hz.
 
 Process model: the IMU is the control input (autopilot.estimation.process_model). Measurements,
 each with its own function, noise, sigma gate and timestamp: mocap position + yaw (latency-
