@@ -57,6 +57,17 @@ class GcsShell(cmd.Cmd):
         n = len(self.session.fleet.vehicles())
         return f"gcs [{self.session.target}] ({n} heard)> "
 
+    def cmdloop(self, intro: str | None = None) -> None:
+        """As cmd.Cmd's, but Ctrl-C at the prompt cancels the line instead of leaving (a running
+        command is interrupted in `default`)."""
+        while True:
+            try:
+                super().cmdloop(intro)
+                return
+            except KeyboardInterrupt:
+                self.session.say("^C")
+                intro = ""
+
     # ---- history -------------------------------------------------------------------------------
     def _load_history(self) -> None:
         try:
