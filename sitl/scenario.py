@@ -92,14 +92,36 @@ class Scenario:
         return round(self.physics_hz / self.frame_hz)
 
     def with_vehicles(self, count: int, spacing_m: float = 1.5) -> Scenario:
-        """The same world with `count` helicopters on a line along east, `spacing_m` apart."""
+        """The same world with `count` helicopters on a square grid about the arena centre,
+        `spacing_m` apart (closer when that many do not fit inside the arena)."""
         if not 1 <= count <= MAX_SYSID:
             raise ScenarioError(f"vehicles: {count} is not in 1..{MAX_SYSID}")
-        first = -(count - 1) * spacing_m / 2
-        specs = tuple(
-            VehicleSpec(i + 1, start_ned_m=(0.0, first + i * spacing_m, 0.0)) for i in range(count)
-        )
+        starts = grid_starts(count, spacing_m)
+        specs = tuple(VehicleSpec(i + 1, start_ned_m=p) for i, p in enumerate(starts))
         return _checked(replace(self, vehicles=specs), "<with_vehicles>")
+
+
+START_MARGIN_M = 0.5  # starts stay this far inside the arena wall
+MIN_SPACING_M = 0.6  # rotor discs (0.342 m) clear of each other with a margin
+
+
+def grid_starts(count: int, spacing_m: float) -> list[tuple[float, float, float]]:
+    """`count` floor positions on a square grid, nearest the centre first, inside the arena."""
+    limit = ARENA_RADIUS_M - START_MARGIN_M
+    spacing = spacing_m
+    while spacing >= MIN_SPACING_M:
+        k = int(limit // spacing) + 1
+        cells = [
+            (i * spacing, j * spacing)
+            for i in range(-k, k + 1)
+            for j in range(-k, k + 1)
+            if math.hypot(i * spacing, j * spacing) <= limit
+        ]
+        if len(cells) >= count:
+            cells.sort(key=lambda c: (round(math.hypot(*c), 6), c[0], c[1]))
+            return [(n, e, 0.0) for n, e in cells[:count]]
+        spacing *= 0.9
+    raise ScenarioError(f"vehicles: {count} do not fit in the arena {MIN_SPACING_M} m apart")
 
 
 def _float3(value: Any, where: str) -> tuple[float, float, float]:

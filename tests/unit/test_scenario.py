@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,13 @@ def test_defaults_and_vehicle_count() -> None:
     assert (s.physics_hz, s.frame_hz, s.physics_per_frame, s.seed) == (400.0, 100.0, 4, 5)
     three = s.with_vehicles(3)
     assert [v.sysid for v in three.vehicles] == [1, 2, 3]
-    assert three.vehicles[0].start_ned_m[1] == pytest.approx(-1.5)
+    assert [v.start_ned_m for v in three.vehicles] == [(0, 0, 0), (-1.5, 0, 0), (0, -1.5, 0)]
+    fifty = s.with_vehicles(50)
+    starts = [v.start_ned_m for v in fifty.vehicles]
+    assert len(set(starts)) == 50
+    assert all(math.hypot(n, e) <= 5.5 for n, e, _ in starts)
+    gaps = [math.dist(a, b) for i, a in enumerate(starts) for b in starts[i + 1 :]]
+    assert min(gaps) >= 1.0
 
 
 @pytest.mark.parametrize(
