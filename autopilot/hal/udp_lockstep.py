@@ -43,7 +43,9 @@ class HalFrameReader:
         return frames
 
     def encode(self, act: ActuatorFrame) -> bytes:
-        return encode_actuator_frame(self.mav, act)
+        data = encode_actuator_frame(self.mav, act)
+        self.mav.seq = (self.mav.seq + 1) % 256  # pack() leaves the sequence to send()
+        return data
 
 
 class UdpLockstepHal:

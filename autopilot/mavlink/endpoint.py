@@ -29,7 +29,7 @@ from autopilot.commander_api import (
 from autopilot.mavlink import commands, offboard, telemetry, units
 from autopilot.mavlink.flock_input import FlockOffset, flock_offset_from_params
 from autopilot.mavlink.geo import GeodeticOrigin
-from autopilot.mavlink.links import Link, SigningError
+from autopilot.mavlink.links import Link, SigningError, pack_next
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose_from_message
 from autopilot.mavlink.neighbors import NeighborTable
@@ -143,6 +143,7 @@ class MavlinkEndpoint:
         self.flock_offset: FlockOffset | None = None
         self.reboot_requested = 0  # 1 reboot, 2 shutdown (PREFLIGHT_REBOOT_SHUTDOWN param1)
         self.rejected_poses = 0
+        self._statustext_id = 0  # id of the last chunked STATUSTEXT (1..65535)
         self.params_proto = ParamProtocol(
             params, self._param_changed, self._refuse, can_set=lambda _n: ""
         )
@@ -175,9 +176,13 @@ class MavlinkEndpoint:
         """Queue msg for one peer, or (None) for every link: unsigned links get one shared copy,
         each signed link its own signed copy."""
         if peer is not None:
-            self._out.append((peer, self.link(peer).pack(msg, self._t_us)))
+            link = self.link(peer)
+            # Unsigned replies share the broadcast codec's sequence numbers, so a GCS sees one
+            # gap-free sequence (MAVProxy and QGC count gaps as link loss).
+            data = link.pack(msg, self._t_us) if link.signed else pack_next(self._broadcast, msg)
+            self._out.append((peer, data))
             return
-        self._out.append((None, msg.pack(self._broadcast)))
+        self._out.append((None, pack_next(self._broadcast, msg)))
         for p, link in self._links.items():
             if link.signed:
                 self._out.append((p, link.pack(msg, self._t_us)))
@@ -194,7 +199,10 @@ class MavlinkEndpoint:
         """STATUSTEXT, split into 50-character chunks (with an id) when longer."""
         data = text.encode("ascii", errors="replace")
         chunks = [data[i : i + STATUSTEXT_LEN] for i in range(0, max(len(data), 1), STATUSTEXT_LEN)]
-        msg_id = 0 if len(chunks) == 1 else (self._t_us // 1000) % 65535 + 1
+        msg_id = 0
+        if len(chunks) > 1:
+            self._statustext_id = self._statustext_id % 65535 + 1
+            msg_id = self._statustext_id
         for n, chunk in enumerate(chunks):
             self.send(self._broadcast.statustext_encode(severity, chunk, msg_id, n), peer)
 

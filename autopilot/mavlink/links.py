@@ -21,6 +21,14 @@ SIGNING_KEY_LEN = 32
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 
 
+def pack_next(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
+    """msg as bytes with mav's identity and next sequence number. (pymavlink's pack() leaves the
+    sequence alone; only its send() advances it, and we never send through a file.)"""
+    data = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return data
+
+
 class SigningError(ValueError):
     """A SETUP_SIGNING refused; the link's signing is unchanged."""
 
@@ -86,4 +94,4 @@ class Link:
             self.mav.signing.timestamp = max(
                 self.mav.signing.timestamp, base_ts + (t_us - base_us) // 10
             )
-        return msg.pack(self.mav)
+        return pack_next(self.mav, msg)

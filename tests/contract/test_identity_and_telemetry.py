@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import Counter
 
@@ -308,3 +309,13 @@ def test_runs_are_deterministic_on_the_vehicle_clock() -> None:
 
     a, b = run(), run()
     assert len(a) > 100 and a == b
+
+
+def test_one_gap_free_sequence_for_replies_and_telemetry(world, gcs) -> None:
+    """MAVProxy and QGC count sequence gaps as lost packets."""
+    for _ in range(20):
+        gcs.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+        world.run_s(0.05)
+    seqs = [m.get_seq() for m in gcs.take()]
+    assert len(seqs) > 100
+    assert all((b - a) % 256 == 1 for a, b in itertools.pairwise(seqs))
