@@ -382,6 +382,18 @@ class Fleet:
             if not self._stop.is_set():
                 raise
 
+    def _send_quietly(self, sysid: int | None, msg: Any) -> bool:
+        """send() for the background loops: a dead link is noted in link_errors, once per
+        kind of error, and the loop goes on serving the other vehicles."""
+        try:
+            self.send(sysid, msg)
+            return True
+        except OSError as exc:
+            text = f"send to {sysid if sysid is not None else 'all'}: {exc}"
+            if text not in self.link_errors:
+                self.link_errors.append(text)
+            return False
+
     def _heartbeat_loop(self) -> None:
         while not self._stop.is_set():
             if self.heartbeat_enabled:
@@ -392,7 +404,7 @@ class Fleet:
                     0,
                     mavlink.MAV_STATE_ACTIVE,
                 )
-                self.send(None, hb)
+                self._send_quietly(None, hb)
             self._stop.wait(self.heartbeat_period_s)
 
     # ---- per-vehicle fan-out -------------------------------------------------------------------
@@ -406,11 +418,19 @@ class Fleet:
         for i in unknown:
             results[i] = VehicleResult(i, False, "NO_LINK", 0, 0.0, "vehicle not heard")
         known = [i for i in ids if i in self._link_of]
+
+        def guarded(sysid: int) -> VehicleResult:
+            start = self.clock()
+            try:
+                return fn(sysid)
+            except OSError as exc:  # the link died under the request (TCP reset, serial gone)
+                return VehicleResult(sysid, False, "LINK_ERROR", 1, self.clock() - start, f"{exc}")
+
         if len(known) == 1:
-            results[known[0]] = fn(known[0])
+            results[known[0]] = guarded(known[0])
         elif known:
             with ThreadPoolExecutor(max_workers=min(len(known), _MAX_PARALLEL)) as pool:
-                for sysid, res in zip(known, pool.map(fn, known), strict=True):
+                for sysid, res in zip(known, pool.map(guarded, known), strict=True):
                     results[sysid] = res
         return dict(sorted(results.items()))
 
@@ -763,8 +783,8 @@ class Fleet:
             next_s += self.stream_period_s
             with self._stream_lock:
                 for key, build in self._streams.items():
-                    self.send(key[0], build())
-                    self.stream_sent[key] = self.stream_sent.get(key, 0) + 1
+                    if self._send_quietly(key[0], build()):
+                        self.stream_sent[key] = self.stream_sent.get(key, 0) + 1
             delay = next_s - self.clock()
             if delay < -self.stream_period_s:
                 next_s = self.clock()  # fell far behind (suspended?): do not burst to catch up

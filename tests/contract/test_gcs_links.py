@@ -74,7 +74,7 @@ def test_tcp_link_to_a_vehicle_server() -> None:
         hb = mav.heartbeat_encode(mavlink.MAV_TYPE_COAXIAL, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 3)
         conn.sendall(pack_message(mav, hb))
         conn.settimeout(5.0)
-        while not acks:
+        while mavlink.MAV_CMD_COMPONENT_ARM_DISARM not in acks:
             data = conn.recv(4096)
             if not data:
                 break
@@ -94,10 +94,34 @@ def test_tcp_link_to_a_vehicle_server() -> None:
         assert fleet.disarm(6)[6].ok
     t.join(timeout=5.0)
     server.close()
-    assert acks == [mavlink.MAV_CMD_COMPONENT_ARM_DISARM]
+    # The GCS asked for the origin at discovery, then disarmed; then the vehicle hung up.
+    assert acks[-1] == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    assert set(acks) <= {mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_REQUEST_MESSAGE}
 
 
 def test_tcp_connection_refused_is_a_clear_error() -> None:
     port = socket.create_server(("127.0.0.1", 0)).getsockname()[1]  # closed at once
     with pytest.raises(LinkError, match="cannot connect"):
         Fleet([f"tcp:127.0.0.1:{port}"])
+
+
+def test_a_dead_tcp_link_gives_link_errors_not_exceptions() -> None:
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+
+    def vehicle_that_hangs_up() -> None:
+        conn, _ = server.accept()
+        mav = dialect.codec(6, 1)
+        hb = mav.heartbeat_encode(mavlink.MAV_TYPE_COAXIAL, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 3)
+        conn.sendall(pack_message(mav, hb))
+        conn.close()
+
+    t = threading.Thread(target=vehicle_that_hangs_up, daemon=True)
+    t.start()
+    with Fleet([f"tcp:127.0.0.1:{port}"], timeout_s=0.2, retries=1, ask_origin=False) as fleet:
+        assert fleet.wait_for_vehicles(1, 5.0) == [6]
+        t.join(timeout=5.0)
+        results = [fleet.arm(6)[6] for _ in range(3)]  # the first write may still be accepted
+        assert results[-1].status in ("LINK_ERROR", "TIMEOUT") and not results[-1].ok
+        assert any(r.status == "LINK_ERROR" for r in results)
+    server.close()
