@@ -312,7 +312,8 @@ class Commander:
                 self._touchdown_t_us = t_us
         elif mode is FlightMode.MISSION:
             assert self._mission is not None
-            seq = max(self._mission.current_seq, 0)
+            seq = self._mission.current_seq
+            seq = seq if 0 <= seq < self._mission.count else 0  # finished: from the start
             self._mission.start(
                 seq, nav, self._setpoint_pos(), self._home_ned_m, cfg, self._land.landed
             )
@@ -558,6 +559,7 @@ class Commander:
             armed=self._armed,
             landed=landed,
             home_ned_m=self._home_ned_m.copy(),
+            # len(items) once finished: MAVLink's "current == count" (mission complete).
             mission_current=-1 if self._mission is None else self._mission.current_seq,
             mission_count=len(self._mission_items),
             failsafe=top,
@@ -673,9 +675,9 @@ class Commander:
             if mode in AUTO_MODES | {FlightMode.POSCTL} and not self._position_ok():
                 return _denied(f"{mode.name} refused: no position estimate")
         if mode is FlightMode.MISSION:
-            return self.mission_start(
-                t_us, max(self._mission.current_seq, 0) if self._mission else 0
-            )
+            # Resume at the current item; a finished mission starts again from the first.
+            seq = self._mission.current_seq if self._mission else 0
+            return self.mission_start(t_us, seq if 0 <= seq < len(self._mission_items) else 0)
         if mode is FlightMode.OFFBOARD and not self._offboard.fresh_for_entry(
             t_us, self._p["COM_OF_RATE_MIN"]
         ):
@@ -865,6 +867,8 @@ class Commander:
             return _denied("Continue refused: nothing paused")
         if not self._position_ok():
             return _denied("Continue refused: no position estimate")
+        if self._paused_mode is FlightMode.MISSION and self._mission and self._mission.finished:
+            return _denied("Continue refused: mission finished")
         mode, self._paused_mode = self._paused_mode, None
         blocked = self._failsafe_blocks(mode)
         if blocked:

@@ -90,6 +90,7 @@ class MissionRunner:
         if why is not None:
             raise ValueError(f"invalid mission: {why}")
         self.items: tuple[MissionItem, ...] = tuple(items)
+        # The active item; len(items) once the mission is finished (MAVLink's convention).
         self.current_seq = -1 if not items else 0
         self.finished = not items
         self.cruise_mps: float | None = None  # DO_CHANGE_SPEED override
@@ -156,8 +157,10 @@ class MissionRunner:
         cfg = self._cfg
         for _ in range(4 * len(self.items) + 4):
             if seq >= len(self.items):
+                # Past the end: current == count is MAVLink's "mission finished" (MISSION_CURRENT,
+                # MAVSDK's progress current == total).
                 self.finished = True
-                self.current_seq = len(self.items) - 1
+                self.current_seq = len(self.items)
                 self._maneuver = Hold(self._sp_ned_m)
                 return
             item = self.items[seq]
@@ -225,6 +228,7 @@ class MissionRunner:
         ):
             self._reached.append(item.seq)
             self.finished = True
+            self.current_seq = len(self.items)
 
     @property
     def landing(self) -> bool:

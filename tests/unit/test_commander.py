@@ -88,6 +88,7 @@ def test_full_flight_arm_takeoff_hold_mission_land_auto_disarm() -> None:
     sim.run(60.0, until=lambda: not sim.cmd.armed)
     assert not sim.cmd.armed, sim.event_texts()
     assert [seq for seq, _ in sim.reached] == [0, 1, 2, 3]
+    assert sim.cmd.status().mission_current == 4  # == count: MAVLink's "mission finished"
     for x, y, alt in points:
         assert min_distance_m(sim, np.array([x, y, -alt]), t_start) <= 0.305
     # Touched down at the last waypoint's xy, and disarmed COM_DISARM_LAND (2 s) after touchdown.
