@@ -451,23 +451,35 @@ def available_modes(mav: mavlink.MAVLink, index: int = 0) -> list[mavlink.MAVLin
 
 Builder = Callable[[mavlink.MAVLink, TelemetryView], "mavlink.MAVLink_message | None"]
 
+
+def _when_aligned(build: Builder) -> Builder:
+    """Before the estimator's alignment there is no attitude or position to report: an identity
+    attitude at the arena origin would be a lie that ground stations draw on their maps."""
+
+    def gated(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message | None:
+        return build(mav, view) if view.estimator_aligned else None
+
+    gated.__doc__ = build.__doc__
+    return gated
+
+
 BUILDERS: dict[int, Builder] = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE: attitude,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion,
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
-    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: _when_aligned(attitude),
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _when_aligned(attitude_quaternion),
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _when_aligned(local_position_ned),
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _when_aligned(global_position_int),
     mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
-    mavlink.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: _when_aligned(vfr_hud),
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR: distance_sensor,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
     mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: estimator_status,
-    mavlink.MAVLINK_MSG_ID_ODOMETRY: odometry,
+    mavlink.MAVLINK_MSG_ID_ODOMETRY: _when_aligned(odometry),
 }
 if hasattr(mavlink, "MAVLINK_MSG_ID_CURRENT_MODE"):
     BUILDERS[mavlink.MAVLINK_MSG_ID_CURRENT_MODE] = current_mode

@@ -319,3 +319,16 @@ def test_one_gap_free_sequence_for_replies_and_telemetry(world, gcs) -> None:
     seqs = [m.get_seq() for m in gcs.take()]
     assert len(seqs) > 100
     assert all((b - a) % 256 == 1 for a, b in itertools.pairwise(seqs))
+
+
+def test_no_position_or_attitude_before_alignment() -> None:
+    v = make_vehicle()
+    w = RestingWorld(v)
+    g = Gcs(v)
+    w.run_s(0.5)  # shorter than the estimator's ground alignment
+    assert not v.estimator.aligned
+    kinds = {m.get_type() for m in g.take()}
+    assert {"HEARTBEAT", "SYS_STATUS", "EXTENDED_SYS_STATE"} <= kinds
+    assert not kinds & {"LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE", "ODOMETRY"}
+    g.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+    assert g.ack(mavlink.MAV_CMD_REQUEST_MESSAGE).result == mavlink.MAV_RESULT_DENIED
