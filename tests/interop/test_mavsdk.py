@@ -103,7 +103,10 @@ async def _land_and_disarm(s: MavsdkSession, obs: VehicleObserver) -> None:
 
 def test_mavsdk_discovers_vehicle_and_reads_identity(tmp_path: Path) -> None:
     async def run() -> None:
-        with running_sitl(tmp_path, vehicles=1, speed="1") as sitl:
+        with (
+            running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
+            VehicleObserver(sitl.gcs_port) as obs,
+        ):
             async with mavsdk_session(sitl.mavsdk_port) as s:
                 assert await s.system.get_system_id() == 1
                 assert await s.system.has_autopilot()
@@ -123,8 +126,88 @@ def test_mavsdk_discovers_vehicle_and_reads_identity(tmp_path: Path) -> None:
                     "home position",
                 )
                 assert abs(home.relative_altitude_m) < 0.1, home
+                # MAVSDK's lat/lon (GLOBAL_POSITION_INT) is the vehicle's arena NED seen through
+                # GPS_GLOBAL_ORIGIN: convert back here, independently of the vehicle's code.
+                pos = await first_where(
+                    s.telemetry.subscribe_position(),
+                    lambda p: math.isfinite(p.latitude_deg) and p.latitude_deg != 0.0,
+                    5.0,
+                    "position",
+                )
+                obs.wait_for("GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN"), 5.0)
+                origin = obs.latest("GPS_GLOBAL_ORIGIN")
+                n, e = offset_m(
+                    origin.latitude / 1e7,
+                    origin.longitude / 1e7,
+                    pos.latitude_deg,
+                    pos.longitude_deg,
+                )
+                ned = obs.position_ned_m()
+                assert ned is not None
+                # The vehicle rests, so the two messages agree to the estimate's noise.
+                assert math.hypot(n - ned[0], e - ned[1]) < 0.05, ((n, e), ned)
+                alt_amsl_m = origin.altitude / 1000.0 - ned[2]
+                assert pos.absolute_altitude_m == pytest.approx(alt_amsl_m, abs=0.05)
 
     asyncio.run(run())
+
+
+GOTO_EAST_M = 1.5
+
+
+def test_mavsdk_goto_location_and_return_to_launch(tmp_path: Path) -> None:
+    """Action plugin beyond takeoff: goto_location (DO_REPOSITION, absolute altitude) to a point
+    1.5 m east, then return_to_launch, which must bring the vehicle home and land it."""
+
+    async def run() -> tuple[tuple[float, float, float], float, tuple[float, float]]:
+        with (
+            running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
+            VehicleObserver(sitl.gcs_port) as obs,
+        ):
+            async with mavsdk_session(sitl.mavsdk_port) as s:
+                await _wait_healthy_and_armable(s)
+                await _arm_and_take_off(s, obs)
+                here = await first_where(
+                    s.telemetry.subscribe_position(), lambda p: True, 5.0, "position"
+                )
+                lat, lon = offset_deg(here.latitude_deg, here.longitude_deg, 0.0, GOTO_EAST_M)
+                ned = obs.position_ned_m()
+                target = (ned[0], ned[1] + GOTO_EAST_M, ned[2])
+                t_goto = obs.vehicle_time_s
+                await _act(
+                    "action.goto_location()",
+                    s.action.goto_location(lat, lon, here.absolute_altitude_m, float("nan")),
+                    obs,
+                )
+                obs.wait_for(
+                    f"LOCAL_POSITION_NED within {VISIT_RADIUS_M} m of the goto target {target}",
+                    lambda o: math.dist(o.position_ned_m(), target) < VISIT_RADIUS_M,
+                    WALL_GUARD_S,
+                )
+                await _act("action.return_to_launch()", s.action.return_to_launch(), obs)
+                await first_where(
+                    s.telemetry.subscribe_flight_mode(),
+                    lambda m: m == FlightMode.RETURN_TO_LAUNCH,
+                    3.0,
+                    "flight mode RETURN_TO_LAUNCH",
+                    obs.describe,
+                )
+                obs.wait_for("landed after return", lambda o: o.landed_state() == 1, 40.0)
+                home = obs.latest("HOME_POSITION")
+                await _act("action.disarm()", s.action.disarm(), obs)
+                obs.wait_for("HEARTBEAT disarmed", lambda o: o.armed() is False, 5.0)
+        return target, t_goto, (float(home.x), float(home.y))
+
+    target, t_goto, home_ne = asyncio.run(run())
+    _, runs = read_truth_log(tmp_path / "sitl")
+    tr = track_of(runs, 1)
+    after = tr.t_s >= t_goto
+    dist = visited_within(tr.pos_ned_m[after], np.array(target))
+    home_err = math.dist(tr.pos_ned_m[-1, :2], home_ne)
+    print(f"figure: MAVSDK goto closest true approach {dist:.3f} m, RTL touchdown {home_err:.3f} m")
+    assert dist <= VISIT_RADIUS_M, f"goto target: closest true approach {dist:.3f} m"
+    assert home_err <= VISIT_RADIUS_M, f"RTL landed {home_err:.3f} m from home"
+    assert tr.on_ground[-1] and not tr.armed[-1], "vehicle not landed and disarmed at the end"
 
 
 def test_mavsdk_takeoff_offboard_velocity_land(tmp_path: Path) -> None:
