@@ -794,8 +794,15 @@ class Fleet:
     def mission_upload(
         self, target: Target, items: Sequence[Any], **kw: Any
     ) -> dict[int, VehicleResult]:
+        from gcs.files.mission_item import MissionItem
         from gcs.mission_protocol import upload
 
+        # Checked before anything is sent: a bad list must not start an upload it cannot finish.
+        bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
+        if bad:
+            raise ValueError(f"mission items {bad} are not MissionItem")
+        if len(items) > 0xFFFF:
+            raise ValueError(f"{len(items)} items: MISSION_COUNT holds at most 65535")
         return self.for_each(target, lambda s: upload(self, s, items, **kw))
 
     def mission_download(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:

@@ -183,6 +183,9 @@ def test_mission_upload_follows_the_protocol(fleet: Fleet) -> None:
         down = fleet.mission_download(2)[2]
         assert down.ok and len(down.value) == len(items)
         assert all(a.same_as(b) for a, b in zip(items, down.value, strict=True))
+        with pytest.raises(ValueError, match="not MissionItem"):
+            fleet.mission_upload(1, [items[0], (16, 1, 0, 0)])
+        assert len(peers[0].messages("MISSION_COUNT")) == 1  # the bad list sent nothing
         cleared = fleet.mission_clear("all")
         assert all(r.ok for r in cleared.values()) and peers[0].mission == []
     finally:
