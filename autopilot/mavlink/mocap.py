@@ -90,6 +90,9 @@ def pose_from_message(msg: Any, arrival_us: int) -> PoseFix:
         q = quaternion_from_euler(msg.roll, msg.pitch, msg.yaw)
         return _fix(msg.usec, arrival_us, (msg.x, msg.y, msg.z), q)
     if kind == "ODOMETRY":
+        if msg.estimator_type == mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT:
+            # Another autopilot's own estimate (routed to us in a swarm), not a measurement.
+            raise MocapError("ODOMETRY from an autopilot's estimator is not external navigation")
         if msg.frame_id not in ODOMETRY_FRAMES:
             raise MocapError(f"ODOMETRY frame {msg.frame_id} is not an arena frame")
         return _fix(msg.time_usec, arrival_us, (msg.x, msg.y, msg.z), msg.q)

@@ -192,7 +192,29 @@ def test_mocap_messages_feed_the_estimator(world, gcs) -> None:
         [0] * 21,
     )
     vehicle.receive_mavlink(bad.pack(mav), ("127.0.0.1", 14700))
-    assert vehicle.endpoint.rejected_poses == before + 2
+    # Another vehicle's own ODOMETRY, routed to us, is its estimate, not a measurement.
+    other = dialect.codec(2, 1)
+    theirs = other.odometry_encode(
+        world.t_us,
+        mavlink.MAV_FRAME_LOCAL_NED,
+        12,
+        3,
+        3,
+        -1,
+        [1, 0, 0, 0],
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        [0] * 21,
+        [0] * 21,
+        0,
+        mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT,
+    )
+    vehicle.receive_mavlink(theirs.pack(other), ("127.0.0.1", 14550))
+    assert vehicle.endpoint.rejected_poses == before + 3
 
 
 def neighbor_msg(mav, t_us, seq, entries, part=(0, 1)):
