@@ -113,6 +113,18 @@ def read_skid_geometry(path: Path) -> SkidGeometry:
     return SkidGeometry(min(zs), len(zs), springs[0])
 
 
+# Layout of Airframe.truth_row(): start index of each field.
+TRUTH_ROW_POS = 0
+TRUTH_ROW_VEL = 3
+TRUTH_ROW_Q = 6
+TRUTH_ROW_OMEGA = 10
+TRUTH_ROW_ACCEL = 13
+TRUTH_ROW_ROTOR = 16
+TRUTH_ROW_POWER = 18
+TRUTH_ROW_ON_GROUND = 19
+TRUTH_ROW_LEN = 20
+
+
 def _vec3(name: str, value: object) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
@@ -286,6 +298,8 @@ class Airframe:
         self._wow_nodes = tuple(wow)
         self._hold_node = node("forces/hold-down")
         self._truth_cache: TruthState | None = None
+        self._row: np.ndarray | None = None
+        self._row_t_us = -1
         self.set_actuators(ActuatorFrame(0))
         if initial_actuators is not None:
             self._spin_up(initial_actuators)
@@ -400,6 +414,7 @@ class Airframe:
             run()
         self.hold_body(False)
         self._truth_cache = None
+        self._row = None
         # Re-apply the initial conditions (the hold kept position but zeroed any initial rates);
         # run_ic keeps the flight-control states, so the rotors stay spun up.
         if not self._fdm.run_ic():
@@ -408,15 +423,17 @@ class Airframe:
 
     # -- output ----------------------------------------------------------------------------------
 
-    def truth(self) -> TruthState:
-        """The helicopter now, in SI units and arena frames (see sitl.truth.TruthState).
+    def truth_row(self) -> np.ndarray:
+        """The helicopter now as one read-only float array, shape (TRUTH_ROW_LEN,), laid out as
+        TRUTH_ROW_* say: pos_ned_m (3), vel_ned_mps (3), q_ned_frd [w, x, y, z] (4),
+        omega_frd_radps (3), accel_frd_mps2 (3), rotor_speed_radps upper, lower (2), power_w,
+        on_ground (1.0 or 0.0). SI units, arena frames, the same values truth() gives.
 
-        Cheap by design (it is read every sensor frame): one pass over pre-bound property
-        nodes, plain float arithmetic, one numpy allocation whose read-only slices are the
-        vectors; repeated calls between steps return the same object.
+        One pass over pre-bound property nodes per physics step (cached until the next step),
+        so a world can stack N vehicles' rows into one (N, TRUTH_ROW_LEN) array cheaply.
         """
-        if self._truth_cache is not None and self._truth_cache.t_us == self.t_us:
-            return self._truth_cache
+        if self._row_t_us == self.t_us and self._row is not None:
+            return self._row
         (lat, lon, alt_ft, vn, ve, vd, phi, theta, psi, p, q, r, fx, fy, fz, m_slug, wu, wl, pw) = [
             n.get_double_value() for n in self._truth_nodes
         ]
@@ -425,7 +442,7 @@ class Airframe:
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
         cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
         cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-        v = np.array(
+        row = np.array(
             (
                 (lat - self._lat0_rad) * self._r_north_m,
                 (lon - self._lon0_rad) * self._r_east_m,
@@ -443,9 +460,25 @@ class Airframe:
                 fx * acc,
                 fy * acc,
                 fz * acc,
+                wu,
+                wl,
+                pw,
+                1.0 if any(n.get_double_value() > 0.5 for n in self._wow_nodes) else 0.0,
             )
         )
-        v.flags.writeable = False
+        row.flags.writeable = False
+        self._row, self._row_t_us = row, self.t_us
+        return row
+
+    def truth(self) -> TruthState:
+        """The helicopter now, in SI units and arena frames (see sitl.truth.TruthState).
+
+        Cheap by design (it is read every sensor frame): the vectors are read-only slices of
+        truth_row(); repeated calls between steps return the same object.
+        """
+        if self._truth_cache is not None and self._truth_cache.t_us == self.t_us:
+            return self._truth_cache
+        v = self.truth_row()
         self._truth_cache = TruthState(
             self.t_us,
             v[0:3],
@@ -453,9 +486,9 @@ class Airframe:
             v[6:10],
             v[10:13],
             v[13:16],
-            (wu, wl),
-            any(n.get_double_value() > 0.5 for n in self._wow_nodes),
-            pw,
+            (float(v[16]), float(v[17])),
+            bool(v[19]),
+            float(v[18]),
         )
         return self._truth_cache
 
