@@ -152,6 +152,25 @@ def test_mavsdk_discovers_vehicle_and_reads_identity(tmp_path: Path) -> None:
     asyncio.run(run())
 
 
+def test_mavsdk_discovers_every_vehicle_of_a_flock(tmp_path: Path) -> None:
+    """Two vehicles on one MAVSDK port: two systems, ids 1 and 2, each an autopilot."""
+
+    async def run() -> None:
+        with running_sitl(tmp_path, vehicles=2, speed="1") as sitl:
+            async with mavsdk_session(sitl.mavsdk_port) as s:
+                deadline = asyncio.get_running_loop().time() + 15.0
+                systems = await s.mavsdk.get_systems()
+                while len(systems) < 2 and asyncio.get_running_loop().time() < deadline:
+                    await asyncio.sleep(0.2)
+                    systems = await s.mavsdk.get_systems()
+                ids = sorted([await x.get_system_id() for x in systems])
+                assert ids == [1, 2], ids
+                for x in systems:
+                    assert await x.has_autopilot()
+
+    asyncio.run(run())
+
+
 GOTO_EAST_M = 1.5
 
 
