@@ -19,7 +19,10 @@ Receivers:
 Every receiver gets the same 4 MB socket receive buffer, so kernel drops compare fairly.
 Prints the median of --trials runs and the ratio to pymavlink. Not a test: it reports speed.
 
-    .venv/bin/python bench/bench_gcs_ingest.py [--trials 3] [--vehicles 10 50]
+--fanout N adds the request side: wall time for arm, a 6-item mission upload and a parameter
+list to N scripted vehicles at once (gcs.scripted_peer, in this process), median of --trials.
+
+    .venv/bin/python bench/bench_gcs_ingest.py [--trials 3] [--vehicles 10 50] [--fanout 50]
 """
 
 from __future__ import annotations
@@ -188,6 +191,37 @@ def _receive_fleet(port: int, proc, go, done, log: bool, workdir: Path) -> Trial
     return Trial(done.value, received, logged, (last or 0) - (first or 0), dropped)
 
 
+def _fanout(n: int, trials: int) -> None:
+    from gcs.files import load_mission
+    from gcs.fleet import Fleet
+    from gcs.scripted_peer import PeerScript, ScriptedPeer
+
+    fleet = Fleet(["udpin:127.0.0.1:0"], timeout_s=1.0).start()
+    script = PeerScript(telemetry_hz=0.0, heartbeat_hz=2.0)  # quiet peers: time the requests
+    peers = [ScriptedPeer(i, fleet.links[0].address, script).start() for i in range(1, n + 1)]
+    try:
+        heard = fleet.wait_for_vehicles(n, 20.0)
+        items = load_mission(Path(__file__).resolve().parents[1] / "tests/data/gcs/square.plan")
+        requests = {
+            "arm": lambda: fleet.arm("all"),
+            "mission upload (6 items)": lambda: fleet.mission_upload("all", items.items),
+            "param list (3 params)": lambda: fleet.param_list("all"),
+        }
+        print(f"\nrequest fan-out to {len(heard)} scripted vehicles (median of {trials})")
+        for name, request in requests.items():
+            times, failed = [], 0
+            for _ in range(trials):
+                t0 = time.perf_counter()
+                results = request()
+                times.append(time.perf_counter() - t0)
+                failed += sum(not r.ok for r in results.values())
+            print(f"  {name:<26}{statistics.median(times) * 1000:8.1f} ms   failed {failed}")
+    finally:
+        for p in peers:
+            p.stop()
+        fleet.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=3)
@@ -199,6 +233,13 @@ def main(argv: list[str] | None = None) -> int:
         help="about this many messages per blast trial",
     )
     parser.add_argument("--paced-seconds", type=float, default=3.0)
+    parser.add_argument(
+        "--fanout",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also time requests to N scripted vehicles",
+    )
     args = parser.parse_args(argv)
     kinds = ("pymavlink", "fleet", "fleet+log")
     per_tick = 5.75  # fast set 5 + slow set 5 every 10th + heartbeat every 20th
@@ -235,6 +276,8 @@ def main(argv: list[str] | None = None) -> int:
                     )
     print("medians of", args.trials, "trials; ratio = recv/s over pymavlink's recv/s")
     print("paced: recv/s is bounded by the offered load; what matters there is drops")
+    if args.fanout:
+        _fanout(args.fanout, args.trials)
     return 0
 
 
