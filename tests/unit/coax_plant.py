@@ -5,9 +5,10 @@ a few lines of numpy so that unit tests need no JSBSim:
 - rotor speeds follow the commands (fraction of Omega_max = 320 rad/s) with first-order lags
   0.185 s (upper) / 0.115 s (lower); thrust k_T*Omega_air^2, drag torque k_M*Omega_air^2 with the
   air-relative speeds Omega_u + r, Omega_l - r (the coax's aerodynamic yaw damping);
-- the lower rotor's tip-path plane follows the servos (15 deg full tilt) with a 0.08 s lag; its
-  thrust acts at the hub 0.103 m above the CG; the upper rotor's plane is the stabiliser bar,
-  which keeps its inertial attitude and follows the shaft with a 1.6 s time constant, at 0.165 m;
+- the lower rotor's tip-path plane follows the servos (15 deg full tilt) with a 0.08 s lag and
+  lags the shaft when the body turns (rate damping); its thrust acts at the hub 0.103 m above
+  the CG; the upper rotor's plane is the stabiliser bar, which keeps its inertial attitude and
+  follows the shaft with a 1.6 s time constant, at 0.165 m;
 - lower rotor drag torque +z FRD (nose right), upper -z;
 - momentum-theory rotor ram drag and fuselage drag (C_d 1.05 on 0.02 m^2 per axis);
 - rigid body with the CoaX mass and inertia, semi-implicit Euler at 500 Hz; no ground.
@@ -115,12 +116,22 @@ class CoaxPlant:
         p = self.p
         self.omega_upper += (target_u - self.omega_upper) * h / p.tau_upper_s
         self.omega_lower += (target_l - self.omega_lower) * h / p.tau_lower_s
-        self.tpp_lower += (tpp_target - self.tpp_lower) * h / p.tau_tpp_lower_s
-        # The bar keeps its inertial tilt (so the body rate drives its tilt relative to the
-        # body the other way) and relaxes towards the shaft with tau_flybar.
-        self.flybar += (-self.omega[:2] - self.flybar / p.tau_flybar_s) * h
-
         wx, wy, wz = self.omega
+        # Both discs are tilts relative to the body that the body's rotation drives the other
+        # way (a spinning disc keeps its plane): the lower one follows the swashplate with
+        # 0.08 s, the upper one (stabiliser bar) relaxes to the shaft with 1.6 s; the yaw-rate
+        # terms turn an existing bar tilt with the body.
+        self.tpp_lower = (
+            self.tpp_lower
+            + (np.array([-wx, -wy]) - (self.tpp_lower - tpp_target) / p.tau_tpp_lower_s) * h
+        )
+        br, bp = self.flybar
+        self.flybar = (
+            self.flybar
+            + np.array([-wx + wz * bp - br / p.tau_flybar_s, -wy - wz * br - bp / p.tau_flybar_s])
+            * h
+        )
+
         w_u_air = self.omega_upper + wz
         w_l_air = self.omega_lower - wz
         t_u = p.kt_upper * w_u_air * w_u_air
