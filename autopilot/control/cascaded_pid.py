@@ -52,6 +52,15 @@ POSITION_PARAMS = ParamGroup(
     ParamSpec("MPC_I_Z_MAX", 3.0, 0.0, 9.0, "m/s2", "Vertical velocity integrator bound"),
 )
 
+# Default gains, tuned on the JSBSim CoaX model (sitl/aircraft/coax) and checked by
+# tests/sitl/test_closed_loop_truth.py. Roll/pitch: the stabiliser bar and the body form a
+# barely damped ~10 rad/s mode (bar stiffness 0.19 N m/rad on 1.84e-3 kg m^2); the rate loop's
+# D term is what damps it. With the 0.08 s disc lag and ~15 ms loop delay the linearised roll
+# axis has closed-loop damping >= 0.57 for these values, and turns unstable without D.
+# Yaw: the rotors give ~0.084 N m per unit differential against 8.8e-4 N m s of yaw damping;
+# the rate P puts the crossover near 10 rad/s with ~40 deg phase margin behind the 0.185 s
+# (matched) rotor lag. Horizontal velocity: P only in effect (I small), as the rate
+# integrators already hold the cyclic trim; I > 0 keeps a steady wind from leaving an offset.
 ATTITUDE_PARAMS = ParamGroup(
     ParamSpec("MC_ROLL_P", 6.0, 0.0, 30.0, "1/s", "Roll angle gain"),
     ParamSpec("MC_PITCH_P", 6.0, 0.0, 30.0, "1/s", "Pitch angle gain"),
