@@ -17,6 +17,7 @@ import pytest
 
 from autopilot.control import CONTROL_PARAMS, CascadedPid
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
+from autopilot.hal.frames import ActuatorFrame
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
 from autopilot.rotation import quat_conjugate, quat_multiply, quat_to_euler, rotvec_from_quat
@@ -121,6 +122,21 @@ def test_position_step_of_one_waypoint_spacing(seed: int) -> None:
     assert dist[log["t"] >= 22.0].max() < 0.05
     # Altitude held through the move.
     assert np.abs(log["pos"][after, 2] - HOVER_Z_M).max() < 0.1
+
+
+def test_position_hold_in_a_steady_wind() -> None:
+    # 0.6 m/s from the south-west, most of what the cyclic can hold against on this airframe
+    # (rotor ram drag above the CG must be balanced by the cyclic moment: about 0.9 m/s).
+    trim = hover_trim()
+    spun = ActuatorFrame(0, trim["motor_upper"], trim["motor_lower"], 0.0, 0.0, armed=True)
+    airframe = Airframe(
+        "coax", pos_ned_m=(0.0, 0.0, -1.4), initial_actuators=spun, wind_ned_mps=(0.36, 0.48, 0.0)
+    )
+    goal = np.array([0.0, 0.0, HOVER_Z_M])
+    log = fly(airframe, lambda t: Setpoint(pos_ned_m=goal, yaw_rad=0.0), 25.0)
+    err = np.linalg.norm(log["pos"] - goal, axis=1)
+    assert err.max() < 0.1
+    assert err[log["t"] >= 15.0].max() < 0.03  # the integrators take the wind out
 
 
 @pytest.mark.parametrize("preset", ["mpu6000", "memsense"])
