@@ -22,6 +22,24 @@ def quat_to_rotation(q_ned_frd: np.ndarray) -> np.ndarray:
     )
 
 
+def quat_to_rotation_batch(q_ned_frd: np.ndarray) -> np.ndarray:
+    """R_ned_frd for N quaternions at once: q_ned_frd shape (N, 4) [w, x, y, z], normalised
+    here; returns shape (N, 3, 3). The caller guarantees finite non-zero quaternions."""
+    q = q_ned_frd / np.sqrt(np.einsum("ij,ij->i", q_ned_frd, q_ned_frd))[:, None]
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    r = np.empty((q.shape[0], 3, 3))
+    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    r[:, 0, 1] = 2 * (x * y - w * z)
+    r[:, 0, 2] = 2 * (x * z + w * y)
+    r[:, 1, 0] = 2 * (x * y + w * z)
+    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    r[:, 1, 2] = 2 * (y * z - w * x)
+    r[:, 2, 0] = 2 * (x * z - w * y)
+    r[:, 2, 1] = 2 * (y * z + w * x)
+    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a*b of scalar-first quaternions, shape (4,)."""
     aw, ax, ay, az = a

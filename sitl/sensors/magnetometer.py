@@ -134,8 +134,21 @@ class MagModel:
         dropped = self._rng.random() < cfg.dropout_prob
         if dropped:
             return None
-        b = self._soft @ self.ideal_frd_gauss(R_ned_frd) + self._hard + self._coeff * current_a
-        b = b + noise
+        return self.measure(self.ideal_frd_gauss(R_ned_frd), current_a, noise)
+
+    def measure(
+        self, ideal_frd_gauss: np.ndarray, current_a: float | np.ndarray, noise_gauss: np.ndarray
+    ) -> np.ndarray:
+        """Readings from ideal body-axis fields, shape (3,) or (N, 3), the battery currents (A,
+        scalar or shape (N,)) and the white noise already scaled to gauss (same shape as the
+        fields): iron, interference, noise, quantisation, saturation."""
+        cfg = self.config
+        b = (
+            ideal_frd_gauss @ self._soft.T
+            + self._hard
+            + self._coeff * np.asarray(current_a)[..., None]
+        )
+        b = b + noise_gauss
         if cfg.resolution_gauss > 0.0:
             b = np.round(b / cfg.resolution_gauss) * cfg.resolution_gauss
         return np.clip(b, -cfg.saturation_gauss, cfg.saturation_gauss)

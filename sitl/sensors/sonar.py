@@ -101,13 +101,32 @@ class SonarModel:
         u_drop, u_spike, u_spike_range = self._rng.random(3)
         gauss = float(self._rng.standard_normal())
         true_m, cos_tilt = slant_range_m(pos_ned_m, R_ned_frd, self._mount, cfg.floor_down_m)
-        if u_drop < cfg.dropout_prob or cos_tilt < self._cos_max_tilt:
-            return None
-        if true_m > cfg.max_range_m:
-            return cfg.max_range_m if cfg.beyond_max == BEYOND_MAX_MAX_RANGE else None
-        rotors_turning = max(rotor_speed_radps) > cfg.spike_rotor_min_radps
-        if rotors_turning and u_spike < cfg.spike_prob:
-            measured = cfg.min_range_m + u_spike_range * max(true_m - cfg.min_range_m, 0.0)
-        else:
-            measured = true_m + gauss * (cfg.sigma_base_m + cfg.sigma_range_frac * true_m)
-        return float(min(max(measured, cfg.min_range_m), cfg.max_range_m))
+        return ping_m(
+            cfg, self._cos_max_tilt, true_m, cos_tilt, max(rotor_speed_radps),
+            float(u_drop), float(u_spike), float(u_spike_range), gauss,
+        )  # fmt: skip
+
+
+def ping_m(
+    cfg: SonarConfig,
+    cos_max_tilt: float,
+    true_m: float,
+    cos_tilt: float,
+    rotor_max_radps: float,
+    u_drop: float,
+    u_spike: float,
+    u_spike_range: float,
+    gauss: float,
+) -> float | None:
+    """One ping's reading in metres (None: no echo) from the true slant range, the beam's cos
+    tilt, the faster rotor's speed and the ping's draws (three uniforms in [0, 1), one standard
+    normal)."""
+    if u_drop < cfg.dropout_prob or cos_tilt < cos_max_tilt:
+        return None
+    if true_m > cfg.max_range_m:
+        return cfg.max_range_m if cfg.beyond_max == BEYOND_MAX_MAX_RANGE else None
+    if rotor_max_radps > cfg.spike_rotor_min_radps and u_spike < cfg.spike_prob:
+        measured = cfg.min_range_m + u_spike_range * max(true_m - cfg.min_range_m, 0.0)
+    else:
+        measured = true_m + gauss * (cfg.sigma_base_m + cfg.sigma_range_frac * true_m)
+    return float(min(max(measured, cfg.min_range_m), cfg.max_range_m))

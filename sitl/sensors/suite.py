@@ -2,33 +2,14 @@
 
 from __future__ import annotations
 
-import math
-from collections import deque
-
 import numpy as np
 
 from autopilot.hal.frames import SensorFrame
 from sitl.sensors import validate
-from sitl.sensors.battery import BatteryModel
+from sitl.sensors.bank import ROW_LEN, SensorBank
 from sitl.sensors.config import SensorConfig
 from sitl.sensors.geometry import quat_to_rotation
-from sitl.sensors.imu import ImuModel
-from sitl.sensors.magnetometer import MagModel
-from sitl.sensors.rotor_encoder import RotorEncoderModel
-from sitl.sensors.sonar import SonarModel
-from sitl.sensors.vibration import RotorVibration
 from sitl.truth import TruthState
-
-
-def _due(frame: int, rate_hz: float | None, frame_hz: float) -> bool:
-    """Whether a sensor at rate_hz samples in this frame: frame 0, then whenever
-    floor(frame * rate / frame_hz) steps, so the mean rate is exact even when rate_hz does not
-    divide frame_hz (e.g. 12.5 Hz in 200 Hz: every 16th frame; 15 Hz: 3 in every 40)."""
-    if rate_hz is None:
-        return True
-    ratio = rate_hz / frame_hz
-    # The small epsilon keeps exact divisors (ratio * frame an integer) from flickering.
-    return frame == 0 or math.floor(frame * ratio + 1e-9) != math.floor((frame - 1) * ratio + 1e-9)
 
 
 def _checked_rotation(truth: TruthState) -> np.ndarray:
@@ -44,117 +25,45 @@ def _checked_rotation(truth: TruthState) -> np.ndarray:
     return quat_to_rotation(truth.q_ned_frd)  # raises on a bad quaternion
 
 
+def truth_row(truth: TruthState) -> np.ndarray:
+    """A TruthState as one SensorBank row, shape (ROW_LEN,)."""
+    row = np.empty(ROW_LEN)
+    row[0:3] = truth.pos_ned_m
+    row[3:6] = truth.vel_ned_mps
+    row[6:10] = truth.q_ned_frd
+    row[10:13] = truth.omega_frd_radps
+    row[13:16] = truth.accel_frd_mps2
+    row[16:18] = truth.rotor_speed_radps
+    row[18] = truth.power_w
+    row[19] = 1.0 if truth.on_ground else 0.0
+    return row
+
+
 class SensorSuite:
     """Turns one helicopter's TruthState into HAL SensorFrames.
 
     Call sample() once per HAL frame, frames and t_us increasing. The IMU is read every frame;
     the magnetometer and sonar at their own rates (None in frames where they do not sample or
     return nothing); encoders hold their last reading between samples; battery fields are NaN
-    between battery readings. Each sensor's randomness comes from its own stream spawned from
+    between battery readings. Each sensor's randomness comes from its own streams spawned from
     seed, so changing one sensor's config leaves the others' noise unchanged.
+
+    A SensorBank of one vehicle (sitl/sensors/bank.py has the models and the streams), so a
+    suite gives exactly what the world's bank gives a vehicle with the same seed.
     """
 
     def __init__(self, config: SensorConfig, seed: int, frame_hz: float):
-        if not isinstance(config, SensorConfig):
-            raise ValueError(f"config must be a SensorConfig, got {type(config).__name__}")
-        self.frame_hz = validate.positive("frame_hz", frame_hz)
-        for name, rate in (
-            ("mag.rate_hz", config.mag.rate_hz),
-            ("sonar.rate_hz", config.sonar.rate_hz),
-            ("rotor_encoder.rate_hz", config.rotor_encoder.rate_hz),
-            ("battery.rate_hz", config.battery.rate_hz),
-        ):
-            if rate is not None and rate > frame_hz:
-                raise ValueError(f"SensorConfig.{name} = {rate} exceeds frame_hz = {frame_hz}")
+        self.bank = SensorBank(config, [seed], frame_hz)
         self.config = config
-        imu_rng, mag_rng, sonar_rng, enc_rng, bat_rng, vib_rng = np.random.default_rng(seed).spawn(
-            6
-        )
-        self.imu = ImuModel(config.imu, imu_rng)
-        self.mag = MagModel(config.mag, mag_rng)
-        self.sonar = SonarModel(config.sonar, sonar_rng)
-        self.rotor_encoder = RotorEncoderModel(config.rotor_encoder, enc_rng)
-        self.battery = BatteryModel(config.battery, bat_rng)
-        self.vibration = RotorVibration(config.imu.vibration, vib_rng)
-        self._rotor_reading = (0.0, 0.0)
-        self._last_frame: int | None = None
-        self._last_t_us: int | None = None
-        max_latency_s = max(
-            config.imu.latency_s,
-            config.mag.latency_s,
-            config.sonar.latency_s,
-            config.rotor_encoder.latency_s,
-        )
-        # Enough history for the longest latency, plus the frame itself.
-        self._history: deque[tuple[TruthState, np.ndarray]] = deque(
-            maxlen=math.ceil(max_latency_s * frame_hz) + 2
-        )
+        self.frame_hz = self.bank.frame_hz
 
-    def _delayed(self, latency_s: float) -> tuple[TruthState, np.ndarray]:
-        """(truth, its R_ned_frd), the newest remembered at least latency_s old (the oldest one
-        at start-up)."""
-        if latency_s <= 0.0:
-            return self._history[-1]
-        cutoff_us = self._history[-1][0].t_us - round(latency_s * 1e6)
-        for entry in reversed(self._history):
-            if entry[0].t_us <= cutoff_us:
-                return entry
-        return self._history[0]
+    @property
+    def battery_current_a(self) -> float:
+        """The pack's current now (A), what the power board measures before its noise."""
+        return float(self.bank.current_a[0])
 
     def sample(self, truth: TruthState, frame: int) -> SensorFrame:
         """The SensorFrame for this frame index, stamped truth.t_us."""
-        R_now = _checked_rotation(truth)
-        frame = validate.integer("frame", frame)
+        _checked_rotation(truth)
         t_us = validate.integer("truth.t_us", truth.t_us)
-        if self._last_frame is not None and frame <= self._last_frame:
-            raise ValueError(f"frame {frame} does not follow frame {self._last_frame}")
-        if self._last_t_us is not None and t_us <= self._last_t_us:
-            raise ValueError(f"truth.t_us {t_us} does not follow {self._last_t_us}")
-        dt_frame_s = 1.0 / self.frame_hz
-        # The battery integrates over the real interval, so a skipped frame still costs charge.
-        dt_battery_s = dt_frame_s if self._last_t_us is None else (t_us - self._last_t_us) * 1e-6
-        self._last_frame, self._last_t_us = frame, t_us
-        self._history.append((truth, R_now))
-        cfg = self.config
-
-        self.battery.step(truth.power_w, dt_battery_s)
-
-        t_imu, _ = self._delayed(cfg.imu.latency_s)
-        omega, specific_force = t_imu.omega_frd_radps, t_imu.accel_frd_mps2
-        if cfg.imu.vibration.enabled:
-            shake_accel, shake_gyro = self.vibration.step(t_imu.rotor_speed_radps, dt_frame_s)
-            omega = np.asarray(omega, dtype=float) + shake_gyro
-            specific_force = np.asarray(specific_force, dtype=float) + shake_accel
-        gyro, accel = self.imu.sample(omega, specific_force, dt_frame_s)
-
-        mag = None
-        if _due(frame, cfg.mag.rate_hz, self.frame_hz):
-            _, R_mag = self._delayed(cfg.mag.latency_s)
-            mag = self.mag.sample(R_mag, self.battery.current_a)
-
-        sonar = None
-        if _due(frame, cfg.sonar.rate_hz, self.frame_hz):
-            t_son, R_son = self._delayed(cfg.sonar.latency_s)
-            sonar = self.sonar.sample(
-                np.asarray(t_son.pos_ned_m, dtype=float), R_son, t_son.rotor_speed_radps
-            )
-
-        if _due(frame, cfg.rotor_encoder.rate_hz, self.frame_hz):
-            t_enc, _ = self._delayed(cfg.rotor_encoder.latency_s)
-            self._rotor_reading = self.rotor_encoder.sample(t_enc.rotor_speed_radps)
-
-        voltage_v = current_a = float("nan")
-        if _due(frame, cfg.battery.rate_hz, self.frame_hz):
-            voltage_v, current_a = self.battery.read()
-
-        return SensorFrame(
-            t_us=t_us,
-            frame=frame,
-            gyro_frd_radps=gyro,
-            accel_frd_mps2=accel,
-            mag_frd_gauss=mag,
-            sonar_range_m=sonar,
-            rotor_speed_radps=self._rotor_reading,
-            battery_voltage_v=voltage_v,
-            battery_current_a=current_a,
-        )
+        return self.bank.sample(truth_row(truth)[None, :], t_us, frame)[0]
