@@ -101,6 +101,7 @@ class CommandContext(Protocol):
     def reboot(self, cmd: Command) -> CommandResult: ...
     def takeoff_default_alt_m(self) -> float: ...
     def mission_seq_offset(self) -> int: ...
+    def default_speed_mps(self) -> float: ...
 
 
 def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, str]:
@@ -213,8 +214,12 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         return com.reposition(t, pos, math.radians(yaw) if math.isfinite(yaw) else None)
     if c == mavlink.MAV_CMD_DO_CHANGE_SPEED:
         speed = cmd.p(2)
-        if speed in (-1.0, -2.0):
-            return ACCEPTED  # "no change" / "default": nothing to do
+        if speed == -1.0:
+            return ACCEPTED  # "no change"
+        if speed == -2.0:
+            speed = ctx.default_speed_mps()  # "back to the default"
+            if not math.isfinite(speed):
+                return denied("no default speed known")
         if not math.isfinite(speed) or not 0.0 < speed <= 20.0:
             return denied(f"speed {speed:g} m/s refused")
         return com.change_speed(t, speed)

@@ -118,6 +118,7 @@ class MavlinkEndpoint:
         compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
         on_params_changed: Callable[[str, float], None] | None = None,
         takeoff_param: str = "MIS_TAKEOFF_ALT",
+        cruise_param: str = "MPC_XY_CRUISE",
     ) -> None:
         if not 1 <= sysid <= 250:
             raise ValueError(f"system id {sysid} outside 1..250")
@@ -128,6 +129,7 @@ class MavlinkEndpoint:
         self.origin = origin
         self.params = params
         self._takeoff_param = takeoff_param
+        self._cruise_param = cruise_param
         self._on_params_changed = on_params_changed or (lambda _n, _v: None)
         self._links: dict[Hashable, Link] = {}
         self._broadcast = dialect.codec(sysid, compid)
@@ -230,6 +232,12 @@ class MavlinkEndpoint:
 
     def home_alt_m(self) -> float:
         return self.origin.to_geodetic(self._status().home_ned_m)[2]
+
+    def default_speed_mps(self) -> float:
+        """The cruise speed DO_CHANGE_SPEED -2 returns to: the parameter's default."""
+        if self._cruise_param in self.params:
+            return self.params.spec(self._cruise_param).default
+        return math.nan
 
     def mission_seq_offset(self) -> int:
         return self.mission.seq_offset

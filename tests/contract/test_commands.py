@@ -213,6 +213,14 @@ def test_condition_yaw_change_speed_home_pause(world, gcs) -> None:
     assert gcs.ack(mavlink.MAV_CMD_DO_CHANGE_SPEED).result in (ACCEPTED, DENIED)
     gcs.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, math.inf, -1)
     assert gcs.ack(mavlink.MAV_CMD_DO_CHANGE_SPEED).result == DENIED
+    speeds = []
+    original = world.vehicle.commander.change_speed
+    world.vehicle.commander.change_speed = lambda t, v: speeds.append(v) or original(t, v)
+    gcs.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, -2, -1)  # back to the default
+    gcs.ack(mavlink.MAV_CMD_DO_CHANGE_SPEED)
+    gcs.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, -1, -1)  # no change: not called
+    assert gcs.ack(mavlink.MAV_CMD_DO_CHANGE_SPEED).result == ACCEPTED
+    assert speeds == [world.vehicle.params.spec("MPC_XY_CRUISE").default]
     target = np.array([0.2, 0.3, 0.0])
     lat, lon, alt = ORIGIN.to_geodetic(target)
     gcs.send(
