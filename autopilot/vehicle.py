@@ -37,8 +37,8 @@ from autopilot.setpoint import Setpoint
 if TYPE_CHECKING:
     from autopilot.flightlog import FlightRecorder
 
-# A ground-truthed default: the ETH Zurich Flying Machine Arena's neighbourhood (any fixed origin
-# works; missions in lat/lon only need the GCS and the vehicle to agree on it).
+# A default in Zurich. Any fixed origin works: missions in lat/lon only need the GCS and the vehicle
+# to agree on it (GPS_GLOBAL_ORIGIN tells the GCS; --origin or SET_GPS_GLOBAL_ORIGIN change it).
 DEFAULT_ORIGIN = GeodeticOrigin(47.3769, 8.5417, 408.0)
 # A sensor that has not delivered for this long is reported absent / unhealthy.
 SENSOR_TIMEOUT_US = 500_000
