@@ -47,6 +47,7 @@ from autopilot.commander_api import (
 )
 from autopilot.failsafe import (
     FAILSAFE_PARAMS,
+    POSITION_MODES,
     ActiveFailsafe,
     FailsafeAction,
     FailsafeConfig,
@@ -240,6 +241,15 @@ class Commander:
             and bool(np.all(np.isfinite(nav.pos_ned_m)))
             and bool(np.all(np.isfinite(nav.vel_ned_mps)))
         )
+
+    def _position_problem(self) -> str:
+        """Why a position mode may not be entered now ("" when it may)."""
+        if not self._position_ok():
+            return "no position estimate"
+        assert self._nav is not None
+        if not self._nav.health.mocap_age_s <= self._fcfg.mocap_loss_s:
+            return "mocap stale"
+        return ""
 
     def _gcs_link_back(self) -> bool:
         if self._gcs_last_t_us is None or self._t_us is None:
@@ -672,8 +682,10 @@ class Commander:
             blocked = self._failsafe_blocks(mode)
             if blocked:
                 return _denied(blocked)
-            if mode in AUTO_MODES | {FlightMode.POSCTL} and not self._position_ok():
-                return _denied(f"{mode.name} refused: no position estimate")
+            if mode in POSITION_MODES and mode is not FlightMode.LAND:
+                why = self._position_problem()
+                if why:
+                    return _denied(f"{mode.name} refused: {why}")
         if mode is FlightMode.MISSION:
             # Resume at the current item; a finished mission starts again from the first.
             seq = self._mission.current_seq if self._mission else 0
@@ -709,8 +721,8 @@ class Commander:
             return _denied("Takeoff refused: not armed")
         if math.isnan(alt_m):
             alt_m = self._gcfg.takeoff_alt_m  # MAVLink: NaN altitude = the default
-        if not self._position_ok():
-            return _denied("Takeoff refused: no position estimate")
+        if why := self._position_problem():
+            return _denied(f"Takeoff refused: {why}")
         # The highest takeoff height keeps the vehicle below the fence's breach line.
         home_alt_m = -float(self._home_ned_m[2])
         alt_max_m = self._fcfg.fence_alt_m - self._fcfg.fence_margin_m - home_alt_m
@@ -743,8 +755,8 @@ class Commander:
             return _denied(f"Mission refused: no item {first}")
         if not self._armed:
             return _denied("Mission refused: not armed")
-        if not self._position_ok():
-            return _denied("Mission refused: no position estimate")
+        if why := self._position_problem():
+            return _denied(f"Mission refused: {why}")
         blocked = self._failsafe_blocks(FlightMode.MISSION)
         if blocked:
             return _denied(blocked)
@@ -780,8 +792,8 @@ class Commander:
         t_us = self._now(t_us)
         if not self._armed or self._land.landed:
             return _denied("Reposition refused: not flying")
-        if not self._position_ok():
-            return _denied("Reposition refused: no position estimate")
+        if why := self._position_problem():
+            return _denied(f"Reposition refused: {why}")
         target = np.array(pos_ned_m, dtype=float).reshape(-1)
         if target.shape != (3,) or np.any(np.isinf(target)):
             return _denied("Reposition refused: bad position")
@@ -865,8 +877,8 @@ class Commander:
             return ACCEPTED
         if self._mode is not FlightMode.HOLD or self._paused_mode is None:
             return _denied("Continue refused: nothing paused")
-        if not self._position_ok():
-            return _denied("Continue refused: no position estimate")
+        if why := self._position_problem():
+            return _denied(f"Continue refused: {why}")
         if self._paused_mode is FlightMode.MISSION and self._mission and self._mission.finished:
             return _denied("Continue refused: mission finished")
         mode, self._paused_mode = self._paused_mode, None

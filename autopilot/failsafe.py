@@ -57,6 +57,21 @@ PRECEDENCE = (
 )
 
 
+# Modes that fly on the position estimate: the mocap and estimator failsafes watch only these.
+POSITION_MODES = frozenset(
+    {
+        FlightMode.HOLD,
+        FlightMode.TAKEOFF,
+        FlightMode.LAND,
+        FlightMode.RETURN,
+        FlightMode.MISSION,
+        FlightMode.OFFBOARD,
+        FlightMode.POSCTL,
+        FlightMode.FLOCK,
+    }
+)
+
+
 class FailsafeAction(enum.IntEnum):
     """What a failsafe asks, mildest first. LAND_BLIND descends on velocity alone."""
 
@@ -257,13 +272,16 @@ class FailsafeMonitor:
             and np.all(np.isfinite(nav.q_ned_frd))
         )
         mocap_fresh = nav.health.mocap_age_s <= cfg.mocap_loss_s
-        estimator_bad = not finite or (not nav.health.healthy and mocap_fresh)
+        # Only modes that fly on the position estimate depend on it: a pilot in MANUAL,
+        # STABILIZED or ALTCTL keeps the vehicle (the paper's data-collection flights).
+        on_position = inp.mode in POSITION_MODES
+        estimator_bad = on_position and (not finite or (not nav.health.healthy and mocap_fresh))
         since = self._held_for("estimator", estimator_bad, t, cfg.ekf_s)
         if since is not None:
             found.append(("estimator", FailsafeAction.LAND_BLIND, since, None))
 
         age = nav.health.mocap_age_s
-        if age > cfg.mocap_loss_s:
+        if on_position and age > cfg.mocap_loss_s:
             action = FailsafeAction.LAND if age > cfg.mocap_land_s else FailsafeAction.HOLD
             lost_t = t - round((age - cfg.mocap_loss_s) * 1e6) if math.isfinite(age) else t
             found.append(("mocap", action, self._since.setdefault("mocap", lost_t), None))

@@ -368,3 +368,22 @@ def test_a_non_finite_estimate_never_raises_and_lands_blind() -> None:
     sp = sim.step()
     # No height either: descending on vertical speed alone, at MPC_LAND_SPEED once ramped up.
     assert np.all(np.isnan(sp.pos_ned_m)) and sp.vel_ned_mps[2] == pytest.approx(0.3)
+
+
+def test_stick_flight_keeps_the_pilot_in_charge_when_mocap_goes() -> None:
+    """In MANUAL (the data-collection mode) the sticks fly attitude and thrust: a mocap loss or
+    an unhealthy estimate is no reason to take the vehicle away, but position modes are refused
+    until mocap is back."""
+    sim = PointMassSim()
+    sim.armed_and_hovering()
+    sim.cmd.manual_input(ManualInput(sim.t_us, 0.0, 0.0, 0.5, 0.0))
+    assert sim.cmd.set_mode(sim.t_us, FlightMode.MANUAL).accepted
+    sim.mocap_ok = False
+    sim.healthy = False
+    for _ in range(600):  # 6 s of sticks
+        sim.cmd.manual_input(ManualInput(sim.t_us, 0.0, 0.0, 0.5, 0.0))
+        sim.step()
+    assert sim.cmd.mode is FlightMode.MANUAL and sim.cmd.status().failsafe == ""
+    assert sim.cmd.set_mode(sim.t_us, FlightMode.POSCTL).text == "POSCTL refused: mocap stale"
+    assert sim.cmd.takeoff(sim.t_us, 2.0).text == "Takeoff refused: mocap stale"
+    assert sim.cmd.land(sim.t_us).accepted  # landing is always allowed
