@@ -69,8 +69,10 @@ def battery_remaining_pct(view: TelemetryView) -> int:
     cells = round(p["BAT_N_CELLS"]) if "BAT_N_CELLS" in p else 0
     if not math.isfinite(v) or cells < 1:
         return -1
-    cell_v = v / cells
-    frac = (cell_v - p["BAT_V_EMPTY"]) / (p["BAT_V_CHARGED"] - p["BAT_V_EMPTY"])
+    span_v = p["BAT_V_CHARGED"] - p["BAT_V_EMPTY"]
+    if span_v <= 0.0:
+        return -1  # the two ranges overlap: a full cell no higher than an empty one says nothing
+    frac = (v / cells - p["BAT_V_EMPTY"]) / span_v
     return round(min(max(frac, 0.0), 1.0) * 100)
 
 

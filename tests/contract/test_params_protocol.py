@@ -85,3 +85,14 @@ def test_broken_params_file_is_a_clear_error(tmp_path) -> None:
     path.write_text("MIS_TAKEOFF_ALT 99\n")
     with pytest.raises(ValueError, match=r"bad\.params:1"):
         make_vehicle(params_path=path)
+
+
+def test_battery_thresholds_that_cross_give_unknown_not_a_crash(world, gcs) -> None:
+    for name, value in ((b"BAT_V_EMPTY", 3.9), (b"BAT_V_CHARGED", 3.9)):
+        gcs.send(gcs.mav.param_set_encode(1, 1, name, value, mavlink.MAV_PARAM_TYPE_REAL32))
+    world.run_s(1.0)
+    assert gcs.take("SYS_STATUS")[-1].battery_remaining == -1
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"BAT_V_EMPTY", 3.5, mavlink.MAV_PARAM_TYPE_REAL32))
+    world.run_s(1.0)
+    # 11.8 V over 3 cells = 3.93 V per cell, between 3.5 V empty and 3.9 V full: full.
+    assert gcs.take("SYS_STATUS")[-1].battery_remaining == 100
