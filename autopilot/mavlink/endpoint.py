@@ -145,6 +145,7 @@ class MavlinkEndpoint:
         self.flock_offset: FlockOffset | None = None
         self.reboot_requested = 0  # 1 reboot, 2 shutdown (PREFLIGHT_REBOOT_SHUTDOWN param1)
         self.rejected_poses = 0
+        self.telemetry_skipped = 0  # periodic reports that could not be built (non-finite state)
         self._statustext_id = 0  # id of the last chunked STATUSTEXT (1..65535)
         self.params_proto = ParamProtocol(
             params, self._param_changed, self._refuse, can_set=lambda _n: ""
@@ -280,7 +281,10 @@ class MavlinkEndpoint:
         elif msg_id in telemetry.BUILDERS:
             if self._view is None:
                 return CommandResult(RESULT_TEMPORARILY_REJECTED, "")
-            built = telemetry.BUILDERS[msg_id](mav, self._view)
+            try:
+                built = telemetry.BUILDERS[msg_id](mav, self._view)
+            except ValueError:
+                built = None
             if built is None:
                 return CommandResult(RESULT_DENIED, "")  # e.g. no sonar echo, no setpoint
             self.send(built, peer)
@@ -548,6 +552,12 @@ class MavlinkEndpoint:
             self.streams.trigger(mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, t)
         self.mission.tick(t)
         for msg_id in self.streams.due(t):
-            m = telemetry.BUILDERS[msg_id](mav, view)
+            try:
+                m = telemetry.BUILDERS[msg_id](mav, view)
+            except ValueError:
+                # A non-finite estimate cannot be put in integer fields: that report is skipped
+                # (SYS_STATUS and ESTIMATOR_STATUS still say the estimate is bad); the loop goes on.
+                self.telemetry_skipped += 1
+                continue
             if m is not None:
                 self.send(m)

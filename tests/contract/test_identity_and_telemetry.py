@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections import Counter
@@ -332,3 +333,21 @@ def test_no_position_or_attitude_before_alignment() -> None:
     assert not kinds & {"LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE", "ODOMETRY"}
     g.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
     assert g.ack(mavlink.MAV_CMD_REQUEST_MESSAGE).result == mavlink.MAV_RESULT_DENIED
+
+
+def test_a_non_finite_estimate_skips_reports_instead_of_crashing(world, gcs) -> None:
+    """If the estimate ever goes NaN, the integer-field reports are skipped; the loop goes on."""
+    est = world.vehicle.estimator
+    real = est.nav_state
+
+    def broken():
+        nav = real()
+        return dataclasses.replace(
+            nav, pos_ned_m=np.full(3, np.nan), vel_ned_mps=np.full(3, np.nan)
+        )
+
+    est.nav_state = broken
+    world.run_s(1.0)
+    kinds = {m.get_type() for m in gcs.take()}
+    assert "HEARTBEAT" in kinds and "GLOBAL_POSITION_INT" not in kinds
+    assert world.vehicle.endpoint.telemetry_skipped > 0
