@@ -402,3 +402,71 @@ def test_home_speed_yaw_and_mission_current_commands() -> None:
     horiz, _ = sim.setpoint_speeds_mps(start + 100)  # after the slow-down from 1 m/s
     assert horiz.max() == pytest.approx(0.4, abs=1e-6)
     assert sim.cmd.condition_yaw(sim.t_us, math.inf, relative=False).result == RESULT_DENIED
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_command_storms_never_raise_or_leave_a_bad_state(seed: int) -> None:
+    """Seeded random commands, sticks, offboard setpoints and sensor faults at random times: the
+    commander never raises (except the documented ValueError for bad sticks), every command
+    answers with a MAV_RESULT, event texts fit a STATUSTEXT and disarmed means idle."""
+    rng = np.random.default_rng(seed)
+    sim = PointMassSim(seed=seed)
+    sim.settle()
+    cmd = sim.cmd
+    modes = list(FlightMode)
+    items = [wp(0, 2.0, 0.0, 1.0), MissionItem(1, DO_JUMP, None, (0.0, 1.0, 0.0, 0.0)),
+             wp(2, 0.0, 2.0, 1.5, hold_s=1.0), MissionItem(3, NAV_LAND, None)]  # fmt: skip
+    for _ in range(3000):
+        r = rng.random()
+        t = sim.t_us
+        if r < 0.01:
+            res = cmd.arm(t, force=bool(rng.random() < 0.2))
+        elif r < 0.015:
+            res = cmd.disarm(t, force=bool(rng.random() < 0.1))
+        elif r < 0.03:
+            res = cmd.set_mode(t, modes[rng.integers(len(modes))])
+        elif r < 0.035:
+            res = cmd.takeoff(t, float(rng.uniform(-1.0, 7.0)))
+        elif r < 0.04:
+            res = cmd.set_mission(items)
+        elif r < 0.045:
+            res = cmd.mission_start(t, int(rng.integers(-1, 5)))
+        elif r < 0.05:
+            res = cmd.reposition(t, rng.uniform(-7, 7, 3) * [1, 1, 0.3], None)
+        elif r < 0.055:
+            res = cmd.pause_continue(t, bool(rng.random() < 0.5))
+        elif r < 0.06:
+            res = cmd.change_speed(t, float(rng.uniform(-1.0, 3.0)))
+        elif r < 0.065:
+            res = cmd.condition_yaw(t, float(rng.uniform(-4, 4)), bool(rng.random() < 0.5))
+        elif r < 0.07:
+            res = cmd.land(t)
+        elif r < 0.075:
+            res = cmd.return_to_launch(t)
+        elif r < 0.08:
+            res = cmd.set_mission_current(t, int(rng.integers(-1, 5)))
+        elif r < 0.1:
+            res = cmd.offboard_setpoint(t, Setpoint(vel_ned_mps=rng.uniform(-0.5, 0.5, 3)))
+        elif r < 0.12:
+            sticks = ManualInput(t, *rng.uniform(-1, 1, 2), float(rng.uniform(0, 1)), 0.0)
+            cmd.manual_input(sticks)
+            res = None
+        elif r < 0.125:
+            sim.mocap_ok = not sim.mocap_ok
+            res = None
+        elif r < 0.127:
+            sim.healthy = not sim.healthy
+            res = None
+        elif r < 0.128:
+            res = cmd.terminate(t) if rng.random() < 0.2 else None
+        else:
+            res = None
+        if res is not None:
+            assert res.result in (0, 1, 2, 3, 4, 5) and len(res.text) <= 50
+        sp = sim.step()
+        if not cmd.armed:
+            assert sp.idle
+        if sp.pos_ned_m is not None and not sp.idle:
+            assert np.asarray(sp.pos_ned_m).shape == (3,)
+    assert all(len(e.text) <= 50 for e in sim.events)
+    assert np.all(np.isfinite(sim.pos))
