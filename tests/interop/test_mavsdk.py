@@ -19,8 +19,10 @@ from mavsdk.asyncio import MavsdkError
 from mavsdk.asyncio.plugins.mission import MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
+from mavsdk.asyncio.plugins.param import ParamError
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
+from autopilot.guidance.offboard import OFFBOARD_PARAMS
 from sitl.truth_log import read_truth_log
 from tests.interop.local_geodesy import offset_deg, offset_m
 from tests.interop.mavsdk_session import MavsdkSession, first_where, mavsdk_session
@@ -375,7 +377,8 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
                 progress = await first_where(
                     s.mission.subscribe_mission_progress(),
                     lambda p: p.total == len(items) and p.current == p.total,
-                    40.0,
+                    # 3 legs of 1.5 m at 0.6 m/s with MAVSDK's 0.5 s holds: about 10 s.
+                    25.0,
                     "mission progress current == total",
                     obs.describe,
                 )
@@ -433,6 +436,14 @@ def test_mavsdk_param_get_set_real32(tmp_path: Path) -> None:
                 assert again[name] == pytest.approx(new, rel=1e-6)
                 await s.param.set_param_float(name, old)
                 assert await s.param.get_param_float(name) == pytest.approx(old, rel=1e-6)
+
+                # Out of range: the vehicle echoes the unchanged value (MAVLINK_CONTRACT.md), so
+                # MAVSDK must report failure and the value must stay.
+                spec = OFFBOARD_PARAMS[0]
+                before = await s.param.get_param_float(spec.name)
+                with pytest.raises(ParamError):
+                    await s.param.set_param_float(spec.name, spec.max * 10.0)
+                assert await s.param.get_param_float(spec.name) == pytest.approx(before)
 
     asyncio.run(run())
 
