@@ -7,11 +7,21 @@ The world stops a crashed vehicle (motors off for the rest of the run) and logs 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from sitl.airframe import (
+    TRUTH_ROW_ACCEL,
+    TRUTH_ROW_OMEGA,
+    TRUTH_ROW_ON_GROUND,
+    TRUTH_ROW_POS,
+    TRUTH_ROW_POWER,
+    TRUTH_ROW_Q,
+    TRUTH_ROW_ROTOR,
+    TRUTH_ROW_VEL,
+)
 from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M
 from sitl.truth import TruthState
 
@@ -53,6 +63,7 @@ class CrashDetector:
         self.crashed: set[int] = set()
 
     def check(self, truths: Mapping[int, TruthState]) -> list[CrashEvent]:
+        """The new crashes among these vehicles (each vehicle crashes once)."""
         events: list[CrashEvent] = []
         for sysid, s in truths.items():
             if sysid in self.crashed:
@@ -63,15 +74,63 @@ class CrashDetector:
         ids = [i for i in truths if i not in self.crashed]
         if len(ids) > 1:
             pos = np.array([truths[i].pos_ned_m for i in ids])
-            diff = pos[:, None, :] - pos[None, :, :]
-            dist = np.sqrt((diff**2).sum(axis=2))
-            for a, b in zip(*np.nonzero(np.triu(dist < 2 * self.rotor_radius_m, 1)), strict=True):
-                ia, ib = ids[a], ids[b]
-                t = truths[ia].t_us
-                detail = f"{dist[a, b]:.3f} m apart"
-                events.append(CrashEvent(t, ia, "collision", detail, ib))
-                events.append(CrashEvent(t, ib, "collision", detail, ia))
+            events += self._collisions(truths[ids[0]].t_us, ids, pos)
         self.crashed.update(e.sysid for e in events)
+        return events
+
+    def check_rows(self, t_us: int, sysids: Sequence[int], rows: np.ndarray) -> list[CrashEvent]:
+        """check() for truths as sitl.airframe truth rows, shape (N, TRUTH_ROW_LEN), one per
+        sysid, all at t_us: the same events in the same order, a few numpy calls for a flock
+        in which nobody crashes (a vehicle near a limit gets check()'s own scalar test)."""
+        alive = np.array([i not in self.crashed for i in sysids], dtype=bool)
+        pos = rows[:, TRUTH_ROW_POS : TRUTH_ROW_POS + 3]
+        q = rows[:, TRUTH_ROW_Q : TRUTH_ROW_Q + 4]
+        cos_tilt = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
+        # A margin on every screen, so that rounding never hides a crash from the exact test.
+        near = (
+            (
+                (rows[:, TRUTH_ROW_ON_GROUND] > 0.5)
+                & (rows[:, TRUTH_ROW_VEL + 2] > GROUND_IMPACT_MPS)
+            )
+            | (cos_tilt < math.cos(MAX_TILT_RAD) + 1e-9)
+            | (np.hypot(pos[:, 0], pos[:, 1]) > ARENA_RADIUS_M - 1e-9)
+            | (-pos[:, 2] > ARENA_HEIGHT_M - 1e-9)
+        ) & alive
+        events: list[CrashEvent] = []
+        for k in np.flatnonzero(near).tolist():
+            event = self._single(sysids[k], self._truth_of(t_us, rows[k]))
+            if event:
+                events.append(event)
+        keep = np.flatnonzero(alive)
+        if keep.size > 1:
+            events += self._collisions(t_us, [sysids[k] for k in keep.tolist()], pos[keep])
+        self.crashed.update(e.sysid for e in events)
+        return events
+
+    @staticmethod
+    def _truth_of(t_us: int, row: np.ndarray) -> TruthState:
+        return TruthState(
+            t_us,
+            row[TRUTH_ROW_POS : TRUTH_ROW_POS + 3],
+            row[TRUTH_ROW_VEL : TRUTH_ROW_VEL + 3],
+            row[TRUTH_ROW_Q : TRUTH_ROW_Q + 4],
+            row[TRUTH_ROW_OMEGA : TRUTH_ROW_OMEGA + 3],
+            row[TRUTH_ROW_ACCEL : TRUTH_ROW_ACCEL + 3],
+            (float(row[TRUTH_ROW_ROTOR]), float(row[TRUTH_ROW_ROTOR + 1])),
+            bool(row[TRUTH_ROW_ON_GROUND] > 0.5),
+            float(row[TRUTH_ROW_POWER]),
+        )
+
+    def _collisions(self, t_us: int, ids: list[int], pos: np.ndarray) -> list[CrashEvent]:
+        """Pairs of these vehicles closer than two rotor radii; pos shape (len(ids), 3)."""
+        events = []
+        diff = pos[:, None, :] - pos[None, :, :]
+        dist = np.sqrt((diff**2).sum(axis=2))
+        for a, b in zip(*np.nonzero(np.triu(dist < 2 * self.rotor_radius_m, 1)), strict=True):
+            ia, ib = ids[a], ids[b]
+            detail = f"{dist[a, b]:.3f} m apart"
+            events.append(CrashEvent(t_us, ia, "collision", detail, ib))
+            events.append(CrashEvent(t_us, ib, "collision", detail, ia))
         return events
 
     @staticmethod

@@ -20,12 +20,20 @@ loses at most that.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
 
 from autopilot.hal import ActuatorFrame
+from sitl.airframe import (
+    TRUTH_ROW_ACCEL,
+    TRUTH_ROW_ON_GROUND,
+    TRUTH_ROW_POS,
+    TRUTH_ROW_POWER,
+    TRUTH_ROW_ROTOR,
+)
 from sitl.truth import TruthState
 
 MAGIC = b"ULTRASWARM-TRUTH 1\n"
@@ -88,6 +96,32 @@ class TruthLogWriter:
         if s.t_us - self._last_flush_us >= FLUSH_EVERY_US:
             self.flush()
             self._last_flush_us = s.t_us
+
+    def record_rows(
+        self,
+        t_us: int,
+        sysids: Sequence[int],
+        rows: np.ndarray,
+        acts: Sequence[ActuatorFrame],
+    ) -> None:
+        """record() for a whole flock at t_us: truth rows as sitl.airframe lays them out, shape
+        (N, TRUTH_ROW_LEN), one per sysid, and the actuator frames applied from now on."""
+        n = len(sysids)
+        table = np.empty((n, len(COLUMNS)))
+        table[:, 0] = t_us
+        table[:, 1] = sysids
+        table[:, 2:18] = rows[:, TRUTH_ROW_POS : TRUTH_ROW_ACCEL + 3]
+        table[:, 18:20] = rows[:, TRUTH_ROW_ROTOR : TRUTH_ROW_ROTOR + 2]
+        table[:, 20:25] = [
+            (a.motor_upper, a.motor_lower, a.servo_roll, a.servo_pitch, float(a.armed))
+            for a in acts
+        ]
+        table[:, 25] = rows[:, TRUTH_ROW_ON_GROUND]
+        table[:, 26] = rows[:, TRUTH_ROW_POWER]
+        self._rows.extend(table)
+        if t_us - self._last_flush_us >= FLUSH_EVERY_US:
+            self.flush()
+            self._last_flush_us = t_us
 
     def event(self, record: dict[str, Any]) -> None:
         self._events.write(json.dumps(record) + "\n")

@@ -5,6 +5,11 @@ Pure of sockets and wall clock: `sense()` gives each vehicle's sensor frame for 
 instant, `relay_packets()` what the tracking relay sends now, and `advance(actuators)` applies one
 actuator frame per vehicle and steps physics to the next frame. The lockstep shells
 (sitl/lockstep.py) carry these to autopilot processes or to in-process vehicles.
+
+Fast by construction (bench/bench_world.py measures it against bare JSBSim): the vehicles'
+truths travel as one (N, TRUTH_ROW_LEN) array of Airframe.truth_row() rows, which the sensor
+bank, the mocap and the crash detector each take in a few numpy calls; TruthState objects are
+made only when truths() is asked for.
 """
 
 from __future__ import annotations
@@ -14,12 +19,15 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
 from autopilot.hal import ActuatorFrame, SensorFrame
-from sitl.airframe import Airframe
+from sitl.airframe import TRUTH_ROW_POS, TRUTH_ROW_Q, Airframe
 from sitl.crash import CrashDetector, CrashEvent
 from sitl.mocap import MocapConfig, RelayConfig, SimulatedMocap, TrackingRelay
 from sitl.scenario import Scenario, VehicleSpec
-from sitl.sensors import SensorConfig, SensorSuite
+from sitl.sensors import SensorConfig
+from sitl.sensors.bank import SensorBank
 from sitl.truth import TruthState
 from sitl.truth_log import TruthLogWriter
 from sitl.variation import AirframeVariation
@@ -31,7 +39,6 @@ VARIATION_SPREAD = 0.03
 class SimVehicle:
     spec: VehicleSpec
     airframe: Airframe
-    sensors: SensorSuite
     variation: AirframeVariation
     actuators: ActuatorFrame
     crashed: CrashEvent | None = None
@@ -42,6 +49,7 @@ class World:
         self.scenario = scenario
         self.frame = 0
         self.vehicles: dict[int, SimVehicle] = {}
+        sensor_seeds = []
         sensor_config = SensorConfig.preset(scenario.sensor_preset)
         sensor_config = replace(
             sensor_config, battery=replace(sensor_config.battery, initial_soc=scenario.battery_soc)
@@ -64,10 +72,18 @@ class World:
                 wind_ned_mps=scenario.wind_ned_mps,
                 turbulence=scenario.turbulence,
             )
-            sensors = SensorSuite(sensor_config, seed=seed + 1, frame_hz=scenario.frame_hz)
+            sensor_seeds.append(seed + 1)
             self.vehicles[spec.sysid] = SimVehicle(
-                spec, airframe, sensors, variation, ActuatorFrame(airframe.t_us)
+                spec, airframe, variation, ActuatorFrame(airframe.t_us)
             )
+        # Vehicle order everywhere below: the scenario's (the order of self.vehicles).
+        self._ids = tuple(self.vehicles)
+        self._airframes = [v.airframe for v in self.vehicles.values()]
+        # Every vehicle's sensors, seeded per vehicle as a SensorSuite(config, seed + 1) would be.
+        self.sensors = SensorBank(sensor_config, sensor_seeds, scenario.frame_hz)
+        # The mocap and the relay take vehicles in sysid order.
+        self._by_sysid = np.argsort(np.array(self._ids), kind="stable")
+        self._sorted_ids = tuple(sorted(self._ids))
         self.mocap = SimulatedMocap(MocapConfig(), seed=scenario.seed + 7)
         self.relay = TrackingRelay(
             self.mocap,
@@ -75,9 +91,8 @@ class World:
             seed=scenario.seed + 11,
         )
         self.crashes = CrashDetector()
-        self._truths: dict[int, TruthState] = {
-            i: v.airframe.truth() for i, v in self.vehicles.items()
-        }
+        self._rows = self._truth_rows()
+        self._truths: dict[int, TruthState] | None = None
         self.log: TruthLogWriter | None = None
         if log_dir is not None:
             self.log = TruthLogWriter(log_dir, self._log_header())
@@ -98,29 +113,39 @@ class World:
 
     @property
     def t_us(self) -> int:
-        return next(iter(self._truths.values())).t_us
+        return self._airframes[0].t_us
 
     @property
     def frame_dt_us(self) -> int:
         return round(1e6 / self.scenario.frame_hz)
 
+    def _truth_rows(self) -> np.ndarray:
+        """Every vehicle's Airframe.truth_row() now, shape (N, TRUTH_ROW_LEN), read-only."""
+        rows = np.stack([a.truth_row() for a in self._airframes])
+        rows.flags.writeable = False
+        return rows
+
     def truths(self) -> Mapping[int, TruthState]:
+        if self._truths is None:
+            self._truths = {i: a.truth() for i, a in zip(self._ids, self._airframes, strict=True)}
         return self._truths
 
     def sense(self) -> dict[int, SensorFrame]:
         """Every vehicle's sensor frame at the current instant."""
-        return {i: v.sensors.sample(self._truths[i], self.frame) for i, v in self.vehicles.items()}
+        frames = self.sensors.sample(self._rows, self.t_us, self.frame)
+        return dict(zip(self._ids, frames, strict=True))
 
     def relay_packets(self) -> list[tuple[int, bytes]]:
         """(sysid, MAVLink bytes) the tracking relay sends now; send them before the HAL frames
         of this instant so that a vehicle sees them first (deterministic runs)."""
-        t_s = self.t_us / 1e6
+        t_us = self.t_us
+        t_s = t_us / 1e6
         silent = {
             e.sysid
             for e in self.scenario.events
             if e.kind == "mocap_blackout" and e.start_s <= t_s < e.end_s
         }
-        packets = self.relay.tick(self.t_us)
+        packets = self.relay.tick(t_us)
         return [p for p in packets if p[0] not in silent] if silent else packets
 
     def advance(self, actuators: Mapping[int, ActuatorFrame]) -> list[CrashEvent]:
@@ -134,18 +159,29 @@ class World:
                 act = ActuatorFrame(act.t_us)  # a crashed helicopter stays stopped
             v.actuators = act
             v.airframe.set_actuators(act)
-            if self.log is not None:
-                self.log.record(sysid, self._truths[sysid], act)
+        if self.log is not None:
+            self.log.record_rows(
+                self.t_us, self._ids, self._rows, [v.actuators for v in self.vehicles.values()]
+            )
         mocap_period_us = self.mocap.period_us
+        physics_dt_us = self.physics_dt_us
+        airframes = self._airframes
         for _ in range(self.scenario.physics_per_frame):
-            for v in self.vehicles.values():
-                v.airframe.step(1)
-            t_us = next(iter(self.vehicles.values())).airframe.t_us
-            if t_us % mocap_period_us < self.physics_dt_us:
-                self.mocap.observe(t_us, {i: v.airframe.truth() for i, v in self.vehicles.items()})
+            for a in airframes:
+                a.step(1)
+            t_us = airframes[0].t_us
+            if t_us % mocap_period_us < physics_dt_us:
+                rows = np.stack([airframes[i].truth_row() for i in self._by_sysid])
+                self.mocap.observe_poses(
+                    t_us,
+                    self._sorted_ids,
+                    rows[:, TRUTH_ROW_POS : TRUTH_ROW_POS + 3],
+                    rows[:, TRUTH_ROW_Q : TRUTH_ROW_Q + 4],
+                )
         self.frame += 1
-        self._truths = {i: v.airframe.truth() for i, v in self.vehicles.items()}
-        events = self.crashes.check(self._truths)
+        self._rows = self._truth_rows()
+        self._truths = None
+        events = self.crashes.check_rows(self.t_us, self._ids, self._rows)
         for e in events:
             self.vehicles[e.sysid].crashed = e
             if self.log is not None:

@@ -51,6 +51,20 @@ class MocapSample:
         object.__setattr__(self, "pos_ned_m", pos)
         object.__setattr__(self, "q_ned_frd", q)
 
+    @classmethod
+    def trusted(
+        cls, sysid: int, capture_t_us: int, pos_ned_m: np.ndarray, q_ned_frd: np.ndarray
+    ) -> MocapSample:
+        """A sample made by our own simulation, without the checks: a plain int sysid in
+        1..250 and time, read-only float arrays pos_ned_m (3,) and a unit q_ned_frd (4,). The
+        simulated mocap makes thousands a second; feeds from outside use the constructor."""
+        sample = object.__new__(cls)
+        object.__setattr__(sample, "sysid", sysid)
+        object.__setattr__(sample, "capture_t_us", capture_t_us)
+        object.__setattr__(sample, "pos_ned_m", pos_ned_m)
+        object.__setattr__(sample, "q_ned_frd", q_ned_frd)
+        return sample
+
 
 class MocapSource(Protocol):
     """A feed of mocap samples: simulated, replayed from a file, or a real system's client."""

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import heapq
-import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -12,6 +11,7 @@ import numpy as np
 from sitl.mocap.recording import MocapCsvWriter
 from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSample
 from sitl.sensors import validate
+from sitl.sensors.draws import BlockDraws
 from sitl.sensors.geometry import quat_from_rotation_vector, quat_multiply
 from sitl.truth import TruthState
 
@@ -69,9 +69,12 @@ class MocapConfig:
 class SimulatedMocap:
     """The arena's mocap system in SITL; a MocapSource.
 
-    The world calls observe() at (at least) the capture rate with every vehicle's truth; poll()
-    hands out the samples whose latency has elapsed. Each vehicle has its own random stream
-    (seeded from seed and its sysid), so adding a vehicle does not change the others' noise.
+    The world calls observe() (or observe_poses(), its array form) at (at least) the capture
+    rate with every vehicle's pose; poll() hands out the samples whose latency has elapsed.
+    Each vehicle has its own random streams, seeded from seed and its sysid: noise (six normals
+    per capture: position, then attitude) and markers (one uniform per capture, the dropout
+    chain), so adding a vehicle does not change the others' noise, and every capture draws its
+    numbers whether or not the vehicle is seen (dropouts do not reshuffle the noise).
     """
 
     def __init__(
@@ -82,53 +85,82 @@ class SimulatedMocap:
         self.config = config
         self.recorder = recorder
         self._seed = seed
-        self._rngs: dict[int, np.random.Generator] = {}
-        self._lost: dict[int, bool] = {}
+        self._slots: dict[int, int] = {}  # sysid -> row of the per-vehicle tables
+        self._noise = BlockDraws(6, "normal")
+        self._markers = BlockDraws(1, "uniform")
+        self._lost = np.zeros(0, dtype=bool)
+        self._dropout_prob = np.zeros(0)
         self._latency_us = round(config.latency_s * 1e6)
-        self._pending: list[tuple[int, int, MocapSample]] = []  # (deliver_t_us, order, sample)
-        self._order = 0
+        # Deliveries in capture order: latency is constant and captures go forward in time, so
+        # first in, first due. (deliver_t_us, samples of one capture, by sysid)
+        self._pending: deque[tuple[int, list[MocapSample]]] = deque()
         self._last_slot: int | None = None
         self._last_observe_us: int | None = None
         self._last_poll_us: int | None = None
+        self._checked_ids: tuple[int, ...] = ()
+        self._int_ids: tuple[int, ...] = ()
+        self._rows: np.ndarray = np.zeros(0, dtype=np.intp)
 
     @property
     def period_us(self) -> int:
         """The capture period, rounded to whole microseconds."""
         return round(1e6 / self.config.rate_hz)
 
-    def _rng(self, sysid: int) -> np.random.Generator:
-        if sysid not in self._rngs:
-            self._rngs[sysid] = np.random.default_rng([self._seed, sysid])
-            self._lost[sysid] = False
-        return self._rngs[sysid]
-
-    def _visible(self, sysid: int, rng: np.random.Generator) -> bool:
-        """Advance this vehicle's dropout state by one frame (a two-state Markov chain)."""
+    def _vehicle_rows(self, sysids: tuple[int, ...]) -> np.ndarray:
+        """The table rows of these vehicles (checked sysids; new vehicles get their streams)."""
+        if sysids == self._checked_ids:
+            return self._rows
         cfg = self.config
-        u = rng.random()
-        if self._lost[sysid]:
-            self._lost[sysid] = u >= 1.0 / cfg.dropout_mean_frames
-        else:
-            self._lost[sysid] = u < cfg.dropout_prob_by_sysid.get(sysid, cfg.dropout_prob)
-        return not self._lost[sysid]
+        for sysid in sysids:
+            if validate.integer("sysid", sysid, minimum=1) > MAX_VEHICLE_SYSID:
+                raise ValueError(f"vehicle sysid {sysid} is not in 1..250")
+        if len(set(sysids)) != len(sysids):
+            raise ValueError(f"vehicle sysids repeat: {sysids}")
+        for sysid in sysids:
+            if sysid not in self._slots:
+                noise_rng, marker_rng = np.random.default_rng([self._seed, sysid]).spawn(2)
+                self._slots[sysid] = self._noise.add(noise_rng)
+                self._markers.add(marker_rng)
+                self._lost = np.append(self._lost, False)
+                p = cfg.dropout_prob_by_sysid.get(sysid, cfg.dropout_prob)
+                self._dropout_prob = np.append(self._dropout_prob, p)
+        self._checked_ids = sysids
+        self._int_ids = tuple(int(i) for i in sysids)
+        self._rows = np.array([self._slots[i] for i in sysids], dtype=np.intp)
+        return self._rows
 
     def observe(self, t_us: int, truths: Mapping[int, TruthState]) -> bool:
         """Capture a frame at t_us if this is the first call in a new capture period.
 
         Returns whether a frame was captured. Raises ValueError on time going backwards or a bad
         truth (and then captures nothing)."""
+        ids = tuple(sorted(truths))
+        try:
+            pos = np.array([truths[i].pos_ned_m for i in ids], dtype=float).reshape(-1, 3)
+            q = np.array([truths[i].q_ned_frd for i in ids], dtype=float).reshape(-1, 4)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"truths hold a bad pose: {exc}") from exc
+        return self.observe_poses(t_us, ids, pos, q)
+
+    def observe_poses(
+        self, t_us: int, sysids: tuple[int, ...], pos_ned_m: np.ndarray, q_ned_frd: np.ndarray
+    ) -> bool:
+        """observe() for poses as arrays: sysids ascending and distinct, pos_ned_m shape (N, 3)
+        in arena NED, q_ned_frd shape (N, 4) [w, x, y, z] (any non-zero norm)."""
         t_us = validate.integer("t_us", t_us)
         if self._last_observe_us is not None and t_us < self._last_observe_us:
             raise ValueError(f"t_us {t_us} is before the last observation {self._last_observe_us}")
-        poses = {}
-        for sysid, truth in truths.items():
-            pos = np.asarray(truth.pos_ned_m, dtype=float)
-            q = np.asarray(truth.q_ned_frd, dtype=float)
-            if pos.shape != (3,) or q.shape != (4,) or not np.all(np.isfinite(pos)):
-                raise ValueError(f"truth of vehicle {sysid} has a bad pose")
-            if validate.integer("sysid", sysid, minimum=1) > MAX_VEHICLE_SYSID:
-                raise ValueError(f"vehicle sysid {sysid} is not in 1..250")
-            poses[sysid] = (pos, q / np.linalg.norm(q))
+        n = len(sysids)
+        if pos_ned_m.shape != (n, 3) or q_ned_frd.shape != (n, 4):
+            raise ValueError(f"poses must have shapes ({n}, 3) and ({n}, 4)")
+        norm = np.sqrt(np.einsum("ij,ij->i", q_ned_frd, q_ned_frd))
+        if not (np.isfinite(pos_ned_m).all() and np.isfinite(norm).all() and (norm > 0).all()):
+            bad = [s for s, p, m in zip(sysids, pos_ned_m, norm, strict=True)
+                   if not (np.isfinite(p).all() and np.isfinite(m) and m > 0)]  # fmt: skip
+            raise ValueError(f"truth of vehicle(s) {bad} has a bad pose")
+        if list(sysids) != sorted(sysids):
+            raise ValueError(f"sysids must be ascending, got {sysids}")
+        rows = self._vehicle_rows(tuple(sysids))
         self._last_observe_us = t_us
         # Slots of the integer period, so that a world stepping on period_us multiples (or on any
         # finer grid) captures exactly once per period.
@@ -136,24 +168,34 @@ class SimulatedMocap:
         if self._last_slot is not None and slot <= self._last_slot:
             return False
         self._last_slot = slot
+        if n == 0:
+            return True
         cfg = self.config
-        for sysid in sorted(poses):
-            pos, q = poses[sysid]
-            rng = self._rng(sysid)
-            # Always the same draws per vehicle and frame: dropouts do not reshuffle the noise.
-            dpos = rng.standard_normal(3) * cfg.pos_sigma_m
-            datt = rng.standard_normal(3) * cfg.att_sigma_rad
-            visible = self._visible(sysid, rng)
-            inside = (
-                math.hypot(pos[0], pos[1]) <= cfg.volume_radius_m and pos[2] >= -cfg.volume_height_m
-            )
-            if not (visible and inside):
-                continue
-            q_meas = quat_multiply(q, quat_from_rotation_vector(datt))
-            sample = MocapSample(sysid, t_us, pos + dpos, q_meas / np.linalg.norm(q_meas))
-            heapq.heappush(self._pending, (t_us + self._latency_us, self._order, sample))
-            self._order += 1
-            if self.recorder is not None:
+        z = self._noise.take(rows)
+        u = self._markers.take(rows)[:, 0]
+        # The dropout state of each vehicle: a two-state Markov chain, one step per capture.
+        lost = self._lost[rows]
+        lost = np.where(lost, u >= 1.0 / cfg.dropout_mean_frames, u < self._dropout_prob[rows])
+        self._lost[rows] = lost
+        inside = (np.hypot(pos_ned_m[:, 0], pos_ned_m[:, 1]) <= cfg.volume_radius_m) & (
+            pos_ned_m[:, 2] >= -cfg.volume_height_m
+        )
+        seen = np.flatnonzero(~lost & inside)
+        if seen.size == 0:
+            return True
+        q = q_ned_frd[seen] / norm[seen, None]
+        q_meas = quat_multiply(q, quat_from_rotation_vector(z[seen, 3:] * cfg.att_sigma_rad))
+        q_meas /= np.sqrt(np.einsum("ij,ij->i", q_meas, q_meas))[:, None]
+        p_meas = pos_ned_m[seen] + z[seen, :3] * cfg.pos_sigma_m
+        q_meas.flags.writeable = False
+        p_meas.flags.writeable = False
+        samples = [
+            MocapSample.trusted(self._int_ids[i], t_us, p_meas[k], q_meas[k])
+            for k, i in enumerate(seen.tolist())
+        ]
+        self._pending.append((t_us + self._latency_us, samples))
+        if self.recorder is not None:
+            for sample in samples:
                 self.recorder.write(sample)
         return True
 
@@ -163,7 +205,7 @@ class SimulatedMocap:
         if self._last_poll_us is not None and t_us < self._last_poll_us:
             raise ValueError(f"t_us {t_us} is before the last poll {self._last_poll_us}")
         self._last_poll_us = t_us
-        out = []
+        out: list[MocapSample] = []
         while self._pending and self._pending[0][0] <= t_us:
-            out.append(heapq.heappop(self._pending)[2])
+            out.extend(self._pending.popleft()[1])
         return out

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -31,6 +31,7 @@ from autopilot.hal.frames import SensorFrame
 from sitl.sensors import validate
 from sitl.sensors.battery import _CELL_OCV_V, _SOC, BatteryModel
 from sitl.sensors.config import SensorConfig
+from sitl.sensors.draws import BlockDraws
 from sitl.sensors.geometry import quat_to_rotation_batch
 from sitl.sensors.imu import ImuModel
 from sitl.sensors.magnetometer import MagModel
@@ -61,38 +62,11 @@ def due(frame: int, rate_hz: float | None, frame_hz: float) -> bool:
     return frame == 0 or math.floor(frame * ratio + 1e-9) != math.floor((frame - 1) * ratio + 1e-9)
 
 
-class _Blocks:
-    """Per-vehicle draws of one kind, width numbers per sample, made BLOCK_FRAMES samples at a
-    time; take() returns the next sample of every vehicle, shape (N, width) (a fresh array)."""
-
-    def __init__(
-        self,
-        rngs: Sequence[np.random.Generator],
-        width: int,
-        draw: Callable[[np.random.Generator, tuple[int, int]], np.ndarray],
-    ) -> None:
-        self._rngs = list(rngs)
-        self._width = width
-        self._draw = draw
-        self._buf = np.empty((len(self._rngs), BLOCK_FRAMES, width))
-        self._k = BLOCK_FRAMES
-
-    def take(self) -> np.ndarray:
-        if self._k == BLOCK_FRAMES:
-            for i, rng in enumerate(self._rngs):
-                self._buf[i] = self._draw(rng, (BLOCK_FRAMES, self._width))
-            self._k = 0
-        out = self._buf[:, self._k, :].copy()
-        self._k += 1
-        return out
-
-
-def _normals(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
-    return rng.standard_normal(shape)
-
-
-def _uniforms(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
-    return rng.random(shape)
+def _blocks(rngs: Sequence[np.random.Generator], width: int, kind: str) -> BlockDraws:
+    table = BlockDraws(width, kind, BLOCK_FRAMES)
+    for rng in rngs:
+        table.add(rng)
+    return table
 
 
 class SensorBank:
@@ -143,14 +117,15 @@ class SensorBank:
             enc.append(enc_rng)
             bat.append(bat_rng)
             phases.append(RotorVibration(cfg.imu.vibration, vib_rng)._phase_rad)
-        self._gyro_z = _Blocks(gyro_rngs, 6, _normals)
-        self._accel_z = _Blocks(accel_rngs, 6, _normals)
-        self._mag_z = _Blocks(mag_noise, 3, _normals)
-        self._mag_u = _Blocks(mag_drop, 1, _uniforms)
-        self._sonar_u = _Blocks(son_u, 3, _uniforms)
-        self._sonar_z = _Blocks(son_g, 1, _normals)
-        self._enc_z = _Blocks(enc, 2, _normals)
-        self._bat_z = _Blocks(bat, 2, _normals)
+        self._all = np.arange(n)
+        self._gyro_z = _blocks(gyro_rngs, 6, "normal")
+        self._accel_z = _blocks(accel_rngs, 6, "normal")
+        self._mag_z = _blocks(mag_noise, 3, "normal")
+        self._mag_u = _blocks(mag_drop, 1, "uniform")
+        self._sonar_u = _blocks(son_u, 3, "uniform")
+        self._sonar_z = _blocks(son_g, 1, "normal")
+        self._enc_z = _blocks(enc, 2, "normal")
+        self._bat_z = _blocks(bat, 2, "normal")
         self.gyro_bias = np.array(gyro_bias)  # (N, 3) rad/s
         self.accel_bias = np.array(accel_bias)  # (N, 3) m/s^2
         self._phase_rad = np.array(phases)  # (N, 2)
@@ -242,18 +217,18 @@ class SensorBank:
             )
         imu = cfg.imu
         gyro, self.gyro_bias = self._triad(
-            omega, self._gyro_z.take(), self.gyro_bias, self._gyro_white, self._gyro_walk,
+            omega, self._gyro_z.take(self._all), self.gyro_bias, self._gyro_white, self._gyro_walk,
             imu.gyro.saturation,
         )  # fmt: skip
         accel, self.accel_bias = self._triad(
-            specific_force, self._accel_z.take(), self.accel_bias, self._accel_white,
+            specific_force, self._accel_z.take(self._all), self.accel_bias, self._accel_white,
             self._accel_walk, imu.accel.saturation,
         )  # fmt: skip
 
         mag: list[np.ndarray | None] = [None] * self.n
         if due(frame, cfg.mag.rate_hz, self.frame_hz):
-            noise = self._mag_z.take() * cfg.mag.noise_sigma_gauss
-            dropped = self._mag_u.take()[:, 0] < cfg.mag.dropout_prob
+            noise = self._mag_z.take(self._all) * cfg.mag.noise_sigma_gauss
+            dropped = self._mag_u.take(self._all)[:, 0] < cfg.mag.dropout_prob
             R = self._rotation(self._delayed(cfg.mag.latency_s))
             ideal = np.einsum("nij,i->nj", R, self._mag._field_ned)
             b = self._mag.measure(ideal, self.current_a, noise)
@@ -265,7 +240,7 @@ class SensorBank:
 
         if due(frame, cfg.rotor_encoder.rate_hz, self.frame_hz):
             enc = cfg.rotor_encoder
-            noisy = self._delayed(enc.latency_s)[1][:, ROW_ROTOR] + self._enc_z.take() * (
+            noisy = self._delayed(enc.latency_s)[1][:, ROW_ROTOR] + self._enc_z.take(self._all) * (
                 enc.noise_sigma_radps
             )
             if enc.resolution_radps > 0.0:
@@ -276,7 +251,7 @@ class SensorBank:
         volts: list[float] = [nan] * self.n
         amps: list[float] = [nan] * self.n
         if due(frame, cfg.battery.rate_hz, self.frame_hz):
-            z = self._bat_z.take()
+            z = self._bat_z.take(self._all)
             volts = (self.voltage_v + z[:, 0] * cfg.battery.voltage_noise_v).tolist()
             amps = (self.current_a + z[:, 1] * cfg.battery.current_noise_a).tolist()
 
@@ -331,8 +306,8 @@ class SensorBank:
 
     def _sonar_ping(self, entry: list) -> list[float | None]:
         cfg = self.config.sonar
-        u = self._sonar_u.take().tolist()
-        g = self._sonar_z.take()[:, 0].tolist()
+        u = self._sonar_u.take(self._all).tolist()
+        g = self._sonar_z.take(self._all)[:, 0].tolist()
         rows = entry[1]
         R = self._rotation(entry)
         # The beam is body down, NED's third row of R; the transducer sits at the mount.

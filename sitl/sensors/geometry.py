@@ -41,28 +41,34 @@ def quat_to_rotation_batch(q_ned_frd: np.ndarray) -> np.ndarray:
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a*b of scalar-first quaternions, shape (4,)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
+    """Hamilton product a*b of scalar-first quaternions, shape (4,), or (N, 4) row by row."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
         [
             aw * bw - ax * bx - ay * by - az * bz,
             aw * bx + ax * bw + ay * bz - az * by,
             aw * by - ax * bz + ay * bw + az * bx,
             aw * bz + ax * by - ay * bx + az * bw,
-        ]
+        ],
+        axis=-1,
     )
 
 
 def quat_from_rotation_vector(rv_rad: np.ndarray) -> np.ndarray:
-    """The quaternion of a rotation by |rv| radians about rv, shape (4,)."""
+    """The quaternion of a rotation by |rv| radians about rv, shape (4,), or (N, 4) for rotation
+    vectors shape (N, 3). Below 1e-12 rad the first-order [1, rv / 2]."""
     rv = np.asarray(rv_rad, dtype=float)
-    angle = float(np.linalg.norm(rv))
-    if angle < 1e-12:
-        return np.array([1.0, 0.5 * rv[0], 0.5 * rv[1], 0.5 * rv[2]])
-    axis = rv / angle
-    s = np.sin(0.5 * angle)
-    return np.array([np.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s])
+    angle = np.sqrt(np.sum(rv * rv, axis=-1))
+    tiny = angle < 1e-12
+    safe = np.where(tiny, 1.0, angle)
+    half = 0.5 * angle
+    # sin(angle / 2) / angle, and its limit 1/2 for the tiny ones.
+    k = np.where(tiny, 0.5, np.sin(half) / safe)
+    w = np.where(tiny, 1.0, np.cos(half))
+    return np.concatenate([np.asarray(w)[..., None], rv * np.asarray(k)[..., None]], axis=-1)
 
 
 def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:

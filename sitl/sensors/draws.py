@@ -1,0 +1,65 @@
+"""Random draws made in blocks: many seeded streams, each handing out one sample per call.
+
+A numpy Generator call costs about a microsecond whatever its size, so a world that drew every
+vehicle's few numbers per frame one call at a time would spend most of its time there. Here each
+stream draws BLOCK_SAMPLES samples at once and hands them out in order. Each stream draws one
+kind of number only (standard normals or uniforms in [0, 1)), and for one kind numpy's
+Generator yields the same numbers whether they are drawn one by one or as one array: what a
+stream hands out does not depend on the block size, nor on which other streams share the table.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+BLOCK_SAMPLES = 256
+KINDS = ("normal", "uniform")
+
+
+class BlockDraws:
+    """A table of streams, width numbers per sample, all of one kind ("normal" or "uniform").
+
+    add(rng) appends a stream and returns its slot; take(slots) the next sample of each of
+    those streams, shape (len(slots), width), a fresh array. Slots in one take() must differ.
+    """
+
+    def __init__(self, width: int, kind: str, block: int = BLOCK_SAMPLES) -> None:
+        if kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+        if not isinstance(width, int) or width < 1 or not isinstance(block, int) or block < 1:
+            raise ValueError(f"width and block must be positive integers, got {width}, {block}")
+        self.width = width
+        self.kind = kind
+        self.block = block
+        self._rngs: list[np.random.Generator] = []
+        self._buf = np.empty((0, block, width))
+        self._k = np.zeros(0, dtype=np.intp)  # per stream: next sample in its block
+
+    def __len__(self) -> int:
+        return len(self._rngs)
+
+    def add(self, rng: np.random.Generator) -> int:
+        """A new stream (nothing is drawn until its first take); returns its slot."""
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        self._rngs.append(rng)
+        self._buf = np.concatenate([self._buf, np.empty((1, self.block, self.width))])
+        self._k = np.append(self._k, self.block)  # empty: the first take draws a block
+        return len(self._rngs) - 1
+
+    def _refill(self, slot: int) -> None:
+        shape = (self.block, self.width)
+        rng = self._rngs[slot]
+        self._buf[slot] = rng.standard_normal(shape) if self.kind == "normal" else rng.random(shape)
+        self._k[slot] = 0
+
+    def take(self, slots: np.ndarray) -> np.ndarray:
+        """The next sample of each stream in slots (distinct slot numbers), shape (n, width)."""
+        k = self._k[slots]
+        if (k == self.block).any():
+            for s in np.asarray(slots)[k == self.block].tolist():
+                self._refill(s)
+            k = self._k[slots]
+        out = self._buf[slots, k]
+        self._k[slots] = k + 1
+        return out
