@@ -27,10 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dialect import codec, mavlink
+from dialect import mavlink
+from sitl.mocap import wire
 from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSource
 from sitl.mocap.tracks import Track, TrackView
 from sitl.sensors import validate
+from sitl.sensors.draws import UniformFeed
 
 RELAY_SYSID = 251
 RELAY_COMPID = mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
@@ -137,10 +139,11 @@ class TrackingRelay:
         self.source = source
         self.config = config
         self.tracks: dict[int, Track] = {}
-        # One codec per vehicle: each radio link has its own MAVLink packet sequence, so a
-        # vehicle (which sees only its own packets) reads link loss from the seq gaps.
-        self._codecs: dict[int, mavlink.MAVLink] = {}
-        self._rng = np.random.default_rng(seed)
+        # One MAVLink packet sequence per vehicle: each radio link has its own, so a vehicle
+        # (which sees only its own packets) reads link loss from the seq gaps.
+        self._link_seq: dict[int, int] = {}
+        # Two uniforms per message (loss, jitter), in the order rng.random() would give them.
+        self._link_draws = UniformFeed(np.random.default_rng(seed))
         self._last_t_us: int | None = None
         self._pose_slot: int | None = None
         self._neighbor_slot: int | None = None
@@ -215,22 +218,18 @@ class TrackingRelay:
         self._counts["delivered"] += len(out)
         return out
 
-    def _pack(self, dest: int, msg: mavlink.MAVLink_message) -> bytes:
-        """msg packed for dest's link; pymavlink's pack() leaves the sequence alone, so advance it
-        here (lost packets keep their number: the receiver sees the gap)."""
-        mav = self._codecs.get(dest)
-        if mav is None:
-            mav = self._codecs[dest] = codec(RELAY_SYSID, RELAY_COMPID)
-        data = msg.pack(mav)
-        mav.seq = (mav.seq + 1) % 256
-        return data
+    def _next_seq(self, dest: int) -> int:
+        """The packet sequence number for dest's next message (lost packets keep their number:
+        the receiver sees the gap)."""
+        seq = self._link_seq.get(dest, 0)
+        self._link_seq[dest] = (seq + 1) % 256
+        return seq
 
-    def _link(self, t_us: int, dest: int, msg: mavlink.MAVLink_message) -> None:
+    def _link(self, t_us: int, dest: int, data: bytes) -> None:
         """The radio: lose the message or queue it for its due time, in order per vehicle."""
-        data = self._pack(dest, msg)
         cfg = self.config
-        lost = self._rng.random() < cfg.link_loss
-        jitter_ms = self._rng.random() * cfg.link_jitter_ms
+        lost = self._link_draws.next() < cfg.link_loss
+        jitter_ms = self._link_draws.next() * cfg.link_jitter_ms
         if lost:
             self._counts["lost"] += 1
             return
@@ -252,12 +251,12 @@ class TrackingRelay:
             return
         self._pose_sent_t_us[dest] = last.capture_t_us
         p, q = last.pos_ned_m, last.q_ned_frd
-        msg = mavlink.MAVLink_att_pos_mocap_message(
-            last.capture_t_us, [float(x) for x in q], float(p[0]), float(p[1]), float(p[2]),
-            self._covariance,
+        data = wire.att_pos_mocap(
+            self._next_seq(dest), RELAY_SYSID, RELAY_COMPID, last.capture_t_us, q.tolist(),
+            float(p[0]), float(p[1]), float(p[2]), self._covariance,
         )  # fmt: skip
         self._counts["poses"] += 1
-        self._link(t_us, dest, msg)
+        self._link(t_us, dest, data)
 
     def _send_neighbors(
         self,
@@ -288,16 +287,17 @@ class TrackingRelay:
         self._counts["neighbor_frames"] += 1
         for part in range(parts):
             chunk = others[part * NEIGHBORS_PER_MESSAGE : (part + 1) * NEIGHBORS_PER_MESSAGE]
-            msg = self._neighbor_message(t_us, seq, part, parts, chunk)
+            data = self._neighbor_message(dest, t_us, seq, part, parts, chunk)
             self._counts["neighbor_messages"] += 1
-            self._link(t_us, dest, msg)
+            self._link(t_us, dest, data)
 
     def _neighbor_message(
-        self, t_us: int, seq: int, part: int, parts: int, chunk: list[_Entry]
-    ) -> mavlink.MAVLink_us_neighbor_list_message:
+        self, dest: int, t_us: int, seq: int, part: int, parts: int, chunk: list[_Entry]
+    ) -> bytes:
+        """One US_NEIGHBOR_LIST part for dest's link, packed."""
         pad = NEIGHBORS_PER_MESSAGE - len(chunk)
         cols = [list(c) + [0] * pad for c in zip(*chunk, strict=True)] if chunk else [[0] * 8] * 10
-        sysid, x, y, z, vx, vy, vz, yaw, age, flags = cols
-        return mavlink.MAVLink_us_neighbor_list_message(
-            t_us, seq, part, parts, len(chunk), sysid, x, y, z, vx, vy, vz, yaw, age, flags
-        )
+        return wire.us_neighbor_list(
+            self._next_seq(dest), RELAY_SYSID, RELAY_COMPID, t_us, seq, part, parts, len(chunk),
+            cols,
+        )  # fmt: skip

@@ -63,3 +63,23 @@ class BlockDraws:
         out = self._buf[slots, k]
         self._k[slots] = k + 1
         return out
+
+
+class UniformFeed:
+    """One stream of uniforms in [0, 1) handed out one at a time, drawn block numbers at once:
+    next() gives exactly what rng.random() would."""
+
+    def __init__(self, rng: np.random.Generator, block: int = 4 * BLOCK_SAMPLES) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        self._rng = rng
+        self._block = block
+        self._values: list[float] = []
+        self._i = 0
+
+    def next(self) -> float:
+        if self._i == len(self._values):
+            self._values = self._rng.random(self._block).tolist()
+            self._i = 0
+        self._i += 1
+        return self._values[self._i - 1]
