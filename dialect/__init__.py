@@ -1,4 +1,4 @@
-"""The one import point for the UltraSwarm MAVLink dialect (common.xml + ultraswarm.xml).
+"""The one import point for the UltraSwarm MAVLink dialect (development.xml + ultraswarm.xml).
 
     from dialect import mavlink          # the generated module: messages, enums, MAVLink codec
     codec = dialect.codec(sysid, compid) # a packer/parser not tied to any file or socket

@@ -21,8 +21,8 @@ DIALECT_DIR = Path(__file__).resolve().parent
 XML_PATH = DIALECT_DIR / "ultraswarm.xml"
 GENERATED_PY = DIALECT_DIR / "generated" / "ultraswarm.py"
 PYMAVLINK_XML_DIR = Path(pymavlink.__file__).resolve().parent / "dialects" / "v20"
-# common.xml includes standard.xml, which includes minimal.xml.
-INCLUDED_XML = ("common.xml", "standard.xml", "minimal.xml")
+# development.xml (AVAILABLE_MODES and friends) includes common.xml -> standard.xml -> minimal.xml.
+INCLUDED_XML = ("development.xml", "common.xml", "standard.xml", "minimal.xml")
 
 
 def _staged_xml(workdir: Path) -> Path:

@@ -1,6 +1,7 @@
 <?xml version="1.0"?>
 <!--
-  The UltraSwarm MAVLink dialect: common.xml plus what a flock of coaxial helicopters needs that
+  The UltraSwarm MAVLink dialect: development.xml (common.xml plus the AVAILABLE_MODES family
+  that QGroundControl's generic plugin reads) plus what a flock of coaxial helicopters needs that
   the standard set lacks.
 
   Id blocks (checked against pymavlink's all.xml by tests/contract/test_dialect.py):
@@ -9,7 +10,7 @@
   Sizes are for MAVLink 2 payloads (<= 255 bytes).
 -->
 <mavlink>
-  <include>common.xml</include>
+  <include>development.xml</include>
   <version>3</version>
   <dialect>43</dialect>
   <enums>
