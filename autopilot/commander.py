@@ -47,6 +47,7 @@ from autopilot.commander_api import (
 )
 from autopilot.failsafe import (
     FAILSAFE_PARAMS,
+    NAV_STALE_S,
     POSITION_MODES,
     ActiveFailsafe,
     FailsafeAction,
@@ -171,6 +172,7 @@ class Commander:
         self._nav: NavState | None = None
         self._t_us: int | None = None
         self._battery_v = math.nan
+        self._nav_age_s = 0.0
         self._ground_since_t_us = 0  # armed (or last asked to lift off) at
         self._touchdown_t_us: int | None = None
 
@@ -338,10 +340,15 @@ class Commander:
             self._event(t_us, Severity.INFO, f"Mode {mode.name}")
 
     # ------------------------------------------------------------------ the control step
-    def step(self, nav: NavState, battery_voltage_v: float) -> Setpoint:
-        t_us = int(nav.t_us)
+    def step(self, nav: NavState, battery_voltage_v: float, t_us: int | None = None) -> Setpoint:
+        """CommanderApi.step. t_us (optional, an extension): the loop's clock (the HAL frame's
+        time). Given, the commander's timers run on it and an estimate that stops advancing
+        (no IMU samples) is seen as stale; without it the clock is nav.t_us."""
+        nav_t_us = int(nav.t_us)
+        t_us = nav_t_us if t_us is None else int(t_us)
         if self._t_us is not None and t_us < self._t_us:
-            raise ValueError(f"nav.t_us {t_us} is before the last step ({self._t_us})")
+            raise ValueError(f"step at t_us {t_us} is before the last step ({self._t_us})")
+        self._nav_age_s = max(t_us - nav_t_us, 0) * 1e-6
         pos = np.asarray(nav.pos_ned_m, dtype=float)
         if pos.shape != (3,) or np.asarray(nav.q_ned_frd).shape != (4,):
             raise ValueError("nav.pos_ned_m must have shape (3,) and nav.q_ned_frd shape (4,)")
@@ -379,6 +386,7 @@ class Commander:
             offboard_age_s=self._offboard.age_s(t_us),
             manual_age_s=self._manual_age_s(t_us),
             terminate_requested=self._terminated,
+            nav_age_s=self._nav_age_s,
         )
         active = self._fs.update(inputs, self._fcfg)
         self._fs_active = active
@@ -539,6 +547,8 @@ class Commander:
                 self._nav, self._battery_v, active, self._p, self._terminated, self._fcfg
             )
         )
+        if self._nav_age_s > NAV_STALE_S:
+            failures.append("PREARM: estimate stale")
         if self._mode not in ARMABLE_MODES:
             failures.append(f"PREARM: arming not allowed in {self._mode.name}")
         if self._mode in (FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ALTCTL):

@@ -57,6 +57,10 @@ PRECEDENCE = (
 )
 
 
+# An estimate older than this (s) at a step is stale: a few IMU periods of slack for an estimator
+# that runs a little behind the loop, none for one that stopped.
+NAV_STALE_S = 0.1
+
 # Modes that fly on the position estimate: the mocap and estimator failsafes watch only these.
 POSITION_MODES = frozenset(
     {
@@ -145,6 +149,7 @@ class FailsafeInputs:
     gcs_last_t_us: last GCS heartbeat, None when no GCS was ever seen (no link-loss failsafe then).
     offboard_age_s, manual_age_s: since the last offboard setpoint / stick input (inf: never).
     battery_voltage_v: pack voltage, NaN when not measured.
+    nav_age_s: how old the estimate is at t_us (0 when the commander's clock is nav.t_us).
     """
 
     t_us: int
@@ -156,6 +161,7 @@ class FailsafeInputs:
     offboard_age_s: float
     manual_age_s: float
     terminate_requested: bool = False
+    nav_age_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -276,6 +282,9 @@ class FailsafeMonitor:
         # STABILIZED or ALTCTL keeps the vehicle (the paper's data-collection flights).
         on_position = inp.mode in POSITION_MODES
         estimator_bad = on_position and (not finite or (not nav.health.healthy and mocap_fresh))
+        # An estimate that stopped advancing (no IMU samples) is stale in every mode: even
+        # stick flight needs the attitude.
+        estimator_bad = estimator_bad or inp.nav_age_s > NAV_STALE_S
         since = self._held_for("estimator", estimator_bad, t, cfg.ekf_s)
         if since is not None:
             found.append(("estimator", FailsafeAction.LAND_BLIND, since, None))

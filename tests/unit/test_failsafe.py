@@ -387,3 +387,29 @@ def test_stick_flight_keeps_the_pilot_in_charge_when_mocap_goes() -> None:
     assert sim.cmd.set_mode(sim.t_us, FlightMode.POSCTL).text == "POSCTL refused: mocap stale"
     assert sim.cmd.takeoff(sim.t_us, 2.0).text == "Takeoff refused: mocap stale"
     assert sim.cmd.land(sim.t_us).accepted  # landing is always allowed
+
+
+def test_an_estimate_that_stops_advancing_is_stale_in_every_mode() -> None:
+    """With the loop's clock given to step() (the HAL frame time), an estimator that stops
+    (no IMU samples) is caught: arming refused, and in flight the estimator failsafe after
+    COM_EKF_T, even in MANUAL."""
+    sim = PointMassSim()
+    sim.settle()
+    frozen = sim.nav()
+    assert sim.cmd.step(frozen, sim.battery_v, t_us=frozen.t_us + 200_000).idle
+    assert sim.cmd.arm(frozen.t_us + 200_000).text == "PREARM: estimate stale"
+
+    sim = PointMassSim()
+    sim.armed_and_hovering()
+    sim.cmd.manual_input(ManualInput(sim.t_us, 0.0, 0.0, 0.5, 0.0))
+    assert sim.cmd.set_mode(sim.t_us, FlightMode.MANUAL).accepted
+    frozen = sim.nav()
+    t = sim.t_us
+    for k in range(1, 200):
+        sim.cmd.manual_input(ManualInput(t + k * 10_000, 0.0, 0.0, 0.5, 0.0))
+        sim.cmd.step(frozen, sim.battery_v, t_us=t + k * 10_000)
+        if sim.cmd.mode is FlightMode.LAND:
+            break
+    assert sim.cmd.status().failsafe == "estimator"
+    # Stale once older than NAV_STALE_S (0.1 s), then COM_EKF_T (1 s) of persistence.
+    assert k * 0.01 == pytest.approx(0.1 + 0.01 + 1.0, abs=1e-6)
