@@ -161,6 +161,30 @@ def _mission_targets_ned(origin: tuple[float, float, float], home_d_m: float) ->
     return targets
 
 
+def _wpl_rows(path: Path) -> list[list[str]]:
+    lines = path.read_text().splitlines()
+    assert lines[0].strip() == "QGC WPL 110", f"{path}: header {lines[0]!r}"
+    return [ln.split() for ln in lines[1:] if ln.strip()]
+
+
+def _check_download_matches_file(mp: MavproxyConsole, path: Path) -> None:
+    """`wp save FILE` downloads the mission (MISSION_REQUEST_LIST ...) and writes QGC WPL 110
+    (mission_item_protocol.py save_waypoints); its navigation items must be the file's."""
+    mark = mp.mark()
+    mp.command(f"wp save {path}")
+    mp.wait_output(r"Saved \d+ waypoints to", 10.0, after=mark)
+    sent, got = _wpl_rows(MISSION_FILE)[1:], _wpl_rows(path)
+    # The vehicle may or may not put a home item at seq 0 (ArduPilot style); compare the rest.
+    got = got[-len(sent) :]
+    assert len(got) == len(sent), (sent, got)
+    for a, b in zip(sent, got, strict=True):
+        assert int(b[3]) == int(a[3]), (a, b)  # command
+        # pymavlink's MAVWPLoader.save writes lat/lon with %f: rounded to 1e-6 deg (about 0.1 m).
+        assert abs(float(b[8]) - float(a[8])) <= 5.1e-7, (a, b)
+        assert abs(float(b[9]) - float(a[9])) <= 5.1e-7, (a, b)
+        assert float(b[10]) == pytest.approx(float(a[10]), abs=0.01), (a, b)
+
+
 def test_mavproxy_arm_takeoff_velocity_mission_land(tmp_path: Path) -> None:
     with (
         running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
@@ -180,6 +204,7 @@ def test_mavproxy_arm_takeoff_velocity_mission_land(tmp_path: Path) -> None:
         # mavproxy_link.py prints every MISSION_ACK it gets.
         ack = mp.wait_output(r"Got MISSION_ACK: TYPE_MISSION: (\w+)", 5.0, after=mark)
         assert ack.group(1) == "ACCEPTED", mp.output().splitlines()[mark:]
+        _check_download_matches_file(mp, tmp_path / "downloaded.waypoints")
         t_mission = obs.vehicle_time_s
         mp.command("long MISSION_START")
         obs.wait_for("HEARTBEAT in MISSION", lambda o: o.custom_mode() == MODE_MISSION, 5.0)
