@@ -34,6 +34,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from autopilot.estimation import measurements as meas
 from autopilot.estimation.alignment import GroundAlignment
 from autopilot.estimation.batch_ukf import BatchUkf, FastMerweSigmaPoints, row_wise
+from autopilot.estimation.ekf import ExtendedKf
 from autopilot.estimation.process_model import (
     ACCEL_BIAS,
     ATT,
@@ -46,6 +47,7 @@ from autopilot.estimation.process_model import (
     propagate_reference,
     propagate_sigmas,
 )
+from autopilot.estimation.sqrt_ukf import SquareRootUkf
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamGroup, ParamSpec
 from autopilot.rotation import (
@@ -100,6 +102,8 @@ _VEL_INIT_SIGMA_MPS = 0.1  # aligned on the ground, at rest
 _FUTURE_TOLERANCE_US = 20_000
 # Below cos(tilt) = 0.7 (45 deg) a downward sonar no longer sees the floor below the vehicle.
 _SONAR_MIN_COS_TILT = 0.7
+# The filter cores NavigationFilter can run (see its docstring).
+FILTER_FORMS = ("ukf", "srukf", "ekf")
 
 
 def _finite_vector(name: str, value: object, size: int) -> np.ndarray:
@@ -120,9 +124,19 @@ class NavigationFilter:
     its `revision` changes (every call, if it has none).
     reference: use filterpy's unmodified UnscentedKalmanFilter with per-point functions instead
     of the batch form (same results, several times slower; for cross-checking).
+    form: the filter core on the same process and measurement models — "ukf" (filterpy's UKF
+    with all sigma points propagated in one array call; the flying default), "srukf" (the
+    square-root UKF of autopilot.estimation.sqrt_ukf, same results to rounding) or "ekf" (the
+    extended Kalman filter baseline of autopilot.estimation.ekf). reference needs form "ukf".
     """
 
-    def __init__(self, params: Mapping[str, float], *, reference: bool = False) -> None:
+    def __init__(
+        self, params: Mapping[str, float], *, reference: bool = False, form: str = "ukf"
+    ) -> None:
+        if form not in FILTER_FORMS:
+            raise ValueError(f"NavigationFilter: form {form!r} is not one of {FILTER_FORMS}")
+        if reference and form != "ukf":
+            raise ValueError("NavigationFilter: reference=True is filterpy's UKF (form 'ukf')")
         names = [spec.name for group in ESTIMATION_PARAMS for spec in group]
         missing = [n for n in names if n not in params]
         if missing:
@@ -133,9 +147,17 @@ class NavigationFilter:
         self._p: dict[str, float] = {}
         self._refresh_params()
 
-        if reference:
+        self.form = form
+        self._ukf: UnscentedKalmanFilter | SquareRootUkf | ExtendedKf
+        self._wrap = lambda fn: fn
+        if form == "srukf":
+            merwe = MerweScaledSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
+            self._ukf = SquareRootUkf(STATE_DIM, merwe, propagate_sigmas)
+        elif form == "ekf":
+            self._ukf = ExtendedKf(STATE_DIM, propagate_sigmas)
+        elif reference:
             points = MerweScaledSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
-            self._ukf: UnscentedKalmanFilter = UnscentedKalmanFilter(
+            self._ukf = UnscentedKalmanFilter(
                 STATE_DIM,
                 meas.MOCAP_DIM,
                 0.01,
@@ -149,7 +171,6 @@ class NavigationFilter:
             self._ukf = BatchUkf(
                 STATE_DIM, meas.MOCAP_DIM, 0.01, meas.mocap_h, propagate_sigmas, points
             )
-            self._wrap = lambda fn: fn
         self._hx_mocap = self._wrap(meas.mocap_h)
         self._hx_mag = self._wrap(meas.mag_h)
         self._hx_sonar = self._wrap(meas.sonar_h)
@@ -165,6 +186,7 @@ class NavigationFilter:
         self._last_mocap_us: int | None = None
         self._ratios = {"mocap": 0.0, "mag": 0.0, "sonar": 0.0}
         self._rejected = {"mocap": 0, "mag": 0, "sonar": 0}
+        self._innovations: dict[str, tuple[np.ndarray, np.ndarray, bool]] = {}
         self.realignments = 0  # alignments restarted because of an IMU gap
 
     # -- parameters ---------------------------------------------------------------------------
@@ -318,7 +340,9 @@ class NavigationFilter:
         age_s = self._measurement_age_s(t_us)
         if not self._aligned or age_s is None or age_s > self._p["EKF_MAX_AGE"]:
             return False
-        if not self._p["EKF_RNG_MIN"] <= range_m <= self._p["EKF_RNG_MAX"]:
+        # A reading at the maximum range is what some rangefinders say for "no echo": not a
+        # height (fusing it would pull the altitude up to the sensor's limit).
+        if not self._p["EKF_RNG_MIN"] <= range_m < self._p["EKF_RNG_MAX"]:
             return False
         if quat_to_rotmat(self._q_ref)[2, 2] < _SONAR_MIN_COS_TILT:
             return False
@@ -331,6 +355,15 @@ class NavigationFilter:
             self._hx_sonar,
             q_ref=self._q_ref,
         )
+
+    def innovation(self, kind: str) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """The last update of kind ("mocap", "mag", "sonar") that reached the gate: innovation
+        y (m,), its covariance S (m, m) (units of the measurement; mocap is [N, E, D m, yaw rad])
+        and whether it was fused; None before the first. Copies."""
+        entry = self._innovations.get(kind)
+        if entry is None:
+            return None
+        return entry[0].copy(), entry[1].copy(), entry[2]
 
     def nav_state(self) -> NavState:
         """The estimate at the latest IMU sample's time (zeros and infinite variances before
@@ -383,16 +416,24 @@ class NavigationFilter:
         self, kind: str, z: np.ndarray, r: np.ndarray, gate_sd: float, hx: object, **hx_args: object
     ) -> bool:
         ukf = self._ukf
-        if not self._sigmas_fresh:
-            ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
-        x_before, p_before = ukf.x.copy(), ukf.P.copy()
+        if isinstance(ukf, SquareRootUkf | ExtendedKf):
+            saved = ukf.save()
+        else:
+            if not self._sigmas_fresh:
+                ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
+            saved = (ukf.x.copy(), ukf.P.copy())
         ukf.update(z, R=r, hx=hx, **hx_args)
         ratio = float(np.max(ukf.y**2 / (gate_sd**2 * np.diag(ukf.S))))
         self._ratios[kind] = ratio
-        if not ratio <= 1.0:  # also catches NaN
-            ukf.x, ukf.P = x_before, p_before
+        fused = ratio <= 1.0  # False also for NaN
+        self._innovations[kind] = (np.array(ukf.y, dtype=float), np.array(ukf.S), fused)
+        if not fused:
+            if isinstance(ukf, SquareRootUkf | ExtendedKf):
+                ukf.restore(saved)
+            else:
+                ukf.x, ukf.P = saved
+                self._sigmas_fresh = True  # sigmas_f still belong to (x_before, P_before)
             self._rejected[kind] += 1
-            self._sigmas_fresh = True  # sigmas_f still belong to (x_before, P_before)
             return False
         self._fold_attitude()
         return True
@@ -402,7 +443,8 @@ class NavigationFilter:
         ukf = self._ukf
         self._q_ref = quat_normalize(quat_multiply(self._q_ref, quat_from_rotvec(ukf.x[ATT])))
         ukf.x[ATT] = 0.0
-        ukf.P = 0.5 * (ukf.P + ukf.P.T)
+        if not isinstance(ukf, SquareRootUkf):  # its U^T U is symmetric by construction
+            ukf.P = 0.5 * (ukf.P + ukf.P.T)
         # predict() leaves sigmas drawn from its own (x, P); the attitude reset moves x, so every
         # update redraws them.
         self._sigmas_fresh = False
