@@ -208,62 +208,41 @@ def _min_separation(crit: dict[str, Any], f: Flown) -> Verdict:
     )
 
 
-def _after(record: FlightRecord, sysid: int, crit: dict[str, Any]) -> tuple[float, float]:
-    """(start, deadline): from a marked window's start, or from a world event's sim time at_s."""
-    start = float(crit["at_s"]) if "at_s" in crit else record.window(sysid, crit["window"]).start_s
-    return start, start + float(crit.get("within_s", math.inf))
+def _reaction(crit: dict[str, Any], f: Flown, kind: str, times: list[float], what: str) -> Verdict:
+    """The first of `times` at or after the trigger (a marked window's start, or a world event's
+    sim time at_s), judged against within_s."""
+    start = (
+        float(crit["at_s"]) if "at_s" in crit else f.record.window(f.sysid, crit["window"]).start_s
+    )
+    within = float(crit.get("within_s", math.inf))
+    first = min((t for t in times if t >= start), default=math.nan)
+    return Verdict(
+        f.sysid,
+        kind,
+        first - start <= within,
+        first - start,
+        within,
+        "s",
+        f"from the trigger to {what}",
+    )
 
 
 def _statustext(crit: dict[str, Any], f: Flown) -> Verdict:
-    start, limit = _after(f.record, f.sysid, crit)
     words = str(crit["contains"]).lower()
-    hits = [t for t, text in f.record.statustexts[f.sysid] if t >= start and words in text.lower()]
-    delay = hits[0] - start if hits else math.nan
-    ok = bool(hits) and hits[0] <= limit
-    return Verdict(
-        f.sysid,
-        f"statustext '{crit['contains']}'",
-        ok,
-        delay,
-        float(crit.get("within_s", math.nan)),
-        "s",
-        "time from the window's start",
-    )
+    times = [t for t, text in f.record.statustexts[f.sysid] if words in text.lower()]
+    return _reaction(crit, f, f"statustext '{crit['contains']}'", times, "the text")
 
 
 def _mode_reached(crit: dict[str, Any], f: Flown) -> Verdict:
-    start, limit = _after(f.record, f.sysid, crit)
     modes = {str(m) for m in (crit["mode"] if isinstance(crit["mode"], list) else [crit["mode"]])}
-    hits = [t for t, m in f.record.mode_changes[f.sysid] if t >= start and m in modes]
-    delay = hits[0] - start if hits else math.nan
-    ok = bool(hits) and hits[0] <= limit
-    return Verdict(
-        f.sysid,
-        f"mode {'/'.join(sorted(modes))}",
-        ok,
-        delay,
-        float(crit.get("within_s", math.nan)),
-        "s",
-        "time from the window's start",
-    )
+    times = [t for t, m in f.record.mode_changes[f.sysid] if m in modes]
+    return _reaction(crit, f, f"mode {'/'.join(sorted(modes))}", times, "the mode")
 
 
 def _motors_off(crit: dict[str, Any], f: Flown) -> Verdict:
-    start, limit = _after(f.record, f.sysid, crit)
     t = _t_s(f.run)
-    off = (t >= start) & (f.run["motor_upper"] == 0.0) & (f.run["motor_lower"] == 0.0)
-    first = float(t[off][0]) if off.any() else math.nan
-    delay = first - start
-    ok = off.any() and first <= limit
-    return Verdict(
-        f.sysid,
-        "motors_off",
-        bool(ok),
-        delay,
-        float(crit.get("within_s", math.nan)),
-        "s",
-        "time from the window's start to both motor commands at zero",
-    )
+    off = (f.run["motor_upper"] == 0.0) & (f.run["motor_lower"] == 0.0)
+    return _reaction(crit, f, "motors_off", [float(x) for x in t[off]], "both motors off")
 
 
 _JUDGES = {
