@@ -102,6 +102,7 @@ class CommandContext(Protocol):
     def takeoff_default_alt_m(self) -> float: ...
     def mission_seq_offset(self) -> int: ...
     def default_speed_mps(self) -> float: ...
+    def note_intended_mode(self, mode: FlightMode) -> None: ...
 
 
 def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, str]:
@@ -178,11 +179,13 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
             mode = _mode_from_do_set_mode(cmd)
         except ValueError as exc:
             return denied(str(exc))
+        ctx.note_intended_mode(mode)
         return com.set_mode(t, mode)
     if c == mavlink.MAV_CMD_DO_SET_STANDARD_MODE:
         std = mode_info.STANDARD_MODES.get(cmd.i(1, -1))
         if std is None:
             return denied(f"standard mode {cmd.p(1):g} not available")
+        ctx.note_intended_mode(std)
         return com.set_mode(t, std)
     if c == mavlink.MAV_CMD_NAV_TAKEOFF:
         alt = cmd.p(7)

@@ -234,6 +234,13 @@ class MavlinkEndpoint:
     def home_alt_m(self) -> float:
         return self.origin.to_geodetic(self._status().home_ned_m)[2]
 
+    def note_intended_mode(self, mode: FlightMode) -> None:
+        """The mode a user last asked for (CURRENT_MODE.intended_custom_mode): it differs from the
+        mode flown when the commander refused it or a failsafe took over."""
+        self._intended_custom_mode = mode.custom_mode
+        if MSG_ID_CURRENT_MODE is not None:
+            self.streams.trigger(MSG_ID_CURRENT_MODE, self._t_us)
+
     def default_speed_mps(self) -> float:
         """The cruise speed DO_CHANGE_SPEED -2 returns to: the parameter's default."""
         if self._cruise_param in self.params:
@@ -378,7 +385,7 @@ class MavlinkEndpoint:
                 except ValueError as exc:
                     result = commands.denied(str(exc))
                 else:
-                    self._intended_custom_mode = msg.custom_mode
+                    self.note_intended_mode(mode)
                     result = self.commander.set_mode(t, mode)
             self._ack(mavlink.MAVLINK_MSG_ID_SET_MODE, result, msg, peer)
         elif kind == "PARAM_REQUEST_LIST":
@@ -534,7 +541,11 @@ class MavlinkEndpoint:
         t, st, mav = view.t_us, view.status, self._broadcast
         for ev in events:
             self.statustext(int(ev.severity), ev.text)
-        view = dataclasses.replace(view, mission_seq_offset=self.mission.seq_offset)
+        view = dataclasses.replace(
+            view,
+            mission_seq_offset=self.mission.seq_offset,
+            intended_custom_mode=self._intended_custom_mode,
+        )
         self._view = view
         for seq in reached:
             self.send(mav.mission_item_reached_encode(seq + self.mission.seq_offset))

@@ -56,6 +56,7 @@ class TelemetryView:
     params: ParamRegistry
     estimator_aligned: bool
     mission_seq_offset: int = 0  # 1 behind an ArduPilot-style home item at MAVLink seq 0
+    intended_custom_mode: int = 0  # the mode last asked for; 0 = none asked yet
 
 
 def home_alt_m(view: TelemetryView) -> float:
@@ -409,7 +410,7 @@ def odometry(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_messa
 
 
 def current_mode(mav: mavlink.MAVLink, view: TelemetryView):
-    return current_mode_of(mav, view.status)
+    return current_mode_of(mav, view.status, view.intended_custom_mode)
 
 
 def current_mode_of(mav: mavlink.MAVLink, st: CommanderStatus, intended: int = 0):

@@ -273,17 +273,48 @@ def test_ftp_is_nacked_at_once(world, gcs) -> None:
 
 
 def test_available_and_current_modes(world, gcs) -> None:
-    if not hasattr(mavlink, "MAVLINK_MSG_ID_AVAILABLE_MODES"):
-        pytest.skip("dialect lacks AVAILABLE_MODES (development.xml 435..437)")
+    """What QGC's generic plugin reads: every mode, FLOCK included (the dialect carries
+    development.xml's AVAILABLE_MODES / CURRENT_MODE / AVAILABLE_MODES_MONITOR)."""
     gcs.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES, 0)
     modes = gcs.take("AVAILABLE_MODES")
     assert gcs.ack(mavlink.MAV_CMD_REQUEST_MESSAGE).result == 0
-    assert len(modes) == len(FlightMode)
+    n = len(FlightMode)
+    assert len(modes) == n and {m.number_modes for m in modes} == {n}
+    assert sorted(m.mode_index for m in modes) == list(range(1, n + 1))
     assert {m.custom_mode for m in modes} == {f.custom_mode for f in FlightMode}
-    assert any(m.mode_name == "Flock" for m in modes)
+    by_name = {m.mode_name: m for m in modes}
+    assert by_name["Flock"].custom_mode == FlightMode.FLOCK.custom_mode
+    assert by_name["Hold"].standard_mode == mavlink.MAV_STANDARD_MODE_POSITION_HOLD
+    assert by_name["Land"].standard_mode == mavlink.MAV_STANDARD_MODE_LAND
+    assert by_name["Mission"].standard_mode == mavlink.MAV_STANDARD_MODE_MISSION
+    # Standard modes are unambiguous: DO_SET_STANDARD_MODE can name each one.
+    standard = [m.standard_mode for m in modes if m.standard_mode]
+    assert len(standard) == len(set(standard))
+    # One mode by index.
+    gcs.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES, 3)
+    (one,) = gcs.take("AVAILABLE_MODES")
+    assert one.mode_index == 3
+    gcs.ack(mavlink.MAV_CMD_REQUEST_MESSAGE)
+    gcs.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES, 99)
+    assert gcs.ack(mavlink.MAV_CMD_REQUEST_MESSAGE).result == mavlink.MAV_RESULT_DENIED
+
     world.run_s(3.0)
     assert gcs.take("CURRENT_MODE")[-1].custom_mode == FlightMode.HOLD.custom_mode
     assert gcs.take("AVAILABLE_MODES_MONITOR")
+    # A mode change shows in CURRENT_MODE at once, with what was asked for.
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, 1, 2)  # ALTCTL
+    gcs.ack(mavlink.MAV_CMD_DO_SET_MODE)
+    world.run_s(0.01)
+    (cur,) = gcs.take("CURRENT_MODE")
+    assert cur.custom_mode == cur.intended_custom_mode == FlightMode.ALTCTL.custom_mode
+    assert cur.standard_mode == mavlink.MAV_STANDARD_MODE_ALTITUDE_HOLD
+    # Refused (flock mode is a later issue): flown and intended differ, and CURRENT_MODE says so.
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, 1, FlightMode.FLOCK.custom_mode)
+    assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == mavlink.MAV_RESULT_DENIED
+    world.run_s(0.01)
+    (cur,) = gcs.take("CURRENT_MODE")
+    assert cur.custom_mode == FlightMode.ALTCTL.custom_mode
+    assert cur.intended_custom_mode == FlightMode.FLOCK.custom_mode
 
 
 def test_origin_can_be_set_when_disarmed(world, gcs) -> None:
