@@ -434,7 +434,7 @@ def available_modes(mav: mavlink.MAVLink, index: int = 0) -> list[mavlink.MAVLin
     modes = mode_info.AVAILABLE_MODES
     n = len(modes)
     picks = range(1, n + 1) if index == 0 else [index]
-    out = []
+    out: list[mavlink.MAVLink_message] = []
     for i in picks:
         if not 1 <= i <= n:
             raise ValueError(f"mode index {i} outside 1..{n}")
