@@ -1,10 +1,14 @@
 """World overhead: the SITL world (sensors, mocap, relay, crash detection, truth) against raw
 JSBSim stepping of the same models, side by side in one run, for 1, 10 and 50 vehicles.
 
-    .venv/bin/python bench/bench_world.py [--seconds 5] [--repeats 3]
+    .venv/bin/python bench/bench_world.py [--seconds 4] [--repeats 3] [--vehicles 1 10 50]
 
-Prints physics steps per second (all vehicles), real-time factor, and the overhead ratio
-(raw / world throughput; the goal is under 1.5x). No autopilots: actuators held at hover trim.
+Prints physics steps per second (all vehicles), the world's real-time factor, and the overhead
+ratio (raw / world throughput; the goal is under 1.5x, and 10 vehicles at >= 10x real time).
+No autopilots: actuators held at hover trim. Rates are per CPU second of this process
+(time.process_time: JSBSim runs in it), so that other work on a shared machine inflates them
+less than wall time would; raw and world runs alternate, and each figure is the median of the
+repeats.
 """
 
 from __future__ import annotations
@@ -13,9 +17,8 @@ import argparse
 import statistics
 import time
 
-from sitl.airframe import Airframe, hover_trim
-
 from autopilot.hal import ActuatorFrame
+from sitl.airframe import hover_trim
 from sitl.scenario import Scenario
 from sitl.world import World
 
@@ -25,30 +28,33 @@ def _hover_frame(trim: dict[str, float]) -> ActuatorFrame:
 
 
 def raw_rate(n: int, sim_s: float, scenario: Scenario) -> float:
-    """Physics steps per wall second of bare Airframe.step on n models."""
-    frames = [Airframe("coax", pos_ned_m=(0.0, 1.0 * i - n / 2, 0.0)) for i in range(n)]
+    """Physics steps per CPU second of bare Airframe.step on the world's n models: the same
+    airframes with the same variations and starts (JSBSim's cost per step depends on the flight:
+    ground contact, climbs), taken from a world that is then never used."""
+    frames = [v.airframe for v in World(scenario.with_vehicles(n)).vehicles.values()]
     act = _hover_frame(hover_trim("coax"))
     for a in frames:
         a.set_actuators(act)
     steps = int(sim_s * scenario.physics_hz)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(steps):
         for a in frames:
             a.step(1)
-    return steps * n / (time.perf_counter() - t0)
+    return steps * n / (time.process_time() - t0)
 
 
 def world_rate(n: int, sim_s: float, scenario: Scenario) -> float:
-    world = World(scenario.with_vehicles(n, spacing_m=min(1.0, 10.0 / n)))
+    """Physics steps per CPU second of the whole world loop (relay, sensors, physics) for n."""
+    world = World(scenario.with_vehicles(n))
     act = _hover_frame(hover_trim("coax"))
     acts = dict.fromkeys(world.vehicles, act)
     frames = int(sim_s * scenario.frame_hz)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(frames):
         world.relay_packets()
         world.sense()
         world.advance(acts)
-    return frames * scenario.physics_per_frame * n / (time.perf_counter() - t0)
+    return frames * scenario.physics_per_frame * n / (time.process_time() - t0)
 
 
 def main() -> None:
@@ -62,7 +68,7 @@ def main() -> None:
     scenario = Scenario()
     print(
         f"physics {scenario.physics_hz:g} Hz, HAL frames {scenario.frame_hz:g} Hz; "
-        f"medians of {args.repeats}"
+        f"medians of {args.repeats}, per CPU second"
     )
     print(
         f"{'vehicles':>8} {'raw steps/s':>12} {'world steps/s':>14} {'world RT x':>11} "
@@ -70,8 +76,11 @@ def main() -> None:
     )
     for n in args.vehicles:
         sim_s = args.seconds / max(1, n // 5)
-        raw = statistics.median(raw_rate(n, sim_s, scenario) for _ in range(args.repeats))
-        world = statistics.median(world_rate(n, sim_s, scenario) for _ in range(args.repeats))
+        raws, worlds = [], []
+        for _ in range(args.repeats):
+            raws.append(raw_rate(n, sim_s, scenario))
+            worlds.append(world_rate(n, sim_s, scenario))
+        raw, world = statistics.median(raws), statistics.median(worlds)
         rt = world / (scenario.physics_hz * n)
         print(f"{n:>8} {raw:>12.0f} {world:>14.0f} {rt:>10.1f}x {raw / world:>8.2f}x")
 

@@ -61,6 +61,10 @@ class CrashDetector:
     def __init__(self, rotor_radius_m: float = ROTOR_RADIUS_M) -> None:
         self.rotor_radius_m = rotor_radius_m
         self.crashed: set[int] = set()
+        # check_rows' screens, each a little wider than the exact test it leads to.
+        self._tilt_screen = 0.5 * (1.0 - math.cos(MAX_TILT_RAD)) - 1e-9  # qx^2 + qy^2
+        self._radius_screen_m2 = (ARENA_RADIUS_M - 1e-6) ** 2
+        self._collision_screen_m2 = (2.0 * rotor_radius_m) ** 2 * (1.0 + 1e-9)
 
     def check(self, truths: Mapping[int, TruthState]) -> list[CrashEvent]:
         """The new crashes among these vehicles (each vehicle crashes once)."""

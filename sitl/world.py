@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.hal import ActuatorFrame, SensorFrame
-from sitl.airframe import TRUTH_ROW_POS, TRUTH_ROW_Q, Airframe
+from sitl.airframe import Airframe
 from sitl.crash import CrashDetector, CrashEvent
 from sitl.mocap import MocapConfig, RelayConfig, SimulatedMocap, TrackingRelay
 from sitl.scenario import Scenario, VehicleSpec
@@ -82,7 +82,7 @@ class World:
         # Every vehicle's sensors, seeded per vehicle as a SensorSuite(config, seed + 1) would be.
         self.sensors = SensorBank(sensor_config, sensor_seeds, scenario.frame_hz)
         # The mocap and the relay take vehicles in sysid order.
-        self._by_sysid = np.argsort(np.array(self._ids), kind="stable")
+        self._by_sysid = np.argsort(np.array(self._ids), kind="stable").tolist()
         self._sorted_ids = tuple(sorted(self._ids))
         self.mocap = SimulatedMocap(MocapConfig(), seed=scenario.seed + 7)
         self.relay = TrackingRelay(
@@ -171,13 +171,8 @@ class World:
                 a.step(1)
             t_us = airframes[0].t_us
             if t_us % mocap_period_us < physics_dt_us:
-                rows = np.stack([airframes[i].truth_row() for i in self._by_sysid])
-                self.mocap.observe_poses(
-                    t_us,
-                    self._sorted_ids,
-                    rows[:, TRUTH_ROW_POS : TRUTH_ROW_POS + 3],
-                    rows[:, TRUTH_ROW_Q : TRUTH_ROW_Q + 4],
-                )
+                poses = np.stack([airframes[i].pose_row() for i in self._by_sysid])
+                self.mocap.observe_poses(t_us, self._sorted_ids, poses[:, 0:3], poses[:, 3:7])
         self.frame += 1
         self._rows = self._truth_rows()
         self._truths = None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -91,6 +93,7 @@ class SimulatedMocap:
         self._lost = np.zeros(0, dtype=bool)
         self._dropout_prob = np.zeros(0)
         self._latency_us = round(config.latency_s * 1e6)
+        self._p_regain = 1.0 / config.dropout_mean_frames
         # Deliveries in capture order: latency is constant and captures go forward in time, so
         # first in, first due. (deliver_t_us, samples of one capture, by sysid)
         self._pending: deque[tuple[int, list[MocapSample]]] = deque()
@@ -114,8 +117,8 @@ class SimulatedMocap:
         for sysid in sysids:
             if validate.integer("sysid", sysid, minimum=1) > MAX_VEHICLE_SYSID:
                 raise ValueError(f"vehicle sysid {sysid} is not in 1..250")
-        if len(set(sysids)) != len(sysids):
-            raise ValueError(f"vehicle sysids repeat: {sysids}")
+        if any(b <= a for a, b in itertools.pairwise(sysids)):
+            raise ValueError(f"vehicle sysids must be ascending and distinct, got {sysids}")
         for sysid in sysids:
             if sysid not in self._slots:
                 noise_rng, marker_rng = np.random.default_rng([self._seed, sysid]).spawn(2)
@@ -154,13 +157,13 @@ class SimulatedMocap:
         if pos_ned_m.shape != (n, 3) or q_ned_frd.shape != (n, 4):
             raise ValueError(f"poses must have shapes ({n}, 3) and ({n}, 4)")
         norm = np.sqrt(np.einsum("ij,ij->i", q_ned_frd, q_ned_frd))
-        if not (np.isfinite(pos_ned_m).all() and np.isfinite(norm).all() and (norm > 0).all()):
+        # One sum finds any NaN or infinity (a sum of finite poses this size cannot overflow).
+        if n and not (math.isfinite(pos_ned_m.sum() + norm.sum()) and norm.min() > 0.0):
             bad = [s for s, p, m in zip(sysids, pos_ned_m, norm, strict=True)
                    if not (np.isfinite(p).all() and np.isfinite(m) and m > 0)]  # fmt: skip
             raise ValueError(f"truth of vehicle(s) {bad} has a bad pose")
-        if list(sysids) != sorted(sysids):
-            raise ValueError(f"sysids must be ascending, got {sysids}")
         rows = self._vehicle_rows(tuple(sysids))
+        ids = self._int_ids
         self._last_observe_us = t_us
         # Slots of the integer period, so that a world stepping on period_us multiples (or on any
         # finer grid) captures exactly once per period.
@@ -174,24 +177,25 @@ class SimulatedMocap:
         z = self._noise.take(rows)
         u = self._markers.take(rows)[:, 0]
         # The dropout state of each vehicle: a two-state Markov chain, one step per capture.
-        lost = self._lost[rows]
-        lost = np.where(lost, u >= 1.0 / cfg.dropout_mean_frames, u < self._dropout_prob[rows])
+        lost = np.where(self._lost[rows], u >= self._p_regain, u < self._dropout_prob[rows])
         self._lost[rows] = lost
-        inside = (np.hypot(pos_ned_m[:, 0], pos_ned_m[:, 1]) <= cfg.volume_radius_m) & (
-            pos_ned_m[:, 2] >= -cfg.volume_height_m
-        )
-        seen = np.flatnonzero(~lost & inside)
+        horizontal = np.einsum("ij,ij->i", pos_ned_m[:, :2], pos_ned_m[:, :2])
+        inside = (horizontal <= cfg.volume_radius_m**2) & (pos_ned_m[:, 2] >= -cfg.volume_height_m)
+        seen = np.flatnonzero(inside & ~lost)
         if seen.size == 0:
             return True
-        q = q_ned_frd[seen] / norm[seen, None]
-        q_meas = quat_multiply(q, quat_from_rotation_vector(z[seen, 3:] * cfg.att_sigma_rad))
+        if seen.size < n:
+            z, pos_ned_m, q_ned_frd, norm = z[seen], pos_ned_m[seen], q_ned_frd[seen], norm[seen]
+        q_meas = quat_multiply(
+            q_ned_frd / norm[:, None], quat_from_rotation_vector(z[:, 3:] * cfg.att_sigma_rad)
+        )
         q_meas /= np.sqrt(np.einsum("ij,ij->i", q_meas, q_meas))[:, None]
-        p_meas = pos_ned_m[seen] + z[seen, :3] * cfg.pos_sigma_m
+        p_meas = pos_ned_m + z[:, :3] * cfg.pos_sigma_m
         q_meas.flags.writeable = False
         p_meas.flags.writeable = False
         samples = [
-            MocapSample.trusted(self._int_ids[i], t_us, p_meas[k], q_meas[k])
-            for k, i in enumerate(seen.tolist())
+            MocapSample.trusted(ids[i], t_us, p, q)
+            for i, p, q in zip(seen.tolist(), p_meas, q_meas, strict=True)
         ]
         self._pending.append((t_us + self._latency_us, samples))
         if self.recorder is not None:

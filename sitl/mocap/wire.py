@@ -15,6 +15,8 @@ from collections.abc import Sequence
 
 from dialect import mavlink
 
+# The dialect's C implementation of CRC-16/MCRF4XX when it has one (its x25crc wraps it).
+_mcrf4xx = getattr(mavlink, "mcrf4xx", None)
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _MOCAP = mavlink.MAVLink_att_pos_mocap_message
@@ -34,9 +36,10 @@ def frame(
     header = _HEADER.pack(
         253, len(body), 0, 0, seq, src_system, src_component, msgid & 0xFFFF, msgid >> 16
     )
-    crc = mavlink.x25crc(header[1:] + body)
-    crc.accumulate(crc_extra)
-    return header + body + _CRC.pack(crc.crc)
+    checked = header[1:] + body + crc_extra
+    if _mcrf4xx is not None:
+        return header + body + _CRC.pack(_mcrf4xx(checked, 0xFFFF))
+    return header + body + _CRC.pack(mavlink.x25crc(checked).crc)
 
 
 def att_pos_mocap(

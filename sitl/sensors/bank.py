@@ -32,7 +32,7 @@ from sitl.sensors import validate
 from sitl.sensors.battery import _CELL_OCV_V, _SOC, BatteryModel
 from sitl.sensors.config import SensorConfig
 from sitl.sensors.draws import BlockDraws
-from sitl.sensors.geometry import quat_to_rotation_batch
+from sitl.sensors.geometry import body_vector_form, quat_to_rotation_batch
 from sitl.sensors.imu import ImuModel
 from sitl.sensors.magnetometer import MagModel
 from sitl.sensors.sonar import SonarModel, ping_m
@@ -135,6 +135,7 @@ class SensorBank:
         # The magnetometer's field equation and the sonar's ping are the single-sensor models'
         # own (no random stream of theirs is used).
         self._mag = MagModel(cfg.mag, np.random.default_rng(0))
+        self._mag_form = body_vector_form(cfg.mag.earth.field_ned_gauss())
         self._sonar = SonarModel(cfg.sonar, np.random.default_rng(0))
         self._sonar_mount = np.array(cfg.sonar.mount_frd_m, dtype=float)
         bat_cfg = cfg.battery
@@ -217,20 +218,21 @@ class SensorBank:
             )
         imu = cfg.imu
         gyro, self.gyro_bias = self._triad(
-            omega, self._gyro_z.take(self._all), self.gyro_bias, self._gyro_white, self._gyro_walk,
+            omega, self._gyro_z.take(), self.gyro_bias, self._gyro_white, self._gyro_walk,
             imu.gyro.saturation,
         )  # fmt: skip
         accel, self.accel_bias = self._triad(
-            specific_force, self._accel_z.take(self._all), self.accel_bias, self._accel_white,
+            specific_force, self._accel_z.take(), self.accel_bias, self._accel_white,
             self._accel_walk, imu.accel.saturation,
         )  # fmt: skip
 
         mag: list[np.ndarray | None] = [None] * self.n
         if due(frame, cfg.mag.rate_hz, self.frame_hz):
-            noise = self._mag_z.take(self._all) * cfg.mag.noise_sigma_gauss
-            dropped = self._mag_u.take(self._all)[:, 0] < cfg.mag.dropout_prob
-            R = self._rotation(self._delayed(cfg.mag.latency_s))
-            ideal = np.einsum("nij,i->nj", R, self._mag._field_ned)
+            noise = self._mag_z.take() * cfg.mag.noise_sigma_gauss
+            dropped = self._mag_u.take()[:, 0] < cfg.mag.dropout_prob
+            q = self._delayed(cfg.mag.latency_s)[1][:, ROW_Q]
+            qq = (q[:, :, None] * q[:, None, :]).reshape(-1, 16)
+            ideal = (qq @ self._mag_form) / (q * q).sum(axis=1)[:, None]
             b = self._mag.measure(ideal, self.current_a, noise)
             mag = [None if dropped[i] else b[i] for i in range(self.n)]
 
@@ -240,7 +242,7 @@ class SensorBank:
 
         if due(frame, cfg.rotor_encoder.rate_hz, self.frame_hz):
             enc = cfg.rotor_encoder
-            noisy = self._delayed(enc.latency_s)[1][:, ROW_ROTOR] + self._enc_z.take(self._all) * (
+            noisy = self._delayed(enc.latency_s)[1][:, ROW_ROTOR] + self._enc_z.take() * (
                 enc.noise_sigma_radps
             )
             if enc.resolution_radps > 0.0:
@@ -251,7 +253,7 @@ class SensorBank:
         volts: list[float] = [nan] * self.n
         amps: list[float] = [nan] * self.n
         if due(frame, cfg.battery.rate_hz, self.frame_hz):
-            z = self._bat_z.take(self._all)
+            z = self._bat_z.take()
             volts = (self.voltage_v + z[:, 0] * cfg.battery.voltage_noise_v).tolist()
             amps = (self.current_a + z[:, 1] * cfg.battery.current_noise_a).tolist()
 
@@ -306,8 +308,8 @@ class SensorBank:
 
     def _sonar_ping(self, entry: list) -> list[float | None]:
         cfg = self.config.sonar
-        u = self._sonar_u.take(self._all).tolist()
-        g = self._sonar_z.take(self._all)[:, 0].tolist()
+        u = self._sonar_u.take().tolist()
+        g = self._sonar_z.take()[:, 0].tolist()
         rows = entry[1]
         R = self._rotation(entry)
         # The beam is body down, NED's third row of R; the transducer sits at the mount.

@@ -34,6 +34,9 @@ class BlockDraws:
         self._rngs: list[np.random.Generator] = []
         self._buf = np.empty((0, block, width))
         self._k = np.zeros(0, dtype=np.intp)  # per stream: next sample in its block
+        # While every stream is taken together they share one index (then _k is stale): the
+        # hot path of a world whose sensors all sample in the same frames.
+        self._common: int | None = None
 
     def __len__(self) -> int:
         return len(self._rngs)
@@ -42,10 +45,26 @@ class BlockDraws:
         """A new stream (nothing is drawn until its first take); returns its slot."""
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        if self._common is not None:
+            self._k[:] = self._common
+            self._common = None
         self._rngs.append(rng)
         self._buf = np.concatenate([self._buf, np.empty((1, self.block, self.width))])
         self._k = np.append(self._k, self.block)  # empty: the first take draws a block
         return len(self._rngs) - 1
+
+    def _take_all(self) -> np.ndarray:
+        if self._common is None:
+            if len(self._k) == 0 or (self._k != self._k[0]).any():
+                return self.take(np.arange(len(self._rngs)))
+            self._common = int(self._k[0])
+        if self._common == self.block:
+            for s in range(len(self._rngs)):
+                self._refill(s)
+            self._common = 0
+        out = self._buf[:, self._common].copy()
+        self._common += 1
+        return out
 
     def _refill(self, slot: int) -> None:
         shape = (self.block, self.width)
@@ -53,8 +72,14 @@ class BlockDraws:
         self._buf[slot] = rng.standard_normal(shape) if self.kind == "normal" else rng.random(shape)
         self._k[slot] = 0
 
-    def take(self, slots: np.ndarray) -> np.ndarray:
-        """The next sample of each stream in slots (distinct slot numbers), shape (n, width)."""
+    def take(self, slots: np.ndarray | None = None) -> np.ndarray:
+        """The next sample of each stream in slots (distinct slot numbers; None: every stream,
+        in slot order), shape (n, width)."""
+        if slots is None:
+            return self._take_all()
+        if self._common is not None:  # leave lockstep: every stream at the shared index
+            self._k[:] = self._common
+            self._common = None
         k = self._k[slots]
         if (k == self.block).any():
             for s in np.asarray(slots)[k == self.block].tolist():

@@ -40,21 +40,65 @@ def quat_to_rotation_batch(q_ned_frd: np.ndarray) -> np.ndarray:
     return r
 
 
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a*b of scalar-first quaternions, shape (4,), or (N, 4) row by row."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
+def _rotation_homogeneous(q: np.ndarray) -> np.ndarray:
+    """R_ned_frd of a unit quaternion written as a homogeneous quadratic in q (equal to
+    quat_to_rotation's matrix for |q| = 1), shape (3, 3)."""
+    w, x, y, z = q
+    return np.array(
         [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+        ]
     )
+
+
+def body_vector_form(v_ned: np.ndarray) -> np.ndarray:
+    """F, shape (16, 3), such that a fixed NED vector seen in body axes is
+    R_ned_frd(q)^T v_ned = (q outer q).ravel() @ F / |q|^2 for any non-zero quaternion q, or
+    for N of them at once, (N, 16) @ F: a matrix product instead of N rotation matrices (the
+    magnetometer sees the earth's field this way, a whole flock per call)."""
+    v = np.asarray(v_ned, dtype=float)
+    e = np.eye(4)
+    form = np.empty((4, 4, 3))
+    for k in range(4):
+        for m in range(4):
+            # Polarisation of the quadratic form: the symmetric coefficient of q_k q_m.
+            r = (
+                _rotation_homogeneous(e[k])
+                if k == m
+                else 0.5
+                * (
+                    _rotation_homogeneous(e[k] + e[m])
+                    - _rotation_homogeneous(e[k])
+                    - _rotation_homogeneous(e[m])
+                )
+            )
+            form[k, m] = r.T @ v
+    return form.reshape(16, 3)
+
+
+def _hamilton_tensor() -> np.ndarray:
+    """C with (a*b)_j = sum_ik a_i C_ijk b_k for scalar-first quaternions."""
+    c = np.zeros((4, 4, 4))
+    # (i, k, j, sign): a_i b_k contributes sign to component j.
+    for i, k, j, sign in (
+        (0, 0, 0, 1), (1, 1, 0, -1), (2, 2, 0, -1), (3, 3, 0, -1),
+        (0, 1, 1, 1), (1, 0, 1, 1), (2, 3, 1, 1), (3, 2, 1, -1),
+        (0, 2, 2, 1), (1, 3, 2, -1), (2, 0, 2, 1), (3, 1, 2, 1),
+        (0, 3, 3, 1), (1, 2, 3, 1), (2, 1, 3, -1), (3, 0, 3, 1),
+    ):  # fmt: skip
+        c[i, j, k] = sign
+    return c
+
+
+_HAMILTON = _hamilton_tensor()
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a*b of scalar-first quaternions, shape (4,), or (N, 4) row by row (one
+    einsum whatever N, for the mocap's whole flock at once)."""
+    return np.einsum("...i,ijk,...k->...j", a, _HAMILTON, b)
 
 
 def quat_from_rotation_vector(rv_rad: np.ndarray) -> np.ndarray:
