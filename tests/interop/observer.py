@@ -13,6 +13,7 @@ heartbeat is stamped with the vehicle time last seen before it.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -143,9 +144,20 @@ class VehicleObserver:
         ess = self.latest("EXTENDED_SYS_STATE")
         return None if ess is None else int(ess.landed_state)
 
-    def position_ned_m(self) -> tuple[float, float, float] | None:
+    def require(self, mtype: str) -> Any:
+        """The latest message of `mtype`; AssertionError when none has arrived yet."""
+        msg = self.latest(mtype)
+        if msg is None:
+            raise AssertionError(f"no {mtype} from the vehicle yet; {self.describe()}")
+        return msg
+
+    def position_ned_m(self) -> tuple[float, float, float]:
+        """Latest LOCAL_POSITION_NED (x, y, z) in m; NaNs before the first, so that comparisons
+        in wait predicates are simply False."""
         lp = self.latest("LOCAL_POSITION_NED")
-        return None if lp is None else (float(lp.x), float(lp.y), float(lp.z))
+        if lp is None:
+            return (math.nan, math.nan, math.nan)
+        return (float(lp.x), float(lp.y), float(lp.z))
 
     def reached_seqs(self, since_vehicle_s: float = float("-inf")) -> list[int]:
         return [int(r.msg.seq) for r in self.reports("MISSION_ITEM_REACHED", since_vehicle_s)]
@@ -181,8 +193,7 @@ class VehicleObserver:
 
     def describe(self) -> str:
         """The vehicle's last reported state, for failure messages."""
-        pos = self.position_ned_m()
-        pos_s = "none" if pos is None else "({:.2f}, {:.2f}, {:.2f}) m".format(*pos)
+        pos_s = "({:.2f}, {:.2f}, {:.2f}) m".format(*self.position_ned_m())
         texts = self.status_texts()[-6:]
         return (
             f"vehicle t={self.vehicle_time_s:.2f} s, armed={self.armed()}, "

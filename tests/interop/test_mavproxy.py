@@ -68,9 +68,9 @@ def _wait_ready_and_arm(mp: MavproxyConsole, obs: VehicleObserver) -> None:
     mp.wait_output(r"Detected vehicle 1:1|online system 1", 30.0)
     obs.wait_for(
         "SYS_STATUS prearm check healthy",
-        lambda o: (
-            o.latest("SYS_STATUS") is not None
-            and o.latest("SYS_STATUS").onboard_control_sensors_health & PREARM_HEALTH_BIT
+        lambda o: bool(
+            o.reports("SYS_STATUS")
+            and o.require("SYS_STATUS").onboard_control_sensors_health & PREARM_HEALTH_BIT
         ),
         30.0,
     )
@@ -103,7 +103,7 @@ def _set_mode(mp: MavproxyConsole, obs: VehicleObserver, custom_mode: int, what:
 
 def _fly_body_velocity(mp: MavproxyConsole, obs: VehicleObserver) -> tuple[float, float, float]:
     """`velocity 0.3 0 0` (body forward) for 3 s of vehicle time; (t_start, t_end, yaw_rad)."""
-    yaw_rad = float(obs.latest("ATTITUDE").yaw)
+    yaw_rad = float(obs.require("ATTITUDE").yaw)
     cmd = f"velocity {VELOCITY_MPS} 0 0"
     for _ in range(3):  # setpoints must be fresh before OFFBOARD is accepted (contract)
         mp.command(cmd)
@@ -142,7 +142,7 @@ def _check_body_velocity(obs: VehicleObserver, t0: float, t1: float, yaw_rad: fl
 def _check_origin_matches_file(obs: VehicleObserver) -> tuple[float, float, float]:
     """The hand-written mission file assumes the vehicle's default geodetic origin."""
     obs.wait_for("GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN") is not None, 10.0)
-    o = obs.latest("GPS_GLOBAL_ORIGIN")
+    o = obs.require("GPS_GLOBAL_ORIGIN")
     lat, lon, alt = o.latitude / 1e7, o.longitude / 1e7, o.altitude / 1000.0
     home = MISSION_FILE.read_text().splitlines()[1].split("\t")
     assert (float(home[8]), float(home[9]), float(home[10])) == pytest.approx(
@@ -193,7 +193,7 @@ def test_mavproxy_arm_takeoff_velocity_mission_land(tmp_path: Path) -> None:
     ):
         _wait_ready_and_arm(mp, obs)
         origin = _check_origin_matches_file(obs)
-        home_d_m = float(obs.latest("HOME_POSITION").z)
+        home_d_m = float(obs.require("HOME_POSITION").z)
         _take_off(mp, obs)
         t0, t1, yaw_rad = _fly_body_velocity(mp, obs)
         _check_body_velocity(obs, t0, t1, yaw_rad)
@@ -294,7 +294,7 @@ def test_mavproxy_mode_names_never_select_another_mode(tmp_path: Path) -> None:
         mp.wait_output(r"Detected vehicle 1:1|online system 1", 30.0)
         obs.wait_for("a HEARTBEAT", lambda o: o.custom_mode() is not None, 10.0)
         for name, honest in ACM_NAME_MEANS.items():
-            before = obs.custom_mode()
+            before = int(obs.require("HEARTBEAT").custom_mode)
             mp.command(f"mode {name}")
             obs.wait_vehicle_time(1.5, WALL_GUARD_S)
             after = obs.custom_mode()

@@ -136,8 +136,10 @@ def test_mavsdk_discovers_vehicle_and_reads_identity(tmp_path: Path) -> None:
                     5.0,
                     "position",
                 )
-                obs.wait_for("GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN"), 5.0)
-                origin = obs.latest("GPS_GLOBAL_ORIGIN")
+                obs.wait_for(
+                    "GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN") is not None, 5.0
+                )
+                origin = obs.require("GPS_GLOBAL_ORIGIN")
                 n, e = offset_m(
                     origin.latitude / 1e7,
                     origin.longitude / 1e7,
@@ -214,7 +216,7 @@ def test_mavsdk_goto_location_and_return_to_launch(tmp_path: Path) -> None:
                     obs.describe,
                 )
                 obs.wait_for("landed after return", lambda o: o.landed_state() == 1, 40.0)
-                home = obs.latest("HOME_POSITION")
+                home = obs.require("HOME_POSITION")
                 await _act("action.disarm()", s.action.disarm(), obs)
                 obs.wait_for("HEARTBEAT disarmed", lambda o: o.armed() is False, 5.0)
         return target, t_goto, (float(home.x), float(home.y))
@@ -402,19 +404,21 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
     assert tr.on_ground[-1] and not tr.armed[-1], "vehicle not landed and disarmed at the end"
 
 
-def _targets_ned(obs: VehicleObserver, items: list[MissionItem]) -> list[tuple[float, ...]]:
+def _targets_ned(
+    obs: VehicleObserver, items: list[MissionItem]
+) -> list[tuple[float, float, float]]:
     """Arena NED of lat/lon items, through the vehicle's GPS_GLOBAL_ORIGIN (converted here, not
     with the vehicle's code), at relative altitudes above the vehicle's current home."""
     obs.wait_for("GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN") is not None, 5.0)
     obs.wait_for("HOME_POSITION", lambda o: o.latest("HOME_POSITION") is not None, 5.0)
-    origin = obs.latest("GPS_GLOBAL_ORIGIN")
-    home_d_m = float(obs.latest("HOME_POSITION").z)
-    out = []
+    origin = obs.require("GPS_GLOBAL_ORIGIN")
+    home_d_m = float(obs.require("HOME_POSITION").z)
+    out: list[tuple[float, float, float]] = []
     for it in items:
         n, e = offset_m(
             origin.latitude / 1e7, origin.longitude / 1e7, it.latitude_deg, it.longitude_deg
         )
-        out.append((n, e, home_d_m - it.relative_altitude_m))
+        out.append((n, e, home_d_m - float(it.relative_altitude_m)))
     return out
 
 
