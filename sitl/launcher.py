@@ -67,7 +67,7 @@ class Sitl:
             f"{', '.join(str(p) for p in ports)}",
             f"  our GCS:   ultraswarm gcs --connect udpin:0.0.0.0:{gcs}",
             f"  MAVProxy:  mavproxy.py --master=udpin:0.0.0.0:{gcs}",
-            f"  MAVSDK:    System().connect('udpin://0.0.0.0:{mavsdk}')",
+            f"  MAVSDK:    Mavsdk(...).add_any_connection('udpin://0.0.0.0:{mavsdk}')  (v4)",
             f"  QGC:       listens on UDP {gcs}" + (" by default" if gcs == GCS_PORT else ""),
         ]
         if self.config.log_dir:
