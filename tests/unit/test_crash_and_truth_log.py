@@ -8,6 +8,7 @@ import pytest
 
 from autopilot.hal import ActuatorFrame
 from sitl.crash import CrashDetector
+from sitl.scenario import ARENA_HEIGHT_M
 from sitl.truth import TruthState
 from sitl.truth_log import COLUMNS, TruthLogWriter, read_events, read_truth_log
 
@@ -83,3 +84,56 @@ def test_truth_log_round_trip_and_truncated_tail(tmp_path: Path) -> None:
     path.write_bytes(path.read_bytes()[:-17])
     _, cut = read_truth_log(path)
     assert len(cut[1]["t_us"]) + len(cut[2]["t_us"]) == 499
+
+
+def _row(s: TruthState) -> np.ndarray:
+    return np.concatenate(
+        [s.pos_ned_m, s.vel_ned_mps, s.q_ned_frd, s.omega_frd_radps, s.accel_frd_mps2,
+         s.rotor_speed_radps, [s.power_w, float(s.on_ground)]]
+    )  # fmt: skip
+
+
+def test_row_check_gives_the_same_events_as_the_truth_check() -> None:
+    """Random flocks near every limit (and some beyond): check_rows and check agree event for
+    event, frame after frame, with crashed vehicles left out from then on."""
+    rng = np.random.default_rng(3)
+    by_truth, by_rows = CrashDetector(), CrashDetector()
+    found = set()
+    for k in range(300):
+        truths = {}
+        for sysid in (3, 1, 7, 4, 9, 2):
+            tilt = rng.uniform(0.0, math.radians(85.0)) if rng.random() < 0.05 else 0.1
+            axis = rng.uniform(0.0, 2.0 * math.pi)
+            q = np.array([math.cos(tilt / 2), math.sin(tilt / 2) * math.cos(axis),
+                          math.sin(tilt / 2) * math.sin(axis), 0.0])  # fmt: skip
+            r = rng.uniform(5.8, 6.2) if rng.random() < 0.03 else rng.uniform(0.0, 1.0)
+            a = rng.uniform(0.0, 2.0 * math.pi)
+            up = rng.uniform(ARENA_HEIGHT_M - 0.2, ARENA_HEIGHT_M + 0.2)
+            pos = (r * math.cos(a), r * math.sin(a), -(up if rng.random() < 0.03 else 1.0))
+            vel = (0.0, 0.0, rng.uniform(0.0, 2.0))
+            truths[sysid] = truth(k * 10_000, pos, vel, q, on_ground=bool(rng.random() < 0.1))
+        if k % 5 == 0:  # revive the flock now and then, so that every kind keeps occurring
+            by_truth, by_rows = CrashDetector(), CrashDetector()
+        want = by_truth.check(truths)
+        ids = list(truths)
+        got = by_rows.check_rows(k * 10_000, ids, np.array([_row(truths[i]) for i in ids]))
+        assert got == want, k
+        found.update(e.kind for e in want)
+    assert found == {"ground-impact", "tilt", "left-arena", "collision"}
+
+
+def test_flock_record_writes_what_per_vehicle_records_write(tmp_path: Path) -> None:
+    acts = [ActuatorFrame(0, 0.5, 0.6, -0.1, 0.2, armed=True), ActuatorFrame(0)]
+    one = TruthLogWriter(tmp_path / "one", {"scenario": "x"})
+    flock = TruthLogWriter(tmp_path / "flock", {"scenario": "x"})
+    for k in range(3):
+        states = {5: truth(k * 10_000, vel=(0.1, 0.2, 0.3)), 2: truth(k * 10_000, on_ground=True)}
+        for (sysid, s), act in zip(states.items(), acts, strict=True):
+            one.record(sysid, s, act)
+        rows = np.array([_row(s) for s in states.values()])
+        flock.record_rows(k * 10_000, list(states), rows, acts)
+    one.close()
+    flock.close()
+    assert (tmp_path / "one" / "truth.bin").read_bytes() == (
+        tmp_path / "flock" / "truth.bin"
+    ).read_bytes()

@@ -242,3 +242,24 @@ def test_live_udp_feed_stamped_on_arrival():
                        sock=FakeReceiver([b"123,3,0,0,-1,1,0,0,0\n"]))  # fmt: skip
     (s,) = feed.poll(50_000)
     assert s.capture_t_us == 46_000
+
+
+def test_observe_poses_is_observe_on_arrays():
+    """The world's array form captures exactly what observe() captures from truths."""
+    by_truth = SimulatedMocap(MocapConfig(dropout_prob=0.1), seed=8)
+    by_array = SimulatedMocap(MocapConfig(dropout_prob=0.1), seed=8)
+    ids = (1, 2, 5)
+    for k in range(200):
+        t_us = k * 8_334
+        truths = {i: kinematic_truth(i, t_us) for i in (5, 1, 2)}
+        pos = np.array([truths[i].pos_ned_m for i in ids])
+        q = np.array([truths[i].q_ned_frd for i in ids])
+        assert by_truth.observe(t_us, truths) == by_array.observe_poses(t_us, ids, pos, q)
+        a, b = by_truth.poll(t_us), by_array.poll(t_us)
+        assert [(s.sysid, s.capture_t_us) for s in a] == [(s.sysid, s.capture_t_us) for s in b]
+        assert all(
+            np.array_equal(x.pos_ned_m, y.pos_ned_m) and np.array_equal(x.q_ned_frd, y.q_ned_frd)
+            for x, y in zip(a, b, strict=True)
+        )
+    with pytest.raises(ValueError, match="ascending"):
+        by_array.observe_poses(10**7, (2, 1), pos[:2], q[:2])
