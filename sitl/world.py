@@ -163,16 +163,26 @@ class World:
             self.log.record_rows(
                 self.t_us, self._ids, self._rows, [v.actuators for v in self.vehicles.values()]
             )
-        mocap_period_us = self.mocap.period_us
-        physics_dt_us = self.physics_dt_us
-        airframes = self._airframes
-        for _ in range(self.scenario.physics_per_frame):
-            for a in airframes:
-                a.step(1)
-            t_us = airframes[0].t_us
-            if t_us % mocap_period_us < physics_dt_us:
-                poses = np.stack([airframes[i].pose_row() for i in self._by_sysid])
-                self.mocap.observe_poses(t_us, self._sorted_ids, poses[:, 0:3], poses[:, 3:7])
+        # The mocap's capture instants within this frame (after which physics steps).
+        t0_us, dt_us = self.t_us, self.physics_dt_us
+        period_us = self.mocap.period_us
+        steps = self.scenario.physics_per_frame
+        captures = [k for k in range(1, steps + 1) if (t0_us + k * dt_us) % period_us < dt_us]
+        # Vehicles do not interact through physics, so each one takes the whole frame's steps in
+        # a row (its JSBSim state stays in the CPU caches), its pose noted at the captures.
+        poses = np.empty((len(captures), len(self._by_sysid), 7))
+        for j, i in enumerate(self._by_sysid):
+            a = self._airframes[i]
+            done = 0
+            for c, k in enumerate(captures):
+                a.step(k - done)
+                done = k
+                poses[c, j] = a.pose_row()
+            a.step(steps - done)
+        for c, k in enumerate(captures):
+            self.mocap.observe_poses(
+                t0_us + k * dt_us, self._sorted_ids, poses[c, :, 0:3], poses[c, :, 3:7]
+            )
         self.frame += 1
         self._rows = self._truth_rows()
         self._truths = None
