@@ -123,9 +123,10 @@ class CommanderStatus:
 class CommanderApi(Protocol):
     """What the endpoint may ask of the commander. Every command returns at once."""
 
-    def step(self, nav: NavState, battery_voltage_v: float) -> Setpoint:
-        """Advance modes, guidance and failsafes to nav.t_us; the setpoint for the controller
-        (Setpoint(idle=True) when disarmed)."""
+    def step(self, nav: NavState, battery_voltage_v: float, t_us: int | None = None) -> Setpoint:
+        """Advance modes, guidance and failsafes; the setpoint for the controller
+        (Setpoint(idle=True) when disarmed). t_us: the loop's clock (the HAL frame's time; None:
+        nav.t_us), against which an estimate that stops advancing is stale."""
 
     def status(self) -> CommanderStatus: ...
 

@@ -206,7 +206,7 @@ class Vehicle:
         times.frame_us = t
         self._estimate(frame, t)
         nav = self.estimator.nav_state()
-        setpoint = self.commander.step(nav, frame.battery_voltage_v)
+        setpoint = self.commander.step(nav, frame.battery_voltage_v, t_us=frame.t_us)
         status = self.commander.status()
         armed = status.armed and not status.terminated
         if armed and dt_s > 0.0:

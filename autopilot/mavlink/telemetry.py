@@ -280,18 +280,23 @@ def mission_current(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLin
 def mission_current_of(
     mav: mavlink.MAVLink, st: CommanderStatus, seq_offset: int = 0
 ) -> mavlink.MAVLink_message:
-    """MISSION_CURRENT in MAVLink seqs (commander seq + seq_offset)."""
+    """MISSION_CURRENT in MAVLink seqs (commander seq + seq_offset).
+
+    A finished mission is COMPLETE whatever the mode, with seq left on its last item: MAVSDK
+    counts a mission finished only when the current item is the last one (PX4 does the same)."""
+    done = st.mission_count > 0 and st.mission_current >= st.mission_count
     if st.mission_count == 0:
         state = mavlink.MISSION_STATE_NO_MISSION
+    elif done:
+        state = mavlink.MISSION_STATE_COMPLETE
     elif st.mode is FlightMode.MISSION:
         state = mavlink.MISSION_STATE_ACTIVE
-    elif st.mission_current >= st.mission_count:
-        state = mavlink.MISSION_STATE_COMPLETE
     elif st.mission_current > 0:
         state = mavlink.MISSION_STATE_PAUSED
     else:
         state = mavlink.MISSION_STATE_NOT_STARTED
-    seq = max(st.mission_current, 0) + seq_offset
+    current = st.mission_count - 1 if done else st.mission_current
+    seq = max(current, 0) + seq_offset
     total = st.mission_count + seq_offset if st.mission_count else 0
     return mav.mission_current_encode(seq, total, state, 1 if st.mode is FlightMode.MISSION else 0)
 
