@@ -86,28 +86,35 @@ class CrashDetector:
         """check() for truths as sitl.airframe truth rows, shape (N, TRUTH_ROW_LEN), one per
         sysid, all at t_us: the same events in the same order, a few numpy calls for a flock
         in which nobody crashes (a vehicle near a limit gets check()'s own scalar test)."""
-        alive = np.array([i not in self.crashed for i in sysids], dtype=bool)
         pos = rows[:, TRUTH_ROW_POS : TRUTH_ROW_POS + 3]
         q = rows[:, TRUTH_ROW_Q : TRUTH_ROW_Q + 4]
-        cos_tilt = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
-        # A margin on every screen, so that rounding never hides a crash from the exact test.
+        if self.crashed:
+            keep = [k for k, i in enumerate(sysids) if i not in self.crashed]
+            ids = [sysids[k] for k in keep]
+            rows, pos, q = rows[keep], pos[keep], q[keep]
+        else:
+            ids = list(sysids)
+        # Screens with a margin, so that rounding never hides a crash from the exact tests:
+        # ground impact, tilt (R[2, 2] = cos tilt), leaving the arena's cylinder.
+        xy = pos[:, :2]
         near = (
-            (
-                (rows[:, TRUTH_ROW_ON_GROUND] > 0.5)
-                & (rows[:, TRUTH_ROW_VEL + 2] > GROUND_IMPACT_MPS)
-            )
-            | (cos_tilt < math.cos(MAX_TILT_RAD) + 1e-9)
-            | (np.hypot(pos[:, 0], pos[:, 1]) > ARENA_RADIUS_M - 1e-9)
-            | (-pos[:, 2] > ARENA_HEIGHT_M - 1e-9)
-        ) & alive
+            (rows[:, TRUTH_ROW_ON_GROUND] * rows[:, TRUTH_ROW_VEL + 2] > GROUND_IMPACT_MPS)
+            | (np.einsum("ij,ij->i", q[:, 1:3], q[:, 1:3]) > self._tilt_screen)
+            | (np.einsum("ij,ij->i", xy, xy) > self._radius_screen_m2)
+            | (pos[:, 2] < -ARENA_HEIGHT_M + 1e-9)
+        )
         events: list[CrashEvent] = []
-        for k in np.flatnonzero(near).tolist():
-            event = self._single(sysids[k], self._truth_of(t_us, rows[k]))
-            if event:
-                events.append(event)
-        keep = np.flatnonzero(alive)
-        if keep.size > 1:
-            events += self._collisions(t_us, [sysids[k] for k in keep.tolist()], pos[keep])
+        if near.any():
+            for k in np.flatnonzero(near).tolist():
+                event = self._single(ids[k], self._truth_of(t_us, rows[k]))
+                if event:
+                    events.append(event)
+        if len(ids) > 1:
+            diff = pos[:, None, :] - pos[None, :, :]
+            d2 = np.einsum("ijk,ijk->ij", diff, diff)
+            np.fill_diagonal(d2, np.inf)
+            if d2.min() < self._collision_screen_m2:
+                events += self._collisions(t_us, ids, pos)
         self.crashed.update(e.sysid for e in events)
         return events
 
