@@ -150,6 +150,7 @@ class TrackingRelay:
         self._pose_sent_t_us: dict[int, int] = {}  # per vehicle: capture time of the last pose
         self._seq: dict[int, int] = {}
         self._queue: list[tuple[int, int, int, bytes]] = []  # (due_t_us, order, dest, bytes)
+        self._ready: list[tuple[int, bytes]] = []  # made in this tick, due in it
         self._order = 0
         self._last_due_us: dict[int, int] = {}
         self._covariance = self._pose_covariance()
@@ -215,6 +216,10 @@ class TrackingRelay:
         while self._queue and self._queue[0][0] <= t_us:
             _, _, dest, data = heapq.heappop(self._queue)
             out.append((dest, data))
+        # Made in this tick and due now: after every queued one (their due times are <= t_us,
+        # their order numbers lower).
+        out += self._ready
+        self._ready = []
         self._counts["delivered"] += len(out)
         return out
 
@@ -236,7 +241,12 @@ class TrackingRelay:
         due = t_us + round((cfg.link_delay_ms + jitter_ms) * 1000.0)
         due = max(due, self._last_due_us.get(dest, 0))
         self._last_due_us[dest] = due
-        heapq.heappush(self._queue, (due, self._order, dest, data))
+        if due == t_us:
+            # Due now (no link delay): it leaves in this tick after everything queued before it,
+            # the order the queue would give, without the round trip through the heap.
+            self._ready.append((dest, data))
+        else:
+            heapq.heappush(self._queue, (due, self._order, dest, data))
         self._order += 1
 
     def _send_pose(self, t_us: int, dest: int) -> None:
@@ -253,7 +263,7 @@ class TrackingRelay:
         p, q = last.pos_ned_m, last.q_ned_frd
         data = wire.att_pos_mocap(
             self._next_seq(dest), RELAY_SYSID, RELAY_COMPID, last.capture_t_us, q.tolist(),
-            float(p[0]), float(p[1]), float(p[2]), self._covariance,
+            *p.tolist(), self._covariance,
         )  # fmt: skip
         self._counts["poses"] += 1
         self._link(t_us, dest, data)
