@@ -1,6 +1,8 @@
 """Ground alignment: the initial attitude, position and magnetic reference from a still vehicle.
 
-Tilt comes from the averaged accelerometer (at rest it reads the reaction to gravity), yaw from the
+Tilt comes from the averaged accelerometer (at rest it reads the reaction to gravity), the gyro
+bias from the averaged gyro (at rest it reads its bias, the Earth's rate of 7.3e-5 rad/s aside),
+yaw from the
 latest mocap attitude if mocap is seen, else from the tilt-compensated averaged magnetometer
 (magnetic north taken as arena north). The magnetometer's reference field in NED is learned from
 the same average and the aligned attitude, so later magnetometer updates need no declination or
@@ -26,13 +28,16 @@ class Alignment:
     """Result of a ground alignment.
 
     q_ned_frd: (4,); pos_ned_m: (3,) (zeros when no mocap was seen); pos_known: mocap gave it;
-    mag_ref_ned_gauss: (3,) or None when no magnetometer sample was averaged.
+    mag_ref_ned_gauss: (3,) or None when no magnetometer sample was averaged;
+    gyro_bias_radps: (3,) the averaged gyro; duration_s: the still time averaged, s.
     """
 
     q_ned_frd: np.ndarray
     pos_ned_m: np.ndarray
     pos_known: bool
     mag_ref_ned_gauss: np.ndarray | None
+    gyro_bias_radps: np.ndarray
+    duration_s: float
 
 
 class GroundAlignment:
@@ -45,16 +50,19 @@ class GroundAlignment:
 
     def restart(self) -> None:
         self._accel_sum = np.zeros(3)
+        self._gyro_sum = np.zeros(3)
         self._mag_sum = np.zeros(3)
         self._n_accel = 0
         self._n_mag = 0
         self.duration_s = 0.0
 
-    def add_imu(self, accel_frd_mps2: np.ndarray, dt_s: float) -> None:
+    def add_imu(self, accel_frd_mps2: np.ndarray, gyro_frd_radps: np.ndarray, dt_s: float) -> None:
+        """One IMU sample (specific force m/s^2, body rates rad/s, FRD) covering dt_s."""
         if abs(float(np.linalg.norm(accel_frd_mps2)) - GRAVITY_MPS2) > STILL_ACCEL_TOL_MPS2:
             self.restart()
             return
         self._accel_sum += accel_frd_mps2
+        self._gyro_sum += gyro_frd_radps
         self._n_accel += 1
         self.duration_s += dt_s
 
@@ -87,6 +95,7 @@ class GroundAlignment:
             yaw = float(-np.arctan2(m_level[1], m_level[0]))
         q = quat_from_euler(roll, pitch, yaw)
         mag_ref = quat_to_rotmat(q) @ mag_body if mag_body is not None else None
+        gyro_bias = self._gyro_sum / self._n_accel
         if self._mocap_pos is not None:
-            return Alignment(q, self._mocap_pos.copy(), True, mag_ref)
-        return Alignment(q, np.zeros(3), False, mag_ref)
+            return Alignment(q, self._mocap_pos.copy(), True, mag_ref, gyro_bias, self.duration_s)
+        return Alignment(q, np.zeros(3), False, mag_ref, gyro_bias, self.duration_s)

@@ -27,6 +27,7 @@ centre weight) does not guarantee.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
@@ -59,12 +60,19 @@ from autopilot.rotation import (
     yaw_from_quat,
 )
 
+# Default tuning: the MPU-6000 class IMU and Vicon class mocap of REFERENCE.md, chosen by the
+# NEES / NIS consistency of sitl/estimator_eval over seeded SITL flights (docs/estimation.md).
+# Noise densities and bias walks are the datasheet figures (walks from the bias instability,
+# K = B sqrt(3 / 100 s)), except the gyro's: 5e-4 rad/s/rtHz, not 8.7e-5, covers the error of
+# integrating 100 Hz point samples of the airframe's rates (with the datasheet figure the
+# attitude NEES is 8x its degrees of freedom). For the Memsense IMU set the EKF_GYR/ACC noises
+# from its own datasheet (sitl.estimator_eval.tuning.tuning_for("memsense")).
 ESTIMATION_PARAMS = (
     ParamGroup(
-        ParamSpec("EKF_GYR_NOISE", 1.5e-3, 1e-5, 1.0, "rad/s/rtHz", "Gyro noise density (process)"),
-        ParamSpec("EKF_ACC_NOISE", 4e-2, 1e-4, 10.0, "m/s2/rtHz", "Accel noise density (process)"),
-        ParamSpec("EKF_GYR_B_NOISE", 1e-4, 0.0, 1.0, "rad/s2/rtHz", "Gyro bias random walk"),
-        ParamSpec("EKF_ACC_B_NOISE", 1e-3, 0.0, 1.0, "m/s3/rtHz", "Accel bias random walk"),
+        ParamSpec("EKF_GYR_NOISE", 5e-4, 1e-5, 1.0, "rad/s/rtHz", "Gyro noise density (process)"),
+        ParamSpec("EKF_ACC_NOISE", 4e-3, 1e-4, 10.0, "m/s2/rtHz", "Accel noise density (process)"),
+        ParamSpec("EKF_GYR_B_NOISE", 4e-6, 0.0, 1.0, "rad/s2/rtHz", "Gyro bias random walk"),
+        ParamSpec("EKF_ACC_B_NOISE", 6e-5, 0.0, 1.0, "m/s3/rtHz", "Accel bias random walk"),
         ParamSpec("EKF_GB_INIT", 0.35, 1e-4, 2.0, "rad/s", "Initial gyro bias 1-sigma"),
         ParamSpec("EKF_AB_INIT", 0.3, 1e-4, 5.0, "m/s2", "Initial accel bias 1-sigma"),
         ParamSpec("EKF_POS_INIT", 3.0, 1e-3, 100.0, "m", "Initial position 1-sigma, no mocap"),
@@ -73,8 +81,8 @@ ESTIMATION_PARAMS = (
         ParamSpec("EKF_MAX_AGE", 0.3, 0.01, 5.0, "s", "Older measurements are dropped"),
     ),
     ParamGroup(
-        ParamSpec("EKF_MOC_P_NOISE", 3e-3, 1e-4, 1.0, "m", "Mocap position 1-sigma"),
-        ParamSpec("EKF_MOC_Y_NOISE", 1e-2, 1e-4, 1.0, "rad", "Mocap yaw 1-sigma"),
+        ParamSpec("EKF_MOC_P_NOISE", 1e-3, 1e-4, 1.0, "m", "Mocap position 1-sigma"),
+        ParamSpec("EKF_MOC_Y_NOISE", 2e-3, 1e-4, 1.0, "rad", "Mocap yaw 1-sigma"),
         ParamSpec("EKF_MOC_DELAY", 0.0, 0.0, 0.5, "s", "Mocap latency not in its t_us"),
         ParamSpec("EKF_MOC_GATE", 5.0, 1.0, 100.0, "SD", "Mocap innovation gate"),
         ParamSpec("EKF_MOC_TOUT", 0.5, 0.01, 10.0, "s", "Mocap age beyond which unhealthy"),
@@ -93,17 +101,44 @@ ESTIMATION_PARAMS = (
     ),
 )
 
-# Initial attitude 1-sigma after alignment: tilt from averaged accel is good to about the accel
-# bias over g (~2 deg for 0.3 m/s^2), yaw from mocap to its noise, from the magnetometer to a few
-# degrees of unmodelled iron. One generous value covers all three.
+# Initial attitude 1-sigma after alignment beside the part the accel bias explains (that one is
+# carried as a correlation, see _align). About the vertical: yaw from mocap to its noise, from the
+# magnetometer to a few degrees of unmodelled iron. Tilt: the averaged accelerometer's white
+# noise gives 0.02 deg over a second; 0.5 deg leaves room for a ground that is not quite still.
+# (A generous 3 deg on tilt as well lets mm of mocap noise swing the tilt by degrees along the
+# direction the ground phase cannot observe: measured 5.7 deg errors at take-off, NEES ~100.)
 _ATT_INIT_SIGMA_RAD = np.deg2rad(3.0)
+_TILT_INIT_SIGMA_RAD = np.deg2rad(0.5)
 _VEL_INIT_SIGMA_MPS = 0.1  # aligned on the ground, at rest
+EARTH_RATE_RADPS = 7.292e-5  # sidereal rotation: what a still gyro reads beside its bias
 # A measurement stamped later than the filter's time by more than this is a caller's clock error.
 _FUTURE_TOLERANCE_US = 20_000
 # Below cos(tilt) = 0.7 (45 deg) a downward sonar no longer sees the floor below the vehicle.
 _SONAR_MIN_COS_TILT = 0.7
 # The filter cores NavigationFilter can run (see its docstring).
 FILTER_FORMS = ("ukf", "srukf", "ekf")
+
+
+@dataclass(frozen=True)
+class Innovation:
+    """One gated measurement update: innovation y (m,) and its covariance S (m, m), in the
+    measurement's units (mocap: north, east, down m and yaw rad; mag gauss; sonar m), whether
+    it was fused, and count, the number of gated updates of its kind so far (1 for the first)."""
+
+    y: np.ndarray
+    s: np.ndarray
+    fused: bool
+    count: int
+
+    @property
+    def nis(self) -> float:
+        """Normalised innovation squared y^T S^-1 y (chi-square with m degrees of freedom)."""
+        return float(self.y @ np.linalg.solve(self.s, self.y))
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]x, shape (3, 3): _skew(a) @ b == np.cross(a, b)."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _finite_vector(name: str, value: object, size: int) -> np.ndarray:
@@ -186,7 +221,7 @@ class NavigationFilter:
         self._last_mocap_us: int | None = None
         self._ratios = {"mocap": 0.0, "mag": 0.0, "sonar": 0.0}
         self._rejected = {"mocap": 0, "mag": 0, "sonar": 0}
-        self._innovations: dict[str, tuple[np.ndarray, np.ndarray, bool]] = {}
+        self._innovations: dict[str, Innovation] = {}
         self.realignments = 0  # alignments restarted because of an IMU gap
 
     # -- parameters ---------------------------------------------------------------------------
@@ -231,6 +266,12 @@ class NavigationFilter:
             self._t_us, self._gyro, self._accel = t_us, gyro, accel
             return
         dt_s = (t_us - self._t_us) * 1e-6
+        # The IMU gives point samples at the two ends of the interval: integrate their mean (the
+        # trapezoid rule). Integrating the newest sample alone over the whole interval makes the
+        # attitude lead the truth by half a sample (5 ms at 100 Hz: 6 mrad of yaw at 1.2 rad/s,
+        # five times the mocap yaw noise; measured in SITL, docs/estimation.md).
+        gyro_mean = 0.5 * (self._gyro + gyro)
+        accel_mean = 0.5 * (self._accel + accel)
         self._t_us, self._gyro, self._accel = t_us, gyro, accel
         if dt_s > self._p["EKF_MAX_DT"]:
             # Integrating the IMU over a long gap would corrupt the attitude silently: start
@@ -238,13 +279,13 @@ class NavigationFilter:
             self._restart_alignment()
             return
         if not self._aligned:
-            self._alignment.add_imu(accel, dt_s)
+            self._alignment.add_imu(accel, gyro, dt_s)
             if self._alignment.ready(self._p["EKF_ALIGN_TIME"]):
                 self._align()
             return
 
         ukf = self._ukf
-        q_ref_next = propagate_reference(self._q_ref, gyro, ukf.x[GYRO_BIAS], dt_s)
+        q_ref_next = propagate_reference(self._q_ref, gyro_mean, ukf.x[GYRO_BIAS], dt_s)
         ukf.Q = process_noise(
             dt_s,
             self._p["EKF_GYR_NOISE"],
@@ -256,8 +297,8 @@ class NavigationFilter:
             dt=dt_s,
             q_ref=self._q_ref,
             q_ref_next=q_ref_next,
-            gyro_frd_radps=gyro,
-            accel_frd_mps2=accel,
+            gyro_frd_radps=gyro_mean,
+            accel_frd_mps2=accel_mean,
         )
         self._q_ref = q_ref_next
         self._fold_attitude()
@@ -356,14 +397,12 @@ class NavigationFilter:
             q_ref=self._q_ref,
         )
 
-    def innovation(self, kind: str) -> tuple[np.ndarray, np.ndarray, bool] | None:
-        """The last update of kind ("mocap", "mag", "sonar") that reached the gate: innovation
-        y (m,), its covariance S (m, m) (units of the measurement; mocap is [N, E, D m, yaw rad])
-        and whether it was fused; None before the first. Copies."""
-        entry = self._innovations.get(kind)
-        if entry is None:
-            return None
-        return entry[0].copy(), entry[1].copy(), entry[2]
+    def innovation(self, kind: str) -> Innovation | None:
+        """The last update of kind ("mocap", "mag", "sonar") that reached the gate (None before
+        the first); see Innovation."""
+        if kind not in self._ratios:
+            raise ValueError(f"innovation: kind {kind!r} is not one of {tuple(self._ratios)}")
+        return self._innovations.get(kind)
 
     def nav_state(self) -> NavState:
         """The estimate at the latest IMU sample's time (zeros and infinite variances before
@@ -426,7 +465,13 @@ class NavigationFilter:
         ratio = float(np.max(ukf.y**2 / (gate_sd**2 * np.diag(ukf.S))))
         self._ratios[kind] = ratio
         fused = ratio <= 1.0  # False also for NaN
-        self._innovations[kind] = (np.array(ukf.y, dtype=float), np.array(ukf.S), fused)
+        previous = self._innovations.get(kind)
+        self._innovations[kind] = Innovation(
+            np.array(ukf.y, dtype=float),
+            np.array(ukf.S, dtype=float),
+            fused,
+            1 if previous is None else previous.count + 1,
+        )
         if not fused:
             if isinstance(ukf, SquareRootUkf | ExtendedKf):
                 ukf.restore(saved)
@@ -455,18 +500,44 @@ class NavigationFilter:
         self._mag_ref_ned = result.mag_ref_ned_gauss
         x = np.zeros(STATE_DIM)
         x[POS] = result.pos_ned_m
+        x[GYRO_BIAS] = result.gyro_bias_radps
         pos_sigma = self._p["EKF_MOC_P_NOISE"] if result.pos_known else self._p["EKF_POS_INIT"]
-        variances = np.concatenate(
-            (
-                np.full(3, pos_sigma**2),
-                np.full(3, _VEL_INIT_SIGMA_MPS**2),
-                np.full(3, _ATT_INIT_SIGMA_RAD**2),
-                np.full(3, self._p["EKF_GB_INIT"] ** 2),
-                np.full(3, self._p["EKF_AB_INIT"] ** 2),
+        # The still average of the gyro is its bias, to the standard error of a mean of white
+        # noise (density / sqrt(T)) and the Earth's rate the model leaves out; never tighter than
+        # that, never looser than the turn-on prior EKF_GB_INIT.
+        gyro_bias_var = min(
+            self._p["EKF_GYR_NOISE"] ** 2 / max(result.duration_s, 1e-3) + EARTH_RATE_RADPS**2,
+            self._p["EKF_GB_INIT"] ** 2,
+        )
+        ab_var = self._p["EKF_AB_INIT"] ** 2
+        p0 = np.diag(
+            np.concatenate(
+                (
+                    np.full(3, pos_sigma**2),
+                    np.full(3, _VEL_INIT_SIGMA_MPS**2),
+                    np.zeros(3),
+                    np.full(3, gyro_bias_var),
+                    np.full(3, ab_var),
+                )
             )
         )
+        # The tilt was taken from the biased accelerometer, so its error is the accel bias seen
+        # as gravity: with a the averaged specific-force direction (body), δθ = (a × b_a) / g.
+        # Left uncorrelated (as before), the filter treats tilt and horizontal accel bias — one
+        # unobservable direction on the ground — as independent, and its mean wanders along that
+        # direction beyond its own 1-sigma at take-off (measured: 4 deg, NEES 40-60).
+        up_frd = quat_to_rotmat(result.q_ned_frd).T @ np.array([0.0, 0.0, -1.0])
+        m = _skew(up_frd) / GRAVITY_NED_MPS2[2]
+        along_up = np.outer(up_frd, up_frd)
+        p0[ATT, ATT] = (
+            ab_var * (m @ m.T)
+            + _TILT_INIT_SIGMA_RAD**2 * (np.eye(3) - along_up)
+            + _ATT_INIT_SIGMA_RAD**2 * along_up
+        )
+        p0[ATT, ACCEL_BIAS] = ab_var * m
+        p0[ACCEL_BIAS, ATT] = ab_var * m.T
         self._ukf.x = x
-        self._ukf.P = np.diag(variances)
+        self._ukf.P = p0
         self._sigmas_fresh = False
         self._aligned = True
 
