@@ -472,27 +472,25 @@ class Airframe:
         self._row, self._row_t_us = row, self.t_us
         return row
 
-    def pose_row(self) -> np.ndarray:
-        """Position and attitude now, shape (7,): pos_ned_m (3), q_ned_frd [w, x, y, z] (4) —
+    def pose_row(self) -> tuple[float, ...]:
+        """Position and attitude now, 7 floats: pos_ned_m (3), q_ned_frd [w, x, y, z] (4) —
         truth_row()'s first and third fields, the same values, read from JSBSim's six pose
         properties only (what motion capture sees, between HAL frames). Not cached."""
         if self._row_t_us == self.t_us and self._row is not None:
-            return np.concatenate((self._row[0:3], self._row[6:10]))
+            return tuple(self._row[0:3].tolist() + self._row[6:10].tolist())
         lat, lon, alt_ft = (n.get_double_value() for n in self._pose_nodes[:3])
         phi, theta, psi = (n.get_double_value() for n in self._pose_nodes[3:])
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
         cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
         cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-        return np.array(
-            (
-                (lat - self._lat0_rad) * self._r_north_m,
-                (lon - self._lon0_rad) * self._r_east_m,
-                ARENA_FLOOR_ALT_M - alt_ft * u.M_PER_FT,
-                cr * cp * cy + sr * sp * sy,
-                sr * cp * cy - cr * sp * sy,
-                cr * sp * cy + sr * cp * sy,
-                cr * cp * sy - sr * sp * cy,
-            )
+        return (
+            (lat - self._lat0_rad) * self._r_north_m,
+            (lon - self._lon0_rad) * self._r_east_m,
+            ARENA_FLOOR_ALT_M - alt_ft * u.M_PER_FT,
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
         )
 
     def truth(self) -> TruthState:

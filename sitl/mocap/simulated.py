@@ -102,15 +102,16 @@ class SimulatedMocap:
         self._last_poll_us: int | None = None
         self._checked_ids: tuple[int, ...] = ()
         self._int_ids: tuple[int, ...] = ()
-        self._rows: np.ndarray = np.zeros(0, dtype=np.intp)
+        self._rows: np.ndarray | None = np.zeros(0, dtype=np.intp)
 
     @property
     def period_us(self) -> int:
         """The capture period, rounded to whole microseconds."""
         return round(1e6 / self.config.rate_hz)
 
-    def _vehicle_rows(self, sysids: tuple[int, ...]) -> np.ndarray:
-        """The table rows of these vehicles (checked sysids; new vehicles get their streams)."""
+    def _vehicle_rows(self, sysids: tuple[int, ...]) -> np.ndarray | None:
+        """The table rows of these vehicles (checked sysids; new vehicles get their streams);
+        None when they are all the tables' streams in order."""
         if sysids == self._checked_ids:
             return self._rows
         cfg = self.config
@@ -129,7 +130,9 @@ class SimulatedMocap:
                 self._dropout_prob = np.append(self._dropout_prob, p)
         self._checked_ids = sysids
         self._int_ids = tuple(int(i) for i in sysids)
-        self._rows = np.array([self._slots[i] for i in sysids], dtype=np.intp)
+        rows = [self._slots[i] for i in sysids]
+        # Every stream in table order (the world's case): the tables' lockstep fast path.
+        self._rows = None if rows == list(range(len(self._noise))) else np.array(rows, np.intp)
         return self._rows
 
     def observe(self, t_us: int, truths: Mapping[int, TruthState]) -> bool:
@@ -177,8 +180,9 @@ class SimulatedMocap:
         z = self._noise.take(rows)
         u = self._markers.take(rows)[:, 0]
         # The dropout state of each vehicle: a two-state Markov chain, one step per capture.
-        lost = np.where(self._lost[rows], u >= self._p_regain, u < self._dropout_prob[rows])
-        self._lost[rows] = lost
+        every = slice(None) if rows is None else rows
+        lost = np.where(self._lost[every], u >= self._p_regain, u < self._dropout_prob[every])
+        self._lost[every] = lost
         horizontal = np.einsum("ij,ij->i", pos_ned_m[:, :2], pos_ned_m[:, :2])
         inside = (horizontal <= cfg.volume_radius_m**2) & (pos_ned_m[:, 2] >= -cfg.volume_height_m)
         seen = np.flatnonzero(inside & ~lost)

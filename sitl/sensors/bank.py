@@ -118,16 +118,16 @@ class SensorBank:
             bat.append(bat_rng)
             phases.append(RotorVibration(cfg.imu.vibration, vib_rng)._phase_rad)
         self._all = np.arange(n)
-        self._gyro_z = _blocks(gyro_rngs, 6, "normal")
-        self._accel_z = _blocks(accel_rngs, 6, "normal")
+        # Gyro streams in rows 0..N-1, accel streams in rows N..2N-1: one take per frame.
+        self._imu_z = _blocks(gyro_rngs + accel_rngs, 6, "normal")
         self._mag_z = _blocks(mag_noise, 3, "normal")
         self._mag_u = _blocks(mag_drop, 1, "uniform")
         self._sonar_u = _blocks(son_u, 3, "uniform")
         self._sonar_z = _blocks(son_g, 1, "normal")
         self._enc_z = _blocks(enc, 2, "normal")
         self._bat_z = _blocks(bat, 2, "normal")
-        self.gyro_bias = np.array(gyro_bias)  # (N, 3) rad/s
-        self.accel_bias = np.array(accel_bias)  # (N, 3) m/s^2
+        # Each vehicle's IMU biases, shape (N, 6): gyro (rad/s), then accel (m/s^2).
+        self.imu_bias = np.hstack([np.array(gyro_bias), np.array(accel_bias)])
         self._phase_rad = np.array(phases)  # (N, 2)
         vib = cfg.imu.vibration
         d = np.array(vib.direction_frd, dtype=float)
@@ -153,10 +153,15 @@ class SensorBank:
         self._history: deque[list] = deque(maxlen=math.ceil(max_latency_s * frame_hz) + 2)
         dt = 1.0 / self.frame_hz
         g, a = cfg.imu.gyro, cfg.imu.accel
-        self._gyro_white = g.noise_density / math.sqrt(dt)
-        self._gyro_walk = g.random_walk * math.sqrt(dt)
-        self._accel_white = a.noise_density / math.sqrt(dt)
-        self._accel_walk = a.random_walk * math.sqrt(dt)
+        # Per IMU column (gyro xyz, accel xyz): white sigma per sample, walk step sigma, full
+        # scale, vibration direction and amplitude.
+        self._white = np.repeat(
+            [g.noise_density / math.sqrt(dt), a.noise_density / math.sqrt(dt)], 3
+        )
+        self._walk = np.repeat([g.random_walk * math.sqrt(dt), a.random_walk * math.sqrt(dt)], 3)
+        self._saturation = np.repeat([g.saturation, a.saturation], 3)
+        self._vib_dir6 = np.tile(self._vib_dir, 2)
+        self._vib_amp6 = np.repeat([vib.gyro_radps, vib.accel_mps2], 3)
 
     def _delayed(self, latency_s: float) -> list:
         """[t_us, rows, R or None], the newest remembered at least latency_s old (the oldest
@@ -209,22 +214,21 @@ class SensorBank:
         self._battery_step(rows[:, ROW_POWER], dt_battery_s)
 
         imu_rows = self._delayed(cfg.imu.latency_s)[1]
-        omega, specific_force = imu_rows[:, ROW_OMEGA], imu_rows[:, ROW_ACCEL]
+        # Body rates and specific force side by side (adjacent in a truth row), shape (N, 6).
+        ideal = imu_rows[:, ROW_OMEGA.start : ROW_ACCEL.stop]
         if cfg.imu.vibration.enabled:
             shake = self._vibration_step(imu_rows[:, ROW_ROTOR], dt_frame_s)
-            omega = omega + self._vib_dir * (cfg.imu.vibration.gyro_radps * shake)[:, None]
-            specific_force = (
-                specific_force + self._vib_dir * (cfg.imu.vibration.accel_mps2 * shake)[:, None]
-            )
-        imu = cfg.imu
-        gyro, self.gyro_bias = self._triad(
-            omega, self._gyro_z.take(), self.gyro_bias, self._gyro_white, self._gyro_walk,
-            imu.gyro.saturation,
-        )  # fmt: skip
-        accel, self.accel_bias = self._triad(
-            specific_force, self._accel_z.take(), self.accel_bias, self._accel_white,
-            self._accel_walk, imu.accel.saturation,
-        )  # fmt: skip
+            ideal = ideal + self._vib_dir6 * (self._vib_amp6 * shake[:, None])
+        # TriadNoise's model, sample by sample: the reading carries the bias of its instant,
+        # then the bias walks one step. z: six normals per stream (white noise, walk step).
+        z = self._imu_z.take()
+        n = self.n
+        white = np.concatenate((z[:n, :3], z[n:, :3]), axis=1)
+        steps = np.concatenate((z[:n, 3:], z[n:, 3:]), axis=1)
+        imu = ideal + self.imu_bias + white * self._white
+        np.clip(imu, -self._saturation, self._saturation, out=imu)
+        self.imu_bias = self.imu_bias + steps * self._walk
+        gyro, accel = imu[:, :3], imu[:, 3:]
 
         mag: list[np.ndarray | None] = [None] * self.n
         if due(frame, cfg.mag.rate_hz, self.frame_hz):
@@ -271,17 +275,6 @@ class SensorBank:
             )
             for i in range(self.n)
         ]
-
-    @staticmethod
-    def _triad(
-        ideal: np.ndarray, z: np.ndarray, bias: np.ndarray, white: float, walk: float, sat: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """One frame of a triad for every vehicle, TriadNoise's model: (readings, the next
-        bias). The reading carries the bias of its instant; then the bias walks one step.
-        z: the frame's six normals per vehicle (white noise, walk step), shape (N, 6)."""
-        out = ideal + bias + z[:, :3] * white
-        np.clip(out, -sat, sat, out=out)
-        return out, bias + z[:, 3:] * walk
 
     def _battery_step(self, motor_power_w: np.ndarray, dt_s: float) -> None:
         """BatteryModel.step for every pack: a constant-power load on a Thevenin source."""
