@@ -53,17 +53,24 @@ class Track:
         dt_s = (sample.capture_t_us - self.last.capture_t_us) * 1e-6
         if dt_s <= 0.0:
             return False
-        raw = (sample.pos_ned_m - self.last.pos_ned_m) / dt_s
+        # Plain floats on 3-vectors (the same IEEE arithmetic as numpy's, at a fraction of
+        # the call cost: the relay updates every track at the capture rate).
+        x1, y1, z1 = sample.pos_ned_m.tolist()
+        x0, y0, z0 = self.last.pos_ned_m.tolist()
+        raw = ((x1 - x0) / dt_s, (y1 - y0) / dt_s, (z1 - z0) / dt_s)
         if dt_s > self._reset_s:
             self.vel_ned_mps = np.zeros(3)
             self.velocity_valid = False
         elif not self.velocity_valid:
-            self.vel_ned_mps = raw
+            self.vel_ned_mps = np.array(raw)
             self.velocity_valid = True
         else:
             # Exact discretisation of a first-order lag for an uneven sample interval.
             alpha = 1.0 - math.exp(-dt_s / self._tau_s) if self._tau_s > 0.0 else 1.0
-            self.vel_ned_mps = self.vel_ned_mps + alpha * (raw - self.vel_ned_mps)
+            vx, vy, vz = self.vel_ned_mps.tolist()
+            self.vel_ned_mps = np.array(
+                (vx + alpha * (raw[0] - vx), vy + alpha * (raw[1] - vy), vz + alpha * (raw[2] - vz))
+            )
         self.last = sample
         self.samples += 1
         return True
