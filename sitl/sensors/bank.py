@@ -185,11 +185,12 @@ class SensorBank:
         """rows as a finite (N, ROW_LEN) float array with non-zero quaternions and non-negative
         power, or ValueError."""
         rows = np.asarray(rows, dtype=float)
-        if rows.shape != (self.n, ROW_LEN) or not np.isfinite(rows).all():
+        # One sum finds any NaN or infinity (truth values this size cannot overflow a sum).
+        if rows.shape != (self.n, ROW_LEN) or not math.isfinite(rows.sum()):
             raise ValueError(f"truth rows must be finite with shape ({self.n}, {ROW_LEN})")
-        if not (rows[:, ROW_Q] != 0.0).any(axis=1).all():
+        if np.einsum("ij,ij->i", rows[:, ROW_Q], rows[:, ROW_Q]).min() == 0.0:
             raise ValueError("truth rows hold a zero quaternion")
-        if (rows[:, ROW_POWER] < 0.0).any():
+        if rows[:, ROW_POWER].min() < 0.0:
             raise ValueError("truth rows hold a negative power_w")
         return rows
 

@@ -103,16 +103,12 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def quat_from_rotation_vector(rv_rad: np.ndarray) -> np.ndarray:
     """The quaternion of a rotation by |rv| radians about rv, shape (4,), or (N, 4) for rotation
-    vectors shape (N, 3). Below 1e-12 rad the first-order [1, rv / 2]."""
+    vectors shape (N, 3); the zero vector gives the identity."""
     rv = np.asarray(rv_rad, dtype=float)
-    angle = np.sqrt(np.sum(rv * rv, axis=-1))
-    tiny = angle < 1e-12
-    safe = np.where(tiny, 1.0, angle)
-    half = 0.5 * angle
-    # sin(angle / 2) / angle, and its limit 1/2 for the tiny ones.
-    k = np.where(tiny, 0.5, np.sin(half) / safe)
-    w = np.where(tiny, 1.0, np.cos(half))
-    return np.concatenate([np.asarray(w)[..., None], rv * np.asarray(k)[..., None]], axis=-1)
+    half = 0.5 * np.sqrt(np.sum(rv * rv, axis=-1, keepdims=True))
+    # sin(angle / 2) / angle = sinc(angle / 2 pi) / 2, numpy's sinc being sin(pi x) / (pi x)
+    # with its limit 1 at 0: no special case for tiny angles.
+    return np.concatenate([np.cos(half), rv * (0.5 * np.sinc(half / np.pi))], axis=-1)
 
 
 def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
