@@ -209,8 +209,13 @@ class TrackingRelay:
             # Entries and distances once per frame, shared by every vehicle's list.
             entries = [_entry(views[s]) for s in listed]
             pos = np.array([views[s].pos_ned_m for s in listed]).reshape(-1, 3)
+            dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+            # Row i: the listed tracks nearest to track i first. Stable: equal distances stay in
+            # sysid order, so the lists are deterministic.
+            nearest = np.argsort(dist, axis=1, kind="stable").tolist()
+            index = {s: i for i, s in enumerate(listed)}
             for dest in self.destinations():
-                self._send_neighbors(t_us, dest, listed, pos, entries)
+                self._send_neighbors(t_us, dest, index, nearest, entries)
 
         out = []
         while self._queue and self._queue[0][0] <= t_us:
@@ -272,23 +277,22 @@ class TrackingRelay:
         self,
         t_us: int,
         dest: int,
-        listed: list[int],
-        pos_ned_m: np.ndarray,
+        index: dict[int, int],
+        nearest: list[list[int]],
         entries: list[_Entry],
     ) -> None:
         """One neighbour frame for dest: every other listed track, nearest first when dest is
         listed itself (so a vehicle that reads only part 0 has its closest neighbours), else by
         sysid. An empty flock still gets one message with count 0, so seq keeps counting.
 
-        listed: sysids in ascending order; pos_ned_m: their positions, shape (len(listed), 3);
-        entries: their packed fields, in the same order."""
-        if dest in listed:
-            i_own = listed.index(dest)
-            dist = np.linalg.norm(pos_ned_m - pos_ned_m[i_own], axis=1)
-            # Stable: equal distances stay in sysid order, so the lists are deterministic.
-            order = [int(i) for i in np.argsort(dist, kind="stable") if i != i_own]
+        index: listed sysid -> its place in the listed tracks (ascending sysids); nearest: per
+        listed track, the places of all listed tracks nearest first; entries: their packed
+        fields, in listed order."""
+        i_own = index.get(dest)
+        if i_own is not None:
+            order = [i for i in nearest[i_own] if i != i_own]
         else:
-            order = list(range(len(listed)))
+            order = list(range(len(entries)))
         others = [entries[i] for i in order]
         seq = self._seq.get(dest, -1) + 1
         seq %= _SEQ_MOD
