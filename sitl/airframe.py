@@ -125,6 +125,22 @@ TRUTH_ROW_ON_GROUND = 19
 TRUTH_ROW_LEN = 20
 
 
+def truth_from_row(t_us: int, row: np.ndarray) -> TruthState:
+    """The TruthState of a truth row (Airframe.truth_row's layout) at t_us; its vectors are
+    slices of row (read-only if row is)."""
+    return TruthState(
+        t_us,
+        row[TRUTH_ROW_POS : TRUTH_ROW_POS + 3],
+        row[TRUTH_ROW_VEL : TRUTH_ROW_VEL + 3],
+        row[TRUTH_ROW_Q : TRUTH_ROW_Q + 4],
+        row[TRUTH_ROW_OMEGA : TRUTH_ROW_OMEGA + 3],
+        row[TRUTH_ROW_ACCEL : TRUTH_ROW_ACCEL + 3],
+        (float(row[TRUTH_ROW_ROTOR]), float(row[TRUTH_ROW_ROTOR + 1])),
+        bool(row[TRUTH_ROW_ON_GROUND] > 0.5),
+        float(row[TRUTH_ROW_POWER]),
+    )
+
+
 def _vec3(name: str, value: object) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
@@ -436,6 +452,14 @@ class Airframe:
         """
         if self._row_t_us == self.t_us and self._row is not None:
             return self._row
+        row = np.array(self.truth_values())
+        row.flags.writeable = False
+        self._row, self._row_t_us = row, self.t_us
+        return row
+
+    def truth_values(self) -> tuple[float, ...]:
+        """truth_row() as a tuple of TRUTH_ROW_LEN floats, read afresh (not cached), for a
+        world that stacks N vehicles into one array with a single numpy call."""
         (lat, lon, alt_ft, vn, ve, vd, phi, theta, psi, p, q, r, fx, fy, fz, m_slug, wu, wl, pw) = [
             n.get_double_value() for n in self._truth_nodes
         ]
@@ -444,33 +468,28 @@ class Airframe:
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
         cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
         cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-        row = np.array(
-            (
-                (lat - self._lat0_rad) * self._r_north_m,
-                (lon - self._lon0_rad) * self._r_east_m,
-                ARENA_FLOOR_ALT_M - alt_ft * ft,
-                vn * ft,
-                ve * ft,
-                vd * ft,
-                cr * cp * cy + sr * sp * sy,  # [w, x, y, z] of the ZYX rotation FRD -> NED
-                sr * cp * cy - cr * sp * sy,
-                cr * sp * cy + sr * cp * sy,
-                cr * cp * sy - sr * sp * cy,
-                p,
-                q,
-                r,
-                fx * acc,
-                fy * acc,
-                fz * acc,
-                wu,
-                wl,
-                pw,
-                1.0 if any(n.get_double_value() > 0.5 for n in self._wow_nodes) else 0.0,
-            )
+        return (
+            (lat - self._lat0_rad) * self._r_north_m,
+            (lon - self._lon0_rad) * self._r_east_m,
+            ARENA_FLOOR_ALT_M - alt_ft * ft,
+            vn * ft,
+            ve * ft,
+            vd * ft,
+            cr * cp * cy + sr * sp * sy,  # [w, x, y, z] of the ZYX rotation FRD -> NED
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            p,
+            q,
+            r,
+            fx * acc,
+            fy * acc,
+            fz * acc,
+            wu,
+            wl,
+            pw,
+            1.0 if any(n.get_double_value() > 0.5 for n in self._wow_nodes) else 0.0,
         )
-        row.flags.writeable = False
-        self._row, self._row_t_us = row, self.t_us
-        return row
 
     def pose_row(self) -> tuple[float, ...]:
         """Position and attitude now, 7 floats: pos_ned_m (3), q_ned_frd [w, x, y, z] (4) —
@@ -501,18 +520,7 @@ class Airframe:
         """
         if self._truth_cache is not None and self._truth_cache.t_us == self.t_us:
             return self._truth_cache
-        v = self.truth_row()
-        self._truth_cache = TruthState(
-            self.t_us,
-            v[0:3],
-            v[3:6],
-            v[6:10],
-            v[10:13],
-            v[13:16],
-            (float(v[16]), float(v[17])),
-            bool(v[19]),
-            float(v[18]),
-        )
+        self._truth_cache = truth_from_row(self.t_us, self.truth_row())
         return self._truth_cache
 
     def property(self, name: str) -> float:

@@ -13,14 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from sitl.airframe import (
-    TRUTH_ROW_ACCEL,
-    TRUTH_ROW_OMEGA,
     TRUTH_ROW_ON_GROUND,
     TRUTH_ROW_POS,
-    TRUTH_ROW_POWER,
     TRUTH_ROW_Q,
-    TRUTH_ROW_ROTOR,
     TRUTH_ROW_VEL,
+    truth_from_row,
 )
 from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M
 from sitl.truth import TruthState
@@ -106,7 +103,7 @@ class CrashDetector:
         events: list[CrashEvent] = []
         if near.any():
             for k in np.flatnonzero(near).tolist():
-                event = self._single(ids[k], self._truth_of(t_us, rows[k]))
+                event = self._single(ids[k], truth_from_row(t_us, rows[k]))
                 if event:
                     events.append(event)
         if len(ids) > 1:
@@ -117,20 +114,6 @@ class CrashDetector:
                 events += self._collisions(t_us, ids, pos)
         self.crashed.update(e.sysid for e in events)
         return events
-
-    @staticmethod
-    def _truth_of(t_us: int, row: np.ndarray) -> TruthState:
-        return TruthState(
-            t_us,
-            row[TRUTH_ROW_POS : TRUTH_ROW_POS + 3],
-            row[TRUTH_ROW_VEL : TRUTH_ROW_VEL + 3],
-            row[TRUTH_ROW_Q : TRUTH_ROW_Q + 4],
-            row[TRUTH_ROW_OMEGA : TRUTH_ROW_OMEGA + 3],
-            row[TRUTH_ROW_ACCEL : TRUTH_ROW_ACCEL + 3],
-            (float(row[TRUTH_ROW_ROTOR]), float(row[TRUTH_ROW_ROTOR + 1])),
-            bool(row[TRUTH_ROW_ON_GROUND] > 0.5),
-            float(row[TRUTH_ROW_POWER]),
-        )
 
     def _collisions(self, t_us: int, ids: list[int], pos: np.ndarray) -> list[CrashEvent]:
         """Pairs of these vehicles closer than two rotor radii; pos shape (len(ids), 3)."""

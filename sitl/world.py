@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.hal import ActuatorFrame, SensorFrame
-from sitl.airframe import Airframe
+from sitl.airframe import Airframe, truth_from_row
 from sitl.crash import CrashDetector, CrashEvent
 from sitl.mocap import MocapConfig, RelayConfig, SimulatedMocap, TrackingRelay
 from sitl.scenario import Scenario, VehicleSpec
@@ -121,13 +121,16 @@ class World:
 
     def _truth_rows(self) -> np.ndarray:
         """Every vehicle's Airframe.truth_row() now, shape (N, TRUTH_ROW_LEN), read-only."""
-        rows = np.stack([a.truth_row() for a in self._airframes])
+        rows = np.array([a.truth_values() for a in self._airframes])
         rows.flags.writeable = False
         return rows
 
     def truths(self) -> Mapping[int, TruthState]:
         if self._truths is None:
-            self._truths = {i: a.truth() for i, a in zip(self._ids, self._airframes, strict=True)}
+            t_us = self.t_us
+            self._truths = {
+                i: truth_from_row(t_us, row) for i, row in zip(self._ids, self._rows, strict=True)
+            }
         return self._truths
 
     def sense(self) -> dict[int, SensorFrame]:
