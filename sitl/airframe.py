@@ -395,7 +395,15 @@ class Airframe:
         """
         if not isinstance(act, ActuatorFrame):
             raise TypeError(f"set_actuators takes an ActuatorFrame, got {type(act)}")
-        c = act.clipped()
+        # Frames already in range (the usual case) are used as they are: clipped() would make
+        # the same frame anew. NaN fails these comparisons, so it is clipped (to 0) as before.
+        in_range = (
+            0.0 <= act.motor_upper <= 1.0
+            and 0.0 <= act.motor_lower <= 1.0
+            and -1.0 <= act.servo_roll <= 1.0
+            and -1.0 <= act.servo_pitch <= 1.0
+        )
+        c = act if in_range else act.clipped()
         armed = bool(c.armed)
         mu, ml, sr, sp, arm = self._in
         mu.set_double_value(c.motor_upper if armed else 0.0)
