@@ -63,13 +63,13 @@ from autopilot.rotation import (
 # Default tuning: the MPU-6000 class IMU and Vicon class mocap of REFERENCE.md, chosen by the
 # NEES / NIS consistency of sitl/estimator_eval over seeded SITL flights (docs/estimation.md).
 # Noise densities and bias walks are the datasheet figures (walks from the bias instability,
-# K = B sqrt(3 / 100 s)), except the gyro's: 5e-4 rad/s/rtHz, not 8.7e-5, covers the error of
+# K = B sqrt(3 / 100 s)), except the gyro's: 3.5e-4 rad/s/rtHz, not 8.7e-5, covers the error of
 # integrating 100 Hz point samples of the airframe's rates (with the datasheet figure the
 # attitude NEES is 8x its degrees of freedom). For the Memsense IMU set the EKF_GYR/ACC noises
 # from its own datasheet (sitl.estimator_eval.tuning.tuning_for("memsense")).
 ESTIMATION_PARAMS = (
     ParamGroup(
-        ParamSpec("EKF_GYR_NOISE", 5e-4, 1e-5, 1.0, "rad/s/rtHz", "Gyro noise density (process)"),
+        ParamSpec("EKF_GYR_NOISE", 3.5e-4, 1e-5, 1.0, "rad/s/rtHz", "Gyro noise density (process)"),
         ParamSpec("EKF_ACC_NOISE", 4e-3, 1e-4, 10.0, "m/s2/rtHz", "Accel noise density (process)"),
         ParamSpec("EKF_GYR_B_NOISE", 4e-6, 0.0, 1.0, "rad/s2/rtHz", "Gyro bias random walk"),
         ParamSpec("EKF_ACC_B_NOISE", 6e-5, 0.0, 1.0, "m/s3/rtHz", "Accel bias random walk"),
@@ -223,6 +223,7 @@ class NavigationFilter:
         self._rejected = {"mocap": 0, "mag": 0, "sonar": 0}
         self._innovations: dict[str, Innovation] = {}
         self.realignments = 0  # alignments restarted because of an IMU gap
+        self.mocap_resets = 0  # positions taken from mocap on its return after a loss
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -339,9 +340,29 @@ class NavigationFilter:
             latency_s=latency_s,
             gyro_frd_radps=self._gyro,
         )
+        if not fused and not self._mocap_fresh():
+            # Mocap is back after a loss, and the dead-reckoned position has left the gate:
+            # gating every sample out from now on would never recover. Take the position from
+            # mocap instead (PX4's reset on re-acquisition), at the time it was captured.
+            self._reset_position(pos + self._ukf.x[VEL] * latency_s, p_sigma**2)
+            fused = True
         if fused:
             self._last_mocap_us = int(t_us)
         return fused
+
+    def _reset_position(self, pos_ned_m: np.ndarray, var_m2: float) -> None:
+        """Set the position to pos_ned_m with variance var_m2 per axis, uncorrelated with the
+        rest of the state (a reset, counted in mocap_resets)."""
+        ukf = self._ukf
+        p = ukf.P
+        p[POS, :] = 0.0
+        p[:, POS] = 0.0
+        p[POS, POS] = np.eye(3) * var_m2
+        x = ukf.x.copy()
+        x[POS] = pos_ned_m
+        ukf.x, ukf.P = x, p
+        self._sigmas_fresh = False
+        self.mocap_resets += 1
 
     def update_mag(self, t_us: int, mag_frd_gauss: object) -> bool:
         """Fuse a magnetometer sample (body field, gauss) taken at t_us. True when fused.

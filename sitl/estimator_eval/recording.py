@@ -103,6 +103,18 @@ def schedule_offset(t_s: float) -> tuple[np.ndarray | None, float]:
     return np.array([north, east, HOVER_DOWN_M]), yaw
 
 
+def imu_biases(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """Each vehicle's current IMU biases (gyro rad/s, accel m/s^2), each (N, 3), from the world's
+    sensor bank. The bank has no public accessor for them (a hook is asked for in the issue
+    note); it has held them as one (N, 6) `imu_bias` array, earlier as two (N, 3) arrays."""
+    bank = world.sensors
+    both = getattr(bank, "imu_bias", None)
+    if both is not None:
+        both = np.asarray(both)
+        return both[:, :3].copy(), both[:, 3:6].copy()
+    return np.array(bank.gyro_bias), np.array(bank.accel_bias)
+
+
 def _nav_from_truth(truth: TruthState) -> NavState:
     return NavState(
         t_us=truth.t_us,
@@ -160,8 +172,7 @@ def _fly(
         t_us[k] = world.t_us
         truths = world.truths()
         # The bias each sample carries is the one before this frame's walk step.
-        out["gb"][:, k] = world.sensors.gyro_bias
-        out["ab"][:, k] = world.sensors.accel_bias
+        out["gb"][:, k], out["ab"][:, k] = imu_biases(world)
         frames = world.sense()
         for sample in world.mocap.poll(world.t_us):
             mocap[index[sample.sysid]].append(
