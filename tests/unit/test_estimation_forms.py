@@ -25,13 +25,25 @@ def _head(truth: Truth, n: int) -> Truth:
     return Truth(*(getattr(truth, f)[:n] for f in ("t_us", "pos", "vel", "q", "gyro", "accel")))
 
 
-@pytest.mark.parametrize("form", ["ukf", "srukf"])
-def test_fast_forms_agree_with_the_filterpy_reference(manoeuvre: Truth, form: str) -> None:
-    # 400 IMU steps, 300 after alignment, with mocap, sonar and gates on the way.
-    short = _head(manoeuvre, 400)
-    sensors = Sensors(gyro_bias_radps=GYRO_BIAS_RADPS, accel_bias_mps2=np.array([0.1, -0.1, 0.05]))
+AGREEMENT_SENSORS = Sensors(
+    gyro_bias_radps=GYRO_BIAS_RADPS, accel_bias_mps2=np.array([0.1, -0.1, 0.05])
+)
+
+
+@pytest.fixture(scope="module")
+def reference_run(manoeuvre: Truth) -> tuple[NavigationFilter, list]:
+    """filterpy's stock UKF over 400 IMU steps (300 after alignment, mocap, sonar, gates)."""
     ref_nf = NavigationFilter(ParamRegistry(ESTIMATION_PARAMS), reference=True)
-    ref, ref_states, _ = fly(short, sensors, seed=21, nav_filter=ref_nf)
+    ref, ref_states, _ = fly(_head(manoeuvre, 400), AGREEMENT_SENSORS, seed=21, nav_filter=ref_nf)
+    return ref, ref_states
+
+
+@pytest.mark.parametrize("form", ["ukf", "srukf"])
+def test_fast_forms_agree_with_the_filterpy_reference(
+    manoeuvre: Truth, reference_run: tuple[NavigationFilter, list], form: str
+) -> None:
+    ref, ref_states = reference_run
+    short, sensors = _head(manoeuvre, 400), AGREEMENT_SENSORS
     nf = NavigationFilter(ParamRegistry(ESTIMATION_PARAMS), form=form)
     fast, fast_states, _ = fly(short, sensors, seed=21, nav_filter=nf)
     assert ref.aligned and fast.aligned
