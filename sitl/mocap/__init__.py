@@ -2,6 +2,7 @@
 recording format, and the tracking relay that serves each vehicle its pose and its neighbours.
 
     mocap = SimulatedMocap(MocapConfig(), seed=7)           # world: mocap.observe(t_us, truths)
+    mocap.observe_poses(t_us, sysids, pos, q)               # the same from (N, 3), (N, 4) arrays
     relay = TrackingRelay(mocap, RelayConfig(), seed=11)    # world: relay.tick(t_us) -> packets
     RelayService(...)                                       # the same relay on a UDP socket
     ReplayMocap(path), UdpCsvMocap(...)                     # recorded and live arena feeds
