@@ -66,7 +66,10 @@ from autopilot.rotation import (
 # K = B sqrt(3 / 100 s)), except the gyro's: 3.5e-4 rad/s/rtHz, not 8.7e-5, covers the error of
 # integrating 100 Hz point samples of the airframe's rates (with the datasheet figure the
 # attitude NEES is 8x its degrees of freedom). For the Memsense IMU set the EKF_GYR/ACC noises
-# from its own datasheet (sitl.estimator_eval.tuning.tuning_for("memsense")).
+# from its own datasheet (sitl.estimator_eval.tuning.tuning_for("memsense")). EKF_GB_ALIGN,
+# the gyro-bias 1-sigma after a 1 s still alignment, is the gyro's density over sqrt(1 s) beside
+# the Earth's rate and the 1.6e-4 rad/s by which the bias the filter tracks in flight differs from
+# the sensor's (it also absorbs the systematic part of the integration error; measured).
 ESTIMATION_PARAMS = (
     ParamGroup(
         ParamSpec("EKF_GYR_NOISE", 3.5e-4, 1e-5, 1.0, "rad/s/rtHz", "Gyro noise density (process)"),
@@ -74,6 +77,7 @@ ESTIMATION_PARAMS = (
         ParamSpec("EKF_GYR_B_NOISE", 4e-6, 0.0, 1.0, "rad/s2/rtHz", "Gyro bias random walk"),
         ParamSpec("EKF_ACC_B_NOISE", 6e-5, 0.0, 1.0, "m/s3/rtHz", "Accel bias random walk"),
         ParamSpec("EKF_GB_INIT", 0.35, 1e-4, 2.0, "rad/s", "Initial gyro bias 1-sigma"),
+        ParamSpec("EKF_GB_ALIGN", 2.0e-4, 1e-6, 2.0, "rad/s", "Gyro bias 1-sigma, 1 s still"),
         ParamSpec("EKF_AB_INIT", 0.3, 1e-4, 5.0, "m/s2", "Initial accel bias 1-sigma"),
         ParamSpec("EKF_POS_INIT", 3.0, 1e-3, 100.0, "m", "Initial position 1-sigma, no mocap"),
         ParamSpec("EKF_ALIGN_TIME", 1.0, 0.05, 30.0, "s", "Still time averaged for alignment"),
@@ -110,7 +114,6 @@ ESTIMATION_PARAMS = (
 _ATT_INIT_SIGMA_RAD = np.deg2rad(3.0)
 _TILT_INIT_SIGMA_RAD = np.deg2rad(0.5)
 _VEL_INIT_SIGMA_MPS = 0.1  # aligned on the ground, at rest
-EARTH_RATE_RADPS = 7.292e-5  # sidereal rotation: what a still gyro reads beside its bias
 # A measurement stamped later than the filter's time by more than this is a caller's clock error.
 _FUTURE_TOLERANCE_US = 20_000
 # Below cos(tilt) = 0.7 (45 deg) a downward sonar no longer sees the floor below the vehicle.
@@ -524,10 +527,10 @@ class NavigationFilter:
         x[GYRO_BIAS] = result.gyro_bias_radps
         pos_sigma = self._p["EKF_MOC_P_NOISE"] if result.pos_known else self._p["EKF_POS_INIT"]
         # The still average of the gyro is its bias, to the standard error of a mean of white
-        # noise (density / sqrt(T)) and the Earth's rate the model leaves out; never tighter than
-        # that, never looser than the turn-on prior EKF_GB_INIT.
+        # noise, falling as 1 / sqrt(T) (EKF_GB_ALIGN after 1 s; see the tuning note at the top);
+        # never looser than the turn-on prior EKF_GB_INIT.
         gyro_bias_var = min(
-            self._p["EKF_GYR_NOISE"] ** 2 / max(result.duration_s, 1e-3) + EARTH_RATE_RADPS**2,
+            self._p["EKF_GB_ALIGN"] ** 2 / max(result.duration_s, 1e-3),
             self._p["EKF_GB_INIT"] ** 2,
         )
         ab_var = self._p["EKF_AB_INIT"] ** 2

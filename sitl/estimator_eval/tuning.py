@@ -15,6 +15,10 @@ from sitl.sensors.config import PRESETS
 from sitl.sensors.imu import ImuConfig
 
 GYRO_INTEGRATION_FLOOR = 3.5e-4  # rad/s/sqrt(Hz)
+EARTH_RATE_RADPS = 7.292e-5
+# The gyro bias the filter tracks in flight also absorbs the systematic part of the integration
+# error (sampling, coning); chosen by the NEES of 30 seeded flights (docs/estimation.md).
+INFLIGHT_GYRO_BIAS_OFFSET_RADPS = 1.6e-4  # rad/s
 
 
 def tuning_for(preset: str) -> dict[str, float]:
@@ -26,6 +30,12 @@ def tuning_for(preset: str) -> dict[str, float]:
         "EKF_GYR_NOISE": max(imu.gyro.noise_density, GYRO_INTEGRATION_FLOOR),
         "EKF_ACC_NOISE": imu.accel.noise_density,
         "EKF_GYR_B_NOISE": imu.gyro.random_walk,
+        # The ground alignment's gyro-bias 1-sigma after 1 s still: the mean of white noise
+        # (density / sqrt(1 s)) beside the Earth's rate a still gyro also reads and the offset
+        # of the bias the filter tracks in flight from the sensor's own.
+        "EKF_GB_ALIGN": math.hypot(
+            imu.gyro.noise_density, EARTH_RATE_RADPS, INFLIGHT_GYRO_BIAS_OFFSET_RADPS
+        ),
         "EKF_ACC_B_NOISE": imu.accel.random_walk,
         # A uniform turn-on bias in [-m, m] has a standard deviation m / sqrt(3). (The gyro's
         # turn-on bias needs no prior: the ground alignment measures it.)
