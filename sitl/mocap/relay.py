@@ -265,10 +265,10 @@ class TrackingRelay:
         if (t_us - last.capture_t_us) * 1e-6 > self.config.fresh_age_s:
             return
         self._pose_sent_t_us[dest] = last.capture_t_us
-        p, q = last.pos_ned_m, last.q_ned_frd
+        x, y, z = last.pos_ned_m.tolist()
         data = wire.att_pos_mocap(
-            self._next_seq(dest), RELAY_SYSID, RELAY_COMPID, last.capture_t_us, q.tolist(),
-            *p.tolist(), self._covariance,
+            self._next_seq(dest), RELAY_SYSID, RELAY_COMPID, last.capture_t_us,
+            last.q_ned_frd.tolist(), x, y, z, self._covariance,
         )  # fmt: skip
         self._counts["poses"] += 1
         self._link(t_us, dest, data)

@@ -316,5 +316,8 @@ class SensorBank:
         for i in range(self.n):
             c, h = cos_tilt[i], height[i]
             true_m = float("inf") if c <= 0.0 or h < 0.0 else h / c
-            out.append(ping_m(cfg, cos_max, true_m, c, rotor_max[i], *u[i], g[i]))
+            u_drop, u_spike, u_range = u[i]
+            out.append(
+                ping_m(cfg, cos_max, true_m, c, rotor_max[i], u_drop, u_spike, u_range, g[i])
+            )
         return out
