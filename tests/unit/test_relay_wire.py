@@ -52,7 +52,8 @@ def test_us_neighbor_list_bytes_match_pymavlink(count):
         assert got == want
         parsed = dialect.codec(1, 1).parse_buffer(got)
         assert parsed is not None and parsed[0].get_type() == "US_NEIGHBOR_LIST"
-        assert parsed[0].count == count and parsed[0].get_seq() == seq
+        fields = parsed[0].to_dict()
+        assert fields["count"] == count and parsed[0].get_seq() == seq
 
 
 def test_an_all_zero_payload_keeps_one_byte():

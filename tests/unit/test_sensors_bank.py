@@ -137,7 +137,7 @@ def test_block_draws_equal_draws_one_by_one_whatever_the_block(kind):
         table = BlockDraws(3, kind, block)
         for seed in (1, 2, 3):
             table.add(np.random.default_rng(seed))
-        got = {s: [] for s in range(3)}
+        got: dict[int, list[np.ndarray]] = {s: [] for s in range(3)}
         for k in range(40):
             # Mixed use: all streams together, then a subset, then all again.
             slots = None if k % 3 else np.array([2, 0])
