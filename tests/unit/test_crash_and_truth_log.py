@@ -98,7 +98,7 @@ def test_row_check_gives_the_same_events_as_the_truth_check() -> None:
     event, frame after frame, with crashed vehicles left out from then on."""
     rng = np.random.default_rng(3)
     by_truth, by_rows = CrashDetector(), CrashDetector()
-    found = set()
+    found: set[str] = set()
     for k in range(300):
         truths = {}
         for sysid in (3, 1, 7, 4, 9, 2):

@@ -48,7 +48,7 @@ def kinematic_truth(sysid: int, t_us: int) -> TruthState:
 
 def run_capture(mocap: SimulatedMocap, sysids, seconds: float, step_us: int = 1000):
     """observe and poll every step_us; returns (t_poll_us, sample) for each sample delivered."""
-    out = []
+    out: list[tuple[int, MocapSample]] = []
     for k in range(round(seconds * 1e6 / step_us)):
         t = k * step_us
         mocap.observe(t, {i: kinematic_truth(i, t) for i in sysids})
@@ -84,11 +84,11 @@ def test_position_and_attitude_noise_match_the_settings():
         conj = t.q_ned_frd * np.array([1, -1, -1, -1])
         dq = quat_multiply(conj, s.q_ned_frd)
         att_err.append(2.0 * dq[1:] * np.sign(dq[0]))
-    pos_err, att_err = np.array(pos_err), np.array(att_err)
-    assert len(pos_err) > 3500
-    np.testing.assert_allclose(np.std(pos_err, axis=0), 0.001, rtol=0.05)
-    np.testing.assert_allclose(np.std(att_err, axis=0), 0.002, rtol=0.05)
-    np.testing.assert_allclose(np.mean(pos_err, axis=0), 0.0, atol=1e-4)
+    pos_arr, att_arr = np.array(pos_err), np.array(att_err)
+    assert len(pos_arr) > 3500
+    np.testing.assert_allclose(np.std(pos_arr, axis=0), 0.001, rtol=0.05)
+    np.testing.assert_allclose(np.std(att_arr, axis=0), 0.002, rtol=0.05)
+    np.testing.assert_allclose(np.mean(pos_arr, axis=0), 0.0, atol=1e-4)
 
 
 def test_dropouts_per_vehicle_fraction_and_length():
@@ -118,7 +118,7 @@ def test_mocap_config_from_a_scenario_table():
     cfg = apply_overrides(MocapConfig(), {"rate_hz": 200.0, "dropout_prob_by_sysid": {"3": 0.5}})
     assert cfg.rate_hz == 200.0 and cfg.dropout_prob_by_sysid == {3: 0.5}
     with pytest.raises(ValueError, match="dropout_prob_by_sysid"):
-        MocapConfig(dropout_prob_by_sysid={"x": 0.5})
+        MocapConfig(dropout_prob_by_sysid={"x": 0.5})  # type: ignore[dict-item]
     with pytest.raises(ValueError, match=r"1\.\.250"):
         MocapConfig(dropout_prob_by_sysid={251: 0.5})
 
@@ -180,8 +180,10 @@ def test_recording_round_trip_and_replay_timing():
 
 def test_replay_of_a_file(tmp_path):
     path = tmp_path / "flight.csv"
-    samples = [MocapSample(2, 1000 * k, [0.1 * k, 0.0, -1.0], quat_from_euler(0, 0, 0.1 * k))
-               for k in range(5)]  # fmt: skip
+    samples = [
+        MocapSample(2, 1000 * k, np.array([0.1 * k, 0.0, -1.0]), quat_from_euler(0, 0, 0.1 * k))
+        for k in range(5)
+    ]
     with MocapCsvWriter(path) as w:
         w.write_all(samples)
     replay = ReplayMocap(path)
