@@ -74,13 +74,13 @@ def test_accuracy_floors_with_mocap(mpu_flights: FlightRecord, mpu_runs: list) -
     assert a.gyro_bias_converge_s < 1.0, a
 
 
-def test_memsense_tuning_is_consistent() -> None:
-    flights = record_flights(N_RUNS, DURATION_S, "memsense", seed=12)
-    runs = [replay(flights, i, params=tuning_for("memsense")) for i in range(N_RUNS)]
-    c = consistency(flights, runs, FROM_S)
-    assert c.consistent, (c.nees_inside, c.nis_inside, c.nees_bounds, c.anees, c.anis)
+def test_memsense_accuracy_floors() -> None:
+    """The paper's noisier IMU with its own tuning (its 30-run consistency is a figure of
+    docs/estimation.md, measured by bench/bench_estimators.py --consistency)."""
+    flights = record_flights(6, DURATION_S, "memsense", seed=12)
+    runs = [replay(flights, i, params=tuning_for("memsense")) for i in range(6)]
     a = accuracy(flights, runs, FROM_S)
-    assert a.att_deg < 0.9 and a.pos_m < 2e-3, a
+    assert a.att_deg < 0.9 and a.pos_m < 2e-3 and a.vel_mps < 0.015, a
 
 
 def test_without_mocap_attitude_holds_and_health_says_so(mpu_flights: FlightRecord) -> None:
