@@ -2,6 +2,7 @@
 square-root UKF and the EKF baseline on the same model and the same recorded SITL data.
 
     .venv/bin/python bench/bench_estimators.py [--runs 6] [--seconds 12] [--repeats 3]
+        [--consistency]
 
 Speed: every form replays the same recorded flight (mocap, sonar and magnetometer as they came);
 the time of each predict and each mocap update is taken with time.process_time_ns around the
@@ -17,13 +18,14 @@ without mocap (sitl.estimator_eval), each preset with its own tuning.
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
 import numpy as np
 
 from autopilot.estimation import NavigationFilter
-from sitl.estimator_eval.metrics import accuracy
+from sitl.estimator_eval.metrics import EVAL_SPACING_S, accuracy, consistency
 from sitl.estimator_eval.recording import FlightRecord, record_flights
 from sitl.estimator_eval.replay import make_registry, replay
 from sitl.estimator_eval.tuning import tuning_for
@@ -31,6 +33,7 @@ from sitl.estimator_eval.tuning import tuning_for
 FORMS = (("filterpy UKF (stock)", "ukf", True), ("vectorised UKF", "ukf", False),
          ("square-root UKF", "srukf", False), ("EKF", "ekf", False))  # fmt: skip
 FROM_S = 3.0
+PROCESS_NOISE = ("EKF_GYR_NOISE", "EKF_ACC_NOISE", "EKF_GYR_B_NOISE", "EKF_ACC_B_NOISE")
 
 
 def time_form(record: FlightRecord, form: str, reference: bool) -> tuple[float, float]:
@@ -88,14 +91,43 @@ def accuracy_table(runs: int, seconds: float) -> None:
                       f" {a.accel_bias_converge_s:9.2f}", flush=True)  # fmt: skip
 
 
+def consistency_table(runs: int, seconds: float) -> None:
+    """ANEES / mocap ANIS against their chi-square intervals over `runs` seeded flights, for
+    each preset's tuning and its negative control (process noise x0.1)."""
+    print(
+        f"\nconsistency ({runs} seeded SITL flights, from {FROM_S:.0f} s, every "
+        f"{EVAL_SPACING_S} s; share of instants inside the 95 % interval, pass >= 80 %)"
+    )
+    for preset in ("mpu6000", "memsense"):
+        record = record_flights(runs, seconds, preset, seed=11)
+        tuning = tuning_for(preset)
+        low_q = {**tuning, **{n: tuning[n] * math.sqrt(0.1) for n in PROCESS_NOISE}}
+        for label, params in (("tuned", tuning), ("Q x0.1", low_q)):
+            fr = [replay(record, i, params=params) for i in range(runs)]
+            c = consistency(record, fr, FROM_S)
+            lo, hi = c.nees_bounds
+            verdict = "consistent" if c.consistent else "NOT consistent"
+            print(
+                f"  {preset:9s} {label:7s} ANEES {np.median(c.anees):6.1f} (interval {lo:.1f}"
+                f"-{hi:.1f}) inside {c.nees_inside:4.0%}   mocap ANIS"
+                f" {np.nanmedian(c.anis):5.2f} inside {c.nis_inside:4.0%}   {verdict}",
+                flush=True,
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=6)
     parser.add_argument("--seconds", type=float, default=12.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--consistency", action="store_true", help="also the 30-run NEES/NIS table (minutes)"
+    )
     args = parser.parse_args()
     speed_table(record_flights(1, args.seconds, "mpu6000", seed=20), args.repeats)
     accuracy_table(args.runs, args.seconds)
+    if args.consistency:
+        consistency_table(30, 7.0)
 
 
 if __name__ == "__main__":
