@@ -98,6 +98,11 @@ class _SocketLink(Link):
         super().__init__(spec)
         self.sock = sock
 
+    @property
+    def local_port(self) -> int:
+        """The UDP/TCP port this link is bound to (what `udpin:127.0.0.1:0` was given)."""
+        return int(self.sock.getsockname()[1])
+
     def _wait_readable(self, timeout_s: float) -> bool:
         readable, _, _ = select.select([self.sock], [], [], timeout_s)
         return bool(readable)

@@ -148,21 +148,22 @@ def main(argv: list[str] | None = None) -> int:
     wall0 = time.monotonic()
     error = ""
     planned: dict[int, list[tuple[float, float, float]]] = {}
-    with running_sitl(out, scenario=SCENARIO, speed=args.speed) as sitl:
-        recorder = SessionRecorder(tlog, rrd)
-        fleet = Fleet([f"udpin:127.0.0.1:{sitl.gcs_port}"], recorder=recorder, heartbeat_hz=2.0)
-        try:
-            with fleet.start():
-                heard = fleet.wait_for_vehicles(len(ids), 60.0)
-                print(f"GCS: heard vehicles {heard}", flush=True)
-                if sorted(heard) != ids:
-                    raise PilotError(f"expected vehicles {ids}, heard {heard}")
-                planned = fly_demo(fleet, ids, starts, out)
-        except PilotError as exc:
-            error = str(exc)
-            print(f"demo flight aborted: {error}", file=sys.stderr, flush=True)
-        finally:
-            recorder.close()
+    recorder = SessionRecorder(tlog, rrd)
+    # The GCS binds its port before the vehicles exist, so nothing else can take it.
+    fleet = Fleet(["udpin:127.0.0.1:0"], recorder=recorder, heartbeat_hz=2.0)
+    port = fleet.links[0].local_port
+    try:
+        with fleet, running_sitl(out, scenario=SCENARIO, speed=args.speed, gcs_port=port):
+            heard = fleet.wait_for_vehicles(len(ids), 60.0)
+            print(f"GCS: heard vehicles {heard}", flush=True)
+            if sorted(heard) != ids:
+                raise PilotError(f"expected vehicles {ids}, heard {heard}")
+            planned = fly_demo(fleet, ids, starts, out)
+    except PilotError as exc:
+        error = str(exc)
+        print(f"demo flight aborted: {error}", file=sys.stderr, flush=True)
+    finally:
+        recorder.close()
     print(summarise(out / "sitl", planned))
     print(f"\nWall time {time.monotonic() - wall0:.0f} s. Files:")
     print(f"  tlog:        {tlog}  (mavlogdump.py {tlog}; MAVProxy, QGC)")

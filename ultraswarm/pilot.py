@@ -149,7 +149,18 @@ class Pilot:
         if bad:
             raise PilotError(f"{what}: " + "; ".join(r.line() for r in bad))
 
+    def _wait_clocks(self, timeout_wall_s: float = 30.0) -> None:
+        """Every step measures sim time on the vehicles' own clocks: wait until each has told us
+        its time (SYSTEM_TIME comes from boot)."""
+        deadline = time.monotonic() + timeout_wall_s
+        while any(math.isnan(self.sim_s(i)) for i in self.vehicles):
+            if time.monotonic() > deadline:
+                silent = [i for i in self.vehicles if math.isnan(self.sim_s(i))]
+                raise PilotError(f"vehicle(s) {silent} sent no time within {timeout_wall_s:g} s")
+            time.sleep(0.01)
+
     def fly(self, steps: list[dict[str, Any]]) -> FlightRecord:
+        self._wait_clocks()
         for k, step in enumerate(steps):
             do = step.get("do")
             handler = getattr(self, f"_do_{do}", None)

@@ -52,28 +52,30 @@ def run_scenario(
     ids = [v.sysid for v in scenario.vehicles]
     error = ""
     wall0 = time.monotonic()
-    record = None
-    with running_sitl(report_dir, scenario=str(source), speed=speed) as sitl:
-        fleet = Fleet([f"udpin:127.0.0.1:{sitl.gcs_port}"], heartbeat_hz=5.0)
-        with fleet.start():
-            pilot = Pilot(fleet, ids, say=say)
-            record = pilot.record
-            try:
-                heard = fleet.wait_for_vehicles(len(ids), DISCOVERY_TIMEOUT_S)
-                if sorted(heard) != sorted(ids):
-                    raise PilotError(f"heard vehicles {heard}, expected {ids}")
-                pilot.fly(list(flight.get("step", [])))
-            except PilotError as exc:
-                error = str(exc)
-                say(f"flight aborted: {error}")
+    # The GCS binds its port before the vehicles exist, so nothing else can take it.
+    fleet = Fleet(["udpin:127.0.0.1:0"], heartbeat_hz=5.0)
+    port = fleet.links[0].local_port
+    with (
+        fleet,  # listening before the vehicles start
+        running_sitl(report_dir, scenario=str(source), speed=speed, gcs_port=port) as sitl,
+    ):
+        pilot = Pilot(fleet, ids, say=say)
+        try:
+            heard = fleet.wait_for_vehicles(len(ids), DISCOVERY_TIMEOUT_S)
+            if sorted(heard) != sorted(ids):
+                raise PilotError(f"heard vehicles {heard}, expected {ids}")
+            pilot.fly(list(flight.get("step", [])))
+        except PilotError as exc:
+            error = str(exc)
+            say(f"flight aborted: {error}")
         if sitl.process.poll() is not None and not error:
             error = f"SITL exited early ({sitl.process.returncode}): {sitl.output()[-500:]}"
     wall_s = time.monotonic() - wall0
     _header, runs = read_truth_log(report_dir / "sitl")
     events = read_events(report_dir / "sitl")
     sim_s = max((float(r["t_us"][-1]) / 1e6 for r in runs.values()), default=0.0)
+    record = pilot.record
     verdicts: list[Verdict] = []
-    assert record is not None
     for crit in scenario.criteria:
         for sysid in ids:
             try:

@@ -63,8 +63,12 @@ def running_sitl(
     vehicles: int | None = None,
     speed: str = "1",
     extra: list[str] | None = None,
+    gcs_port: int | None = None,
 ) -> Iterator[SitlProcess]:
-    gcs_port, mavsdk_port = free_udp_port(), free_udp_port()
+    """gcs_port: a port the caller's ground station has already bound (no race with other
+    processes for it); None picks a free one for a GCS that binds later."""
+    gcs_port = gcs_port or free_udp_port()
+    mavsdk_port = free_udp_port()
     n = vehicles or 3
     log_dir = tmp_path / "sitl"
     log_dir.mkdir(parents=True, exist_ok=True)

@@ -34,7 +34,7 @@ from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose_from_message
 from autopilot.mavlink.neighbors import NeighborTable
 from autopilot.mavlink.params_protocol import ParamProtocol
-from autopilot.mavlink.streams import MSG_ID_CURRENT_MODE, StreamError, StreamScheduler
+from autopilot.mavlink.streams import StreamError, StreamScheduler
 from autopilot.modes import FlightMode
 from autopilot.params import ParamRegistry
 from dialect import mavlink
@@ -238,8 +238,7 @@ class MavlinkEndpoint:
         """The mode a user last asked for (CURRENT_MODE.intended_custom_mode): it differs from the
         mode flown when the commander refused it or a failsafe took over."""
         self._intended_custom_mode = mode.custom_mode
-        if MSG_ID_CURRENT_MODE is not None:
-            self.streams.trigger(MSG_ID_CURRENT_MODE, self._t_us)
+        self.streams.trigger(mavlink.MAVLINK_MSG_ID_CURRENT_MODE, self._t_us)
 
     def default_speed_mps(self) -> float:
         """The cruise speed DO_CHANGE_SPEED -2 returns to: the parameter's default."""
@@ -273,7 +272,7 @@ class MavlinkEndpoint:
             self.send(
                 telemetry.mission_current_of(mav, self._status(), self.mission.seq_offset), peer
             )
-        elif msg_id == getattr(mavlink, "MAVLINK_MSG_ID_AVAILABLE_MODES", None):
+        elif msg_id == mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES:
             index = int(param2) if math.isfinite(param2) else 0
             try:
                 msgs = telemetry.available_modes(mav, index)
@@ -554,8 +553,7 @@ class MavlinkEndpoint:
             # A mode change shows at once: MAVSDK waits for it in the heartbeat.
             self._last_mode = st.mode
             self.streams.trigger(mavlink.MAVLINK_MSG_ID_HEARTBEAT, t)
-            if MSG_ID_CURRENT_MODE is not None:
-                self.streams.trigger(MSG_ID_CURRENT_MODE, t)
+            self.streams.trigger(mavlink.MAVLINK_MSG_ID_CURRENT_MODE, t)
         home = np.asarray(st.home_ned_m, dtype=float)
         if self._last_home is None or not np.array_equal(home, self._last_home):
             self._last_home = home.copy()

@@ -30,15 +30,10 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_ODOMETRY: 5.0,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
     mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.2,
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+    mavlink.MAVLINK_MSG_ID_CURRENT_MODE: 0.5,
+    mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR: 0.3,
 }
-# The mode messages exist only when the dialect carries development.xml's ids 435..437.
-MSG_ID_CURRENT_MODE = getattr(mavlink, "MAVLINK_MSG_ID_CURRENT_MODE", None)
-MSG_ID_AVAILABLE_MODES = getattr(mavlink, "MAVLINK_MSG_ID_AVAILABLE_MODES", None)
-MSG_ID_AVAILABLE_MODES_MONITOR = getattr(mavlink, "MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR", None)
-if MSG_ID_CURRENT_MODE is not None:
-    DEFAULT_RATES_HZ[MSG_ID_CURRENT_MODE] = 0.5
-if MSG_ID_AVAILABLE_MODES_MONITOR is not None:
-    DEFAULT_RATES_HZ[MSG_ID_AVAILABLE_MODES_MONITOR] = 0.3
 
 # Messages whose rate must not change: MAVSDK drops a system after 3 s without a heartbeat.
 FIXED_RATE = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT})

@@ -225,6 +225,12 @@ def home_position(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_
     )
 
 
+def system_time(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
+    """The vehicle clock from boot, sent before the estimator has aligned too, so a GCS knows
+    the vehicle's (simulated) time from the first second. The vehicle has no UNIX time: 0."""
+    return mav.system_time_encode(0, units.ms_from_us(view.t_us))
+
+
 def extended_sys_state(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
     return mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, int(view.status.landed))
 
@@ -488,8 +494,7 @@ BUILDERS: dict[int, Builder] = {
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
     mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: estimator_status,
     mavlink.MAVLINK_MSG_ID_ODOMETRY: _when_aligned(odometry),
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
+    mavlink.MAVLINK_MSG_ID_CURRENT_MODE: current_mode,
+    mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR: available_modes_monitor,
 }
-if hasattr(mavlink, "MAVLINK_MSG_ID_CURRENT_MODE"):
-    BUILDERS[mavlink.MAVLINK_MSG_ID_CURRENT_MODE] = current_mode
-if hasattr(mavlink, "MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR"):
-    BUILDERS[mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR] = available_modes_monitor
