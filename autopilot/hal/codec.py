@@ -8,6 +8,7 @@ collects the readings and yields the frame when its US_HAL_FRAME arrives.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -35,13 +36,12 @@ _HIL_MAG = (
 def encode_sensor_frame(mav: mavlink.MAVLink, frame: SensorFrame) -> bytes:
     """The frame as one burst of MAVLink 2 packets, ready for one datagram or serial write."""
     sensors = mavlink.US_HAL_SENSORS_IMU | mavlink.US_HAL_SENSORS_ROTOR_SPEED
-    mag = frame.mag_frd_gauss
     fields = _HIL_IMU
-    if mag is not None:
+    mag: Any = (0.0, 0.0, 0.0)
+    if frame.mag_frd_gauss is not None:
+        mag = frame.mag_frd_gauss
         fields |= _HIL_MAG
         sensors |= mavlink.US_HAL_SENSORS_MAG
-    else:
-        mag = (0.0, 0.0, 0.0)
     g, a = frame.gyro_frd_radps, frame.accel_frd_mps2
     out = mav.hil_sensor_encode(
         frame.t_us,
@@ -93,10 +93,10 @@ class SensorFrameAssembler:
     """Turns the HAL's message stream back into SensorFrames."""
 
     def __init__(self) -> None:
-        self._imu: mavlink.MAVLink_hil_sensor_message | None = None
+        self._imu: Any = None  # the frame's HIL_SENSOR, until its US_HAL_FRAME
         self._sonar_m: float | None = None
 
-    def add(self, msg: mavlink.MAVLink_message) -> SensorFrame | None:
+    def add(self, msg: Any) -> SensorFrame | None:
         """Feed one parsed message; returns the frame it completes, if any."""
         kind = msg.get_type()
         if kind == "HIL_SENSOR":
@@ -143,7 +143,8 @@ def encode_actuator_frame(mav: mavlink.MAVLink, act: ActuatorFrame) -> bytes:
     ).pack(mav)
 
 
-def decode_actuator_frame(msg: mavlink.MAVLink_hil_actuator_controls_message) -> ActuatorFrame:
+def decode_actuator_frame(msg: Any) -> ActuatorFrame:
+    """A HIL_ACTUATOR_CONTROLS message as the actuator frame it carries, limited to range."""
     c = msg.controls
     return ActuatorFrame(
         t_us=msg.time_usec,
