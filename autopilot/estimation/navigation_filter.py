@@ -26,7 +26,7 @@ centre weight) does not guarantee.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -476,7 +476,13 @@ class NavigationFilter:
         return (self._t_us - self._last_mocap_us) * 1e-6 < self._p["EKF_MOC_TOUT"]
 
     def _fuse(
-        self, kind: str, z: np.ndarray, r: np.ndarray, gate_sd: float, hx: object, **hx_args: object
+        self,
+        kind: str,
+        z: np.ndarray,
+        r: np.ndarray,
+        gate_sd: float,
+        hx: Callable[..., np.ndarray],
+        **hx_args: object,
     ) -> bool:
         ukf = self._ukf
         if isinstance(ukf, SquareRootUkf | ExtendedKf):

@@ -44,7 +44,13 @@ def upper_sqrt(m: np.ndarray) -> np.ndarray:
         if w.min() < -1e-9 * max(float(w.max()), 1e-300):
             raise ValueError("matrix is not positive semi-definite") from None
         root = np.sqrt(np.clip(w, 0.0, None))[:, None] * v.T
-        return _positive_diagonal(np.linalg.qr(root, mode="r"))
+        return _qr_r(root)
+
+
+def _qr_r(m: np.ndarray) -> np.ndarray:
+    """The R factor of a QR decomposition of m (rows >= columns), diagonal made non-negative."""
+    r: np.ndarray = np.linalg.qr(m, mode="r")  # type: ignore[assignment]
+    return _positive_diagonal(r)
 
 
 def _positive_diagonal(r: np.ndarray) -> np.ndarray:
@@ -104,7 +110,7 @@ class SquareRootUkf:
         x = self.Wm @ sigmas_f
         stacked = np.concatenate((self._sqrt_wc * (sigmas_f - x), upper_sqrt(self.Q)))
         self.x = x
-        self.U = _positive_diagonal(np.linalg.qr(stacked, mode="r"))
+        self.U = _qr_r(stacked)
 
     def update(self, z: np.ndarray, R: np.ndarray, hx: BatchFn, **hx_args: Any) -> None:
         sigmas = self.sigma_points()
@@ -113,7 +119,7 @@ class SquareRootUkf:
         dz = sigmas_h - zp
         dx = sigmas - self.x
         r_root = upper_sqrt(R)
-        u_zz = _positive_diagonal(np.linalg.qr(np.concatenate((self._sqrt_wc * dz, r_root)), "r"))
+        u_zz = _qr_r(np.concatenate((self._sqrt_wc * dz, r_root)))
         pxz = (dx * self.Wc[:, None]).T @ dz
         self.S = u_zz.T @ u_zz
         # K = P_xz P_zz^-1 (m <= 4: a direct solve of the small system; scipy's triangular
@@ -123,4 +129,4 @@ class SquareRootUkf:
         self.y = np.asarray(z, dtype=float) - zp
         stacked = np.concatenate((self._sqrt_wc * (dx - dz @ k_t), r_root @ k_t))
         self.x = self.x + k @ self.y
-        self.U = _positive_diagonal(np.linalg.qr(stacked, mode="r"))
+        self.U = _qr_r(stacked)
