@@ -1,6 +1,7 @@
 """Conditions a script waits for (`ultraswarm gcs wait ...`), as predicates on VehicleState.
 
 armed | disarmed | landed | in-air | mission-complete | heartbeat
+armable              the vehicle's SYS_STATUS says its prearm checks pass
 mode NAME            e.g. mode HOLD
 altitude ALT_M       at or above ALT_M metres above the arena floor (-down)
 position N E D [R]   within R metres (default 0.3) of an arena NED point
@@ -11,11 +12,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+from dialect import mavlink
 from gcs.modes import MODE_NAMES
 from gcs.vehicle_state import VehicleState
 
 Predicate = Callable[[VehicleState], bool]
 CONDITION_NAMES = (
+    "armable",
     "armed",
     "disarmed",
     "landed",
@@ -46,6 +49,7 @@ def parse_condition(words: Sequence[str]) -> tuple[Predicate, str]:
         raise ValueError(f"wait needs a condition: {', '.join(CONDITION_NAMES)}")
     name, args = words[0].lower(), list(words[1:])
     simple: dict[str, Predicate] = {
+        "armable": lambda s: bool(s.sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK),
         "armed": lambda s: s.armed,
         "disarmed": lambda s: not s.armed,
         "landed": lambda s: s.landed_state == "ON_GROUND",
