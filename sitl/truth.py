@@ -10,6 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.nav_state import EstimatorHealth, NavState
+from autopilot.rotation import quat_to_euler
+
 
 @dataclass(frozen=True, slots=True)
 class TruthState:
@@ -33,3 +36,17 @@ class TruthState:
     rotor_speed_radps: tuple[float, float]
     on_ground: bool
     power_w: float = 0.0  # electrical power the motors draw
+
+
+def perfect_nav(truth: TruthState) -> NavState:
+    """The truth as a flawless estimator would report it: for flying a controller on truth
+    (controller tuning, estimator evaluation flights), never for the flying autopilot."""
+    return NavState(
+        t_us=truth.t_us,
+        pos_ned_m=truth.pos_ned_m,
+        vel_ned_mps=truth.vel_ned_mps,
+        q_ned_frd=truth.q_ned_frd,
+        euler_rad=quat_to_euler(truth.q_ned_frd),
+        omega_frd_radps=truth.omega_frd_radps,
+        health=EstimatorHealth(converged=True, healthy=True, mocap_age_s=0.0),
+    )

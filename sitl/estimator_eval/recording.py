@@ -21,12 +21,10 @@ import numpy as np
 
 from autopilot.control import CONTROL_PARAMS, CascadedPid
 from autopilot.hal import ActuatorFrame
-from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_to_euler
 from autopilot.setpoint import Setpoint
 from sitl.scenario import Scenario
-from sitl.truth import TruthState
+from sitl.truth import perfect_nav
 from sitl.world import World
 
 STILL_S = 1.5  # on the floor, motors idle: the estimator aligns on these samples
@@ -104,27 +102,10 @@ def schedule_offset(t_s: float) -> tuple[np.ndarray | None, float]:
 
 
 def imu_biases(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """Each vehicle's current IMU biases (gyro rad/s, accel m/s^2), each (N, 3), from the world's
-    sensor bank. The bank has no public accessor for them (a hook is asked for in the issue
-    note); it has held them as one (N, 6) `imu_bias` array, earlier as two (N, 3) arrays."""
-    bank = world.sensors
-    both = getattr(bank, "imu_bias", None)
-    if both is not None:
-        both = np.asarray(both)
-        return both[:, :3].copy(), both[:, 3:6].copy()
-    return np.array(bank.gyro_bias), np.array(bank.accel_bias)
-
-
-def _nav_from_truth(truth: TruthState) -> NavState:
-    return NavState(
-        t_us=truth.t_us,
-        pos_ned_m=truth.pos_ned_m,
-        vel_ned_mps=truth.vel_ned_mps,
-        q_ned_frd=truth.q_ned_frd,
-        euler_rad=quat_to_euler(truth.q_ned_frd),
-        omega_frd_radps=truth.omega_frd_radps,
-        health=EstimatorHealth(converged=True, healthy=True, mocap_age_s=0.0),
-    )
+    """Each vehicle's current true IMU biases (gyro rad/s, accel m/s^2), each (N, 3), from the
+    world's sensor bank."""
+    both = np.asarray(world.sensors.imu_bias)
+    return both[:, :3].copy(), both[:, 3:6].copy()
 
 
 def record_flights(
@@ -193,7 +174,7 @@ def _fly(
                 sp = Setpoint(idle=True)
             else:
                 sp = Setpoint(pos_ned_m=starts[j] + offset, yaw_rad=yaw0[j] + yaw_rel)
-            actuators[sysid] = controllers[j].update(sp, _nav_from_truth(tr), dt_s)
+            actuators[sysid] = controllers[j].update(sp, perfect_nav(tr), dt_s)
         crashes = world.advance(actuators)
         if crashes:
             raise RuntimeError(f"evaluation flight crashed: {crashes[0]}")

@@ -18,7 +18,6 @@ import pytest
 from autopilot.control import CONTROL_PARAMS, CascadedPid
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 from autopilot.hal.frames import ActuatorFrame
-from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
 from autopilot.rotation import quat_conjugate, quat_multiply, quat_to_euler, rotvec_from_quat
 from autopilot.setpoint import Setpoint
@@ -26,7 +25,7 @@ from sitl.airframe import Airframe, hover_trim
 from sitl.mocap.simulated import MocapConfig, SimulatedMocap
 from sitl.sensors.config import SensorConfig
 from sitl.sensors.suite import SensorSuite
-from sitl.truth import TruthState
+from sitl.truth import perfect_nav
 from sitl.variation import AirframeVariation
 
 pytestmark = pytest.mark.sitl
@@ -37,18 +36,6 @@ WAYPOINT_SPACING_M = 5.33  # the paper's mean waypoint spacing (17.5 ft)
 VISIT_RADIUS_M = 0.305  # a waypoint counts as visited within 1 ft
 
 
-def nav_from_truth(truth: TruthState) -> NavState:
-    return NavState(
-        t_us=truth.t_us,
-        pos_ned_m=truth.pos_ned_m,
-        vel_ned_mps=truth.vel_ned_mps,
-        q_ned_frd=truth.q_ned_frd,
-        euler_rad=quat_to_euler(truth.q_ned_frd),
-        omega_frd_radps=truth.omega_frd_radps,
-        health=EstimatorHealth(converged=True, healthy=True, mocap_age_s=0.0),
-    )
-
-
 def fly(airframe: Airframe, setpoint_at, duration_s: float) -> dict[str, np.ndarray]:
     """Close the loop for duration_s; setpoint_at(t_s) gives the setpoint. Returns t (s),
     pos (m, NED), euler (rad) after each control step."""
@@ -56,7 +43,7 @@ def fly(airframe: Airframe, setpoint_at, duration_s: float) -> dict[str, np.ndar
     physics_steps = round(CONTROL_DT_S / airframe.physics_dt_s)
     t, pos, euler = [], [], []
     for k in range(round(duration_s / CONTROL_DT_S)):
-        nav = nav_from_truth(airframe.truth())
+        nav = perfect_nav(airframe.truth())
         airframe.set_actuators(ctl.update(setpoint_at(k * CONTROL_DT_S), nav, CONTROL_DT_S))
         airframe.step(physics_steps)
         truth = airframe.truth()
