@@ -76,7 +76,7 @@ class Pilot:
         self.vehicles = list(vehicles)  # whom the current step flies
         self.record = FlightRecord()
         self.say = say
-        self._seen_texts: dict[int, int] = {}
+        self._last_text: dict[int, object] = {}  # the newest STATUSTEXT already recorded
         for i in vehicles:
             for d in (
                 self.record.windows,
@@ -97,10 +97,12 @@ class Pilot:
         for i in self.all_vehicles:
             st = self.fleet.state(i)
             t = self.sim_s(i)
-            texts = list(st.statustexts)
-            new = texts[self._seen_texts.get(i, 0) :] if len(texts) < 50 else texts[-5:]
-            self._seen_texts[i] = len(texts)
-            for s in new:
+            texts = list(st.statustexts)  # a bounded deque: find where we left off by identity
+            last = self._last_text.get(i)
+            first_new = next((k + 1 for k in range(len(texts) - 1, -1, -1) if texts[k] is last), 0)
+            if texts:
+                self._last_text[i] = texts[-1]
+            for s in texts[first_new:]:
                 self.record.statustexts[i].append((t, s.text))
                 self.say(f"  [{i}] {t:7.2f} s  {s.severity_name}: {s.text}")
             changes = self.record.mode_changes[i]
