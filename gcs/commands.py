@@ -228,11 +228,13 @@ class GcsSession:
         status = 0
         if args.mode:
             status = self.report(self.fleet.set_mode(ids, args.mode), f"mode {args.mode}")
-        self.say(MANUAL_HELP)
         fd = sys.stdin.fileno()
         saved = termios.tcgetattr(fd)
         try:
-            tty.setcbreak(fd)
+            # Key by key from here on; TCSANOW, not the default TCSAFLUSH, so that keys typed
+            # while the help prints are not thrown away. Help only once keys are read.
+            tty.setcbreak(fd, termios.TCSANOW)
+            self.say(MANUAL_HELP)
             while True:
                 readable, _, _ = select.select([fd], [], [], 0.5)
                 if not readable:
