@@ -40,7 +40,10 @@ class EchoAutopilot(threading.Thread):
         assembler = SensorFrameAssembler()
         answered = 0
         while answered < self.frames:
-            data, addr = self.sock.recvfrom(4096)
+            try:
+                data, addr = self.sock.recvfrom(4096)
+            except TimeoutError:  # the world stopped sending: this stand-in's work is done
+                break
             for msg in self.codec.parse_buffer(data) or []:
                 frame = assembler.add(msg)
                 if frame is not None:
