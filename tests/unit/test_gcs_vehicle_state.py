@@ -7,6 +7,7 @@ import math
 import pytest
 
 import dialect
+from autopilot.modes import FlightMode
 from dialect import mavlink
 from gcs.conditions import parse_condition
 from gcs.geo import GeodeticOrigin
@@ -18,21 +19,6 @@ from gcs.vehicle_state import SequenceTracker, VehicleState
 
 pytestmark = pytest.mark.unit
 
-# (main, sub) per mode, as MAVLINK_CONTRACT.md and the brief give them.
-CONTRACT_MODES = {
-    "MANUAL": (1, 0),
-    "STABILIZED": (7, 0),
-    "ALTCTL": (2, 0),
-    "POSCTL": (3, 0),
-    "TAKEOFF": (4, 2),
-    "HOLD": (4, 3),
-    "MISSION": (4, 4),
-    "RETURN": (4, 5),
-    "LAND": (4, 6),
-    "OFFBOARD": (6, 0),
-    "FLOCK": (12, 0),
-}
-
 
 def _wire(msgs: list) -> list:
     """Pack with a vehicle's codec and parse back, as the GCS sees them (seq numbers set)."""
@@ -43,12 +29,18 @@ def _wire(msgs: list) -> list:
     return out
 
 
-@pytest.mark.parametrize("name", MODE_NAMES)
-def test_custom_mode_layout_matches_contract(name: str) -> None:
-    main, sub = CONTRACT_MODES[name]
-    custom = custom_mode_from_name(name.lower())
-    assert custom == main << 16 | sub << 24
-    assert mode_name_from_custom_mode(custom) == name
+def test_gcs_knows_exactly_the_vehicles_modes() -> None:
+    # The GCS keeps its own table (it never imports the autopilot): it must agree with the
+    # vehicle's, name for name and number for number.
+    assert set(MODE_NAMES) == {m.name for m in FlightMode}
+
+
+@pytest.mark.parametrize("mode", list(FlightMode), ids=lambda m: m.name)
+def test_custom_mode_layout_matches_the_vehicle(mode: FlightMode) -> None:
+    main, sub = mode.value
+    custom = custom_mode_from_name(mode.name.lower())
+    assert custom == mode.custom_mode == main << 16 | sub << 24
+    assert mode_name_from_custom_mode(custom) == mode.name
 
 
 def test_auto_ready_reads_as_hold_and_unknown_is_named() -> None:
