@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.fleet import Fleet
-from sitl.scenario import Scenario, ScenarioError, load_scenario, shipped_scenarios
+from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
 from sitl.truth_log import read_events, read_truth_log
 from ultraswarm.criteria import Flown, Verdict, judge
 from ultraswarm.pilot import Pilot, PilotError
@@ -44,7 +44,7 @@ def regression_scenarios() -> list[str]:
 def run_scenario(
     source: str | Path, out_dir: Path, *, speed: str | None = None, say=print
 ) -> ScenarioOutcome:
-    scenario: Scenario = load_scenario(source)
+    scenario = load_scenario(source)
     report_dir = out_dir / scenario.name
     report_dir.mkdir(parents=True, exist_ok=True)
     flight = scenario.flight

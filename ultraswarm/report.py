@@ -116,6 +116,8 @@ def write_report(
         "criteria": [asdict(v) for v in verdicts],
         "plots": plots,
         "pilot_log": record.log,
+        # Per vehicle: (sim time s, mission seq) of each MISSION_ITEM_REACHED the GCS saw.
+        "mission_items_reached": {str(i): r for i, r in record.reached.items()},
     }
     (out / "report.json").write_text(json.dumps(doc, indent=2, default=float))
     lines = [f"# {name}: {'PASS' if passed else 'FAIL'}", ""]
