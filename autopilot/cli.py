@@ -40,6 +40,14 @@ def _sysid(text: str) -> int:
     return int(text)
 
 
+def _param(text: str) -> tuple[str, float]:
+    name, _, value = text.partition("=")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ultraswarm autopilot",
@@ -65,6 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"HOST:PORT to send all MAVLink to; repeatable (default {' and '.join(DEFAULT_GCS)})",
     )
     p.add_argument("--params", type=Path, help="parameter file: loaded, rewritten on change")
+    p.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        metavar="NAME=VALUE",
+        help="set a parameter at start, after the file (repeatable; e.g. CA_AIRFRAME=1)",
+    )
     p.add_argument("--log-dir", type=Path, help="directory for the flight logs")
     p.add_argument(
         "--origin",
@@ -108,6 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         origin=args.origin,
         trusted_hosts=frozenset(args.trusted or ["127.0.0.1"]),
         hal_silence_s=args.hal_silence_s,
+        params=tuple(args.param or ()),
     )
     try:
         runtime = Runtime(config)

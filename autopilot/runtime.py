@@ -7,6 +7,10 @@ vehicle steps and the actuator answer goes back at once. Outgoing MAVLink goes t
 ground stations and to every peer that sent us something (signed links get their own copies).
 The wall clock is read here only, to say "no HAL frames for N s" when the simulator or MCU is
 silent. SIGTERM / SIGINT end the loop cleanly; an accepted reboot re-executes the process.
+
+The shell owns what touches the outside: the HAL link, the vehicle's MAVLink socket
+(`MavlinkSocket`, also used by the in-process SITL fleet) and the flight-log recorder, which it
+feeds what the vehicle did each step (`Vehicle.last_step`).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, cast
 
+from autopilot.flightlog import FlightRecorder
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.vehicle import DEFAULT_ORIGIN, Vehicle, VehicleConfig
@@ -44,7 +49,7 @@ class HalLink(Protocol):
 class RuntimeConfig:
     """hal: 'udp:HOST:PORT' or 'serial:/dev/X[:baud]'. gcs: where all MAVLink goes (HOST, PORT).
     trusted_hosts: peers on these hosts may set signing keys. hal_silence_s: warn after this long
-    without a HAL frame (wall clock)."""
+    without a HAL frame (wall clock). params: (name, value) set at start (VehicleConfig)."""
 
     sysid: int
     hal: str
@@ -56,6 +61,7 @@ class RuntimeConfig:
     origin: GeodeticOrigin = DEFAULT_ORIGIN
     trusted_hosts: frozenset[str] = field(default_factory=lambda: frozenset({"127.0.0.1"}))
     hal_silence_s: float = 5.0
+    params: tuple[tuple[str, float], ...] = ()
 
     @property
     def port(self) -> int:
@@ -80,6 +86,80 @@ def open_hal(spec: str, sysid: int) -> HalLink:
     raise ValueError(f"--hal {spec!r}: expected udp:HOST:PORT or serial:/dev/X[:baud]")
 
 
+class MavlinkSocket:
+    """A vehicle's own MAVLink UDP socket: datagrams in go to the vehicle, what it sends goes to
+    the configured ground stations and to every peer that sent us something (signed links get
+    their own copies). `vehicle` may be replaced (an in-process reboot keeps the socket)."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        host: str,
+        port: int,
+        gcs: Sequence[tuple[str, int]],
+        trusted_hosts: frozenset[str],
+    ) -> None:
+        self.vehicle = vehicle
+        self.gcs = tuple(gcs)
+        self.trusted_hosts = trusted_hosts
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((host, port))
+        except OSError:
+            self.sock.close()
+            raise
+        self.sock.setblocking(False)
+        self._peers: dict[Hashable, None] = {}  # ordered set of peers that sent us something
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def drain(self) -> None:
+        """Hand every datagram waiting to the vehicle."""
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(RECV_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionRefusedError:
+                continue  # an ICMP error from an earlier send to a closed port
+            self._peers.setdefault(addr, None)
+            self.vehicle.receive_mavlink(data, addr, trusted=addr[0] in self.trusted_hosts)
+
+    def flush(self) -> None:
+        """Send what the vehicle queued."""
+        out = self.vehicle.take_outgoing()
+        if not out:
+            return
+        signed = self.vehicle.signed_peers()
+        talkers = self.vehicle.endpoint.telemetry_peers()
+        everyone = list(dict.fromkeys([*self.gcs, *(p for p in self._peers if p in talkers)]))
+        for peer, data in out:
+            targets = everyone if peer is None else [peer]
+            for addr in targets:
+                if peer is None and addr in signed:
+                    continue
+                try:
+                    self.sock.sendto(data, cast(tuple[str, int], addr))
+                except OSError as exc:
+                    # A GCS that is not there yet (ECONNREFUSED from loopback, unreachable net):
+                    # telemetry is best effort.
+                    log.debug("send to %s failed: %s", addr, exc)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def flight_recorder(log_dir: Path | None, config: VehicleConfig) -> FlightRecorder | None:
+    """One flight log per flight (arming to disarming) under log_dir; None without a log_dir."""
+    if log_dir is None:
+        return None
+    origin = config.origin
+    return FlightRecorder(
+        log_dir, config.sysid, meta={"origin": [origin.lat_deg, origin.lon_deg, origin.alt_m]}
+    )
+
+
 class Runtime:
     """One autopilot process. `run()` returns the exit code."""
 
@@ -90,52 +170,19 @@ class Runtime:
         vehicle_factory: Callable[[VehicleConfig], Vehicle] = Vehicle,
     ) -> None:
         self.config = config
-        self.vehicle = vehicle_factory(
-            VehicleConfig(config.sysid, config.origin, config.params_path, config.log_dir)
+        vehicle_config = VehicleConfig(
+            config.sysid, config.origin, config.params_path, params=config.params
         )
+        self.vehicle = vehicle_factory(vehicle_config)
+        self.recorder = flight_recorder(config.log_dir, vehicle_config)
         self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
-        self.mav_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.mav_sock.bind((config.mavlink_host, config.port))
-        self.mav_sock.setblocking(False)
-        self._peers: dict[Hashable, None] = {}  # ordered set of peers that sent us something
+        self.mavlink = MavlinkSocket(
+            self.vehicle, config.mavlink_host, config.port, config.gcs, config.trusted_hosts
+        )
         self._last: ActuatorFrame | None = None
         self._stop = 0
         self._hal_rejected = 0
         self.frames = 0
-
-    # ------------------------------------------------------------------ MAVLink side
-    def _drain_mavlink(self) -> None:
-        trusted = self.config.trusted_hosts
-        while True:
-            try:
-                data, addr = self.mav_sock.recvfrom(RECV_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except ConnectionRefusedError:
-                continue  # an ICMP error from an earlier send to a closed port
-            self._peers.setdefault(addr, None)
-            self.vehicle.receive_mavlink(data, addr, trusted=addr[0] in trusted)
-
-    def _flush_mavlink(self) -> None:
-        out = self.vehicle.take_outgoing()
-        if not out:
-            return
-        signed = self.vehicle.signed_peers()
-        talkers = self.vehicle.endpoint.telemetry_peers()
-        everyone = list(
-            dict.fromkeys([*self.config.gcs, *(p for p in self._peers if p in talkers)])
-        )
-        for peer, data in out:
-            targets = everyone if peer is None else [peer]
-            for addr in targets:
-                if peer is None and addr in signed:
-                    continue
-                try:
-                    self.mav_sock.sendto(data, cast(tuple[str, int], addr))
-                except OSError as exc:
-                    # A GCS that is not there yet (ECONNREFUSED from loopback, unreachable net):
-                    # telemetry is best effort.
-                    log.debug("send to %s failed: %s", addr, exc)
 
     # ------------------------------------------------------------------ HAL side
     def _on_frame(self, frame: SensorFrame) -> None:
@@ -152,6 +199,8 @@ class Runtime:
         self.hal.send(act)
         self._last = act
         self.frames += 1
+        if self.recorder is not None and self.vehicle.last_step is not None:
+            self.recorder.record(self.vehicle.last_step, self.vehicle.params_view)
 
     def _report_hal_rejects(self) -> None:
         rejected = getattr(self.hal, "rejected", 0)
@@ -179,7 +228,7 @@ class Runtime:
             self.config.port,
             ", ".join(f"{h}:{p}" for h, p in self.config.gcs),
         )
-        hal_fd, mav_fd = self.hal.fileno(), self.mav_sock.fileno()
+        hal_fd, mav_fd = self.hal.fileno(), self.mavlink.fileno()
         last_frame_wall = time.monotonic()
         warned_at = 0.0
         try:
@@ -192,14 +241,14 @@ class Runtime:
                     frames = self.hal.read_frames()
                     self._report_hal_rejects()
                     if frames:
-                        self._drain_mavlink()
+                        self.mavlink.drain()
                         for frame in frames:
                             self._on_frame(frame)
                         last_frame_wall = time.monotonic()
                         warned_at = 0.0
                 if mav_fd in ready:
-                    self._drain_mavlink()
-                self._flush_mavlink()
+                    self.mavlink.drain()
+                self.mavlink.flush()
                 silent_s = time.monotonic() - last_frame_wall
                 if silent_s >= self.config.hal_silence_s and silent_s - warned_at >= (
                     self.config.hal_silence_s
@@ -217,9 +266,10 @@ class Runtime:
         return 0
 
     def close(self) -> None:
-        self.vehicle.close()
+        if self.recorder is not None:
+            self.recorder.close()
         self.hal.close()
-        self.mav_sock.close()
+        self.mavlink.close()
 
 
 def reexec(argv: Sequence[str]) -> None:

@@ -8,8 +8,10 @@
 
 Used in-process by the SITL world for batch runs and by autopilot/runtime.py, the process shell.
 step(): estimator predict (+ mag / sonar / mocap updates) -> commander.step -> controller ->
-actuators, then the telemetry due at this t_us. Telemetry rates and every timeout run on the
-vehicle clock, so SITL runs behave the same at any speed-up.
+mixer -> actuators, then the telemetry due at this t_us. Telemetry rates and every timeout run
+on the vehicle clock, so SITL runs behave the same at any speed-up. The vehicle starts no thread
+and writes no file: what it did in a step is `last_step` (autopilot.step_record), which a shell
+records in its flight log.
 """
 
 from __future__ import annotations
@@ -19,11 +21,12 @@ import math
 from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from autopilot.commander_api import CommanderApi, Event
+from autopilot.control import MIXER_PARAMS, ControlChain, Controller, make_mixer
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.endpoint import MavlinkEndpoint
 from autopilot.mavlink.flock_input import FlockOffset
@@ -32,10 +35,7 @@ from autopilot.mavlink.neighbors import NeighborTable
 from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, TelemetryView
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry, ParamSpec
-from autopilot.setpoint import Setpoint
-
-if TYPE_CHECKING:
-    from autopilot.flightlog import FlightRecorder
+from autopilot.step_record import StepRecord
 
 # A default in Zurich. Any fixed origin works: missions in lat/lon only need the GCS and the vehicle
 # to agree on it (GPS_GLOBAL_ORIGIN tells the GCS; --origin or SET_GPS_GLOBAL_ORIGIN change it).
@@ -58,15 +58,12 @@ class Estimator(Protocol):
     def nav_state(self) -> NavState: ...
 
 
-class Controller(Protocol):
-    def reset(self) -> None: ...
-    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame: ...
-
-
 @dataclass(frozen=True, slots=True)
 class VehicleCore:
     """The pure core a vehicle is built of: parameter declarations and factories taking the
-    registry. `default_core()` gives the flight code; tests may pass doubles."""
+    registry. `default_core()` gives the flight code; tests may pass doubles. The controller's
+    demands go through the mixer of the vehicle's airframe (CA_AIRFRAME), which the vehicle
+    makes itself."""
 
     param_groups: tuple[Iterable[ParamSpec], ...]
     make_estimator: Callable[[ParamRegistry], Estimator]
@@ -104,13 +101,14 @@ def _groups(declared: Iterable[Any]) -> tuple[Iterable[ParamSpec], ...]:
 class VehicleConfig:
     """sysid: MAVLink system id 1..250. origin: the arena NED origin on WGS84. params_path: a
     parameter file loaded at start (if it exists) and rewritten on every accepted change.
-    log_dir: where the flight log goes (None: no log). compid: the autopilot's component."""
+    compid: the autopilot's component. params: (name, value) set at start after the file (e.g.
+    CA_AIRFRAME for the airframe a simulator flies)."""
 
     sysid: int
     origin: GeodeticOrigin = DEFAULT_ORIGIN
     params_path: Path | None = None
-    log_dir: Path | None = None
     compid: int = 1
+    params: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 250:
@@ -133,11 +131,15 @@ class Vehicle:
     def __init__(self, config: VehicleConfig, core: VehicleCore | None = None) -> None:
         core = core or default_core()
         self.config = config
-        self.params = ParamRegistry((*core.param_groups, TELEMETRY_PARAMS))
+        self.params = ParamRegistry((*core.param_groups, *MIXER_PARAMS, TELEMETRY_PARAMS))
         if config.params_path is not None and config.params_path.exists():
             self.params.load(config.params_path)
+        if config.params:
+            self.params.update(dict(config.params))
         self.estimator = core.make_estimator(self.params)
-        self.controller = core.make_controller(self.params)
+        self.controller: Controller = core.make_controller(self.params)
+        self.control = ControlChain(self.controller, make_mixer(self.params))
+        self._airframe = self.params["CA_AIRFRAME"]
         self.commander = core.make_commander(self.params)
         self.endpoint = MavlinkEndpoint(
             config.sysid,
@@ -150,9 +152,10 @@ class Vehicle:
         self._times = _SensorTimes()
         self._last_act = ActuatorFrame(0)
         self._was_armed = False
-        self.flight_log = _open_flight_log(config)
-        self._params_view = _ParamsView(self.params)
+        self.params_view: Mapping[str, float] = _ParamsView(self.params)
         self.events: list[Event] = []  # every commander event, for batch runs to inspect
+        self.last_step: StepRecord | None = None  # what the latest step did, for the shell
+        self._param_changes: list[tuple[int, str, float]] = []
 
     # ---------------------------------------------------------------- MAVLink side
     def receive_mavlink(self, data: bytes, peer: Hashable, trusted: bool = False) -> None:
@@ -183,13 +186,16 @@ class Vehicle:
     def _params_changed(self, name: str, value: float) -> None:
         if self.config.params_path is not None:
             self.params.save(self.config.params_path)
-        if self.flight_log is not None:
-            self.flight_log.write_params(self.endpoint.now_us(), {name: value})
+        self._param_changes.append((self.endpoint.now_us(), name, value))
 
-    def close(self) -> None:
-        """Finish the flight log (if any); the vehicle takes no more steps after this."""
-        if self.flight_log is not None:
-            self.flight_log.close()
+    def _arm_control(self) -> None:
+        """On arming: the mixer of the airframe CA_AIRFRAME names now (a change takes effect
+        here, never in flight), and the control stages reset, rotors at rest."""
+        airframe = self.params["CA_AIRFRAME"]
+        if airframe != self._airframe:
+            self.control = ControlChain(self.controller, make_mixer(self.params))
+            self._airframe = airframe
+        self.control.reset()
 
     # ---------------------------------------------------------------- the loop
     def step(self, frame: SensorFrame) -> ActuatorFrame:
@@ -209,11 +215,14 @@ class Vehicle:
         setpoint = self.commander.step(nav, frame.battery_voltage_v, t_us=frame.t_us)
         status = self.commander.status()
         armed = status.armed and not status.terminated
+        demand = None
         if armed and dt_s > 0.0:
             if not self._was_armed:
-                self.controller.reset()
-            act = self.controller.update(setpoint, nav, dt_s)
+                self._arm_control()
+            act = self.control.update(setpoint, nav, dt_s)
             act = dataclasses.replace(act, t_us=t, armed=True).clipped()
+            if self.control.demand is not None:
+                demand = self.control.demand.row(0)
         else:
             act = ActuatorFrame(t)  # motors stopped, servos centred
         self._was_armed = armed
@@ -233,16 +242,10 @@ class Vehicle:
             estimator_aligned=bool(self.estimator.aligned),
         )
         self.endpoint.publish(view, events, reached)
-        log = self.flight_log
-        if log is not None:
-            log.update(t, status.armed, self._params_view)
-            log.write_sensors(frame)
-            log.write_nav(nav)
-            log.write_setpoint(t, setpoint)
-            log.write_actuators(act)
-            log.write_status(t, status)
-            for ev in events:
-                log.write_event(ev)
+        changes, self._param_changes = tuple(self._param_changes), []
+        self.last_step = StepRecord(
+            t, frame, nav, setpoint, demand, act, status, tuple(events), changes
+        )
         return act
 
     def _estimate(self, frame: SensorFrame, t: int) -> None:
@@ -303,16 +306,3 @@ class _ParamsView(Mapping[str, float]):
 
     def __len__(self) -> int:
         return len(self._reg)
-
-
-def _open_flight_log(config: VehicleConfig) -> FlightRecorder | None:
-    """One log file per flight (arming to disarming) under log_dir; None without a log_dir."""
-    if config.log_dir is None:
-        return None
-    from autopilot.flightlog import FlightRecorder
-
-    return FlightRecorder(
-        config.log_dir,
-        config.sysid,
-        meta={"origin": [config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m]},
-    )

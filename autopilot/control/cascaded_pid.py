@@ -1,4 +1,5 @@
-"""The baseline controller: a cascaded PID, position -> velocity -> attitude -> rate -> mixer.
+"""The baseline controller: a cascaded PID, position -> velocity -> attitude -> rate,
+N rows at once.
 
 Loops (NED / FRD, SI units):
 - position (P, 1/s) gives a velocity setpoint, limited to the horizontal and climb/descent speeds;
@@ -6,13 +7,18 @@ Loops (NED / FRD, SI units):
 - the acceleration sets the thrust direction (tilt, limited to MPC_TILTMAX) and the collective
   (thrust over hover thrust, projected on the current thrust axis);
 - attitude (P, 1/s, tilt before yaw) gives body-rate setpoints;
-- rate (PID) gives the swashplate servos (roll, pitch) and the rotor differential (yaw);
-- the coaxial mixer (autopilot.control.mixer) turns them into rotor-speed commands.
+- rate (PID) gives the cyclic (roll, pitch) and yaw demands (autopilot.control.demand); the
+  airframe's mixer (autopilot.control.mixers) runs after it and reports its clipping back.
 
 Which loops run follows autopilot.setpoint: per axis, a finite position closes position and
 velocity (velocity is then feed-forward); a finite velocity alone closes velocity; otherwise the
 horizontal axes take roll_rad / pitch_rad and the vertical axis thrust_frac (manual and
 stabilised flight). NaN components mean "not set" (the commander's altitude-only setpoints).
+
+State per row (integrators, filters, the held heading) lives in arrays of shape (N, ...). The
+loops are written once, component by component, in the arithmetic of
+autopilot.control.elementwise: one vehicle runs them on Python floats, a batch on (N,) numpy
+columns (no Python loop over rows).
 """
 
 from __future__ import annotations
@@ -22,16 +28,18 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from autopilot.control.attitude import attitude_rate_setpoint, tilt_from_accel
-from autopilot.control.mixer import MIXER_PARAMS, CoaxMixer, MixerDemand
-from autopilot.control.pid import PidAxis, PidGains
-from autopilot.hal.frames import ActuatorFrame
-from autopilot.nav_state import NavState
+from autopilot.control.attitude import attitude_rate_setpoint, tilt_from_accel, yaw_share
+from autopilot.control.batch import NavBatch, SetpointBatch
+from autopilot.control.controller import ControllerBase
+from autopilot.control.demand import DemandBatch, Saturation
+from autopilot.control.elementwise import Ops, Value, as_column, column, columns, ops_for, store
+from autopilot.control.mixers import MIXER_PARAMS
+from autopilot.control.param_rows import ParamRows, Params
+from autopilot.control.pid import PidBank, PidGains
 from autopilot.params import ParamGroup, ParamSpec
-from autopilot.rotation import quat_to_rotmat
-from autopilot.setpoint import Setpoint
 
 GRAVITY_MPS2 = 9.80665
+NAN = math.nan
 
 POSITION_PARAMS = ParamGroup(
     ParamSpec("MPC_XY_P", 0.95, 0.0, 10.0, "1/s", "Horizontal position gain"),
@@ -80,217 +88,286 @@ ATTITUDE_PARAMS = ParamGroup(
     ParamSpec("MC_DTERM_CUT", 20.0, 0.0, 50.0, "Hz", "Rate D-term low-pass corner (0: off)"),
 )
 
-CONTROL_PARAMS = (POSITION_PARAMS, ATTITUDE_PARAMS, MIXER_PARAMS)
+CASCADED_PID_PARAMS = (POSITION_PARAMS, ATTITUDE_PARAMS)
+# The baseline flight control: the controller and every airframe's mixer (autopilot.control.chain).
+CONTROL_PARAMS = (*CASCADED_PID_PARAMS, *MIXER_PARAMS)
 
 
-def _component(vec: np.ndarray | None, i: int) -> float:
-    """Component i of an optional setpoint vector, NaN when unset."""
-    if vec is None:
-        return math.nan
-    return float(vec[i])
-
-
-def _check_inputs(setpoint: Setpoint, nav: NavState, dt_s: float) -> None:
-    """Raise ValueError (before any state changes) on inputs the loops cannot use."""
-    if not (math.isfinite(dt_s) and dt_s > 0.0):
-        raise ValueError(f"dt_s must be a positive finite number, got {dt_s!r}")
+def check_inputs(setpoints: SetpointBatch, nav: NavBatch, dt_s: np.ndarray, n: int) -> None:
+    """Raise ValueError (before any state changes) on inputs a controller of n rows cannot use:
+    dt_s not positive and finite, shapes that do not fit, a non-finite or non-unit estimate in a
+    row that is not idle (an idle row's estimate may be anything)."""
+    if dt_s.ndim == 0:
+        dt_ok = bool(math.isfinite(dt_s) and dt_s > 0.0)
+    else:
+        dt_ok = dt_s.shape == (n,) and bool(np.isfinite(dt_s).all() and (dt_s > 0.0).all())
+    if not dt_ok:
+        raise ValueError(f"dt_s must be a positive finite number (per row), got {dt_s!r}")
+    if setpoints.n != n or nav.n != n:
+        raise ValueError(f"{setpoints.n} setpoints and {nav.n} estimates for {n} rows")
     for name in ("pos_ned_m", "vel_ned_mps", "accel_ned_mps2"):
-        vec = getattr(setpoint, name)
-        if vec is not None and np.shape(vec) != (3,):
-            raise ValueError(f"setpoint.{name} must have shape (3,), got {np.shape(vec)}")
-    if setpoint.idle:
-        return
+        if getattr(setpoints, name).shape != (n, 3):
+            raise ValueError(f"setpoint.{name} must have shape ({n}, 3)")
+    names = ("pos_ned_m", "vel_ned_mps", "omega_frd_radps", "q_ned_frd")
+    vectors = [getattr(nav, name) for name in names]
+    if [v.shape for v in vectors] != [(n, 3), (n, 3), (n, 3), (n, 4)]:
+        raise ValueError(f"nav vectors must have shapes (N, 3) and (N, 4) for N = {n}")
+
+
+def _nav_fault(setpoints: SetpointBatch, nav: NavBatch) -> str:
+    """What is wrong with the estimate of a row that is not idle (the slow path of a refusal)."""
+    flying = ~setpoints.idle
     for name in ("pos_ned_m", "vel_ned_mps", "omega_frd_radps"):
-        vec = np.asarray(getattr(nav, name), dtype=float)
-        if vec.shape != (3,) or not np.all(np.isfinite(vec)):
-            raise ValueError(f"nav.{name} must be finite with shape (3,), got {vec!r}")
-    q = np.asarray(nav.q_ned_frd, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(float(q @ q) - 1.0) > 1e-3:
-        raise ValueError(f"nav.q_ned_frd must be a unit quaternion, got {q!r}")
+        vec = getattr(nav, name)
+        if not np.isfinite(vec[flying]).all():
+            return f"nav.{name} must be finite with shape (3,), got {vec!r}"
+    return f"nav.q_ned_frd must be a unit quaternion, got {nav.q_ned_frd!r}"
 
 
-def _finite_or_none(value: float | None) -> float | None:
-    return value if value is not None and math.isfinite(value) else None
+def _clip_norm_xy(ops: Ops, x: Value, y: Value, limit: Value) -> tuple[Value, Value]:
+    """(x, y) scaled down to a norm of at most limit (> 0): limit / max(norm, limit) is exactly
+    1 within it, and NaN stays NaN."""
+    scale = limit / ops.maximum(ops.sqrt(x * x + y * y), limit)
+    return x * scale, y * scale
 
 
-def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return v * (limit / n) if n > limit else v
+def _limit(ops: Ops, x: Value, lo: Value, hi: Value) -> Value:
+    return ops.minimum(ops.maximum(x, lo), hi)
 
 
-class CascadedPid:
-    """The baseline Controller (autopilot.control.controller.Controller).
+class CascadedPid(ControllerBase):
+    """The baseline Controller (autopilot.control.controller.Controller) for n rows.
 
-    params: a Mapping with every name of CONTROL_PARAMS (a ParamRegistry works); gains are rebuilt
-    when its `revision` changes (every call, if it has none).
+    params: a Mapping with every name of CASCADED_PID_PARAMS (a ParamRegistry works), shared by
+    all rows, or a sequence of n of them (n candidate tunings); gains are rebuilt when a
+    mapping's `revision` changes (every call, if it has none).
     """
 
-    def __init__(self, params: Mapping[str, float]) -> None:
-        names = [spec.name for group in CONTROL_PARAMS for spec in group]
-        missing = [n for n in names if n not in params]
-        if missing:
-            raise ValueError(f"CascadedPid: parameters missing: {', '.join(missing)}")
-        self._params = params
-        self._names = names
-        self._revision: object = object()
-        self._p: dict[str, float] = {}
-        self._mixer = CoaxMixer(params)
-        self._vel_xy = [PidAxis(PidGains(0.0)) for _ in range(2)]
-        self._vel_z = PidAxis(PidGains(0.0))
-        self._rate = [PidAxis(PidGains(0.0)) for _ in range(3)]
-        self._yaw_hold: float | None = None
+    def __init__(self, params: Params, n: int | None = None) -> None:
+        if n is None:
+            n = 1 if isinstance(params, Mapping) else len(params)
+        names = [spec.name for group in CASCADED_PID_PARAMS for spec in group]
+        self.n = n
+        self._ops = ops_for(n)
+        self._params = ParamRows(params, names, n, "CascadedPid")
+        self._vel = PidBank(n, 3)  # north, east, down
+        self._rate = PidBank(n, 3)  # roll, pitch, yaw
+        self._yaw_hold = np.full(n, NAN)  # NaN: no heading held
+        self._collective = np.ones(n)  # this step's collective before its limits
+        self._idle = np.zeros(n, dtype=bool)
         self._refresh_params()
 
     def _refresh_params(self) -> None:
-        revision = getattr(self._params, "revision", None)
-        if revision is not None and revision == self._revision:
+        if not self._params.refresh():
             return
-        p = {n: float(self._params[n]) for n in self._names}
-        self._p = p
-        self._revision = revision if revision is not None else object()
-        for axis in self._vel_xy:
-            axis.gains = PidGains(
-                p["MPC_XY_VEL_P"], p["MPC_XY_VEL_I"], p["MPC_XY_VEL_D"], p["MPC_I_XY_MAX"]
-            )
-        self._vel_z.gains = PidGains(p["MPC_Z_VEL_P"], p["MPC_Z_VEL_I"], 0.0, p["MPC_I_Z_MAX"])
+        p = self._params.values()
+        ops, n = self._ops, self.n
+
+        def axes(*cols: np.ndarray | float) -> np.ndarray:
+            out = np.empty((n, len(cols)))
+            for j, c in enumerate(cols):
+                out[:, j] = c
+            return out
+
+        self._vel_gains = PidGains(
+            ops,
+            kp=axes(p["MPC_XY_VEL_P"], p["MPC_XY_VEL_P"], p["MPC_Z_VEL_P"]),
+            ki=axes(p["MPC_XY_VEL_I"], p["MPC_XY_VEL_I"], p["MPC_Z_VEL_I"]),
+            kd=axes(p["MPC_XY_VEL_D"], p["MPC_XY_VEL_D"], 0.0),
+            i_limit=axes(p["MPC_I_XY_MAX"], p["MPC_I_XY_MAX"], p["MPC_I_Z_MAX"]),
+            d_cutoff_hz=np.zeros((n, 3)),
+        )
         cut = p["MC_DTERM_CUT"]
-        self._rate[0].gains = PidGains(
-            p["MC_ROLLRATE_P"], p["MC_ROLLRATE_I"], p["MC_ROLLRATE_D"], p["MC_RATE_I_MAX"], cut
+        self._rate_gains = PidGains(
+            ops,
+            kp=axes(p["MC_ROLLRATE_P"], p["MC_PITCHRATE_P"], p["MC_YAWRATE_P"]),
+            ki=axes(p["MC_ROLLRATE_I"], p["MC_PITCHRATE_I"], p["MC_YAWRATE_I"]),
+            kd=axes(p["MC_ROLLRATE_D"], p["MC_PITCHRATE_D"], 0.0),
+            i_limit=axes(p["MC_RATE_I_MAX"], p["MC_RATE_I_MAX"], p["MC_YR_I_MAX"]),
+            d_cutoff_hz=axes(cut, cut, 0.0),
         )
-        self._rate[1].gains = PidGains(
-            p["MC_PITCHRATE_P"], p["MC_PITCHRATE_I"], p["MC_PITCHRATE_D"], p["MC_RATE_I_MAX"], cut
-        )
-        self._rate[2].gains = PidGains(p["MC_YAWRATE_P"], p["MC_YAWRATE_I"], 0.0, p["MC_YR_I_MAX"])
+        shares = [
+            yaw_share((r, pt, y))
+            for r, pt, y in zip(p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"], strict=True)
+        ]
+        weight, yaw_gain = (np.array(v) for v in zip(*shares, strict=True))
+        names = (
+            "MPC_XY_P", "MPC_Z_P", "MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN",
+            "MPC_ACC_HOR_MAX", "MPC_TILTMAX", "MPC_THR_MIN", "MPC_THR_MAX", "MC_ROLL_P",
+            "MC_PITCH_P", "MC_RP_RATE_MAX", "MC_YAWRATE_MAX",
+        )  # fmt: skip
+        g = {name: column(p[name], ops) for name in names}
+        g["tan_tilt_max"] = column(np.tan(p["MPC_TILTMAX"]), ops)
+        g["thr_span"] = column(p["MPC_THR_MAX"] - p["MPC_THR_MIN"], ops)
+        g["yaw_weight"] = column(weight, ops)
+        g["yaw_gain"] = column(yaw_gain, ops)
+        self._g = g
 
-    def reset(self) -> None:
-        """Forget integrators, filters and the held heading. The rotors are taken to stand
-        still (the runtime resets on arming), so the mixer's rotor-lag matching starts from
-        zero; a freshly constructed controller instead assumes the rotors settled on its first
-        command (e.g. a test that starts in hover)."""
-        for axis in (*self._vel_xy, self._vel_z, *self._rate):
-            axis.reset()
-        self._mixer.reset(rotors_stopped=True)
-        self._yaw_hold = None
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        """Forget integrators, filters and the held heading (of the masked rows, or all)."""
+        sel = slice(None) if rows is None else rows
+        self._vel.reset(rows)
+        self._rate.reset(rows)
+        self._yaw_hold[sel] = NAN
+        self._collective[sel] = 1.0
 
-    # -- the loops ------------------------------------------------------------------------------
-
-    def _velocity_setpoint(self, sp: Setpoint, nav: NavState) -> np.ndarray:
-        """Velocity setpoint (NED, m/s; NaN where the axis is not velocity-controlled)."""
-        p = self._p
-        vel = np.full(3, math.nan)
-        for i in range(3):
-            pos_i = _component(sp.pos_ned_m, i)
-            ff_i = _component(sp.vel_ned_mps, i)
-            if math.isfinite(pos_i):
-                gain = p["MPC_XY_P"] if i < 2 else p["MPC_Z_P"]
-                vel[i] = gain * (pos_i - float(nav.pos_ned_m[i])) + (
-                    ff_i if math.isfinite(ff_i) else 0.0
-                )
-            elif math.isfinite(ff_i):
-                vel[i] = ff_i
-        if np.all(np.isfinite(vel[:2])):
-            vel[:2] = _clip_norm(vel[:2], p["MPC_XY_VEL_MAX"])
-        if math.isfinite(vel[2]):
-            vel[2] = min(max(vel[2], -p["MPC_Z_VEL_MAX_UP"]), p["MPC_Z_VEL_MAX_DN"])
-        return vel
-
-    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
-        """One control step of dt_s seconds: the actuator frame for nav.t_us."""
-        _check_inputs(setpoint, nav, dt_s)
-        if setpoint.idle:
-            self.reset()
-            return self._mixer.stopped(nav.t_us)
+    def update_batch(
+        self, setpoints: SetpointBatch, nav: NavBatch, dt_s: float | np.ndarray
+    ) -> DemandBatch:
+        """One control step of dt_s seconds for every row: the demands for nav.t_us."""
+        dt = np.asarray(dt_s, dtype=float)
+        check_inputs(setpoints, nav, dt, self.n)
         self._refresh_params()
-        p = self._p
-        r_ned_frd = quat_to_rotmat(nav.q_ned_frd)
-        yaw_now = nav.yaw_rad
+        ops, g, sp = self._ops, self._g, setpoints
+        dt_v = float(dt) if dt.ndim == 0 else column(dt, ops)
+        pos, vel = columns(nav.pos_ned_m, ops), columns(nav.vel_ned_mps, ops)
+        omega = columns(nav.omega_frd_radps, ops)
+        w, x, y, z = columns(nav.q_ned_frd, ops)
+        # One sum per row: non-finite when any component is; a non-finite q is not unit either.
+        total = pos[0] + pos[1] + pos[2] + vel[0] + vel[1] + vel[2] + omega[0] + omega[1] + omega[2]
+        sound = ops.isfinite(total) & (abs(w * w + x * x + y * y + z * z - 1.0) <= 1e-3)
+        idle = column(sp.idle, ops)
+        if not ops.all(sound | idle):
+            raise ValueError(_nav_fault(sp, nav))
+        yaw_now = column(nav.euler_rad[:, 2], ops)
+        roll_in, pitch_in = column(sp.roll_rad, ops), column(sp.pitch_rad, ops)
+        yaw_in, yaw_rate_in = column(sp.yaw_rad, ops), column(sp.yaw_rate_radps, ops)
+        thrust_in = column(sp.thrust_frac, ops)
 
-        vel_sp = self._velocity_setpoint(setpoint, nav)
-        accel_ff = np.array([_component(setpoint.accel_ned_mps2, i) for i in range(3)])
-        accel_ff = np.where(np.isfinite(accel_ff), accel_ff, 0.0)
-        horizontal_vel = bool(np.all(np.isfinite(vel_sp[:2])))
-        roll_in, pitch_in = _finite_or_none(setpoint.roll_rad), _finite_or_none(setpoint.pitch_rad)
-        if not horizontal_vel and (roll_in is None or pitch_in is None):
-            vel_sp[:2] = 0.0  # nothing asked of the horizontal axes: brake to a stop
-            horizontal_vel = True
+        # Position (P) -> velocity setpoint, the setpoint's velocity as feed-forward; NaN where an
+        # axis is not velocity-controlled.
+        vel_sp = []
+        for i, (p_sp, v_sp, p_now) in enumerate(
+            zip(columns(sp.pos_ned_m, ops), columns(sp.vel_ned_mps, ops), pos, strict=True)
+        ):
+            ff_given = ops.isfinite(v_sp)
+            gain = g["MPC_XY_P"] if i < 2 else g["MPC_Z_P"]
+            vel_sp.append(
+                ops.where(
+                    ops.isfinite(p_sp),
+                    gain * (p_sp - p_now) + ops.where(ff_given, v_sp, 0.0),
+                    ops.where(ff_given, v_sp, NAN),
+                )
+            )
+        vx, vy = _clip_norm_xy(ops, vel_sp[0], vel_sp[1], g["MPC_XY_VEL_MAX"])
+        vz = _limit(ops, vel_sp[2], -g["MPC_Z_VEL_MAX_UP"], g["MPC_Z_VEL_MAX_DN"])
+        horizontal = ops.isfinite(vx) & ops.isfinite(vy)
+        # Nothing asked of the horizontal axes: brake to a stop.
+        brake = ops.logical_not(horizontal | (ops.isfinite(roll_in) & ops.isfinite(pitch_in)))
+        if ops.any(brake):
+            vx, vy, horizontal = (
+                ops.where(brake, 0.0, vx),
+                ops.where(brake, 0.0, vy),
+                horizontal | brake,
+            )
+        vertical = ops.isfinite(vz)
 
         # Yaw setpoint: an angle (with its rate as feed-forward), a rate alone (the heading is
         # then wherever the rate leaves it), or neither: hold the heading it had then.
-        yaw_rate_in = _finite_or_none(setpoint.yaw_rate_radps)
-        yaw_in = _finite_or_none(setpoint.yaw_rad)
-        yaw_rate_ff = 0.0 if yaw_rate_in is None else yaw_rate_in
-        if yaw_in is not None:
-            yaw_sp = yaw_in
-            self._yaw_hold = None
-        elif yaw_rate_in is not None:
-            yaw_sp = yaw_now
-            self._yaw_hold = None
-        else:
-            if self._yaw_hold is None:
-                self._yaw_hold = yaw_now
-            yaw_sp = self._yaw_hold
+        yaw_given, rate_given = ops.isfinite(yaw_in), ops.isfinite(yaw_rate_in)
+        hold = column(self._yaw_hold, ops)
+        held = ops.where(ops.isnan(hold), yaw_now, hold)
+        yaw_sp = ops.where(yaw_given, yaw_in, ops.where(rate_given, yaw_now, held))
+        hold = ops.where(yaw_given | rate_given, NAN, held)
 
-        accel_sp = accel_ff.copy()
-        if horizontal_vel:
-            err = vel_sp[:2] - nav.vel_ned_mps[:2]
-            for i in range(2):
-                accel_sp[i] += self._vel_xy[i].update(
-                    float(err[i]), dt_s, float(nav.vel_ned_mps[i])
-                )
-            accel_sp[:2] = _clip_norm(accel_sp[:2], p["MPC_ACC_HOR_MAX"])
-        else:
-            for axis in self._vel_xy:
-                axis.reset()
-
-        vertical_vel = math.isfinite(vel_sp[2])
-        if vertical_vel:
-            accel_sp[2] += self._vel_z.update(float(vel_sp[2] - nav.vel_ned_mps[2]), dt_s)
-        else:
-            self._vel_z.reset()
-
-        if horizontal_vel:
-            roll_sp, pitch_sp, force, limited = tilt_from_accel(
-                accel_sp, yaw_sp, p["MPC_TILTMAX"], GRAVITY_MPS2
-            )
-            for i, axis in enumerate(self._vel_xy):
-                axis.report_saturation(int(np.sign(accel_sp[i])) if limited else 0)
-        else:
-            assert roll_in is not None and pitch_in is not None  # else horizontal_vel is set
-            tilt_max = p["MPC_TILTMAX"]
-            roll_sp = min(max(roll_in, -tilt_max), tilt_max)
-            pitch_sp = min(max(pitch_in, -tilt_max), tilt_max)
-            force = np.array([0.0, 0.0, accel_sp[2] - GRAVITY_MPS2])
-
-        # Collective: the thrust along the current thrust axis that gives the vertical demand.
-        cos_tilt = max(float(r_ned_frd[2, 2]), 0.5)
-        if vertical_vel:
-            collective = -min(force[2], 0.0) / (GRAVITY_MPS2 * cos_tilt)
-        elif setpoint.thrust_frac is not None and math.isfinite(setpoint.thrust_frac):
-            frac = min(max(setpoint.thrust_frac, 0.0), 1.0)
-            collective = p["MPC_THR_MIN"] + frac * (p["MPC_THR_MAX"] - p["MPC_THR_MIN"])
-        else:
-            collective = 1.0 / cos_tilt
-        collective_limited = min(max(collective, p["MPC_THR_MIN"]), p["MPC_THR_MAX"])
-
-        # Attitude -> body-rate setpoint, plus the yaw-rate feed-forward seen in body axes.
-        gains = np.array([p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"]])
-        rate_sp = attitude_rate_setpoint(nav.q_ned_frd, roll_sp, pitch_sp, yaw_sp, gains)
-        rate_sp = rate_sp + r_ned_frd.T @ np.array([0.0, 0.0, yaw_rate_ff])
-        rp_max = p["MC_RP_RATE_MAX"]
-        rate_sp[:2] = np.clip(rate_sp[:2], -rp_max, rp_max)
-        rate_sp[2] = min(max(rate_sp[2], -p["MC_YAWRATE_MAX"]), p["MC_YAWRATE_MAX"])
-
-        rate_err = rate_sp - nav.omega_frd_radps
-        omega = nav.omega_frd_radps
-        out = [self._rate[i].update(float(rate_err[i]), dt_s, float(omega[i])) for i in range(3)]
-        demand = MixerDemand(collective_limited, out[2], out[0], out[1])
-        result = self._mixer.mix(nav.t_us, demand, dt_s)
-        self._rate[0].report_saturation(result.roll_sat)
-        self._rate[1].report_saturation(result.pitch_sat)
-        self._rate[2].report_saturation(result.yaw_sat)
-        # More collective means accelerating up (negative NED z): the signs flip.
-        sat = result.collective_sat or (
-            1 if collective > p["MPC_THR_MAX"] else (-1 if collective < p["MPC_THR_MIN"] else 0)
+        # Velocity (PID) -> acceleration setpoint, plus the feed-forward.
+        accel = self._vel.update(
+            ops,
+            self._vel_gains,
+            [vx - vel[0], vy - vel[1], vz - vel[2]],
+            dt_v,
+            vel,
+            [horizontal, horizontal, vertical],
         )
-        self._vel_z.report_saturation(-sat)
-        return result.frame
+        ax, ay, az = (
+            ops.where(ops.isfinite(ff), ff, 0.0) + a
+            for ff, a in zip(columns(sp.accel_ned_mps2, ops), accel, strict=True)
+        )
+        # (Where the horizontal axes are open their acceleration is not used.)
+        ax, ay = _clip_norm_xy(ops, ax, ay, g["MPC_ACC_HOR_MAX"])
+
+        # The acceleration's direction -> tilt (the tilt limit's cut stops the horizontal
+        # integrators in the direction it cut), or the sticks' attitude.
+        roll_sp, pitch_sp, fz, limited = tilt_from_accel(
+            ops, ax, ay, az, yaw_sp, g["tan_tilt_max"], GRAVITY_MPS2
+        )
+        cut = limited & horizontal
+        self._vel.saturated[:, 0] = ops.sign(ax) * cut
+        self._vel.saturated[:, 1] = ops.sign(ay) * cut
+        sticks = ops.logical_not(horizontal)
+        if ops.any(sticks):
+            tilt_max = g["MPC_TILTMAX"]
+            roll_sp = ops.where(sticks, _limit(ops, roll_in, -tilt_max, tilt_max), roll_sp)
+            pitch_sp = ops.where(sticks, _limit(ops, pitch_in, -tilt_max, tilt_max), pitch_sp)
+            fz = ops.where(sticks, az - GRAVITY_MPS2, fz)
+
+        # Collective: the thrust along the current thrust axis that gives the vertical demand
+        # (R_ned_frd[2, 2] is the thrust axis' cosine to the vertical).
+        r22 = 1.0 - 2.0 * (x * x + y * y)
+        cos_tilt = ops.maximum(r22, 0.5)
+        thr_min, thr_max = g["MPC_THR_MIN"], g["MPC_THR_MAX"]
+        collective = -ops.minimum(fz, 0.0) / (GRAVITY_MPS2 * cos_tilt)
+        if ops.any(ops.logical_not(vertical)):
+            frac = _limit(ops, thrust_in, 0.0, 1.0)
+            open_loop = ops.where(
+                ops.isfinite(thrust_in), thr_min + frac * g["thr_span"], 1.0 / cos_tilt
+            )
+            collective = ops.where(vertical, collective, open_loop)
+        collective_limited = _limit(ops, collective, thr_min, thr_max)
+
+        # Attitude (P, tilt before yaw) -> body-rate setpoint, plus the yaw-rate feed-forward
+        # seen in body axes (R_ned_frd^T [0, 0, r] is r times the matrix's third row).
+        p_sp, q_sp, r_sp = attitude_rate_setpoint(
+            ops,
+            (w, x, y, z),
+            roll_sp,
+            pitch_sp,
+            yaw_sp,
+            g["yaw_weight"],
+            (g["MC_ROLL_P"], g["MC_PITCH_P"], g["yaw_gain"]),
+        )
+        if ops.any(rate_given):
+            ff = ops.where(rate_given, yaw_rate_in, 0.0)
+            p_sp = p_sp + 2.0 * (x * z - w * y) * ff
+            q_sp = q_sp + 2.0 * (y * z + w * x) * ff
+            r_sp = r_sp + r22 * ff
+        rp_max, yaw_max = g["MC_RP_RATE_MAX"], g["MC_YAWRATE_MAX"]
+        rates_sp = (
+            _limit(ops, p_sp, -rp_max, rp_max),
+            _limit(ops, q_sp, -rp_max, rp_max),
+            _limit(ops, r_sp, -yaw_max, yaw_max),
+        )
+
+        # Rate (PID) -> cyclic and yaw demands.
+        out = self._rate.update(
+            ops,
+            self._rate_gains,
+            [s - o for s, o in zip(rates_sp, omega, strict=True)],
+            dt_v,
+            omega,
+        )
+
+        self._yaw_hold[:] = hold
+        self._collective[:] = collective
+        self._idle = sp.idle
+        demands = [collective_limited, out[2], out[0], out[1]]
+        if ops.any(idle):
+            # Motors stopped: integrators, filters and the held heading start afresh.
+            self.reset(sp.idle)
+            demands = [ops.where(idle, 0.0, v) for v in demands]
+        return DemandBatch(*(as_column(v, self.n) for v in demands))
+
+    def report_saturation(self, saturation: Saturation) -> None:
+        """The mixer's clipping of this step's demands, for the anti-windup of the rate loops and
+        of the vertical velocity loop (with the collective's own limits)."""
+        ops, g = self._ops, self._g
+        flying = ops.logical_not(column(self._idle, ops))
+        roll, pitch, yaw, lift = (
+            column(f, ops)
+            for f in (saturation.roll, saturation.pitch, saturation.yaw, saturation.collective)
+        )
+        store(self._rate.saturated, [roll * flying, pitch * flying, yaw * flying], ops)
+        c = column(self._collective, ops)
+        own = ops.where(c > g["MPC_THR_MAX"], 1, ops.where(c < g["MPC_THR_MIN"], -1, 0))
+        # More collective means accelerating up (negative NED z): the signs flip.
+        self._vel.saturated[:, 2] = -ops.where(lift != 0, lift, own) * flying

@@ -1,6 +1,8 @@
 """One log file per flight: naming, and opening at arming / closing at disarming.
 
-This is shell code for the vehicle's runtime loop (it touches the file system); the format and the
+This is shell code (it touches the file system, and its writer runs a thread): the process shell
+(autopilot/runtime.py) or an in-process fleet owns the recorder and feeds it each step's
+autopilot.step_record.StepRecord; the vehicle itself never opens a file. The format and the
 writer live beside it.
 """
 
@@ -15,6 +17,7 @@ from autopilot.flightlog.writer import DEFAULT_QUEUE_RECORDS, FlightLogWriter
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
+from autopilot.step_record import StepRecord
 
 SUFFIX = ".usflog"
 _NAME = re.compile(r"^sys(\d+)_flight(\d+)\.usflog$")
@@ -72,6 +75,23 @@ class FlightRecorder:
             self.paths.append(path)
         elif not armed and self.writer is not None:
             self._closing = True
+
+    def record(self, step: StepRecord, params: Mapping[str, float]) -> None:
+        """Everything a vehicle did in one step (params: its parameters now, the snapshot a new
+        flight's header takes). Parameter changes come first: they were accepted before the
+        step, into the flight that was open then."""
+        for t_us, name, value in step.param_changes:
+            self.write_params(t_us, {name: value})
+        self.update(step.t_us, step.status.armed, params)
+        if self.writer is None:
+            return
+        self.write_sensors(step.frame)
+        self.write_nav(step.nav)
+        self.write_setpoint(step.t_us, step.setpoint)
+        self.write_actuators(step.actuators)
+        self.write_status(step.t_us, step.status)
+        for event in step.events:
+            self.write_event(event)
 
     def close(self) -> None:
         """Close the open flight, if any (call at shutdown)."""

@@ -15,10 +15,9 @@ from pathlib import Path
 import numpy as np
 
 import dialect
+from autopilot.control import ControllerBase, DemandBatch, NavBatch, SetpointBatch
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.geo import GeodeticOrigin
-from autopilot.nav_state import NavState
-from autopilot.setpoint import Setpoint
 from autopilot.vehicle import Vehicle, VehicleConfig, VehicleCore
 from dialect import mavlink
 
@@ -30,21 +29,24 @@ REST_POS_NED_M = np.array([0.5, -0.25, -0.06])  # skids on the floor, CG 6 cm up
 RELAY_SYSID = 251
 
 
-class HoverController:
-    """Controller double: collective from the setpoint's thrust (or 0.6 when flying), servos
-    centred. It has CascadedPid's interface and nothing of its law."""
+class HoverController(ControllerBase):
+    """Controller double: a collective of 0.6 of hover while flying, no yaw, no cyclic. It has
+    CascadedPid's interface and nothing of its law."""
 
     def __init__(self, _params: object) -> None:
+        self.n = 1
         self.resets = 0
         self.updates = 0
 
-    def reset(self) -> None:
+    def reset(self, rows: np.ndarray | None = None) -> None:
         self.resets += 1
 
-    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
+    def update_batch(
+        self, setpoints: SetpointBatch, nav: NavBatch, dt_s: float | np.ndarray
+    ) -> DemandBatch:
         self.updates += 1
-        u = 0.0 if setpoint.idle else 0.6
-        return ActuatorFrame(nav.t_us, u, u, 0.0, 0.0, True)
+        lift = np.where(setpoints.idle, 0.0, 0.6)
+        return DemandBatch(lift, np.zeros(1), np.zeros(1), np.zeros(1))
 
 
 def contract_core() -> VehicleCore:

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control import CONTROL_PARAMS, CascadedPid
+from autopilot.control import CONTROL_PARAMS, baseline_control
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 from autopilot.hal.frames import ActuatorFrame
 from autopilot.params import ParamRegistry
@@ -39,7 +39,7 @@ VISIT_RADIUS_M = 0.305  # a waypoint counts as visited within 1 ft
 def fly(airframe: Airframe, setpoint_at, duration_s: float) -> dict[str, np.ndarray]:
     """Close the loop for duration_s; setpoint_at(t_s) gives the setpoint. Returns t (s),
     pos (m, NED), euler (rad) after each control step."""
-    ctl = CascadedPid(ParamRegistry(CONTROL_PARAMS))
+    ctl = baseline_control(ParamRegistry(CONTROL_PARAMS))
     physics_steps = round(CONTROL_DT_S / airframe.physics_dt_s)
     t, pos, euler = [], [], []
     for k in range(round(duration_s / CONTROL_DT_S)):
@@ -132,7 +132,7 @@ def test_hover_and_step_on_the_estimate(preset: str) -> None:
     aligned and healthy, then take-off, 8 s of hover at 1.5 m, and a 5.33 m step."""
     seed = 7
     registry = ParamRegistry((*ESTIMATION_PARAMS, *CONTROL_PARAMS))
-    nav_filter, ctl = NavigationFilter(registry), CascadedPid(registry)
+    nav_filter, ctl = NavigationFilter(registry), baseline_control(registry)
     airframe = Airframe("coax", variation=variation(seed), pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=0.4)
     sensors = SensorSuite(SensorConfig.preset(preset), seed=seed, frame_hz=1 / CONTROL_DT_S)
     mocap = SimulatedMocap(MocapConfig(), seed=seed)

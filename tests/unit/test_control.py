@@ -8,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control import CONTROL_PARAMS, CascadedPid, Controller
+from autopilot.control import (
+    CONTROL_PARAMS,
+    CascadedPid,
+    ControlChain,
+    Controller,
+    baseline_control,
+)
 from autopilot.params import ParamRegistry
 from autopilot.setpoint import Setpoint
 from tests.unit.coax_plant import CoaxParams, CoaxPlant
@@ -19,7 +25,7 @@ DT_S = 0.01
 
 
 def fly(
-    plant: CoaxPlant, ctl: CascadedPid, setpoint_at, duration_s: float
+    plant: CoaxPlant, ctl: ControlChain, setpoint_at, duration_s: float
 ) -> dict[str, np.ndarray]:
     """Run the loop; setpoint_at(t_s) gives the setpoint. Returns time series (t, pos, vel,
     euler, actuators) sampled at the control rate."""
@@ -67,7 +73,7 @@ def test_is_a_controller(registry: ParamRegistry) -> None:
 def test_hover_hold_on_an_imperfect_airframe(registry: ParamRegistry) -> None:
     target = np.array([1.0, -2.0, -1.5])
     plant = CoaxPlant(imperfect_airframe(), pos_ned_m=target, yaw_rad=0.5)
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     sp = Setpoint(pos_ned_m=target, yaw_rad=0.5)
     log = fly(plant, ctl, lambda t: sp, 20.0)
     err = np.linalg.norm(window(log, "pos", 8.0, 20.0) - target, axis=1)
@@ -83,7 +89,7 @@ def test_position_step_settles_without_large_overshoot(registry: ParamRegistry) 
     start = np.array([0.0, 0.0, -1.5])
     goal = start + np.array([5.33, 0.0, 0.0])  # the paper's mean waypoint spacing
     plant = CoaxPlant(imperfect_airframe(), pos_ned_m=start)
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     log = fly(
         plant, ctl, lambda t: Setpoint(pos_ned_m=start if t < 3.0 else goal, yaw_rad=0.0), 30.0
     )
@@ -103,7 +109,7 @@ def test_position_step_settles_without_large_overshoot(registry: ParamRegistry) 
 
 def test_velocity_steps_are_tracked(registry: ParamRegistry) -> None:
     plant = CoaxPlant(imperfect_airframe(), pos_ned_m=(0.0, 0.0, -2.0))
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     steps = [
         (0.0, np.array([0.5, 0.0, 0.0])),
         (8.0, np.array([0.0, -0.5, 0.0])),
@@ -124,7 +130,7 @@ def test_velocity_steps_are_tracked(registry: ParamRegistry) -> None:
 def test_yaw_step_with_position_hold(registry: ParamRegistry) -> None:
     target = np.array([0.0, 0.0, -1.5])
     plant = CoaxPlant(pos_ned_m=target)
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     log = fly(plant, ctl, lambda t: Setpoint(pos_ned_m=target, yaw_rad=0.0 if t < 1 else 2.0), 8.0)
     yaw = window(log, "euler", 5.0, 8.0)[:, 2]
     assert np.abs(yaw - 2.0).max() < math.radians(2.0)
@@ -134,7 +140,7 @@ def test_yaw_step_with_position_hold(registry: ParamRegistry) -> None:
 def test_altitude_hold_with_stick_attitude(registry: ParamRegistry) -> None:
     # The commander's ALTCTL setpoint: NaN horizontal position, attitude from the sticks.
     plant = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.5))
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     sp = Setpoint(
         pos_ned_m=np.array([math.nan, math.nan, -1.5]),
         vel_ned_mps=np.array([math.nan, math.nan, 0.0]),
@@ -148,7 +154,7 @@ def test_altitude_hold_with_stick_attitude(registry: ParamRegistry) -> None:
 
 
 def test_manual_attitude_signs_and_thrust(registry: ParamRegistry) -> None:
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     nav = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.0)).nav_state()
     act = ctl.update(
         Setpoint(roll_rad=0.2, pitch_rad=-0.1, thrust_frac=0.5, yaw_rate_radps=0.5), nav, DT_S
@@ -162,7 +168,7 @@ def test_manual_attitude_signs_and_thrust(registry: ParamRegistry) -> None:
 
 def test_idle_stops_motors_and_resets_integrators(registry: ParamRegistry) -> None:
     plant = CoaxPlant(imperfect_airframe(), pos_ned_m=(0.0, 0.0, -1.5))
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     sp = Setpoint(pos_ned_m=np.array([0.0, 0.0, -1.5]), yaw_rad=0.0)
     fly(plant, ctl, lambda t: sp, 5.0)
     nav = plant.nav_state()
@@ -170,7 +176,7 @@ def test_idle_stops_motors_and_resets_integrators(registry: ParamRegistry) -> No
     assert (idle.motor_upper, idle.motor_lower, idle.servo_roll, idle.servo_pitch) == (0, 0, 0, 0)
     assert idle.t_us == nav.t_us
     # After the reset a fresh controller and this one answer the same.
-    fresh = CascadedPid(registry)
+    fresh = baseline_control(registry)
     fresh.update(Setpoint(idle=True), nav, DT_S)
     a, b = ctl.update(sp, nav, DT_S), fresh.update(sp, nav, DT_S)
     assert a == b
@@ -181,8 +187,8 @@ def test_reset_means_rotors_at_rest(registry: ParamRegistry) -> None:
     # then lag-matched from rest, while a fresh controller assumes settled rotors.
     nav = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.0)).nav_state()
     sp = Setpoint(pos_ned_m=np.array([0.0, 0.0, -1.0]), yaw_rad=0.0)
-    fresh = CascadedPid(registry).update(sp, nav, DT_S)
-    armed = CascadedPid(registry)
+    fresh = baseline_control(registry).update(sp, nav, DT_S)
+    armed = baseline_control(registry)
     armed.reset()
     first = armed.update(sp, nav, DT_S)
     assert first.motor_upper == pytest.approx(fresh.motor_upper)
@@ -191,7 +197,7 @@ def test_reset_means_rotors_at_rest(registry: ParamRegistry) -> None:
 
 def test_parameter_change_applies_through_revision(registry: ParamRegistry) -> None:
     plant = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.5))
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     registry.set("MPC_XY_VEL_MAX", 0.3)
     goal = np.array([5.0, 0.0, -1.5])
     log = fly(plant, ctl, lambda t: Setpoint(pos_ned_m=goal, yaw_rad=0.0), 8.0)
@@ -200,13 +206,13 @@ def test_parameter_change_applies_through_revision(registry: ParamRegistry) -> N
 
 
 def test_bad_input_refused(registry: ParamRegistry) -> None:
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     nav = CoaxPlant().nav_state()
     for dt in (0.0, -0.01, math.nan):
         with pytest.raises(ValueError):
             ctl.update(Setpoint(idle=True), nav, dt)
     with pytest.raises(ValueError, match="MPC_XY_P"):
-        CascadedPid({})
+        baseline_control({})
     with pytest.raises(ValueError, match="pos_ned_m"):
         ctl.update(Setpoint(pos_ned_m=np.zeros(2)), nav, DT_S)
     bad_nav = CoaxPlant().nav_state()
@@ -215,12 +221,12 @@ def test_bad_input_refused(registry: ParamRegistry) -> None:
         ctl.update(Setpoint(pos_ned_m=np.zeros(3)), bad_nav, DT_S)
     # Refused calls changed nothing: the controller answers as a fresh one does.
     sp = Setpoint(pos_ned_m=np.array([1.0, 0.0, -1.0]), yaw_rad=0.0)
-    assert ctl.update(sp, nav, DT_S) == CascadedPid(registry).update(sp, nav, DT_S)
+    assert ctl.update(sp, nav, DT_S) == baseline_control(registry).update(sp, nav, DT_S)
 
 
 def test_heading_held_when_no_yaw_is_asked(registry: ParamRegistry) -> None:
     plant = CoaxPlant(pos_ned_m=(0.0, 0.0, -1.5), yaw_rad=1.0)
-    ctl = CascadedPid(registry)
+    ctl = baseline_control(registry)
     sp = Setpoint(pos_ned_m=np.array([0.0, 2.0, -1.5]))  # no yaw, no yaw rate
     log = fly(plant, ctl, lambda t: sp, 10.0)
     assert np.abs(log["euler"][:, 2] - 1.0).max() < math.radians(2.0)
