@@ -24,7 +24,7 @@ import numpy as np
 from autopilot.hal import ActuatorFrame, SensorFrame
 from sitl.airframe import Airframe, truth_from_row
 from sitl.crash import CrashDetector, CrashEvent
-from sitl.mocap import MocapConfig, RelayConfig, SimulatedMocap, TrackingRelay
+from sitl.mocap import MocapConfig, MocapSample, RelayConfig, SimulatedMocap, TrackingRelay
 from sitl.scenario import Scenario, VehicleSpec
 from sitl.sensors import SensorConfig
 from sitl.sensors.bank import SensorBank
@@ -33,6 +33,19 @@ from sitl.truth_log import TruthLogWriter
 from sitl.variation import AirframeVariation
 
 VARIATION_SPREAD = 0.03
+
+
+class _DeliveredTap:
+    """The mocap as the relay polls it, keeping what the latest poll delivered (harnesses that
+    record the raw samples read it; the relay sends them on as MAVLink)."""
+
+    def __init__(self, source: SimulatedMocap) -> None:
+        self.source = source
+        self.delivered: list[MocapSample] = []
+
+    def poll(self, t_us: int) -> list[MocapSample]:
+        self.delivered = self.source.poll(t_us)
+        return self.delivered
 
 
 @dataclass
@@ -85,8 +98,9 @@ class World:
         self._by_sysid = np.argsort(np.array(self._ids), kind="stable").tolist()
         self._sorted_ids = tuple(sorted(self._ids))
         self.mocap = SimulatedMocap(MocapConfig(), seed=scenario.seed + 7)
+        self._mocap_tap = _DeliveredTap(self.mocap)
         self.relay = TrackingRelay(
-            self.mocap,
+            self._mocap_tap,
             RelayConfig(link_loss=scenario.link_loss, link_delay_ms=scenario.link_delay_ms),
             seed=scenario.seed + 11,
         )
@@ -137,6 +151,12 @@ class World:
         """Every vehicle's sensor frame at the current instant."""
         frames = self.sensors.sample(self._rows, self.t_us, self.frame)
         return dict(zip(self._ids, frames, strict=True))
+
+    @property
+    def mocap_delivered(self) -> list[MocapSample]:
+        """The mocap samples the relay received at its latest tick (relay_packets()), oldest
+        capture first: what the tracking system delivered by then."""
+        return self._mocap_tap.delivered
 
     def relay_packets(self) -> list[tuple[int, bytes]]:
         """(sysid, MAVLink bytes) the tracking relay sends now; send them before the HAL frames

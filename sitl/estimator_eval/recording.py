@@ -3,10 +3,11 @@
 One sitl.world.World holds all the Monte Carlo runs: N helicopters on a grid, each its own seeded
 airframe variation, IMU (turn-on biases, noise, bias walk), magnetometer, sonar and mocap noise —
 N independent realisations stepped in one simulated clock, their sensors sampled by the world's
-vectorised sensor bank. Every vehicle is flown by the baseline CascadedPid on its own truth (so
-every run flies the same manoeuvre whatever the estimator under test does) through the same
-relative schedule: still on the floor (the estimator's ground alignment), take-off to 1.5 m,
-then a horizontal figure-of-eight with a yaw sweep.
+vectorised sensor bank. The loop is the SITL one (sitl.runner.run_lockstep); its lockstep partner
+here flies every vehicle with the baseline flight control on its own truth, all of them as one
+batch (so every run flies the same manoeuvre whatever the estimator under test does), through
+the same relative schedule: still on the floor (the estimator's ground alignment), take-off to
+1.5 m, then a horizontal figure-of-eight with a yaw sweep, and records what the world gave.
 
 Arrays are indexed [vehicle, frame]; the frame rate is the HAL's (100 Hz). Mocap samples carry
 their capture time and the frame at which they were delivered (capture + latency).
@@ -15,14 +16,15 @@ their capture time and the frame at which they were delivered (capture + latency
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control import CONTROL_PARAMS, CascadedPid
-from autopilot.hal import ActuatorFrame
+from autopilot.control import CONTROL_PARAMS, NavBatch, SetpointBatch, baseline_control
+from autopilot.hal import ActuatorFrame, SensorFrame
 from autopilot.params import ParamRegistry
-from autopilot.setpoint import Setpoint
+from sitl.runner import run_lockstep
 from sitl.scenario import Scenario
 from sitl.truth import perfect_nav
 from sitl.world import World
@@ -127,57 +129,88 @@ def record_flights(
         world.close()
 
 
-def _fly(
-    world: World, scenario: Scenario, duration_s: float, preset: str, seed: int
-) -> FlightRecord:
-    ids = list(world.vehicles)
-    n = len(ids)
-    dt_s = 1.0 / scenario.frame_hz
-    k_frames = round(duration_s * scenario.frame_hz)
-    params = ParamRegistry(CONTROL_PARAMS)
-    controllers = [CascadedPid(params) for _ in ids]
-    starts = [np.array(world.vehicles[i].spec.start_ned_m) for i in ids]
-    yaw0 = [math.radians(world.vehicles[i].spec.yaw_deg) for i in ids]
+class _TruthPilots:
+    """The lockstep partner of the evaluation flights (sitl.lockstep.Lockstep): answers each
+    sensor frame with the baseline control flown on the vehicle's truth, and records the truth,
+    the sensor frames, the IMU's biases and the mocap samples delivered."""
 
-    def zeros(*shape: int) -> np.ndarray:
-        return np.zeros((n, k_frames, *shape))
+    def __init__(self, world: World, k_frames: int) -> None:
+        self.world = world
+        self.ids = list(world.vehicles)
+        n = len(self.ids)
+        self.dt_s = 1.0 / world.scenario.frame_hz
+        self.control = baseline_control(ParamRegistry(CONTROL_PARAMS), n)
+        self.starts = np.array([world.vehicles[i].spec.start_ned_m for i in self.ids])
+        self.yaw0 = np.radians([world.vehicles[i].spec.yaw_deg for i in self.ids])
 
-    out = {name: zeros(3) for name in ("pos", "vel", "omega", "gb", "ab", "gyro", "accel", "mag")}
-    q_arr = zeros(4)
-    sonar = np.full((n, k_frames), np.nan)
-    out["mag"][:] = np.nan
-    t_us = np.zeros(k_frames, dtype=np.int64)
-    mocap: list[list[tuple[int, int, np.ndarray, np.ndarray]]] = [[] for _ in ids]
-    index = {sysid: j for j, sysid in enumerate(ids)}
-    for k in range(k_frames):
-        t_us[k] = world.t_us
+        def zeros(*shape: int) -> np.ndarray:
+            return np.zeros((n, k_frames, *shape))
+
+        self.out = {
+            n: zeros(3) for n in ("pos", "vel", "omega", "gb", "ab", "gyro", "accel", "mag")
+        }
+        self.q = zeros(4)
+        self.sonar = np.full((n, k_frames), np.nan)
+        self.out["mag"][:] = np.nan
+        self.t_us = np.zeros(k_frames, dtype=np.int64)
+        self.mocap: list[list[tuple[int, int, np.ndarray, np.ndarray]]] = [[] for _ in self.ids]
+        self._index = {sysid: j for j, sysid in enumerate(self.ids)}
+        # The biases each frame's samples carry: those before its sensing walked them on.
+        self._bias = imu_biases(world)
+        self.k = 0
+
+    def send_mavlink(self, packets: list[tuple[int, bytes]]) -> None:
+        """The relay's messages are not needed: the raw mocap samples are recorded instead."""
+
+    def exchange(self, frames: Mapping[int, SensorFrame]) -> dict[int, ActuatorFrame]:
+        world, k, out = self.world, self.k, self.out
+        self.t_us[k] = world.t_us
         truths = world.truths()
-        # The bias each sample carries is the one before this frame's walk step.
-        out["gb"][:, k], out["ab"][:, k] = imu_biases(world)
-        frames = world.sense()
-        for sample in world.mocap.poll(world.t_us):
-            mocap[index[sample.sysid]].append(
+        out["gb"][:, k], out["ab"][:, k] = self._bias
+        self._bias = imu_biases(world)
+        for sample in world.mocap_delivered:
+            self.mocap[self._index[sample.sysid]].append(
                 (sample.capture_t_us, k, np.array(sample.pos_ned_m), np.array(sample.q_ned_frd))
             )
-        offset, yaw_rel = schedule_offset(k * dt_s)
-        actuators: dict[int, ActuatorFrame] = {}
-        for j, sysid in enumerate(ids):
+        for j, sysid in enumerate(self.ids):
             tr, fr = truths[sysid], frames[sysid]
             out["pos"][j, k], out["vel"][j, k] = tr.pos_ned_m, tr.vel_ned_mps
-            q_arr[j, k], out["omega"][j, k] = tr.q_ned_frd, tr.omega_frd_radps
+            self.q[j, k], out["omega"][j, k] = tr.q_ned_frd, tr.omega_frd_radps
             out["gyro"][j, k], out["accel"][j, k] = fr.gyro_frd_radps, fr.accel_frd_mps2
             if fr.mag_frd_gauss is not None:
                 out["mag"][j, k] = fr.mag_frd_gauss
             if fr.sonar_range_m is not None:
-                sonar[j, k] = fr.sonar_range_m
-            if offset is None:
-                sp = Setpoint(idle=True)
-            else:
-                sp = Setpoint(pos_ned_m=starts[j] + offset, yaw_rad=yaw0[j] + yaw_rel)
-            actuators[sysid] = controllers[j].update(sp, perfect_nav(tr), dt_s)
-        crashes = world.advance(actuators)
-        if crashes:
-            raise RuntimeError(f"evaluation flight crashed: {crashes[0]}")
+                self.sonar[j, k] = fr.sonar_range_m
+        offset, yaw_rel = schedule_offset(k * self.dt_s)
+        n = len(self.ids)
+        if offset is None:
+            setpoints = SetpointBatch.make(n, idle=True)
+        else:
+            setpoints = SetpointBatch.make(
+                n, pos_ned_m=self.starts + offset, yaw_rad=self.yaw0 + yaw_rel
+            )
+        nav = NavBatch.of([perfect_nav(truths[i]) for i in self.ids])
+        mixed = self.control.update_batch(setpoints, nav, self.dt_s)
+        self.k += 1
+        return dict(zip(self.ids, mixed.frames(), strict=True))
+
+    def close(self) -> None:
+        pass
+
+
+def _fly(
+    world: World, scenario: Scenario, duration_s: float, preset: str, seed: int
+) -> FlightRecord:
+    k_frames = round(duration_s * scenario.frame_hz)
+    pilots = _TruthPilots(world, k_frames)
+    result = run_lockstep(
+        world,
+        pilots,
+        should_stop=lambda w: w.frame >= k_frames or any(v.crashed for v in w.vehicles.values()),
+    )
+    if result.crashes:
+        raise RuntimeError(f"evaluation flight crashed: {result.crashes[0]}")
+    out, mocap = pilots.out, pilots.mocap
     tracks = tuple(
         MocapTrack(
             np.array([m[0] for m in samples], dtype=np.int64),
@@ -190,16 +223,16 @@ def _fly(
     return FlightRecord(
         preset=preset,
         seed=seed,
-        t_us=t_us,
+        t_us=pilots.t_us,
         pos_ned_m=out["pos"],
         vel_ned_mps=out["vel"],
-        q_ned_frd=q_arr,
+        q_ned_frd=pilots.q,
         omega_frd_radps=out["omega"],
         gyro_bias_radps=out["gb"],
         accel_bias_mps2=out["ab"],
         gyro_frd_radps=out["gyro"],
         accel_frd_mps2=out["accel"],
         mag_frd_gauss=out["mag"],
-        sonar_range_m=sonar,
+        sonar_range_m=pilots.sonar,
         mocap=tracks,
     )
