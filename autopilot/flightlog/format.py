@@ -190,6 +190,19 @@ DROPPED = RecordType(
     "The writer fell behind and dropped records; t_us of the last record written before",
 )
 
+DEMAND = RecordType(
+    9,
+    "demand",
+    (
+        _T,
+        Field("collective", "<f4", (), "thrust/hover thrust"),
+        Field("yaw", "<f4", (), "-1..1, > 0 nose right"),
+        Field("roll_cyclic", "<f4", (), "-1..1 of full tilt"),
+        Field("pitch_cyclic", "<f4", (), "-1..1 of full tilt"),
+    ),
+    "The controller's demands to the airframe's mixer (autopilot.control.demand), in flight",
+)
+
 RECORD_TYPES: tuple[RecordType, ...] = (
     SENSORS,
     NAV,
@@ -199,4 +212,5 @@ RECORD_TYPES: tuple[RecordType, ...] = (
     PARAM,
     STATUS,
     DROPPED,
+    DEMAND,
 )

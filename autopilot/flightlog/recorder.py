@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from autopilot.commander_api import CommanderStatus, Event
+from autopilot.control.demand import ControlDemand
 from autopilot.flightlog.writer import DEFAULT_QUEUE_RECORDS, FlightLogWriter
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.nav_state import NavState
@@ -88,6 +89,8 @@ class FlightRecorder:
         self.write_sensors(step.frame)
         self.write_nav(step.nav)
         self.write_setpoint(step.t_us, step.setpoint)
+        if step.demand is not None:
+            self.write_demand(step.t_us, step.demand)
         self.write_actuators(step.actuators)
         self.write_status(step.t_us, step.status)
         for event in step.events:
@@ -111,6 +114,10 @@ class FlightRecorder:
     def write_setpoint(self, t_us: int, sp: Setpoint) -> None:
         if self.writer is not None:
             self.writer.write_setpoint(t_us, sp)
+
+    def write_demand(self, t_us: int, demand: ControlDemand) -> None:
+        if self.writer is not None:
+            self.writer.write_demand(t_us, demand)
 
     def write_actuators(self, act: ActuatorFrame) -> None:
         if self.writer is not None:

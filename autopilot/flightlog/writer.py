@@ -23,6 +23,7 @@ from typing import Any, cast
 import numpy as np
 
 from autopilot.commander_api import CommanderStatus, Event
+from autopilot.control.demand import ControlDemand
 from autopilot.flightlog import format as fmt
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.nav_state import NavState
@@ -96,6 +97,11 @@ def _pack_status(item: tuple[int, CommanderStatus]) -> tuple[Any, ...]:
     )  # fmt: skip
 
 
+def _pack_demand(item: tuple[int, ControlDemand]) -> tuple[Any, ...]:
+    t_us, d = item
+    return (t_us, d.collective, d.yaw, d.roll_cyclic, d.pitch_cyclic)
+
+
 _PACKERS: dict[int, Callable[[Any], tuple[Any, ...]]] = {
     fmt.SENSORS.type_id: _pack_sensors,
     fmt.NAV.type_id: _pack_nav,
@@ -104,6 +110,7 @@ _PACKERS: dict[int, Callable[[Any], tuple[Any, ...]]] = {
     fmt.EVENT.type_id: _pack_event,
     fmt.PARAM.type_id: _pack_param,
     fmt.STATUS.type_id: _pack_status,
+    fmt.DEMAND.type_id: _pack_demand,
 }
 
 
@@ -196,6 +203,9 @@ class FlightLogWriter:
 
     def write_actuators(self, act: ActuatorFrame) -> None:
         self._put(fmt.ACTUATORS.type_id, act)
+
+    def write_demand(self, t_us: int, demand: ControlDemand) -> None:
+        self._put(fmt.DEMAND.type_id, (int(t_us), demand))
 
     def write_event(self, event: Event) -> None:
         self._put(fmt.EVENT.type_id, event)

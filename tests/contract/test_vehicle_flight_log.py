@@ -2,7 +2,8 @@
 
 The in-process vehicle of the contract harness, resting on the floor, armed and disarmed over
 MAVLink with a parameter change in flight: a FlightRecorder fed `Vehicle.last_step` writes one
-flight log holding the sensor frames, estimates, setpoints, actuators, events and the change.
+flight log holding the sensor frames, estimates, setpoints, demands, actuators, events and the
+change.
 """
 
 from __future__ import annotations
@@ -63,5 +64,9 @@ def test_the_shell_records_one_flight_from_the_steps(tmp_path: Path) -> None:
     actuators = log.records["actuators"]
     assert len(log.records["sensors"]) == len(log.records["nav"]) == len(actuators)
     assert 500 <= len(actuators) <= 700  # 1.5 s at 400 Hz, arming to the disarm step
+    # The controller's demands, every step the motors ran (not the step that disarmed).
+    demand = log.records["demand"]
+    assert len(actuators) - 2 <= len(demand) < len(actuators)
+    assert set(demand["collective"].round(3)) <= {0.0, 0.6}
     texts = [t.decode() for t in log.records["event"]["text"]]
     assert any("Armed" in t or "armed" in t for t in texts), texts
