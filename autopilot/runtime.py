@@ -8,9 +8,9 @@ ground stations and to every peer that sent us something (signed links get their
 The wall clock is read here only, to say "no HAL frames for N s" when the simulator or MCU is
 silent. SIGTERM / SIGINT end the loop cleanly; an accepted reboot re-executes the process.
 
-The shell owns what touches the outside: the HAL link, the vehicle's MAVLink socket
-(`MavlinkSocket`, also used by the in-process SITL fleet) and the flight-log recorder, which it
-feeds what the vehicle did each step (`Vehicle.last_step`).
+The shell owns what touches the outside: the HAL link and a `VehicleShell` (the vehicle's MAVLink
+socket and its flight-log recorder, fed what the vehicle did each step, `Vehicle.last_step`),
+which the SITL world also uses for vehicles it runs in-process.
 """
 
 from __future__ import annotations
@@ -123,8 +123,12 @@ class MavlinkSocket:
                 return
             except ConnectionRefusedError:
                 continue  # an ICMP error from an earlier send to a closed port
-            self._peers.setdefault(addr, None)
-            self.vehicle.receive_mavlink(data, addr, trusted=addr[0] in self.trusted_hosts)
+            self.receive(data, addr)
+
+    def receive(self, data: bytes, addr: tuple[str, int]) -> None:
+        """One datagram from addr, as if it had come in on this socket."""
+        self._peers.setdefault(addr, None)
+        self.vehicle.receive_mavlink(data, addr, trusted=addr[0] in self.trusted_hosts)
 
     def flush(self) -> None:
         """Send what the vehicle queued."""
@@ -160,6 +164,52 @@ def flight_recorder(log_dir: Path | None, config: VehicleConfig) -> FlightRecord
     )
 
 
+class VehicleShell:
+    """A vehicle and what its process holds around it: its own MAVLink socket and its flight-log
+    recorder, which every step feeds. The process shell (Runtime) holds one; so does the SITL
+    world for each vehicle it runs in-process."""
+
+    def __init__(
+        self,
+        vehicle_config: VehicleConfig,
+        *,
+        mavlink_host: str,
+        mavlink_port: int,
+        gcs: Sequence[tuple[str, int]],
+        trusted_hosts: frozenset[str],
+        log_dir: Path | None = None,
+        vehicle_factory: Callable[[VehicleConfig], Vehicle] = Vehicle,
+    ) -> None:
+        self.vehicle_config = vehicle_config
+        self.log_dir = log_dir
+        self._factory = vehicle_factory
+        self.vehicle = vehicle_factory(vehicle_config)
+        self.recorder = flight_recorder(log_dir, vehicle_config)
+        self.mavlink = MavlinkSocket(self.vehicle, mavlink_host, mavlink_port, gcs, trusted_hosts)
+
+    def step(self, frame: SensorFrame) -> ActuatorFrame:
+        """The vehicle's step, recorded."""
+        act = self.vehicle.step(frame)
+        step = self.vehicle.last_step
+        if self.recorder is not None and step is not None:
+            self.recorder.record(step, self.vehicle.params_view)
+        return act
+
+    def restart(self) -> None:
+        """A reboot in place: a fresh vehicle from the same configuration (its parameter file
+        read again), a fresh recorder; the MAVLink socket stays bound."""
+        if self.recorder is not None:
+            self.recorder.close()
+        self.vehicle = self._factory(self.vehicle_config)
+        self.recorder = flight_recorder(self.log_dir, self.vehicle_config)
+        self.mavlink.vehicle = self.vehicle
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+        self.mavlink.close()
+
+
 class Runtime:
     """One autopilot process. `run()` returns the exit code."""
 
@@ -170,15 +220,22 @@ class Runtime:
         vehicle_factory: Callable[[VehicleConfig], Vehicle] = Vehicle,
     ) -> None:
         self.config = config
-        vehicle_config = VehicleConfig(
-            config.sysid, config.origin, config.params_path, params=config.params
+        self.shell = VehicleShell(
+            VehicleConfig(config.sysid, config.origin, config.params_path, params=config.params),
+            mavlink_host=config.mavlink_host,
+            mavlink_port=config.port,
+            gcs=config.gcs,
+            trusted_hosts=config.trusted_hosts,
+            log_dir=config.log_dir,
+            vehicle_factory=vehicle_factory,
         )
-        self.vehicle = vehicle_factory(vehicle_config)
-        self.recorder = flight_recorder(config.log_dir, vehicle_config)
-        self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
-        self.mavlink = MavlinkSocket(
-            self.vehicle, config.mavlink_host, config.port, config.gcs, config.trusted_hosts
-        )
+        self.vehicle = self.shell.vehicle
+        self.mavlink = self.shell.mavlink
+        try:
+            self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
+        except (OSError, ValueError):
+            self.shell.close()
+            raise
         self._last: ActuatorFrame | None = None
         self._stop = 0
         self._hal_rejected = 0
@@ -195,12 +252,10 @@ class Runtime:
                 "HAL frame %d at %d us is older than the last; ignored", frame.frame, frame.t_us
             )
             return
-        act = self.vehicle.step(frame)
+        act = self.shell.step(frame)
         self.hal.send(act)
         self._last = act
         self.frames += 1
-        if self.recorder is not None and self.vehicle.last_step is not None:
-            self.recorder.record(self.vehicle.last_step, self.vehicle.params_view)
 
     def _report_hal_rejects(self) -> None:
         rejected = getattr(self.hal, "rejected", 0)
@@ -266,10 +321,8 @@ class Runtime:
         return 0
 
     def close(self) -> None:
-        if self.recorder is not None:
-            self.recorder.close()
+        self.shell.close()
         self.hal.close()
-        self.mavlink.close()
 
 
 def reexec(argv: Sequence[str]) -> None:

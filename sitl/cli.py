@@ -30,6 +30,13 @@ def build_parser() -> argparse.ArgumentParser:
         "helicopter (system ids 1..N), in lockstep. Ctrl-C stops everything.",
     )
     p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run every autopilot inside this process (through the vehicle step API) instead of "
+        "one process each; each still speaks MAVLink on its own UDP port, and a seeded flight "
+        "is the same as in process mode",
+    )
+    p.add_argument(
         "--vehicles",
         type=int,
         metavar="N",
@@ -99,14 +106,18 @@ def main(argv: list[str] | None = None) -> int:
         until_s=args.duration,
         hal_port_base=args.hal_port_base,
         mavlink_port_base=args.mavlink_port_base,
+        in_process=args.in_process,
     )
     sitl = Sitl(config)
     print(sitl.describe(), flush=True)
     try:
         with sitl:
             result = sitl.run()
+    except OSError as exc:
+        print(f"ultraswarm sitl: {exc}", file=sys.stderr)
+        return 2
     except (AutopilotExited, AutopilotNotAnswering) as exc:
-        print(f"ultraswarm sitl: {exc}; every process stopped", file=sys.stderr)
+        print(f"ultraswarm sitl: {exc}; every autopilot stopped", file=sys.stderr)
         return 1
     rtf = result.sim_s / result.wall_s if result.wall_s > 0 else float("nan")
     print(

@@ -1,22 +1,33 @@
-"""Start a SITL world with N autopilot processes, and stop every process cleanly.
+"""Start a SITL world with N autopilots, and stop every one cleanly.
 
 Ports (per vehicle with system id i): HAL on UDP 4560+i (the world sends sensor frames there, as
 PX4's simulator port), the vehicle's MAVLink socket on 18570+i. Every vehicle sends its MAVLink to
 the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK).
+
+Process mode (the default) starts one autopilot process per vehicle. In-process mode
+(`in_process=True`) runs every vehicle's autopilot in this process through the vehicle step API,
+each with its own MAVLink socket on the same port and its own flight log, exactly as its process
+would (autopilot.runtime.VehicleShell), and the HAL frames carried as the HAL link would carry
+them, so a seeded flight is the same in both modes. A reboot request restarts the vehicle in
+place; a shutdown request ends the run as a process exiting does.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 
-from sitl.lockstep import UdpLockstep
+from autopilot.hal import ActuatorFrame, SensorFrame
+from autopilot.runtime import VehicleShell
+from autopilot.vehicle import VehicleConfig
+from sitl.lockstep import InProcessLockstep, Lockstep, UdpLockstep
 from sitl.ports import (
     DEFAULT_GCS_PORTS,
     GCS_PORT,
@@ -39,10 +50,43 @@ class SitlConfig:
     mavlink_port_base: int = MAVLINK_PORT_BASE
     autopilot_args: Sequence[str] = field(default_factory=tuple)
     until_s: float | None = None
+    in_process: bool = False
+
+
+def airframe_params(airframe: str) -> tuple[tuple[str, float], ...]:
+    """The parameters that make an autopilot fly the mixer of a SITL airframe model."""
+    from autopilot.control.mixers import airframe as mixer_of
+
+    return (("CA_AIRFRAME", float(mixer_of(airframe).index)),)
 
 
 class AutopilotExited(RuntimeError):
     pass
+
+
+class InProcessAutopilot:
+    """One vehicle's autopilot run in the world's process, as its process would run it: GCS
+    datagrams drained before each step, the step recorded, its MAVLink sent after. What the
+    lockstep sends it (the relay's messages) arrives as datagrams from relay_addr would."""
+
+    def __init__(self, shell: VehicleShell, relay_addr: tuple[str, int]) -> None:
+        self.shell = shell
+        self.relay_addr = relay_addr
+
+    def receive_mavlink(self, data: bytes, peer: object) -> None:
+        self.shell.mavlink.receive(data, self.relay_addr)
+
+    def step(self, frame: SensorFrame) -> ActuatorFrame:
+        shell = self.shell
+        shell.mavlink.drain()
+        act = shell.step(frame)
+        shell.mavlink.flush()
+        request = shell.vehicle.reboot_requested
+        if request == 1:
+            shell.restart()
+        elif request == 2:
+            raise AutopilotExited(f"autopilot {shell.vehicle_config.sysid} shut down (requested)")
+        return act
 
 
 class Sitl:
@@ -54,6 +98,10 @@ class Sitl:
         self.hal_ports = {i: config.hal_port_base + i for i in ids}
         self.mavlink_ports = {i: config.mavlink_port_base + i for i in ids}
         self.processes: dict[int, subprocess.Popen[bytes]] = {}
+        self.shells: dict[int, VehicleShell] = {}
+        # In-process: the relay's socket, as the process mode's lockstep has one (what vehicles
+        # send back to the relay lands there, unread).
+        self._relay: socket.socket | None = None
         self.world: World | None = None
         self._stop_reason = ""
 
@@ -61,8 +109,9 @@ class Sitl:
         ports = self.config.gcs_ports
         gcs = ports[0] if ports else GCS_PORT
         mavsdk = ports[1] if len(ports) > 1 else MAVSDK_PORT
+        mode = " (autopilots in-process)" if self.config.in_process else ""
         lines = [
-            f"SITL: {len(self.hal_ports)} vehicle(s), system ids "
+            f"SITL{mode}: {len(self.hal_ports)} vehicle(s), system ids "
             f"{', '.join(str(i) for i in self.hal_ports)}; every vehicle sends to UDP "
             f"{', '.join(str(p) for p in ports)}",
             f"  our GCS:   ultraswarm gcs --connect udpin:0.0.0.0:{gcs}",
@@ -75,7 +124,47 @@ class Sitl:
         return "\n".join(lines)
 
     def start(self) -> None:
+        if self.config.in_process:
+            self._start_in_process()
+        else:
+            self._start_processes()
+        self.world = World(self.config.scenario, self.config.log_dir)
+
+    def _start_in_process(self) -> None:
+        self._relay = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._relay.bind(("127.0.0.1", 0))
         log_dir = self.config.log_dir
+        gcs = [("127.0.0.1", port) for port in self.config.gcs_ports]
+        try:
+            for spec in self.config.scenario.vehicles:
+                sysid = spec.sysid
+                port = self.mavlink_ports[sysid]
+                try:
+                    self.shells[sysid] = VehicleShell(
+                        VehicleConfig(sysid, params=airframe_params(spec.airframe)),
+                        mavlink_host="0.0.0.0",
+                        mavlink_port=port,
+                        gcs=gcs,
+                        trusted_hosts=frozenset({"127.0.0.1"}),
+                        log_dir=None if log_dir is None else log_dir / f"vehicle{sysid}",
+                    )
+                except OSError as exc:
+                    raise OSError(f"vehicle {sysid}: MAVLink port {port}: {exc.strerror}") from None
+        except BaseException:
+            self._close_shells()
+            raise
+
+    def _close_shells(self) -> None:
+        for shell in self.shells.values():
+            shell.close()
+        self.shells.clear()
+        if self._relay is not None:
+            self._relay.close()
+            self._relay = None
+
+    def _start_processes(self) -> None:
+        log_dir = self.config.log_dir
+        airframes = {v.sysid: v.airframe for v in self.config.scenario.vehicles}
         for sysid in self.hal_ports:
             cmd = [
                 sys.executable,
@@ -92,16 +181,29 @@ class Sitl:
                 cmd += ["--gcs", f"127.0.0.1:{port}"]
             if log_dir is not None:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
+            for name, value in airframe_params(airframes[sysid]):
+                cmd += ["--param", f"{name}={value:g}"]
             cmd += list(self.config.autopilot_args)
             self.processes[sysid] = subprocess.Popen(cmd, start_new_session=True)
-        self.world = World(self.config.scenario, log_dir)
 
     def _dead(self) -> list[int]:
         return [i for i, p in self.processes.items() if p.poll() is not None]
 
-    def run(self) -> RunResult:
+    def link(self) -> Lockstep:
+        """The lockstep to the autopilots (after start())."""
+        if self.config.in_process:
+            assert self._relay is not None, "start() first"
+            relay = self._relay.getsockname()
+            autopilots = {i: InProcessAutopilot(shell, relay) for i, shell in self.shells.items()}
+            return InProcessLockstep(autopilots, wire=True)
+        return UdpLockstep(self.hal_ports, self.mavlink_ports)
+
+    def run(self, on_frame: Callable[[World, Lockstep], None] | None = None) -> RunResult:
+        """Fly until the configured duration, a signal or an autopilot's end. on_frame(world,
+        link): called after every frame (e.g. to send MAVLink through the link, which delivers
+        it before the next frame in either mode)."""
         assert self.world is not None, "start() first"
-        link = UdpLockstep(self.hal_ports, self.mavlink_ports)
+        link = self.link()
         stop = {"signal": 0}
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -126,6 +228,7 @@ class Sitl:
                 until_t_us=None if until is None else int(until * 1e6),
                 speed=self.config.speed,
                 should_stop=should_stop,
+                on_frame=None if on_frame is None else lambda world: on_frame(world, link),
             )
         finally:
             link.close()
@@ -142,6 +245,7 @@ class Sitl:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+        self._close_shells()
         if self.world is not None:
             self.world.close(reason or self._stop_reason or "stopped")
 

@@ -3,8 +3,11 @@
 The world sends each autopilot its sensor frame and steps only when every autopilot has answered
 with the actuator frame for that instant (same time_usec). `UdpLockstep` carries frames to
 autopilot processes over loopback UDP (each autopilot binds its HAL port and answers the sender);
-`InProcessLockstep` calls in-process vehicles through the autopilot's public step API.
-Either way an autopilot that does not answer is named, with the frame, in AutopilotNotAnswering.
+`InProcessLockstep` calls in-process vehicles through the autopilot's public step API, with the
+frames either as they are (float64) or as the HAL link carries them (`wire=True`: encoded and
+decoded by the HAL codec, float32 and whole centimetres, exactly what an autopilot process
+sees). Either way an autopilot that does not answer is named, with the frame, in
+AutopilotNotAnswering.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from typing import Protocol
 import dialect
 from autopilot.hal import ActuatorFrame, SensorFrame
 from autopilot.hal.codec import decode_actuator_frame, encode_sensor_frame
+from autopilot.hal.udp_lockstep import HalFrameReader
 from dialect import mavlink
 from sitl.wallclock import monotonic_s
 
@@ -123,13 +127,33 @@ class SteppableVehicle(Protocol):
     def receive_mavlink(self, data: bytes, peer: object) -> None: ...
 
 
+class HalWire:
+    """One vehicle's HAL link without the socket: frames encoded and decoded by the HAL codec,
+    the world's side and the autopilot's, so they come out as a process would have them."""
+
+    def __init__(self, sysid: int) -> None:
+        self._world = dialect.codec(sysid, HAL_COMPONENT)
+        self._autopilot = HalFrameReader(sysid, 1)
+        self._parser = dialect.codec(0, 0)
+
+    def sensors(self, frame: SensorFrame) -> SensorFrame:
+        (received,) = self._autopilot.feed(encode_sensor_frame(self._world, frame))
+        return received
+
+    def actuators(self, act: ActuatorFrame) -> ActuatorFrame:
+        (msg,) = self._parser.parse_buffer(self._autopilot.encode(act)) or []
+        return decode_actuator_frame(msg)
+
+
 class InProcessLockstep:
-    """Vehicles stepped in this process: batch regression and design runs."""
+    """Vehicles stepped in this process: batch regression and design runs, and the in-process
+    SITL. wire: carry the frames as the HAL link does (see the module docstring)."""
 
     RELAY_PEER = "relay"
 
-    def __init__(self, vehicles: Mapping[int, SteppableVehicle]) -> None:
+    def __init__(self, vehicles: Mapping[int, SteppableVehicle], wire: bool = False) -> None:
         self.vehicles = dict(vehicles)
+        self._wires = {i: HalWire(i) for i in self.vehicles} if wire else None
 
     def send_mavlink(self, packets: list[tuple[int, bytes]]) -> None:
         for sysid, data in packets:
@@ -138,7 +162,13 @@ class InProcessLockstep:
                 vehicle.receive_mavlink(data, self.RELAY_PEER)
 
     def exchange(self, frames: Mapping[int, SensorFrame]) -> dict[int, ActuatorFrame]:
-        return {i: self.vehicles[i].step(f).clipped() for i, f in frames.items()}
+        wires = self._wires
+        if wires is None:
+            return {i: self.vehicles[i].step(f).clipped() for i, f in frames.items()}
+        return {
+            i: wires[i].actuators(self.vehicles[i].step(wires[i].sensors(f)))
+            for i, f in frames.items()
+        }
 
     def close(self) -> None:
         pass

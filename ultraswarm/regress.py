@@ -1,9 +1,10 @@
 """`ultraswarm regress`: SITL regression runs.
 
 Each scenario file (sitl/scenarios/*.toml with a [flight] section) is flown on a fresh SITL process
-tree through the GCS library, faster than real time, then judged from the truth log. A report per
-scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out; the exit code is
-non-zero when any criterion fails.
+tree through the GCS library, faster than real time, then judged from the truth log; with
+--in-process the autopilots run inside the SITL process (the same flights, one process). A report
+per scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out; the exit
+code is non-zero when any criterion fails.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.fleet import Fleet
+from gcs.links import UdpInLink
 from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
 from sitl.truth_log import read_events, read_truth_log
 from ultraswarm.criteria import Flown, Verdict, judge
@@ -42,8 +44,15 @@ def regression_scenarios() -> list[str]:
 
 
 def run_scenario(
-    source: str | Path, out_dir: Path, *, speed: str | None = None, say=print
+    source: str | Path,
+    out_dir: Path,
+    *,
+    speed: str | None = None,
+    in_process: bool = False,
+    say=print,
 ) -> ScenarioOutcome:
+    """Fly one scenario on a fresh SITL (its autopilots as processes, or in_process in the
+    world's process) and judge it."""
     scenario = load_scenario(source)
     report_dir = out_dir / scenario.name
     report_dir.mkdir(parents=True, exist_ok=True)
@@ -54,10 +63,18 @@ def run_scenario(
     wall0 = time.monotonic()
     # The GCS binds its port before the vehicles exist, so nothing else can take it.
     fleet = Fleet(["udpin:127.0.0.1:0"], heartbeat_hz=5.0)
-    port = fleet.links[0].local_port
+    link = fleet.links[0]
+    assert isinstance(link, UdpInLink)
+    port = link.local_port
     with (
         fleet,  # listening before the vehicles start
-        running_sitl(report_dir, scenario=str(source), speed=speed, gcs_port=port) as sitl,
+        running_sitl(
+            report_dir,
+            scenario=str(source),
+            speed=speed,
+            gcs_port=port,
+            extra=["--in-process"] if in_process else None,
+        ) as sitl,
     ):
         pilot = Pilot(fleet, ids, say=say)
         try:
@@ -115,6 +132,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the reports go (default ./regress-reports)",
     )
     p.add_argument("--speed", help="override the scenario's speed: a factor or 'max'")
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the autopilots inside the SITL process (ultraswarm sitl --in-process)",
+    )
     p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     return p
 
@@ -135,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     outcomes = []
     for k, name in enumerate(names, 1):
         print(f"[{k}/{len(names)}] {name}", flush=True)
-        outcome = run_scenario(name, args.out, speed=args.speed)
+        outcome = run_scenario(name, args.out, speed=args.speed, in_process=args.in_process)
         outcomes.append(outcome)
         for v in outcome.verdicts:
             print(f"  {v.line()}")
