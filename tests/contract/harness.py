@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Hashable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -91,7 +92,7 @@ class Gcs:
                 self.inbox.extend(self.rx.parse_buffer(data) or [])
         return self.inbox
 
-    def take(self, kind: str | None = None) -> list[mavlink.MAVLink_message]:
+    def take(self, kind: str | None = None) -> list[Any]:
         self.collect()
         if kind is None:
             out, self.inbox = self.inbox, []
@@ -117,7 +118,7 @@ class Gcs:
         p = [*params, *([0.0] * (7 - len(params)))]
         self.send(self.mav.command_long_encode(target[0], target[1], command, 0, *p))
 
-    def ack(self, command: int) -> mavlink.MAVLink_message:
+    def ack(self, command: int) -> Any:
         acks = [m for m in self.take("COMMAND_ACK") if m.command == command]
         assert len(acks) == 1, f"expected one COMMAND_ACK for {command}, got {acks}"
         return acks[0]

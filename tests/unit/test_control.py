@@ -30,7 +30,7 @@ def fly(
     """Run the loop; setpoint_at(t_s) gives the setpoint. Returns time series (t, pos, vel,
     euler, actuators) sampled at the control rate."""
     n = round(duration_s / DT_S)
-    out = {k: [] for k in ("t", "pos", "vel", "euler", "act")}
+    out: dict[str, list] = {k: [] for k in ("t", "pos", "vel", "euler", "act")}
     for k in range(n):
         t = k * DT_S
         nav = plant.nav_state()
