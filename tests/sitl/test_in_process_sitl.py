@@ -1,13 +1,14 @@
 """`ultraswarm sitl --in-process` against process mode: the same seeded flight, bit for bit.
 
 Two vehicles of the shipped hover scenario are armed and sent up over MAVLink. So that the GCS's
-timing is the same in both modes, the ground station is scripted on simulated time and its
-messages travel the lockstep's MAVLink path (the relay's), which in either mode reaches a vehicle
-before its next HAL frame. In-process, the frames are carried as the HAL link carries them
-(autopilot.hal.codec: float32, sonar in whole centimetres); then the truth logs, every vehicle's
-flight logs are identical. Without that (InProcessLockstep's default, float64 frames) the
-flights differ from the first commands the motors get, at take-off: the estimates come from
-sensor values the wire would have rounded to float32. That is where and why.
+timing is the same in both modes, the ground station is scripted on simulated time
+(sitl.scripted_gcs): its messages travel the lockstep's MAVLink path (the relay's), which in
+either mode reaches a vehicle before its next HAL frame. In-process, the frames are carried as
+the HAL link carries them (autopilot.hal.codec: float32, sonar in whole centimetres); then the
+truth log and every vehicle's flight logs are identical. Without that (InProcessLockstep's
+default, float64 frames) the flights differ from the first commands the motors get, at
+take-off: the estimates come from sensor values the wire would have rounded to float32. That is
+where and why.
 """
 
 from __future__ import annotations
@@ -18,11 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import dialect
-from dialect import mavlink
 from sitl.launcher import Sitl, SitlConfig
-from sitl.lockstep import Lockstep
 from sitl.scenario import load_scenario
+from sitl.scripted_gcs import ScriptedTakeoff
 from sitl.truth_log import read_truth_log
 from sitl.world import World
 from ultraswarm.sitl_process import _free_port_block, free_udp_port
@@ -30,38 +29,7 @@ from ultraswarm.sitl_process import _free_port_block, free_udp_port
 pytestmark = pytest.mark.sitl
 
 SIM_S = 7.0
-GCS = dialect.codec(246, 191)
-
-
-def ground_station(world: World, link: Lockstep) -> None:
-    """Heartbeats at 1 Hz, arm requests from 2 s, a take-off to 1.5 m at 4.5 s, on sim time."""
-    t_ms = world.t_us // 1000
-    ids = list(world.vehicles)
-    msgs: list[mavlink.MAVLink_message] = []
-    if t_ms % 1000 == 0:
-        msgs.append(
-            GCS.heartbeat_encode(
-                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-            )
-        )
-    if t_ms in (2000, 3000, 4000):
-        msgs += [
-            GCS.command_long_encode(
-                i, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
-            )
-            for i in ids
-        ]
-    if t_ms == 4500:
-        msgs += [
-            GCS.command_long_encode(i, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 1.5)
-            for i in ids
-        ]
-    if msgs:
-        link.send_mavlink([(i, m.pack(GCS)) for i in ids for m in msgs if _for(m, i)])
-
-
-def _for(msg: mavlink.MAVLink_message, sysid: int) -> bool:
-    return getattr(msg, "target_system", sysid) == sysid
+ground_station = ScriptedTakeoff(alt_m=1.5)
 
 
 def fly(log_dir: Path, in_process: bool) -> Path:
