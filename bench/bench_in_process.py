@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import argparse
 import pstats
-import socket
 import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from ultraswarm.sitl_process import free_port_block, free_udp_port
 
 PARTS = (
     ("world: JSBSim", ("jsbsim", "/sitl/airframe.py")),
@@ -46,28 +47,6 @@ PARTS = (
 )  # fmt: skip
 
 
-def _free_base(count: int) -> int:
-    """A port B with B+1 .. B+count free now."""
-    for _ in range(50):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind(("127.0.0.1", 0))
-            base = int(s.getsockname()[1])
-        if base + count > 65000:
-            continue
-        socks = []
-        try:
-            for i in range(1, count + 1):
-                socks.append(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
-                socks[-1].bind(("127.0.0.1", base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free block of UDP ports")
-
-
 def fly(n: int, sim_s: float, in_process: bool, prof: str = "") -> float:
     """One flight in this process; its RT factor. prof: write a profile of the flight (the
     lockstep loop, not the start-up) there."""
@@ -80,11 +59,11 @@ def fly(n: int, sim_s: float, in_process: bool, prof: str = "") -> float:
     with tempfile.TemporaryDirectory() as tmp:
         config = SitlConfig(
             scenario=Scenario().with_vehicles(n),
-            gcs_ports=(_free_base(1) + 1,),
+            gcs_ports=(free_udp_port(),),
             speed=None,
             log_dir=Path(tmp),
-            hal_port_base=_free_base(n),
-            mavlink_port_base=_free_base(n),
+            hal_port_base=free_port_block(n),
+            mavlink_port_base=free_port_block(n),
             until_s=sim_s,
             in_process=in_process,
         )

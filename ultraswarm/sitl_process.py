@@ -23,7 +23,7 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _free_port_block(count: int) -> int:
+def free_port_block(count: int) -> int:
     """A base port B with B+1 .. B+count all free (checked by binding them)."""
     for _ in range(50):
         base = free_udp_port()
@@ -86,9 +86,9 @@ def running_sitl(
         "--gcs-port",
         str(mavsdk_port),
         "--hal-port-base",
-        str(_free_port_block(n)),
+        str(free_port_block(n)),
         "--mavlink-port-base",
-        str(_free_port_block(n)),
+        str(free_port_block(n)),
         "--log-dir",
         str(log_dir),
     ]

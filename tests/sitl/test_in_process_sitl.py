@@ -24,7 +24,7 @@ from sitl.scenario import load_scenario
 from sitl.scripted_gcs import ScriptedTakeoff
 from sitl.truth_log import read_truth_log
 from sitl.world import World
-from ultraswarm.sitl_process import _free_port_block, free_udp_port
+from ultraswarm.sitl_process import free_port_block, free_udp_port
 
 pytestmark = pytest.mark.sitl
 
@@ -39,8 +39,8 @@ def fly(log_dir: Path, in_process: bool) -> Path:
         gcs_ports=(free_udp_port(), free_udp_port()),
         speed=None,
         log_dir=log_dir,
-        hal_port_base=_free_port_block(2),
-        mavlink_port_base=_free_port_block(2),
+        hal_port_base=free_port_block(2),
+        mavlink_port_base=free_port_block(2),
         until_s=SIM_S,
         in_process=in_process,
     )
