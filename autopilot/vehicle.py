@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from autopilot.commander_api import CommanderApi, Event
+from autopilot.commander_api import CommanderApi, Event, Severity
 from autopilot.control import MIXER_PARAMS, ControlChain, Controller, make_mixer
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.endpoint import MavlinkEndpoint
@@ -188,14 +188,21 @@ class Vehicle:
             self.params.save(self.config.params_path)
         self._param_changes.append((self.endpoint.now_us(), name, value))
 
-    def _arm_control(self) -> None:
+    def _arm_control(self, t_us: int) -> list[Event]:
         """On arming: the mixer of the airframe CA_AIRFRAME names now (a change takes effect
-        here, never in flight), and the control stages reset, rotors at rest."""
+        here, never in flight), and the control stages reset, rotors at rest. A value that
+        names no airframe keeps the mixer flown so far, and says so."""
         airframe = self.params["CA_AIRFRAME"]
+        warnings = []
         if airframe != self._airframe:
-            self.control = ControlChain(self.controller, make_mixer(self.params))
-            self._airframe = airframe
+            try:
+                self.control = ControlChain(self.controller, make_mixer(self.params))
+                self._airframe = airframe
+            except ValueError:
+                text = f"CA_AIRFRAME {airframe:g} unknown: mixer kept"
+                warnings.append(Event(t_us, Severity.WARNING, text))
         self.control.reset()
+        return warnings
 
     # ---------------------------------------------------------------- the loop
     def step(self, frame: SensorFrame) -> ActuatorFrame:
@@ -216,9 +223,10 @@ class Vehicle:
         status = self.commander.status()
         armed = status.armed and not status.terminated
         demand = None
+        notes: list[Event] = []
         if armed and dt_s > 0.0:
             if not self._was_armed:
-                self._arm_control()
+                notes = self._arm_control(t)
             act = self.control.update(setpoint, nav, dt_s)
             act = dataclasses.replace(act, t_us=t, armed=True).clipped()
             if self.control.demand is not None:
@@ -227,7 +235,7 @@ class Vehicle:
             act = ActuatorFrame(t)  # motors stopped, servos centred
         self._was_armed = armed
         self._last_act = act
-        events = self.commander.take_events()
+        events = self.commander.take_events() + notes
         reached = self.commander.take_reached()
         self.events.extend(events)
         view = TelemetryView(

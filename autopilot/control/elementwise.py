@@ -30,11 +30,9 @@ class Ops(Protocol):
     def sqrt(self, a: Value, /) -> Value: ...
     def sin(self, a: Value, /) -> Value: ...
     def cos(self, a: Value, /) -> Value: ...
-    def tan(self, a: Value, /) -> Value: ...
     def exp(self, a: Value, /) -> Value: ...
     def arctan2(self, a: Value, b: Value, /) -> Value: ...
     def arcsin(self, a: Value, /) -> Value: ...
-    def hypot(self, a: Value, b: Value, /) -> Value: ...
     def isfinite(self, a: Value, /) -> Value: ...
     def isnan(self, a: Value, /) -> Value: ...
     def minimum(self, a: Value, b: Value, /) -> Value: ...
@@ -54,11 +52,9 @@ class ScalarOps:
     sqrt = staticmethod(math.sqrt)
     sin = staticmethod(math.sin)
     cos = staticmethod(math.cos)
-    tan = staticmethod(math.tan)
     exp = staticmethod(math.exp)
     arctan2 = staticmethod(math.atan2)
     arcsin = staticmethod(math.asin)
-    hypot = staticmethod(math.hypot)
     isfinite = staticmethod(math.isfinite)
     isnan = staticmethod(math.isnan)
 
@@ -89,8 +85,8 @@ class ScalarOps:
 
     @staticmethod
     def round(a: float) -> float:
-        """Round half to even, as numpy's."""
-        return float(round(a))
+        """Round half to even, as numpy's (NaN stays NaN)."""
+        return round(a, 0)
 
     @staticmethod
     def any(a: bool) -> bool:
@@ -108,11 +104,9 @@ class ArrayOps:
     sqrt = staticmethod(np.sqrt)
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
-    tan = staticmethod(np.tan)
     exp = staticmethod(np.exp)
     arctan2 = staticmethod(np.arctan2)
     arcsin = staticmethod(np.arcsin)
-    hypot = staticmethod(np.hypot)
     isfinite = staticmethod(np.isfinite)
     isnan = staticmethod(np.isnan)
     minimum = staticmethod(np.minimum)

@@ -215,3 +215,15 @@ def test_xcell_batch_equals_single_mixes() -> None:
     single = XCellMixer(registry)
     for i, d in enumerate(demands):
         assert batch.result(i) == single.mix(i, d)
+
+
+def test_an_idle_vehicle_may_have_no_estimate() -> None:
+    """One row runs the kernels on Python floats, which raise where numpy would return NaN:
+    an idle vehicle's estimate is not checked, so its NaNs must pass through quietly."""
+    chain = baseline_control(ParamRegistry(CONTROL_PARAMS))
+    nan3 = np.full(3, math.nan)
+    nav = NavState(0, nan3, nan3, np.full(4, math.nan), nan3, nan3)
+    act = chain.update(Setpoint(idle=True), nav, DT_S)
+    assert (act.motor_upper, act.motor_lower, act.servo_roll, act.servo_pitch) == (0, 0, 0, 0)
+    with pytest.raises(ValueError, match="pos_ned_m"):
+        chain.update(Setpoint(pos_ned_m=np.zeros(3)), nav, DT_S)
