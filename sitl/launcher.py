@@ -90,7 +90,8 @@ class InProcessAutopilot:
 
 
 class Sitl:
-    """The world plus one autopilot process per vehicle. Use as a context manager."""
+    """The world plus one autopilot per vehicle (a process each, or in this process). Use as a
+    context manager."""
 
     def __init__(self, config: SitlConfig) -> None:
         self.config = config
