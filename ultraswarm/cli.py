@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "autopilot": ("autopilot.cli", "run one helicopter's autopilot (on the vehicle or in SITL)"),
     "gcs": ("gcs.cli", "the ground station: fly one helicopter or a flock, log to tlog and rerun"),
     "regress": ("ultraswarm.regress", "run SITL regression scenarios and write reports"),
+    "relay": ("sitl.mocap.service", "the tracking relay: a mocap system or feed to every vehicle"),
     "demo": ("ultraswarm.demo", "the demo: three helicopters fly missions through the GCS, logged"),
 }
 

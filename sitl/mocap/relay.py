@@ -173,6 +173,10 @@ class TrackingRelay:
     def stats(self) -> RelayStats:
         return RelayStats(**self._counts)
 
+    def pose_captures(self) -> dict[int, int]:
+        """Per vehicle: the capture time of the last pose made for it (sent or lost)."""
+        return dict(self._pose_sent_t_us)
+
     def destinations(self) -> list[int]:
         if self.config.destinations is not None:
             return sorted(self.config.destinations)

@@ -7,7 +7,15 @@ says; the relay itself stays pure.
     python -m sitl.mocap.service --replay flight.csv --dest 1=127.0.0.1:14561 --dest 2=...
 
 serves a recorded feed on the wall clock (the recording's first capture is played at start);
-`--udp-in 5005` serves a live feed instead (see sitl.mocap.udp_source).
+`--udp-in 5005` serves a live feed of CSV rows instead (see sitl.mocap.udp_source), and
+
+    ultraswarm relay --mocap optitrack --host 10.0.0.5 --bodies bodies.toml --dest 1=...
+
+reads a motion-capture system through libmotioncapture (extra `mocap`; also vicon, qualisys,
+vrpn), with the bodies file naming each rigid body's vehicle and the arena frame
+(sitl.mocap.bodies). Per vehicle the service measures the latency from a pose's capture stamp to
+its ATT_POS_MOCAP leaving and the rate of poses sent, and prints them every --report-s and at the
+end, with the bodies flagged (missing, unknown names, jumps).
 """
 
 from __future__ import annotations
@@ -16,10 +24,15 @@ import argparse
 import socket
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Protocol
 
+import numpy as np
+
+from sitl.mocap.bodies import BodiesError, BodyMonitor, load_bodies
+from sitl.mocap.client import SYSTEMS, LibMotionCapture, connect_library, library_config
 from sitl.mocap.recording import ReplayMocap
 from sitl.mocap.relay import RelayConfig, TrackingRelay
 from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSource
@@ -30,6 +43,26 @@ class DatagramSocket(Protocol):
     def sendto(self, data: bytes, address: tuple[str, int], /) -> int: ...
 
     def close(self) -> None: ...
+
+
+LATENCY_WINDOW = 10_000  # poses per vehicle kept for the latency figures
+
+
+@dataclass(frozen=True)
+class PoseLink:
+    """One vehicle's figures: poses sent, their rate, capture-to-send latency (median, p95)."""
+
+    sysid: int
+    poses: int
+    rate_hz: float
+    latency_median_ms: float
+    latency_p95_ms: float
+
+    def line(self) -> str:
+        return (
+            f"vehicle {self.sysid}: {self.poses} poses, {self.rate_hz:.1f} Hz, latency "
+            f"median {self.latency_median_ms:.2f} ms, p95 {self.latency_p95_ms:.2f} ms"
+        )
 
 
 def wall_clock_us() -> int:
@@ -79,11 +112,23 @@ class RelayService:
         self.sock = sock
         self.sent = 0
         self.send_errors = 0
+        self._captures: dict[int, int] = {}
+        self._latency_us: dict[int, deque[int]] = {}
+        self._pose_times: dict[int, tuple[int, int, int]] = {}  # sysid -> first, last, count
 
     def step(self) -> int:
         """One tick at the clock's time; returns how many datagrams were sent."""
         sent = 0
-        for dest, data in self.relay.tick(self.clock_us()):
+        now_us = self.clock_us()
+        packets = self.relay.tick(now_us)
+        for sysid, capture_t_us in self.relay.pose_captures().items():
+            if self._captures.get(sysid) != capture_t_us:
+                self._captures[sysid] = capture_t_us
+                lat = self._latency_us.setdefault(sysid, deque(maxlen=LATENCY_WINDOW))
+                lat.append(now_us - capture_t_us)
+                first, _last, count = self._pose_times.get(sysid, (now_us, now_us, 0))
+                self._pose_times[sysid] = (first, now_us, count + 1)
+        for dest, data in packets:
             try:
                 self.sock.sendto(data, self.destinations[dest])
                 sent += 1
@@ -92,6 +137,24 @@ class RelayService:
                 self.send_errors += 1
         self.sent += sent
         return sent
+
+    def pose_links(self) -> list[PoseLink]:
+        """Each served vehicle's pose figures so far."""
+        out = []
+        for sysid in sorted(self._pose_times):
+            first, last, count = self._pose_times[sysid]
+            lat_ms = np.array(self._latency_us[sysid], dtype=float) / 1000.0
+            rate = (count - 1) / ((last - first) / 1e6) if count > 1 and last > first else 0.0
+            out.append(
+                PoseLink(
+                    sysid,
+                    count,
+                    rate,
+                    float(np.median(lat_ms)),
+                    float(np.percentile(lat_ms, 95)),
+                )
+            )
+        return out
 
     def run(
         self,
@@ -119,12 +182,24 @@ def _parse_dest(text: str) -> tuple[int, tuple[str, int]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        description="The UltraSwarm tracking relay over UDP, serving a recorded or a live feed."
+        prog="ultraswarm relay",
+        description="The UltraSwarm tracking relay over UDP, serving a recorded or a live feed.",
     )
     feed = parser.add_mutually_exclusive_group(required=True)
     feed.add_argument("--replay", help="recording to play (ultraswarm-mocap v1 CSV)")
     feed.add_argument(
         "--udp-in", type=int, metavar="PORT", help="receive live rows of the format on this port"
+    )
+    feed.add_argument(
+        "--mocap", choices=SYSTEMS, help="read this motion-capture system (libmotioncapture)"
+    )
+    parser.add_argument("--host", help="--mocap: the mocap server's address")
+    parser.add_argument(
+        "--interface", help="--mocap optitrack: this host's address on the mocap network"
+    )
+    parser.add_argument("--bodies", help="--mocap: the bodies file (names, sysids, arena frame)")
+    parser.add_argument(
+        "--report-s", type=float, default=5.0, help="print per-vehicle figures this often"
     )
     parser.add_argument(
         "--stamp-on-arrival",
@@ -139,8 +214,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
-    source: ReplayMocap | UdpCsvMocap
-    if args.replay is not None:
+    source: ReplayMocap | UdpCsvMocap | LibMotionCapture
+    monitor: BodyMonitor | None = None
+    if args.mocap is not None:
+        if not args.host or not args.bodies:
+            parser.error("--mocap needs --host and --bodies")
+        try:
+            bodies = load_bodies(args.bodies)
+        except BodiesError as exc:
+            print(f"ultraswarm relay: {exc}", file=sys.stderr)
+            return 2
+        options = {"interface_ip": args.interface} if args.interface else {}
+        try:
+            mocap = connect_library(args.mocap, library_config(args.mocap, args.host, **options))
+        except RuntimeError as exc:
+            print(f"ultraswarm relay: {exc}", file=sys.stderr)
+            return 1
+        live = LibMotionCapture(mocap, bodies, wall_clock_us)
+        source, done, monitor = live, lambda: False, live.monitor
+    elif args.replay is not None:
         probe = ReplayMocap(args.replay)
         if probe.first_capture_t_us is None:
             print(f"{args.replay}: no samples", file=sys.stderr)
@@ -157,14 +249,37 @@ def main(argv: Sequence[str] | None = None) -> int:
         done = lambda: False  # noqa: E731 - until interrupted
     config = RelayConfig(pose_rate_hz=args.pose_hz, neighbor_rate_hz=args.neighbor_hz)
     service = RelayService(source, dict(args.dest), wall_clock_us, config, args.seed)
+    next_report = [time.monotonic() + args.report_s]
+
+    def report_due() -> bool:
+        if time.monotonic() >= next_report[0]:
+            next_report[0] += args.report_s
+            print(report(service, monitor), flush=True)
+        return bool(done())
+
     try:
-        service.run(done)
+        service.run(report_due)
     except KeyboardInterrupt:
         pass
     finally:
         service.close()
+    print(report(service, monitor))
     print(f"sent {service.sent} datagrams, {service.send_errors} send errors")
     return 0
+
+
+def report(service: RelayService, monitor: BodyMonitor | None) -> str:
+    """The per-vehicle figures, and per body what the monitor flagged."""
+    lines = [link.line() for link in service.pose_links()]
+    if monitor is not None:
+        for name, st in monitor.stats.items():
+            lines.append(
+                f"body {name}: {st.good} good ({st.rate_hz():.1f} Hz), {st.missing} missing, "
+                f"{st.jumps} jumps, {st.settling} settling"
+            )
+        lines += [f"body {name}: not in the bodies file ({n} frames)"
+                  for name, n in monitor.unknown.items()]  # fmt: skip
+    return "\n".join(lines) if lines else "no poses yet"
 
 
 if __name__ == "__main__":
