@@ -10,7 +10,7 @@ PYTHON   ?= ../.venv/bin/python
 CC       ?= gcc
 ARM_CC   ?= arm-none-eabi-gcc
 ARM_OBJCOPY ?= arm-none-eabi-objcopy
-BUILD    := build
+BUILD    ?= build
 MAVLINK  := $(BUILD)/mavlink
 WARN     := -Wall -Wextra -Werror -Wno-address-of-packed-member
 CFLAGS_COMMON := -std=c11 $(WARN) -Icore -I$(MAVLINK)
@@ -25,7 +25,7 @@ headers: $(MAVLINK)/ultraswarm/mavlink.h
 
 $(MAVLINK)/ultraswarm/mavlink.h: ../dialect/ultraswarm.xml ../dialect/generate.py
 	rm -rf $(MAVLINK)
-	cd .. && $(abspath $(PYTHON)) -m dialect.generate --c firmware/$(MAVLINK) > /dev/null
+	cd .. && $(abspath $(PYTHON)) -m dialect.generate --c $(abspath $(MAVLINK)) > /dev/null
 	touch $@
 
 $(BUILD)/host/ultraswarm-mcu: $(CORE) boards/host/board_host.c boards/host/board_link.h $(HEADERS)

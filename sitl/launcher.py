@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 
-from sitl.lockstep import UdpLockstep
+from sitl.lockstep import Lockstep, UdpLockstep
+from sitl.mocap.client import natnet_feed
 from sitl.ports import (
     DEFAULT_GCS_PORTS,
     GCS_PORT,
@@ -55,6 +56,7 @@ class Sitl:
         self.mavlink_ports = {i: config.mavlink_port_base + i for i in ids}
         self.processes: dict[int, subprocess.Popen[bytes]] = {}
         self.world: World | None = None
+        self.firmware: Lockstep | None = None  # the serial path: scenario hal.link "firmware"
         self._stop_reason = ""
 
     def describe(self) -> str:
@@ -76,6 +78,14 @@ class Sitl:
 
     def start(self) -> None:
         log_dir = self.config.log_dir
+        scenario = self.config.scenario
+        hal = {i: f"udp:127.0.0.1:{p}" for i, p in self.hal_ports.items()}
+        if scenario.hal_link == "firmware":
+            from sitl.firmware_link import FirmwareLockstep
+
+            firmware = FirmwareLockstep(self.mavlink_ports)
+            hal = {i: f"serial:{path}" for i, path in firmware.uart_paths.items()}
+            self.firmware = firmware
         for sysid in self.hal_ports:
             cmd = [
                 sys.executable,
@@ -84,7 +94,7 @@ class Sitl:
                 "--sysid",
                 str(sysid),
                 "--hal",
-                f"udp:127.0.0.1:{self.hal_ports[sysid]}",
+                hal[sysid],
                 "--mavlink-port",
                 str(self.mavlink_ports[sysid]),
             ]
@@ -94,14 +104,14 @@ class Sitl:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
             cmd += list(self.config.autopilot_args)
             self.processes[sysid] = subprocess.Popen(cmd, start_new_session=True)
-        self.world = World(self.config.scenario, log_dir)
+        self.world = World(scenario, log_dir, mocap_feed=natnet_feed(scenario))
 
     def _dead(self) -> list[int]:
         return [i for i, p in self.processes.items() if p.poll() is not None]
 
     def run(self) -> RunResult:
         assert self.world is not None, "start() first"
-        link = UdpLockstep(self.hal_ports, self.mavlink_ports)
+        link = self.firmware or UdpLockstep(self.hal_ports, self.mavlink_ports)
         stop = {"signal": 0}
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -144,6 +154,9 @@ class Sitl:
                 p.wait()
         if self.world is not None:
             self.world.close(reason or self._stop_reason or "stopped")
+            close_feed = getattr(self.world.relay.source, "close", None)
+            if close_feed is not None:
+                close_feed()
 
     def __enter__(self) -> Sitl:
         self.start()

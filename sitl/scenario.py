@@ -25,6 +25,15 @@
     start_s = 20.0
     end_s = 30.0
 
+    [hal]                     # how the world reaches the autopilots
+    link = "udp"              # or "firmware": through the MCU firmware's host build and a
+                              # pty, the autopilot on its serial HAL (sitl/firmware_link.py)
+
+    [mocap]                   # where the relay's poses come from
+    feed = "simulated"        # or "natnet": the simulated captures through an emulated
+    bodies = "bodies.toml"    # NatNet server and libmotioncapture (sitl/mocap/client.py);
+                              # the bodies file, relative to this file
+
 `[flight]` and `[[criterion]]` belong to the regression runner (ultraswarm/regress.py): the world
 keeps them as they are.
 
@@ -60,6 +69,8 @@ class VehicleSpec:
 
 
 WORLD_EVENT_KINDS = ("mocap_blackout",)
+HAL_LINKS = ("udp", "firmware")
+MOCAP_FEEDS = ("simulated", "natnet")
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,6 +95,9 @@ class Scenario:
     link_delay_ms: float = 0.0
     vehicles: tuple[VehicleSpec, ...] = field(default_factory=lambda: (VehicleSpec(1),))
     events: tuple[WorldEvent, ...] = ()
+    hal_link: str = "udp"
+    mocap_feed: str = "simulated"
+    mocap_bodies: str = ""  # the bodies file of a natnet feed (a path)
     flight: dict[str, Any] = field(default_factory=dict)  # for the regression runner
     criteria: tuple[dict[str, Any], ...] = ()  # for the regression runner
 
@@ -156,6 +170,12 @@ def _checked(s: Scenario, source: str) -> Scenario:
         fail(f"sensors.battery_soc {s.battery_soc:g} is not in (0, 1]")
     if not s.vehicles:
         fail("no [[vehicle]]")
+    if s.hal_link not in HAL_LINKS:
+        fail(f"hal.link {s.hal_link!r} is not one of {HAL_LINKS}")
+    if s.mocap_feed not in MOCAP_FEEDS:
+        fail(f"mocap.feed {s.mocap_feed!r} is not one of {MOCAP_FEEDS}")
+    if s.mocap_feed == "natnet" and not s.mocap_bodies:
+        fail("mocap.feed natnet needs mocap.bodies")
     for ev in s.events:
         if ev.kind not in WORLD_EVENT_KINDS:
             fail(f"event kind {ev.kind!r} is not one of {WORLD_EVENT_KINDS}")
@@ -179,7 +199,8 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
-    known = {"name", "world", "sensors", "link", "vehicle", "event", "flight", "criterion"}
+    known = {"name", "world", "sensors", "link", "vehicle", "event", "flight", "criterion", "hal",
+             "mocap"}  # fmt: skip
     if unknown := set(doc) - known:
         raise ScenarioError(f"{source}: unknown section(s) {sorted(unknown)}")
     world = doc.get("world", {})
@@ -204,6 +225,13 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         kw["link_loss"] = _number(link["loss"], f"{source}: link.loss")
     if "delay_ms" in link:
         kw["link_delay_ms"] = _number(link["delay_ms"], f"{source}: link.delay_ms")
+    if "link" in doc.get("hal", {}):
+        kw["hal_link"] = str(doc["hal"]["link"])
+    mocap = doc.get("mocap", {})
+    if "feed" in mocap:
+        kw["mocap_feed"] = str(mocap["feed"])
+    if "bodies" in mocap:
+        kw["mocap_bodies"] = str(Path(source).parent / str(mocap["bodies"]))
     vehicles = []
     for i, v in enumerate(doc.get("vehicle", [])):
         where = f"{source}: vehicle[{i}]"

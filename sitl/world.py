@@ -15,7 +15,7 @@ made only when truths() is asked for.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -24,7 +24,7 @@ import numpy as np
 from autopilot.hal import ActuatorFrame, SensorFrame
 from sitl.airframe import Airframe, truth_from_row
 from sitl.crash import CrashDetector, CrashEvent
-from sitl.mocap import MocapConfig, RelayConfig, SimulatedMocap, TrackingRelay
+from sitl.mocap import MocapConfig, MocapSource, RelayConfig, SimulatedMocap, TrackingRelay
 from sitl.scenario import Scenario, VehicleSpec
 from sitl.sensors import SensorConfig
 from sitl.sensors.bank import SensorBank
@@ -45,7 +45,15 @@ class SimVehicle:
 
 
 class World:
-    def __init__(self, scenario: Scenario, log_dir: Path | None = None) -> None:
+    """mocap_feed: wraps the simulated mocap for the relay (the NatNet path in the loop, see
+    sitl.mocap.client.NatNetLoop); None: the relay reads the simulated mocap itself."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        log_dir: Path | None = None,
+        mocap_feed: Callable[[SimulatedMocap], MocapSource] | None = None,
+    ) -> None:
         self.scenario = scenario
         self.frame = 0
         self.vehicles: dict[int, SimVehicle] = {}
@@ -86,7 +94,7 @@ class World:
         self._sorted_ids = tuple(sorted(self._ids))
         self.mocap = SimulatedMocap(MocapConfig(), seed=scenario.seed + 7)
         self.relay = TrackingRelay(
-            self.mocap,
+            self.mocap if mocap_feed is None else mocap_feed(self.mocap),
             RelayConfig(link_loss=scenario.link_loss, link_delay_ms=scenario.link_delay_ms),
             seed=scenario.seed + 11,
         )

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from sitl.mocap.bodies import BodiesConfig, BodyMonitor
+from sitl.mocap.bodies import BodiesConfig, BodyMonitor, load_bodies
 from sitl.mocap.natnet import DEFAULT_MULTICAST_GROUP, NatNetServer, RigidBodyPose
 from sitl.mocap.sample import MocapSample, MocapSource
 from sitl.sensors import validate
@@ -191,3 +191,23 @@ class NatNetLoop:
     def close(self) -> None:
         self.client.close()
         self.server.close()
+
+
+def natnet_feed(scenario: Any) -> Callable[[Any], NatNetLoop] | None:
+    """The World's mocap_feed for a scenario whose mocap.feed is "natnet" (else None): its
+    simulated captures through the NatNet loop, with the scenario's bodies file."""
+    if scenario.mocap_feed != "natnet":
+        return None
+    bodies = load_bodies(scenario.mocap_bodies)
+    missing = {v.sysid for v in scenario.vehicles} - set(bodies.sysid_by_name.values())
+    if missing:
+        raise ValueError(f"{scenario.mocap_bodies}: no body for vehicle(s) {sorted(missing)}")
+
+    def wrap(inner: Any) -> NatNetLoop:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            data_port = int(probe.getsockname()[1])
+        latency_us = round(inner.config.latency_s * 1e6)
+        return NatNetLoop(inner, bodies, data_port, latency_us=latency_us)
+
+    return wrap

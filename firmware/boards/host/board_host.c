@@ -25,6 +25,7 @@ static struct {
     uint16_t pwm[BOARD_PWM_CHANNELS];
     int uart; /* the pty master */
     int fault;
+    int rx_countdown; /* FAULT_FLIP_RX_BIT: received bytes until the flipped one */
 } hw;
 
 uint64_t board_time_us(void) { return hw.t_us; }
@@ -186,8 +187,8 @@ int main(int argc, char **argv)
             uint8_t buf[512];
             ssize_t n = read(hw.uart, buf, sizeof buf);
             for (ssize_t i = 0; i < n; i++) {
-                if (hw.fault == FAULT_FLIP_RX_BIT) {
-                    buf[i] ^= 0x10;
+                if (hw.fault == FAULT_FLIP_RX_BIT && --hw.rx_countdown == 0) {
+                    buf[i] ^= 0x10; /* inside the packet, past its header: a CRC failure */
                     hw.fault = 0;
                 }
                 if (mcu_uart_rx(&mcu, buf[i]))
@@ -219,6 +220,7 @@ int main(int argc, char **argv)
                 if (read_exact(STDIN_FILENO, rec, 1) != 0)
                     return 0;
                 hw.fault = rec[0];
+                hw.rx_countdown = 16;
                 break;
             case LINK_EXIT:
                 return 0;

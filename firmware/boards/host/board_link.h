@@ -8,7 +8,7 @@
  *   'R' resend the last frame's burst (no payload).
  *   'Q' u64 t_us: the clock moves to t_us without a frame; answer with 'P' at once.
  *   'F' u8 fault on the UART: 1 drop a byte of the next burst sent, 2 flip a bit in the next
- *       burst sent, 3 flip a bit in the next byte received.
+ *       burst sent, 3 flip a bit in the 16th byte received from now.
  *   'X' exit.
  * board -> world
  *   'U' u16 n, n bytes: the UART's device path (once, first).
