@@ -37,7 +37,7 @@ pytestmark = [
     pytest.mark.skipif(
         shutil.which("gcc") is None or shutil.which("make") is None,
         reason="gcc and make build the firmware",
-    ),  # fmt: skip
+    ),
 ]
 
 FRAME_US = 10_000
@@ -228,8 +228,8 @@ def test_watchdog_holds_then_cuts_when_the_autopilot_stops_and_the_link_reconnec
     assert last_us + CUT_US < cut_at <= last_us + CUT_US + FRAME_US
     assert all(s == OUTPUT_CUT for t, s in states.items() if t >= cut_at)
     assert board.last is not None and board.last.pwm_us[:2] == (1000, 1000)  # motors off
-    print(f"\nwatchdog: hold {(hold_at - last_us) / 1000:.0f} ms, cut {(cut_at - last_us) / 1000:.0f}"
-          " ms after the last actuator frame")  # fmt: skip
+    hold_ms, cut_ms = (hold_at - last_us) / 1000, (cut_at - last_us) / 1000
+    print(f"\nwatchdog: hold {hold_ms:.0f} ms, cut {cut_ms:.0f} ms after the last actuator frame")
     hal = SerialHal(board.uart_path, 921_600, sysid=3)  # the autopilot reconnects
     try:
         k = 81
