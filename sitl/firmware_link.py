@@ -196,7 +196,7 @@ class FirmwareBoard:
         """The next 'P' record, or None when none came within timeout_s."""
         if not select.select([self._out], [], [], timeout_s)[0]:
             return None
-        head = self._read(1, timeout_s)
+        head = self._read(1, 5.0)  # select said a record is there
         if head != b"P":
             raise FirmwareError(f"firmware {self.sysid}: unexpected link record {head!r}")
         t_us, *rest = _OUTPUTS.unpack(self._read(_OUTPUTS.size, 5.0))

@@ -12,11 +12,11 @@
 #define MCU_MAG_LSB_PER_GAUSS 1090.0f
 /* Sonar: the echo's round trip at 343 m/s. */
 #define MCU_SONAR_US_PER_M 5830.9f
-/* Battery: 12-bit ADC on 3.3 V; voltage through a 1:2 divider, current through a 0.2 V/A
+/* Battery: 12-bit ADC on 3.3 V; voltage (a 2S pack, up to 8.4 V) through a 1:4 divider, current through a 0.2 V/A
  * shunt amplifier. */
 #define MCU_ADC_FULL_SCALE 4095.0f
 #define MCU_ADC_VREF_V 3.3f
-#define MCU_BATTERY_DIVIDER 2.0f
+#define MCU_BATTERY_DIVIDER 4.0f
 #define MCU_CURRENT_V_PER_A 0.2f
 /* Encoders: one pulse per rotor revolution; no pulse for this long means stopped. */
 #define MCU_ENCODER_TIMEOUT_US 200000u

@@ -69,7 +69,7 @@ static void test_conversions(void)
     NEAR(sensors_mag_gauss((int16_t)545), 0.5, 1e-6);
     NEAR(sensors_sonar_m(5831), 1.0, 1e-4);
     CHECK(sensors_sonar_m(0) < 0.0f);
-    NEAR(sensors_battery_v(2482), 4.0, 2e-3);
+    NEAR(sensors_battery_v(2482), 8.0, 2e-3);
     NEAR(sensors_battery_a(620), 2.5, 5e-3);
     NEAR(sensors_rotor_radps(31416), 200.0, 1e-2);
     CHECK(sensors_rotor_radps(0) == 0.0f && sensors_rotor_radps(MCU_ENCODER_TIMEOUT_US) == 0.0f);
@@ -115,7 +115,7 @@ static void test_frames_schedule_and_watchdog(void)
     CHECK(tb.adc_reads == 2 * 3); /* frames 1, 11, 21: two channels each */
     CHECK(tb.pwm[BOARD_PWM_MOTOR_UPPER] == 1600 && tb.pwm[BOARD_PWM_SERVO_ROLL] == 1600);
     CHECK(tb.pwm[BOARD_PWM_SERVO_PITCH] == 1400);
-    NEAR(m.battery_v, 4.0, 2e-3);
+    NEAR(m.battery_v, 8.0, 2e-3);
     /* An answer for an older frame is stale, a corrupted one is rejected */
     CHECK(answer(&m, tb.t_us - 10000u, 0.1f, 0.0f, 1) == 0 && m.stale_answers == 1);
     {

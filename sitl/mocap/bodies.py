@@ -10,7 +10,8 @@
     latency_ms = 6.5        # capture to arrival at the relay: a pose is stamped arrival - this
 
     [checks]
-    max_speed_mps = 6.0     # a body moving faster than this between two frames has jumped
+    max_speed_mps = 6.0     # a body moving more than this speed times the time between two
+    jump_margin_m = 0.05    # frames, plus this margin (arrival stamps jitter), has jumped
     settle_frames = 10      # after a jump, consistent frames in a row before it is good again
 
     [[body]]
@@ -99,6 +100,7 @@ class BodiesConfig:
     frame: ArenaFrame = field(default_factory=ArenaFrame)
     latency_s: float = 0.0
     max_speed_mps: float = 6.0
+    jump_margin_m: float = 0.05
     settle_frames: int = 10
 
 
@@ -140,10 +142,13 @@ def parse_bodies(text: str, source: str = "<string>") -> BodiesConfig:
     if latency_ms < 0:
         raise BodiesError(f"{source}: frame.latency_ms must not be negative")
     checks = doc.get("checks", {})
-    if unknown := set(checks) - {"max_speed_mps", "settle_frames"}:
+    if unknown := set(checks) - {"max_speed_mps", "jump_margin_m", "settle_frames"}:
         raise BodiesError(f"{source}: unknown checks key(s) {sorted(unknown)}")
     max_speed = _number(checks.get("max_speed_mps", 6.0), f"{source}: checks.max_speed_mps")
+    margin = _number(checks.get("jump_margin_m", 0.05), f"{source}: checks.jump_margin_m")
     settle = checks.get("settle_frames", 10)
+    if margin < 0:
+        raise BodiesError(f"{source}: checks.jump_margin_m must not be negative")
     if max_speed <= 0:
         raise BodiesError(f"{source}: checks.max_speed_mps must be positive")
     if isinstance(settle, bool) or not isinstance(settle, int) or settle < 1:
@@ -165,7 +170,7 @@ def parse_bodies(text: str, source: str = "<string>") -> BodiesConfig:
         by_name[name] = sysid
     if not by_name:
         raise BodiesError(f"{source}: no [[body]]")
-    return BodiesConfig(by_name, frame, latency_ms / 1000.0, max_speed, settle)
+    return BodiesConfig(by_name, frame, latency_ms / 1000.0, max_speed, margin, settle)
 
 
 def load_bodies(path: str | Path) -> BodiesConfig:
@@ -212,8 +217,8 @@ class _BodyTrack:
 class BodyMonitor:
     """Mocap frames (name -> pose in mocap terms) in, good MocapSamples out, flags counted.
 
-    A body is good when its name is in the file, it is in the frame, and it has moved no faster
-    than max_speed_mps since its last frame. After a jump the body is held until settle_frames
+    A body is good when its name is in the file, it is in the frame, and it has moved no more
+    than max_speed_mps times the time since its last frame plus jump_margin_m. After a jump the body is held until settle_frames
     frames in a row agree with each other, so a marker swap that lasts is taken as the new truth
     only once it is steady. Names the file does not list are counted in `unknown` (a body
     renamed in the mocap software shows up as its old name missing and a new name unknown)."""
@@ -258,8 +263,9 @@ class BodyMonitor:
                 self._note(arrival_t_us, name, MISSING)
                 continue
             if track.last_pos is not None:
-                dt_s = max((capture_t_us - track.last_t_us) / 1e6, 1e-3)
-                jumped = float(np.linalg.norm(pos - track.last_pos)) > cfg.max_speed_mps * dt_s
+                dt_s = max((capture_t_us - track.last_t_us) / 1e6, 0.0)
+                moved_m = float(np.linalg.norm(pos - track.last_pos))
+                jumped = moved_m > cfg.max_speed_mps * dt_s + cfg.jump_margin_m
             else:
                 jumped = False
             track.last_pos, track.last_t_us = pos, capture_t_us

@@ -119,7 +119,7 @@ def sensor_frame(k: int) -> SensorFrame:
         mag_frd_gauss=np.array([0.21, -0.02, 0.43]) if k % 2 == 0 else None,
         sonar_range_m=1.0 + 0.001 * k if k % 5 == 0 else None,
         rotor_speed_radps=(200.0 + 0.1 * k, 230.0),
-        battery_voltage_v=3.9,
+        battery_voltage_v=7.9,
         battery_current_a=2.2,
     )
 
@@ -154,7 +154,7 @@ def test_1000_frames_round_trip_through_the_firmware_over_a_pty_with_none_reject
             else:
                 assert got.sonar_range_m is None
             assert got.rotor_speed_radps == pytest.approx(sent.rotor_speed_radps, abs=0.01)
-            assert got.battery_voltage_v == pytest.approx(3.9, abs=0.002)
+            assert got.battery_voltage_v == pytest.approx(7.9, abs=0.002)
             assert got.battery_current_a == pytest.approx(2.2, abs=0.005)
             cmd = ActuatorFrame(sent.t_us, 0.5 + 0.0004 * (k % 1000), 0.52, -0.3, 0.25, True)
             hal.send(cmd)
