@@ -52,7 +52,7 @@ def main() -> None:
     for k in range(frames):
         t = k / RATE_HZ
         poses, expected = [], {}
-        for sysid, name in names.items():
+        for sysid in names:
             if sysid == 3 and k >= frames // 2:
                 continue  # heli3's markers are lost: not in the frame at all
             n, e, d = 1.0 * math.cos(t + sysid), 1.0 * math.sin(t + sysid), -1.0 - 0.1 * sysid
@@ -92,9 +92,9 @@ def main() -> None:
                     if kind == "US_NEIGHBOR_LIST":
                         neighbor_counts.append(msg.count)
                     if kind == "ATT_POS_MOCAP":
-                        key = (msg.get_srcSystem(), round(msg.x, 3), round(msg.y, 3), round(msg.z, 3))
+                        key = (round(msg.x, 3), round(msg.y, 3), round(msg.z, 3))
                         for sysid in names:
-                            t0 = sent_at.get((sysid, *key[1:]))
+                            t0 = sent_at.get((sysid, *key))
                             if t0 is not None:
                                 e2e_us.append(arrival - t0)
                                 break

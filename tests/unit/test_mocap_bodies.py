@@ -77,7 +77,8 @@ def test_monitor_flags_missing_renamed_and_jumping_bodies_and_never_relays_them(
     out = mon.frame(20_000, {"heli1": pose(0.01), "heli2 copy": pose(1.0)})
     assert [s.sysid for s in out] == [1]
     assert mon.stats["heli2"].missing == 1 and mon.unknown == {"heli2 copy": 1}
-    # heli1 jumps 1 m in 10 ms (more than 5 m/s x 10 ms + 5 cm): flagged, then held for settle_frames steady frames
+    # heli1 jumps 1 m in 10 ms (more than 5 m/s x 10 ms + 5 cm): flagged, then held for
+    # settle_frames steady frames
     assert mon.frame(30_000, {"heli1": pose(1.01)}) == []
     assert mon.stats["heli1"].jumps == 1
     for k in range(3):
