@@ -220,8 +220,9 @@ class BodyMonitor:
     A body is good when its name is in the file, it is in the frame, and it has moved no more
     than max_speed_mps times the time since its last frame plus jump_margin_m. After a jump the
     body is held until settle_frames frames in a row agree with each other, so a marker swap
-    that lasts is taken as the new truth only once it is steady. Names the file does not list are counted in `unknown` (a body
-    renamed in the mocap software shows up as its old name missing and a new name unknown)."""
+    that lasts is taken as the new truth only once it is steady. Names the file does not list are
+    counted in `unknown` (a body renamed in the mocap software shows up as its old name missing
+    and a new name unknown)."""
 
     def __init__(self, config: BodiesConfig) -> None:
         self.config = config

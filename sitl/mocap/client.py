@@ -167,13 +167,13 @@ class NatNetLoop:
             seen = {s.sysid: s for s in samples}
             poses = []
             for sysid, body_id in self._ids.items():
-                s = seen.get(sysid)
-                if s is None:  # markers lost: Motive sends the body untracked
+                sample = seen.get(sysid)
+                if sample is None:  # markers lost: Motive sends the body untracked
                     poses.append(RigidBodyPose(body_id, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0),
                                                tracked=False))  # fmt: skip
                     continue
-                position, quat = self.bodies.frame.from_ned(s.pos_ned_m, s.q_ned_frd)
-                poses.append(RigidBodyPose(body_id, tuple(position), tuple(quat)))  # type: ignore[arg-type]
+                position, quat = self.bodies.frame.from_ned(sample.pos_ned_m, sample.q_ned_frd)
+                poses.append(RigidBodyPose(body_id, tuple(position), tuple(quat)))
             # The relay's arrival clock: the capture as the simulated system delivers it.
             self._arrival_us = capture_t_us + self._latency_us
             self.server.send_frame(poses, capture_t_us, self._arrival_us)

@@ -89,7 +89,9 @@ def test_headers_are_generated_from_the_dialect_and_rebuilt_when_it_changes(
     assert make(tmp_path, "-q", "headers").returncode == 1  # the XML is newer: regenerate
     # What the firmware checks a packet with is what the autopilot's module packs.
     text = (tmp_path / "mavlink" / "ultraswarm" / "mavlink_msg_us_hal_frame.h").read_text()
-    crc = int(re.search(r"MAVLINK_MSG_ID_US_HAL_FRAME_CRC (\d+)", text).group(1))
+    found = re.search(r"MAVLINK_MSG_ID_US_HAL_FRAME_CRC (\d+)", text)
+    assert found is not None
+    crc = int(found.group(1))
     assert crc == mavlink.MAVLink_us_hal_frame_message.crc_extra
     sources = [
         p for p in FIRMWARE_DIR.rglob("*.h") if "build" not in p.relative_to(FIRMWARE_DIR).parts
@@ -148,6 +150,7 @@ def test_1000_frames_round_trip_through_the_firmware_over_a_pty_with_none_reject
             assert np.allclose(got.accel_frd_mps2, sent.accel_frd_mps2, atol=3e-3)
             assert (got.mag_frd_gauss is None) == (sent.mag_frd_gauss is None)
             if sent.mag_frd_gauss is not None:
+                assert got.mag_frd_gauss is not None
                 assert np.allclose(got.mag_frd_gauss, sent.mag_frd_gauss, atol=1e-3)
             if sent.sonar_range_m is not None:
                 assert got.sonar_range_m == pytest.approx(sent.sonar_range_m, abs=0.006)
@@ -163,7 +166,7 @@ def test_1000_frames_round_trip_through_the_firmware_over_a_pty_with_none_reject
             assert out.pwm_us == (round(1000 + 1000 * cmd.motor_upper), 1520, 1350, 1625)
             assert out.state == OUTPUT_NORMAL
         elapsed = time.perf_counter() - start
-        assert hal.rejected == 0
+        assert hal.rejected == 0 and out is not None
         assert (out.frames_sent, out.accepted, out.rx_rejected, out.stale) == (1000, 1000, 0, 0)
         print(f"\n1000 frames round-tripped in {elapsed:.3f} s: {1000 / elapsed:.0f} frames/s")
     finally:

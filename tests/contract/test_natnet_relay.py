@@ -17,11 +17,14 @@ pytestmark = pytest.mark.contract
 REPO = Path(__file__).resolve().parents[2]
 WHY = why_unavailable()
 
-BODIES = (REPO / "tests/data/scenarios/bodies/arena.toml").read_text() + """
+BODIES = (
+    (REPO / "tests/data/scenarios/bodies/arena.toml").read_text()
+    + """
 [[body]]
 name = "heli3"
 sysid = 3
 """
+)
 
 
 @pytest.mark.skipif(bool(WHY), reason=WHY)

@@ -51,9 +51,9 @@ def test_frame_maps_mocap_axes_units_and_origin_to_arena_ned() -> None:
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (("east = \"z\"", "east = \"-z\""), "left-handed"),
-        (("east = \"z\"", "east = \"x\""), "three different axes"),
-        (("units = \"mm\"", "units = \"ft\""), "units"),
+        (('east = "z"', 'east = "-z"'), "left-handed"),
+        (('east = "z"', 'east = "x"'), "three different axes"),
+        (('units = "mm"', 'units = "ft"'), "units"),
         (("sysid = 7", "sysid = 1"), "two bodies"),
         (("sysid = 7", "sysid = 251"), "not in 1..250"),
         (("max_speed_mps = 5.0", "max_speed_mps = -1"), "positive"),
