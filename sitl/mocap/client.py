@@ -117,7 +117,11 @@ class LibMotionCapture:
 
 
 def multicast_stays_local(group: str = DEFAULT_MULTICAST_GROUP) -> bool:
-    """Whether datagrams to the group would leave through loopback (no packet is sent)."""
+    """Whether datagrams to the group stay on this host: loopback is the only interface (a
+    network namespace of its own), or the route to the group picks a loopback source. No packet
+    is sent."""
+    if all(name == "lo" for _index, name in socket.if_nameindex()):
+        return True
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         try:
             probe.connect((group, 1511))

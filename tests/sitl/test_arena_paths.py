@@ -27,7 +27,7 @@ def test_hover_on_natnet_mocap(tmp_path: Path) -> None:
         timeout_s=540,
         cwd=str(REPO),
     )
-    report = json.loads((tmp_path / "hover_natnet" / "report.json").read_text())
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
+    report = json.loads((tmp_path / "hover_natnet" / "report.json").read_text())
     assert report["passed"], report
     print("\n" + "\n".join(line for line in result.stdout.splitlines() if "hold_error" in line))
