@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import re
 import select
-import socket
 import struct
 import subprocess
 import sys
@@ -29,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.hal import ActuatorFrame, SensorFrame
-from sitl.lockstep import LOOPBACK, AutopilotNotAnswering
+from sitl.lockstep import AutopilotNotAnswering, UdpLockstep
 from sitl.wallclock import monotonic_s
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[1] / "firmware"
@@ -233,9 +232,8 @@ class FirmwareLockstep:
         exe = exe or build_firmware()
         self.boards = {i: FirmwareBoard(i, exe) for i in mavlink_ports}
         self.uart_paths = {i: b.uart_path for i, b in self.boards.items()}
-        self.mavlink_addrs = {i: (LOOPBACK, p) for i, p in mavlink_ports.items()}
-        self._relay = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._relay.bind((LOOPBACK, 0))
+        # The relay's packets travel as in SITL's UDP path: its lockstep without HAL ports.
+        self._relay = UdpLockstep({}, mavlink_ports)
         self.timeout_s, self.startup_timeout_s = timeout_s, startup_timeout_s
         self.resend_s, self.tolerate_silence = resend_s, tolerate_silence
         self.resends = 0
@@ -243,10 +241,7 @@ class FirmwareLockstep:
         self._started = False
 
     def send_mavlink(self, packets: list[tuple[int, bytes]]) -> None:
-        for sysid, data in packets:
-            addr = self.mavlink_addrs.get(sysid)
-            if addr is not None:
-                self._relay.sendto(data, addr)
+        self._relay.send_mavlink(packets)
 
     def exchange(self, frames: Mapping[int, SensorFrame]) -> dict[int, ActuatorFrame]:
         t_us = next(iter(frames.values())).t_us
