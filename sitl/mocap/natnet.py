@@ -117,8 +117,9 @@ def frame_of_data(
     transmit_us: int,
 ) -> bytes:
     """One NAT_FRAMEOFDATA packet: no marker sets, the rigid bodies, then the frame trailer
-    (timecode, timestamp in seconds, camera mid-exposure / data-received / transmit ticks)."""
-    major, minor = _check_version(version)
+    (timecode, timestamp in seconds, camera mid-exposure / data-received / transmit ticks); the
+    layout is the same from 3.0 to 4.0."""
+    _check_version(version)
     out = [struct.pack("<iii", frame_number, 0, 0)]  # frame, marker sets, unlabelled markers
     out.append(struct.pack("<i", len(bodies)))
     for b in bodies:
@@ -129,7 +130,6 @@ def frame_of_data(
     received_us = max(exposure_us, transmit_us - 500)
     out.append(struct.pack("<IIdQQQ", 0, 0, exposure_us / CLOCK_HZ, exposure_us, received_us,
                            transmit_us))  # fmt: skip
-    del major, minor  # the 3.0 .. 4.0 trailer is the same
     out.append(struct.pack("<hi", 0, 0))  # frame params, end of data
     return _packet(NAT_FRAMEOFDATA, b"".join(out))
 
