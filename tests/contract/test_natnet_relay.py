@@ -69,3 +69,22 @@ def test_natnet_stream_relayed_with_bad_bodies_flagged(tmp_path: Path) -> None:
         )
         + f"; emulator->vehicle median {r['e2e_ms'][0]:.2f} ms p95 {r['e2e_ms'][1]:.2f} ms"
     )
+
+
+@pytest.mark.skipif(bool(WHY), reason=WHY)
+def test_relay_command_reads_optitrack_and_reports_per_vehicle(tmp_path: Path) -> None:
+    result = run_in_netns(
+        [sys.executable, "tests/contract/natnet_cli_check.py",
+         str(REPO / "tests/data/scenarios/bodies/arena.toml")],
+        timeout_s=60,
+        cwd=str(REPO),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    received = int(out.rsplit("received ", 1)[1])
+    assert received > 150  # about 3 s at up to 100 Hz
+    # the periodic and the final report: the vehicle's figures, heli2 of the file never seen
+    assert out.count("vehicle 1:") >= 2 and "Hz, latency median" in out
+    assert "body heli1:" in out and "0 missing" in out.split("body heli1:")[-1].split("\n")[0]
+    heli2 = out.split("body heli2:")[-1].split("\n")[0]
+    assert " 0 good" in heli2 and "missing" in heli2
