@@ -34,8 +34,8 @@ from sitl.wallclock import monotonic_s
 FIRMWARE_DIR = Path(__file__).resolve().parents[1] / "firmware"
 HOST_BUILD = FIRMWARE_DIR / "build" / "host" / "ultraswarm-mcu"
 
-OUTPUT_DISARMED, OUTPUT_NORMAL, OUTPUT_HOLD, OUTPUT_CUT = 0, 1, 2, 3
-STATE_NAMES = {0: "disarmed", 1: "normal", 2: "hold", 3: "cut"}
+# The firmware's output states (firmware/core/actuators.h; 0 is disarmed)
+OUTPUT_NORMAL, OUTPUT_HOLD, OUTPUT_CUT = 1, 2, 3
 FAULT_DROP_TX_BYTE, FAULT_FLIP_TX_BIT, FAULT_FLIP_RX_BIT = 1, 2, 3
 
 _SENSORS = struct.Struct("<cQ3h3hB3hHHH2I")

@@ -6,6 +6,10 @@ recording format, and the tracking relay that serves each vehicle its pose and i
     relay = TrackingRelay(mocap, RelayConfig(), seed=11)    # world: relay.tick(t_us) -> packets
     RelayService(...)                                       # the same relay on a UDP socket
     ReplayMocap(path), UdpCsvMocap(...)                     # recorded and live arena feeds
+    LibMotionCapture(connect_library(...), bodies, clock)    # a mocap system (sitl.mocap.client)
+
+sitl.mocap.bodies holds the bodies file and the monitor that flags bad bodies, sitl.mocap.natnet
+an emulated OptiTrack Motive for the tests.
 """
 
 from sitl.mocap.recording import MocapCsvWriter, ReplayMocap, read_mocap_csv

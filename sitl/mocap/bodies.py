@@ -182,10 +182,9 @@ def load_bodies(path: str | Path) -> BodiesConfig:
     return parse_bodies(text, str(p))
 
 
-# Why a body's pose in a frame was not relayed.
+# Why a body's pose in a frame was not relayed (events; a settling body makes none).
 MISSING = "missing"
 JUMP = "jump"
-SETTLING = "settling"
 
 
 @dataclass
