@@ -22,20 +22,34 @@ Sigma points: Van der Merwe scaled with alpha = 1, beta = 2, kappa = 0. Every we
 non-negative, so the predicted covariance is a positive-weighted sum of outer products plus Q —
 positive semi-definite by construction, which a 15-state filter with small alpha (large negative
 centre weight) does not guarantee.
+
+Cores (autopilot.estimation.cores): the unscented, square-root unscented or extended filter on
+these models, chosen by EKF_FORM, each compiled (numba, autopilot.estimation.compiled) where the
+compiler is available and numpy otherwise; which one runs is `implementation`, and the filter
+says so in an event at its first sample and whenever it changes (take_events).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from autopilot.estimation import measurements as meas
+from autopilot.commander_api import Event, Severity
 from autopilot.estimation.alignment import GroundAlignment
-from autopilot.estimation.batch_ukf import BatchUkf, FastMerweSigmaPoints, row_wise
-from autopilot.estimation.ekf import ExtendedKf
+from autopilot.estimation.compiled import compiler_status
+from autopilot.estimation.cores import (
+    FILTER_FORMS,
+    KIND_NAMES,
+    MAG,
+    MOCAP,
+    SONAR,
+    FilterCore,
+    ProcessNoise,
+    make_core,
+)
 from autopilot.estimation.process_model import (
     ACCEL_BIAS,
     ATT,
@@ -45,20 +59,11 @@ from autopilot.estimation.process_model import (
     STATE_DIM,
     VEL,
     process_noise,
-    propagate_reference,
-    propagate_sigmas,
 )
-from autopilot.estimation.sqrt_ukf import SquareRootUkf
+from autopilot.estimation.sqrt_ukf import upper_sqrt
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamGroup, ParamSpec
-from autopilot.rotation import (
-    quat_from_rotvec,
-    quat_multiply,
-    quat_normalize,
-    quat_to_euler,
-    quat_to_rotmat,
-    yaw_from_quat,
-)
+from autopilot.rotation import quat_normalize, quat_to_euler, quat_to_rotmat
 
 # Default tuning: the MPU-6000 class IMU and Vicon class mocap of REFERENCE.md, chosen by the
 # NEES / NIS consistency of sitl/estimator_eval over seeded SITL flights (docs/estimation.md).
@@ -72,6 +77,7 @@ from autopilot.rotation import (
 # the sensor's (it also absorbs the systematic part of the integration error; measured).
 ESTIMATION_PARAMS = (
     ParamGroup(
+        ParamSpec("EKF_FORM", 0.0, 0.0, 2.0, "", "Filter core: 0 UKF, 1 square-root UKF, 2 EKF"),
         ParamSpec("EKF_GYR_NOISE", 3.5e-4, 1e-5, 1.0, "rad/s/rtHz", "Gyro noise density (process)"),
         ParamSpec("EKF_ACC_NOISE", 4e-3, 1e-4, 10.0, "m/s2/rtHz", "Accel noise density (process)"),
         ParamSpec("EKF_GYR_B_NOISE", 4e-6, 0.0, 1.0, "rad/s2/rtHz", "Gyro bias random walk"),
@@ -118,8 +124,7 @@ _VEL_INIT_SIGMA_MPS = 0.1  # aligned on the ground, at rest
 _FUTURE_TOLERANCE_US = 20_000
 # Below cos(tilt) = 0.7 (45 deg) a downward sonar no longer sees the floor below the vehicle.
 _SONAR_MIN_COS_TILT = 0.7
-# The filter cores NavigationFilter can run (see its docstring).
-FILTER_FORMS = ("ukf", "srukf", "ekf")
+_NO_ARGS = np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -160,65 +165,54 @@ class NavigationFilter:
 
     params: a Mapping with every name of ESTIMATION_PARAMS (a ParamRegistry works); re-read when
     its `revision` changes (every call, if it has none).
-    reference: use filterpy's unmodified UnscentedKalmanFilter with per-point functions instead
-    of the batch form (same results, several times slower; for cross-checking).
-    form: the filter core on the same process and measurement models — "ukf" (filterpy's UKF
-    with all sigma points propagated in one array call; the flying default), "srukf" (the
-    square-root UKF of autopilot.estimation.sqrt_ukf, same results to rounding) or "ekf" (the
-    extended Kalman filter baseline of autopilot.estimation.ekf). reference needs form "ukf".
+    form: the filter core on the same process and measurement models — "ukf" (unscented; the
+    default), "srukf" (square-root unscented, van der Merwe & Wan; same results to rounding) or
+    "ekf" (the extended Kalman filter baseline). None: EKF_FORM's (0, 1, 2), followed when it
+    changes — at any instant, the estimate (x, P, q_ref) carries over to the new core unchanged.
+    compiled: True the numba cores (an error when they cannot run here), False the numpy forms,
+    None (default) compiled where autopilot.estimation.compiled is available, else numpy.
+    reference: filterpy's unmodified UnscentedKalmanFilter with per-point functions (numpy, form
+    "ukf"; same results as the others to rounding, far slower; for cross-checking).
     """
 
     def __init__(
-        self, params: Mapping[str, float], *, reference: bool = False, form: str = "ukf"
+        self,
+        params: Mapping[str, float],
+        *,
+        form: str | None = None,
+        compiled: bool | None = None,
+        reference: bool = False,
     ) -> None:
-        if form not in FILTER_FORMS:
+        if form is not None and form not in FILTER_FORMS:
             raise ValueError(f"NavigationFilter: form {form!r} is not one of {FILTER_FORMS}")
-        if reference and form != "ukf":
+        if reference and (form not in (None, "ukf") or compiled):
             raise ValueError("NavigationFilter: reference=True is filterpy's UKF (form 'ukf')")
         names = [spec.name for group in ESTIMATION_PARAMS for spec in group]
         missing = [n for n in names if n not in params]
         if missing:
             raise ValueError(f"NavigationFilter: parameters missing: {', '.join(missing)}")
+        status = compiler_status()
+        if compiled and not status.available:
+            raise RuntimeError(f"NavigationFilter: compiled cores unavailable: {status.detail}")
         self._params = params
         self._names = names
         self._revision: object = object()
         self._p: dict[str, float] = {}
-        self._refresh_params()
-
-        self.form = form
-        self._ukf: UnscentedKalmanFilter | SquareRootUkf | ExtendedKf
-        self._wrap = lambda fn: fn
-        if form == "srukf":
-            merwe = MerweScaledSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
-            self._ukf = SquareRootUkf(STATE_DIM, merwe, propagate_sigmas)
-        elif form == "ekf":
-            self._ukf = ExtendedKf(STATE_DIM, propagate_sigmas)
-        elif reference:
-            points = MerweScaledSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
-            self._ukf = UnscentedKalmanFilter(
-                STATE_DIM,
-                meas.MOCAP_DIM,
-                0.01,
-                row_wise(meas.mocap_h, False),
-                row_wise(propagate_sigmas, True),
-                points,
-            )
-            self._wrap = lambda fn: row_wise(fn, False)
-        else:
-            points = FastMerweSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
-            self._ukf = BatchUkf(
-                STATE_DIM, meas.MOCAP_DIM, 0.01, meas.mocap_h, propagate_sigmas, points
-            )
-        self._hx_mocap = self._wrap(meas.mocap_h)
-        self._hx_mag = self._wrap(meas.mag_h)
-        self._hx_sonar = self._wrap(meas.sonar_h)
+        self._fixed_form = "ukf" if reference else form
+        self._reference = reference
+        self._compiled = status.available and not reference if compiled is None else compiled
+        self._compiler = status
+        self._core: FilterCore | None = None
+        self._noise_key: tuple[float, ...] = ()
+        self._noise: ProcessNoise | None = None
+        self._events: list[Event] = []
+        self._announce = True  # the core in use is told at the next sample
 
         self._alignment = GroundAlignment()
         self._aligned = False
         self._q_ref = np.array([1.0, 0.0, 0.0, 0.0])
         self._mag_ref_ned: np.ndarray | None = None
         self._t_us: int | None = None
-        self._sigmas_fresh = False
         self._gyro = np.zeros(3)
         self._accel = -GRAVITY_NED_MPS2.copy()
         self._last_mocap_us: int | None = None
@@ -227,8 +221,9 @@ class NavigationFilter:
         self._innovations: dict[str, Innovation] = {}
         self.realignments = 0  # alignments restarted because of an IMU gap
         self.mocap_resets = 0  # positions taken from mocap on its return after a loss
+        self._refresh_params()
 
-    # -- parameters ---------------------------------------------------------------------------
+    # -- parameters and the core ---------------------------------------------------------------
 
     def _refresh_params(self) -> None:
         revision = getattr(self._params, "revision", None)
@@ -236,6 +231,66 @@ class NavigationFilter:
             return
         self._p = {n: float(self._params[n]) for n in self._names}
         self._revision = revision if revision is not None else object()
+        form = self._fixed_form or FILTER_FORMS[round(self._p["EKF_FORM"])]
+        if self._core is None or form != self._core.form:
+            self._switch_core(form)
+
+    def _switch_core(self, form: str) -> None:
+        """Run `form` from now on, with the estimate the previous core had."""
+        core = make_core(form, compiled=self._compiled, reference=self._reference)
+        if self._core is not None:
+            core.x, core.P = self._core.x.copy(), self._core.P.copy()
+        self._core = core
+        self._announce = True
+
+    @property
+    def form(self) -> str:
+        """The filter core running: "ukf", "srukf" or "ekf"."""
+        return self.core.form
+
+    @property
+    def implementation(self) -> str:
+        """Which core runs and how, for people: e.g. "UKF compiled (numba 0.68.1)" or
+        "SRUKF numpy (numba not installed)"."""
+        core = self.core
+        name = "UKF reference (filterpy)" if self._reference else core.form.upper()
+        if core.compiled:
+            return f"{name} compiled ({self._compiler.detail})"
+        why = "" if self._reference or self._compiler.available else f" ({self._compiler.detail})"
+        return f"{name} numpy{why}"
+
+    def take_events(self) -> list[Event]:
+        """Events since the last call (the core in use at the first sample and at every change),
+        oldest first: the vehicle sends them as STATUSTEXT and keeps them in its flight log."""
+        events, self._events = self._events, []
+        return events
+
+    def _tell_core(self, t_us: int) -> None:
+        self._announce = False
+        core = self.core
+        severity = Severity.INFO if core.compiled or self._reference else Severity.NOTICE
+        self._events.append(Event(t_us, severity, f"EKF: {self.implementation}"[:50]))
+
+    @property
+    def core(self) -> FilterCore:
+        """The filter core running now (autopilot.estimation.cores)."""
+        assert self._core is not None  # set in __init__
+        return self._core
+
+    def _process_noise(self, dt_s: float) -> ProcessNoise:
+        """Q for dt_s and its factor, cached: dt and the noise parameters rarely change."""
+        p = self._p
+        key = (
+            dt_s,
+            p["EKF_GYR_NOISE"],
+            p["EKF_ACC_NOISE"],
+            p["EKF_GYR_B_NOISE"],
+            p["EKF_ACC_B_NOISE"],
+        )
+        if key != self._noise_key or self._noise is None:
+            q = process_noise(*key)
+            self._noise, self._noise_key = ProcessNoise(q, np.ascontiguousarray(upper_sqrt(q))), key
+        return self._noise
 
     # -- public API ---------------------------------------------------------------------------
 
@@ -251,12 +306,12 @@ class NavigationFilter:
     @property
     def covariance(self) -> np.ndarray:
         """The filter covariance (15, 15), state layout of process_model (a copy)."""
-        return self._ukf.P.copy()
+        return self.core.P.copy()
 
     @property
     def state(self) -> np.ndarray:
         """The filter mean (15,) (attitude error is zero between calls), a copy."""
-        return self._ukf.x.copy()
+        return self.core.x.copy()
 
     def predict(self, t_us: int, gyro_frd_radps: object, accel_frd_mps2: object) -> None:
         """Take one IMU sample at t_us: gyro rad/s and specific force m/s^2, FRD, shape (3,)."""
@@ -266,6 +321,8 @@ class NavigationFilter:
         if self._t_us is not None and t_us <= self._t_us:
             raise ValueError(f"predict: t_us {t_us} not after the previous sample {self._t_us}")
         self._refresh_params()
+        if self._announce:
+            self._tell_core(t_us)
         if self._t_us is None:
             self._t_us, self._gyro, self._accel = t_us, gyro, accel
             return
@@ -288,24 +345,9 @@ class NavigationFilter:
                 self._align()
             return
 
-        ukf = self._ukf
-        q_ref_next = propagate_reference(self._q_ref, gyro_mean, ukf.x[GYRO_BIAS], dt_s)
-        ukf.Q = process_noise(
-            dt_s,
-            self._p["EKF_GYR_NOISE"],
-            self._p["EKF_ACC_NOISE"],
-            self._p["EKF_GYR_B_NOISE"],
-            self._p["EKF_ACC_B_NOISE"],
+        self._q_ref = self.core.predict(
+            self._q_ref, gyro_mean, accel_mean, dt_s, self._process_noise(dt_s)
         )
-        ukf.predict(
-            dt=dt_s,
-            q_ref=self._q_ref,
-            q_ref_next=q_ref_next,
-            gyro_frd_radps=gyro_mean,
-            accel_frd_mps2=accel_mean,
-        )
-        self._q_ref = q_ref_next
-        self._fold_attitude()
 
     def update_mocap(self, t_us: int, pos_ned_m: object, q_ned_frd: object) -> bool:
         """Fuse a mocap pose (arena NED position m, attitude [w,x,y,z]) captured at t_us; only
@@ -327,27 +369,23 @@ class NavigationFilter:
         if age_s is None or age_s > self._p["EKF_MAX_AGE"]:
             return False
         latency_s = age_s + self._p["EKF_MOC_DELAY"]
-        yaw_meas = float(yaw_from_quat(q))
-        p_sigma = self._p["EKF_MOC_P_NOISE"]
-        y_sigma = self._p["EKF_MOC_Y_NOISE"]
-        r = np.diag([p_sigma**2] * 3 + [y_sigma**2])
-        z = np.concatenate((pos, [0.0]))
+        w, x, y, z = (float(c) for c in q)
+        yaw_meas = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))  # yaw_from_quat
+        p_var = self._p["EKF_MOC_P_NOISE"] ** 2
+        y_var = self._p["EKF_MOC_Y_NOISE"] ** 2
+        g = self._gyro
         fused = self._fuse(
-            "mocap",
-            z,
-            r,
+            MOCAP,
+            np.array([pos[0], pos[1], pos[2], 0.0]),
+            np.array([p_var, p_var, p_var, y_var]),
             self._p["EKF_MOC_GATE"],
-            self._hx_mocap,
-            q_ref=self._q_ref,
-            yaw_meas_rad=yaw_meas,
-            latency_s=latency_s,
-            gyro_frd_radps=self._gyro,
+            np.array([yaw_meas, latency_s, g[0], g[1], g[2]]),
         )
         if not fused and not self._mocap_fresh():
             # Mocap is back after a loss, and the dead-reckoned position has left the gate:
             # gating every sample out from now on would never recover. Take the position from
             # mocap instead (PX4's reset on re-acquisition), at the time it was captured.
-            self._reset_position(pos + self._ukf.x[VEL] * latency_s, p_sigma**2)
+            self._reset_position(pos + self.core.x[VEL] * latency_s, p_var)
             fused = True
         if fused:
             self._last_mocap_us = int(t_us)
@@ -356,7 +394,7 @@ class NavigationFilter:
     def _reset_position(self, pos_ned_m: np.ndarray, var_m2: float) -> None:
         """Set the position to pos_ned_m with variance var_m2 per axis, uncorrelated with the
         rest of the state (a reset, counted in mocap_resets)."""
-        ukf = self._ukf
+        ukf = self.core
         p = ukf.P
         p[POS, :] = 0.0
         p[:, POS] = 0.0
@@ -364,7 +402,6 @@ class NavigationFilter:
         x = ukf.x.copy()
         x[POS] = pos_ned_m
         ukf.x, ukf.P = x, p
-        self._sigmas_fresh = False
         self.mocap_resets += 1
 
     def update_mag(self, t_us: int, mag_frd_gauss: object) -> bool:
@@ -385,15 +422,12 @@ class NavigationFilter:
             return False
         if self._mocap_fresh():
             return False
-        r = np.eye(3) * self._p["EKF_MAG_NOISE"] ** 2
         return self._fuse(
-            "mag",
+            MAG,
             mag,
-            r,
+            np.full(3, self._p["EKF_MAG_NOISE"] ** 2),
             self._p["EKF_MAG_GATE"],
-            self._hx_mag,
-            q_ref=self._q_ref,
-            mag_ref_ned_gauss=self._mag_ref_ned,
+            self._mag_ref_ned,
         )
 
     def update_sonar(self, t_us: int, range_m: float) -> bool:
@@ -409,16 +443,12 @@ class NavigationFilter:
         # height (fusing it would pull the altitude up to the sensor's limit).
         if not self._p["EKF_RNG_MIN"] <= range_m < self._p["EKF_RNG_MAX"]:
             return False
-        if quat_to_rotmat(self._q_ref)[2, 2] < _SONAR_MIN_COS_TILT:
+        _w, qx, qy, _z = self._q_ref
+        if 1.0 - 2.0 * (qx * qx + qy * qy) < _SONAR_MIN_COS_TILT:  # R_ned_frd[2, 2]: cos(tilt)
             return False
         sigma = self._p["EKF_RNG_NOISE"] + self._p["EKF_RNG_SFE"] * range_m
         return self._fuse(
-            "sonar",
-            np.array([range_m]),
-            np.array([[sigma**2]]),
-            self._p["EKF_RNG_GATE"],
-            self._hx_sonar,
-            q_ref=self._q_ref,
+            SONAR, np.array([range_m]), np.array([sigma**2]), self._p["EKF_RNG_GATE"], _NO_ARGS
         )
 
     def innovation(self, kind: str) -> Innovation | None:
@@ -435,7 +465,7 @@ class NavigationFilter:
         if not self._aligned:
             q0 = np.array([1.0, 0.0, 0.0, 0.0])
             return NavState(t_us, np.zeros(3), np.zeros(3), q0, np.zeros(3), np.zeros(3))
-        x, p = self._ukf.x, self._ukf.P
+        x, p = self.core.x, self.core.P
         q = self._q_ref.copy()
         r_ned_frd = quat_to_rotmat(q)
         accel_ned = r_ned_frd @ (self._accel - x[ACCEL_BIAS]) + GRAVITY_NED_MPS2
@@ -476,53 +506,21 @@ class NavigationFilter:
         return (self._t_us - self._last_mocap_us) * 1e-6 < self._p["EKF_MOC_TOUT"]
 
     def _fuse(
-        self,
-        kind: str,
-        z: np.ndarray,
-        r: np.ndarray,
-        gate_sd: float,
-        hx: Callable[..., np.ndarray],
-        **hx_args: object,
+        self, kind: int, z: np.ndarray, r_diag: np.ndarray, gate_sd: float, args: np.ndarray
     ) -> bool:
-        ukf = self._ukf
-        if isinstance(ukf, SquareRootUkf | ExtendedKf):
-            saved = ukf.save()
-        else:
-            if not self._sigmas_fresh:
-                ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
-            saved = (ukf.x.copy(), ukf.P.copy())
-        ukf.update(z, R=r, hx=hx, **hx_args)
-        ratio = float(np.max(ukf.y**2 / (gate_sd**2 * np.diag(ukf.S))))
-        self._ratios[kind] = ratio
-        fused = ratio <= 1.0  # False also for NaN
-        previous = self._innovations.get(kind)
-        self._innovations[kind] = Innovation(
-            np.array(ukf.y, dtype=float),
-            np.array(ukf.S, dtype=float),
-            fused,
-            1 if previous is None else previous.count + 1,
+        """One gated update of kind (cores.MOCAP, MAG, SONAR) with measurement variances r_diag
+        and the measurement function's args (autopilot.estimation.kernels); True when fused."""
+        core = self.core
+        fused, ratio, self._q_ref = core.fuse(kind, z, r_diag, gate_sd, self._q_ref, args)
+        name = KIND_NAMES[kind]
+        self._ratios[name] = ratio
+        previous = self._innovations.get(name)
+        self._innovations[name] = Innovation(
+            core.y, core.S, fused, 1 if previous is None else previous.count + 1
         )
         if not fused:
-            if isinstance(ukf, SquareRootUkf | ExtendedKf):
-                ukf.restore(saved)
-            else:
-                ukf.x, ukf.P = saved
-                self._sigmas_fresh = True  # sigmas_f still belong to (x_before, P_before)
-            self._rejected[kind] += 1
-            return False
-        self._fold_attitude()
-        return True
-
-    def _fold_attitude(self) -> None:
-        """Move the mean attitude error into q_ref (the USQUE reset) and symmetrise P."""
-        ukf = self._ukf
-        self._q_ref = quat_normalize(quat_multiply(self._q_ref, quat_from_rotvec(ukf.x[ATT])))
-        ukf.x[ATT] = 0.0
-        if not isinstance(ukf, SquareRootUkf):  # its U^T U is symmetric by construction
-            ukf.P = 0.5 * (ukf.P + ukf.P.T)
-        # predict() leaves sigmas drawn from its own (x, P); the attitude reset moves x, so every
-        # update redraws them.
-        self._sigmas_fresh = False
+            self._rejected[name] += 1
+        return fused
 
     def _align(self) -> None:
         result = self._alignment.result()
@@ -566,9 +564,8 @@ class NavigationFilter:
         )
         p0[ATT, ACCEL_BIAS] = ab_var * m
         p0[ACCEL_BIAS, ATT] = ab_var * m.T
-        self._ukf.x = x
-        self._ukf.P = p0
-        self._sigmas_fresh = False
+        self.core.x = x
+        self.core.P = p0
         self._aligned = True
 
     def _restart_alignment(self) -> None:
@@ -578,7 +575,7 @@ class NavigationFilter:
         self.realignments += 1
 
     def _health(self) -> EstimatorHealth:
-        p = self._ukf.P
+        p = self.core.P
         var = np.diag(p)
         pos_sigma = float(np.sqrt(var[POS].max()))
         att_sigma = float(np.sqrt(var[ATT].max()))
@@ -594,7 +591,7 @@ class NavigationFilter:
         else:
             mocap_age_s = max(self._t_us - self._last_mocap_us, 0) * 1e-6
         # A non-finite covariance shows on its diagonal or spreads there within a step.
-        finite = bool(np.isfinite(self._ukf.x).all() and np.isfinite(var).all())
+        finite = bool(np.isfinite(self.core.x).all() and np.isfinite(var).all())
         return EstimatorHealth(
             converged=converged,
             mocap_ratio=self._ratios["mocap"],

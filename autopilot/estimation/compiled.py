@@ -1,0 +1,180 @@
+"""The compiled filter cores (numba kernels of autopilot.estimation.kernels) and whether they
+can run here.
+
+    status = compiler_status()     # CompilerStatus(available, detail)
+    core = CompiledCore("srukf")   # the FilterCore interface of autopilot.estimation.cores
+
+numba is an optional dependency (the `compiled` extra): without it, or when its kernels cannot be
+compiled or cached, compiler_status() says why and NavigationFilter runs the numpy forms. The
+kernels are compiled with explicit types at their first import and cached on disk beside their
+source (or, in a read-only install, in numba's per-user cache; NUMBA_CACHE_DIR moves it); `make
+setup` compiles them once (`python -m autopilot.estimation.compiled`), so an autopilot loads them
+and never compiles on its first step.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import time
+from dataclasses import dataclass
+from types import ModuleType
+
+import numpy as np
+
+from autopilot.estimation.cores import ProcessNoise, merwe_points
+from autopilot.estimation.process_model import STATE_DIM
+from autopilot.estimation.sqrt_ukf import upper_sqrt
+
+# By kind, as kernels.MEASUREMENT_DIM (this module loads without numba).
+_MEASUREMENT_DIM = (4, 3, 1)
+
+
+@dataclass(frozen=True)
+class CompilerStatus:
+    """available: the compiled cores can run; detail: the compiler and its version, or why not."""
+
+    available: bool
+    detail: str
+
+
+@functools.cache
+def _load() -> tuple[ModuleType | None, CompilerStatus]:
+    try:
+        import numba
+    except ImportError:
+        return None, CompilerStatus(False, "numba not installed")
+    try:
+        from autopilot.estimation import kernels
+    except RuntimeError as exc:  # numba: no writable cache location ("cannot cache function")
+        return None, CompilerStatus(False, f"numba cannot compile or cache: {exc}")
+    except Exception as exc:  # a numba/numpy mismatch, an LLVM failure: fly numpy, say why
+        return None, CompilerStatus(False, f"numba failed: {type(exc).__name__}: {exc}")
+    return kernels, CompilerStatus(True, f"numba {numba.__version__}")
+
+
+def compiler_status() -> CompilerStatus:
+    """Whether the compiled cores can run in this process (the first call imports the kernels)."""
+    return _load()[1]
+
+
+def _kernels() -> ModuleType:
+    kernels, status = _load()
+    if kernels is None:
+        raise RuntimeError(f"compiled filter cores unavailable: {status.detail}")
+    return kernels
+
+
+class CompiledCore:
+    """A FilterCore whose predict and fuse are one compiled call each. The square-root form keeps
+    the upper factor U of P (P = U^T U)."""
+
+    compiled = True
+
+    def __init__(self, form: str) -> None:
+        k = _kernels()
+        self.form = form
+        self._predict = k.PREDICT[form]
+        self._fuse = k.FUSE[form]
+        self._square_root = form == "srukf"
+        points = merwe_points()
+        self._wm = np.ascontiguousarray(points.Wm, dtype=float)
+        self._wc = np.ascontiguousarray(points.Wc, dtype=float)
+        if self._wc.min() < 0.0:
+            raise ValueError("the compiled cores need non-negative covariance weights")
+        self._spread = float(np.sqrt(points.alpha**2 * (STATE_DIM + points.kappa)))
+        self.x = np.zeros(STATE_DIM)
+        self._m = np.eye(STATE_DIM)  # P, or U for the square-root form
+        self._out = [(np.zeros(m), np.zeros((m, m))) for m in _MEASUREMENT_DIM]
+        self.y, self.S = self._out[0]
+
+    @property
+    def P(self) -> np.ndarray:
+        return self._m.T @ self._m if self._square_root else self._m
+
+    @P.setter
+    def P(self, value: np.ndarray) -> None:
+        value = np.array(value, dtype=float)
+        self._m = np.ascontiguousarray(upper_sqrt(value)) if self._square_root else value
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._x
+
+    @x.setter
+    def x(self, value: np.ndarray) -> None:
+        self._x = np.array(value, dtype=float)
+
+    def predict(
+        self,
+        q_ref: np.ndarray,
+        gyro_frd_radps: np.ndarray,
+        accel_frd_mps2: np.ndarray,
+        dt_s: float,
+        noise: ProcessNoise,
+    ) -> np.ndarray:
+        q_out = np.empty(4)
+        status = self._predict(
+            self._x,
+            self._m,
+            q_ref,
+            gyro_frd_radps,
+            accel_frd_mps2,
+            dt_s,
+            noise.q_upper if self._square_root else noise.q,
+            self._wm,
+            self._wc,
+            self._spread,
+            q_out,
+        )
+        if status:
+            raise np.linalg.LinAlgError(f"{self.form} predict: covariance not positive definite")
+        return q_out
+
+    def fuse(
+        self,
+        kind: int,
+        z: np.ndarray,
+        r_diag: np.ndarray,
+        gate_sd: float,
+        q_ref: np.ndarray,
+        args: np.ndarray,
+    ) -> tuple[bool, float, np.ndarray]:
+        y, s = self._out[kind]
+        q_out = np.empty(4)
+        ratio = self._fuse(
+            kind,
+            self._x,
+            self._m,
+            q_ref,
+            z,
+            r_diag,
+            gate_sd,
+            args,
+            self._wm,
+            self._wc,
+            self._spread,
+            y,
+            s,
+            q_out,
+        )
+        self.y, self.S = y.copy(), s.copy()
+        if ratio <= 1.0:
+            return True, ratio, q_out
+        return False, ratio, q_ref
+
+
+def main() -> int:
+    """Compile (or load) the kernels now and say which; exit status 0 when they are available."""
+    t0 = time.perf_counter()
+    status = compiler_status()
+    took_s = time.perf_counter() - t0
+    if status.available:
+        print(f"compiled filter cores ready ({status.detail}, {took_s:.1f} s)")
+        return 0
+    print(f"compiled filter cores unavailable: {status.detail}; the numpy forms will fly")
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
