@@ -85,8 +85,7 @@ class CompiledCore:
         self._spread = float(np.sqrt(points.alpha**2 * (STATE_DIM + points.kappa)))
         self.x = np.zeros(STATE_DIM)
         self._m = np.eye(STATE_DIM)  # P, or U for the square-root form
-        self._out = [(np.zeros(m), np.zeros((m, m))) for m in _MEASUREMENT_DIM]
-        self.y, self.S = self._out[0]
+        self.y, self.S = np.zeros(0), np.zeros((0, 0))
 
     @property
     def P(self) -> np.ndarray:
@@ -140,7 +139,8 @@ class CompiledCore:
         q_ref: np.ndarray,
         args: np.ndarray,
     ) -> tuple[bool, float, np.ndarray]:
-        y, s = self._out[kind]
+        m = _MEASUREMENT_DIM[kind]
+        y, s = np.empty(m), np.empty((m, m))
         q_out = np.empty(4)
         ratio = self._fuse(
             kind,
@@ -158,7 +158,7 @@ class CompiledCore:
             s,
             q_out,
         )
-        self.y, self.S = y.copy(), s.copy()
+        self.y, self.S = y, s
         if ratio <= 1.0:
             return True, ratio, q_out
         return False, ratio, q_ref

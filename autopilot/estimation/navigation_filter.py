@@ -151,9 +151,23 @@ def _skew(v: np.ndarray) -> np.ndarray:
 
 def _finite_vector(name: str, value: object, size: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
-    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (size,) or not np.isfinite(arr).all():
         raise ValueError(f"{name} must be a finite vector of shape ({size},), got {value!r}")
     return arr
+
+
+def _imu_sample(gyro_frd_radps: object, accel_frd_mps2: object) -> np.ndarray:
+    """(2, 3): gyro, accel, both checked finite (one array: half the checks' cost)."""
+    try:
+        imu = np.array((gyro_frd_radps, accel_frd_mps2), dtype=float)
+        if imu.shape == (2, 3) and np.isfinite(imu).all():
+            return imu
+    except (TypeError, ValueError):
+        pass
+    # Name what is wrong.
+    _finite_vector("gyro_frd_radps", gyro_frd_radps, 3)
+    _finite_vector("accel_frd_mps2", accel_frd_mps2, 3)
+    raise ValueError("gyro and accel must be finite vectors of shape (3,)")  # (not reached)
 
 
 class NavigationFilter:
@@ -213,8 +227,7 @@ class NavigationFilter:
         self._q_ref = np.array([1.0, 0.0, 0.0, 0.0])
         self._mag_ref_ned: np.ndarray | None = None
         self._t_us: int | None = None
-        self._gyro = np.zeros(3)
-        self._accel = -GRAVITY_NED_MPS2.copy()
+        self._imu = np.array([np.zeros(3), -GRAVITY_NED_MPS2])  # the last sample: gyro, accel
         self._last_mocap_us: int | None = None
         self._ratios = {"mocap": 0.0, "mag": 0.0, "sonar": 0.0}
         self._rejected = {"mocap": 0, "mag": 0, "sonar": 0}
@@ -315,8 +328,7 @@ class NavigationFilter:
 
     def predict(self, t_us: int, gyro_frd_radps: object, accel_frd_mps2: object) -> None:
         """Take one IMU sample at t_us: gyro rad/s and specific force m/s^2, FRD, shape (3,)."""
-        gyro = _finite_vector("gyro_frd_radps", gyro_frd_radps, 3)
-        accel = _finite_vector("accel_frd_mps2", accel_frd_mps2, 3)
+        imu = _imu_sample(gyro_frd_radps, accel_frd_mps2)
         t_us = int(t_us)
         if self._t_us is not None and t_us <= self._t_us:
             raise ValueError(f"predict: t_us {t_us} not after the previous sample {self._t_us}")
@@ -324,16 +336,16 @@ class NavigationFilter:
         if self._announce:
             self._tell_core(t_us)
         if self._t_us is None:
-            self._t_us, self._gyro, self._accel = t_us, gyro, accel
+            self._t_us, self._imu = t_us, imu
             return
         dt_s = (t_us - self._t_us) * 1e-6
         # The IMU gives point samples at the two ends of the interval: integrate their mean (the
         # trapezoid rule). Integrating the newest sample alone over the whole interval makes the
         # attitude lead the truth by half a sample (5 ms at 100 Hz: 6 mrad of yaw at 1.2 rad/s,
         # five times the mocap yaw noise; measured in SITL, docs/estimation.md).
-        gyro_mean = 0.5 * (self._gyro + gyro)
-        accel_mean = 0.5 * (self._accel + accel)
-        self._t_us, self._gyro, self._accel = t_us, gyro, accel
+        gyro_mean, accel_mean = 0.5 * (self._imu + imu)
+        self._t_us, self._imu = t_us, imu
+        gyro, accel = imu
         if dt_s > self._p["EKF_MAX_DT"]:
             # Integrating the IMU over a long gap would corrupt the attitude silently: start
             # a fresh ground alignment instead (in flight this leaves the estimate unhealthy).
@@ -359,27 +371,28 @@ class NavigationFilter:
         """
         pos = _finite_vector("pos_ned_m", pos_ned_m, 3)
         q = _finite_vector("q_ned_frd", q_ned_frd, 4)
-        if np.linalg.norm(q) < 1e-6:
+        w, x, y, z = q.tolist()
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if norm < 1e-6:
             raise ValueError("q_ned_frd must be a non-zero quaternion")
-        q = quat_normalize(q)
         age_s = self._measurement_age_s(t_us)
         if not self._aligned:
-            self._alignment.note_mocap(pos, q)
+            self._alignment.note_mocap(pos, quat_normalize(q))
             return False
         if age_s is None or age_s > self._p["EKF_MAX_AGE"]:
             return False
         latency_s = age_s + self._p["EKF_MOC_DELAY"]
-        w, x, y, z = (float(c) for c in q)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
         yaw_meas = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))  # yaw_from_quat
         p_var = self._p["EKF_MOC_P_NOISE"] ** 2
         y_var = self._p["EKF_MOC_Y_NOISE"] ** 2
-        g = self._gyro
+        gx, gy, gz = self._imu[0].tolist()
         fused = self._fuse(
             MOCAP,
-            np.array([pos[0], pos[1], pos[2], 0.0]),
+            np.array([*pos.tolist(), 0.0]),
             np.array([p_var, p_var, p_var, y_var]),
             self._p["EKF_MOC_GATE"],
-            np.array([yaw_meas, latency_s, g[0], g[1], g[2]]),
+            np.array([yaw_meas, latency_s, gx, gy, gz]),
         )
         if not fused and not self._mocap_fresh():
             # Mocap is back after a loss, and the dead-reckoned position has left the gate:
@@ -468,7 +481,7 @@ class NavigationFilter:
         x, p = self.core.x, self.core.P
         q = self._q_ref.copy()
         r_ned_frd = quat_to_rotmat(q)
-        accel_ned = r_ned_frd @ (self._accel - x[ACCEL_BIAS]) + GRAVITY_NED_MPS2
+        accel_ned = r_ned_frd @ (self._imu[1] - x[ACCEL_BIAS]) + GRAVITY_NED_MPS2
         # Body-axis attitude-error covariance seen about the NED axes: the third is yaw's.
         att_cov_ned = r_ned_frd @ p[ATT, ATT] @ r_ned_frd.T
         return NavState(
@@ -477,7 +490,7 @@ class NavigationFilter:
             vel_ned_mps=x[VEL].copy(),
             q_ned_frd=q,
             euler_rad=quat_to_euler(q),
-            omega_frd_radps=self._gyro - x[GYRO_BIAS],
+            omega_frd_radps=self._imu[0] - x[GYRO_BIAS],
             accel_ned_mps2=accel_ned,
             gyro_bias_radps=x[GYRO_BIAS].copy(),
             accel_bias_mps2=x[ACCEL_BIAS].copy(),
