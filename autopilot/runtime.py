@@ -173,11 +173,12 @@ class Runtime:
             for s in (signal.SIGTERM, signal.SIGINT)
         }
         log.info(
-            "autopilot %d: HAL %s, MAVLink port %d, GCS %s",
+            "autopilot %d: HAL %s, MAVLink port %d, GCS %s, estimator %s",
             self.config.sysid,
             self.config.hal,
             self.config.port,
             ", ".join(f"{h}:{p}" for h, p in self.config.gcs),
+            self.vehicle.estimator.implementation,
         )
         hal_fd, mav_fd = self.hal.fileno(), self.mav_sock.fileno()
         last_frame_wall = time.monotonic()

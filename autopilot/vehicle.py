@@ -48,6 +48,8 @@ MAG_TIMEOUT_US = 1_000_000
 class Estimator(Protocol):
     @property
     def aligned(self) -> bool: ...
+    @property
+    def implementation(self) -> str: ...  # which filter runs, and how (compiled or numpy)
 
     def predict(
         self, t_us: int, gyro_frd_radps: np.ndarray, accel_frd_mps2: np.ndarray
@@ -56,6 +58,7 @@ class Estimator(Protocol):
     def update_sonar(self, t_us: int, range_m: float) -> bool: ...
     def update_mocap(self, t_us: int, pos_ned_m: np.ndarray, q_ned_frd: np.ndarray) -> bool: ...
     def nav_state(self) -> NavState: ...
+    def take_events(self) -> list[Event]: ...
 
 
 class Controller(Protocol):
@@ -150,9 +153,9 @@ class Vehicle:
         self._times = _SensorTimes()
         self._last_act = ActuatorFrame(0)
         self._was_armed = False
-        self.flight_log = _open_flight_log(config)
+        self.flight_log = _open_flight_log(config, self.estimator.implementation)
         self._params_view = _ParamsView(self.params)
-        self.events: list[Event] = []  # every commander event, for batch runs to inspect
+        self.events: list[Event] = []  # every estimator and commander event, for batch runs
 
     # ---------------------------------------------------------------- MAVLink side
     def receive_mavlink(self, data: bytes, peer: Hashable, trusted: bool = False) -> None:
@@ -218,7 +221,7 @@ class Vehicle:
             act = ActuatorFrame(t)  # motors stopped, servos centred
         self._was_armed = armed
         self._last_act = act
-        events = self.commander.take_events()
+        events = [*self.estimator.take_events(), *self.commander.take_events()]
         reached = self.commander.take_reached()
         self.events.extend(events)
         view = TelemetryView(
@@ -305,7 +308,7 @@ class _ParamsView(Mapping[str, float]):
         return len(self._reg)
 
 
-def _open_flight_log(config: VehicleConfig) -> FlightRecorder | None:
+def _open_flight_log(config: VehicleConfig, estimator: str) -> FlightRecorder | None:
     """One log file per flight (arming to disarming) under log_dir; None without a log_dir."""
     if config.log_dir is None:
         return None
@@ -314,5 +317,8 @@ def _open_flight_log(config: VehicleConfig) -> FlightRecorder | None:
     return FlightRecorder(
         config.log_dir,
         config.sysid,
-        meta={"origin": [config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m]},
+        meta={
+            "origin": [config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m],
+            "estimator_at_start": estimator,  # EKF_FORM in the parameters says what flew
+        },
     )

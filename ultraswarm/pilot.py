@@ -15,8 +15,9 @@ person at the ground station would, and records what it asked for and when (vehi
 
 Steps: arm, disarm, takeoff (alt_m), hold (sim_s), goto (ned_m), mission (waypoints_ned_m,
 hold_s, plan), velocity (segments: [[vn, ve, vd, sim_s], ...], frame "ned" or "body"),
-stop_velocity, land, return, mode (name), terminate, mute_heartbeat (sim_s), wait (until:
-"disarmed", "landed", "mode:NAME", "in_air", "reached:SEQ"; timeout_s of sim time).
+stop_velocity, land, return, mode (name), param (name, value: PARAM_SET, answered with the value),
+terminate, mute_heartbeat (sim_s), wait (until: "disarmed", "landed", "mode:NAME", "in_air",
+"reached:SEQ"; timeout_s of sim time).
 Every step fails loudly (PilotError with the vehicle's answer) rather than flying on.
 """
 
@@ -213,6 +214,10 @@ class Pilot:
 
     def _do_hold(self, step: dict[str, Any]) -> None:
         self.sleep_sim(float(step["sim_s"]))
+
+    def _do_param(self, step: dict[str, Any]) -> None:
+        name, value = str(step["name"]), float(step["value"])
+        self.check(f"param {name}={value:g}", self.fleet.param_set(self.vehicles, name, value))
 
     def _do_mode(self, step: dict[str, Any]) -> None:
         self.check(f"mode {step['name']}", self.fleet.set_mode(self.vehicles, step["name"]))

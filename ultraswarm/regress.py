@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,8 +43,14 @@ def regression_scenarios() -> list[str]:
 
 
 def run_scenario(
-    source: str | Path, out_dir: Path, *, speed: str | None = None, say=print
+    source: str | Path,
+    out_dir: Path,
+    *,
+    speed: str | None = None,
+    params: Mapping[str, float] | None = None,
+    say=print,
 ) -> ScenarioOutcome:
+    """Fly one scenario; params: vehicle parameters set (PARAM_SET) before its first step."""
     scenario = load_scenario(source)
     report_dir = out_dir / scenario.name
     report_dir.mkdir(parents=True, exist_ok=True)
@@ -64,7 +71,8 @@ def run_scenario(
             heard = fleet.wait_for_vehicles(len(ids), DISCOVERY_TIMEOUT_S)
             if sorted(heard) != sorted(ids):
                 raise PilotError(f"heard vehicles {heard}, expected {ids}")
-            pilot.fly(list(flight.get("step", [])))
+            settings = [{"do": "param", "name": n, "value": v} for n, v in (params or {}).items()]
+            pilot.fly([*settings, *flight.get("step", [])])
         except PilotError as exc:
             error = str(exc)
             say(f"flight aborted: {error}")
@@ -96,6 +104,16 @@ def run_scenario(
     return ScenarioOutcome(scenario.name, passed, verdicts, error, report_dir, sim_s, wall_s)
 
 
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        if sep and name:
+            return name.strip(), float(value)
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE, e.g. EKF_FORM=1")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ultraswarm regress",
@@ -115,6 +133,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the reports go (default ./regress-reports)",
     )
     p.add_argument("--speed", help="override the scenario's speed: a factor or 'max'")
+    p.add_argument(
+        "--param",
+        action="append",
+        type=_param,
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a vehicle parameter before the flight (repeatable), e.g. EKF_FORM=1",
+    )
     p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     return p
 
@@ -135,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     outcomes = []
     for k, name in enumerate(names, 1):
         print(f"[{k}/{len(names)}] {name}", flush=True)
-        outcome = run_scenario(name, args.out, speed=args.speed)
+        outcome = run_scenario(name, args.out, speed=args.speed, params=dict(args.param))
         outcomes.append(outcome)
         for v in outcome.verdicts:
             print(f"  {v.line()}")

@@ -15,7 +15,7 @@ reached the gate.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,16 +64,19 @@ def replay(
     run: int,
     *,
     form: str = "ukf",
+    compiled: bool | None = None,
     params: Mapping[str, float] | None = None,
     with_mocap: bool = True,
     mocap_until_s: float | None = None,
+    observe: Callable[[int, NavigationFilter], None] | None = None,
 ) -> FilterRun:
-    """Feed run `run` of `record` to a fresh NavigationFilter(form=form) with the default
-    parameters changed by `params`. with_mocap False: magnetometer yaw, no position source.
-    mocap_until_s: mocap stops (the arena loses the vehicle) at this sim time, s."""
+    """Feed run `run` of `record` to a fresh NavigationFilter(form=form, compiled=compiled) with
+    the default parameters changed by `params`. with_mocap False: magnetometer yaw, no position
+    source. mocap_until_s: mocap stops (the arena loses the vehicle) at this sim time, s.
+    observe(k, filter): called after every frame k's updates (to look at the filter itself)."""
     if not 0 <= run < record.n_runs:
         raise ValueError(f"run {run} not in 0..{record.n_runs - 1}")
-    nf = NavigationFilter(make_registry(params), form=form)
+    nf = NavigationFilter(make_registry(params), form=form, compiled=compiled)
     k_frames = record.n_frames
     err = np.full((k_frames, STATE_DIM), np.nan)
     sigma = np.full((k_frames, STATE_DIM), np.nan)
@@ -103,6 +106,8 @@ def replay(
         rng = record.sonar_range_m[run, k]
         if np.isfinite(rng):
             fused["sonar"] += nf.update_sonar(t_us, float(rng))
+        if observe is not None:
+            observe(k, nf)
         state = nf.nav_state()
         healthy[k] = state.health.healthy
         if not nf.aligned:
