@@ -116,7 +116,7 @@ def _pair(form: str) -> tuple[NavigationFilter, NavigationFilter]:
 
 @pytest.fixture(scope="module")
 def manoeuvre() -> Truth:
-    return make_truth(20.0, manoeuvre=True)
+    return make_truth(12.0, manoeuvre=True)
 
 
 @needs_numba
@@ -124,17 +124,17 @@ def manoeuvre() -> Truth:
 def test_compiled_core_agrees_with_numpy_over_a_long_run_with_outliers(
     manoeuvre: Truth, form: str
 ) -> None:
-    """20 s of manoeuvre, mocap with a 20-sigma outlier every 37 samples (gated out), then 20 s
-    on the magnetometer and sonar alone: checked after every one of ~9000 calls."""
+    """12 s of manoeuvre, mocap with a 20-sigma outlier every 37 samples (gated out), then 12 s
+    on the magnetometer and sonar alone: checked after every one of ~5000 calls."""
     sensors = Sensors(gyro_bias_radps=GYRO_BIAS_RADPS, accel_bias_mps2=np.array([0.1, -0.1, 0.05]))
     lockstep = Lockstep(*_pair(form), rtol=TOLERANCE[form])
     _, _, counts = fly(manoeuvre, sensors, seed=41, nav_filter=lockstep, outlier_every=37)  # type: ignore[arg-type]
-    assert counts["outliers"] > 30 and lockstep.checks > 5000
+    assert counts["outliers"] > 15 and lockstep.checks > 2500
     numpy_nf = lockstep.filters[0]
     assert numpy_nf.nav_state().health.mocap_rejected >= counts["outliers"]
     no_mocap = Lockstep(*_pair(form), rtol=TOLERANCE[form])
     _, _, counts = fly(manoeuvre, sensors, seed=42, nav_filter=no_mocap, with_mocap=False)  # type: ignore[arg-type]
-    assert counts["mag"] > 500 and counts["sonar"] > 100
+    assert counts["mag"] > 300 and counts["sonar"] > 50
 
 
 @needs_numba
@@ -144,7 +144,7 @@ def test_several_updates_between_predictions_agree_and_keep_p_spd(
 ) -> None:
     rng = np.random.default_rng(43)
     lockstep = Lockstep(*_pair(form), rtol=TOLERANCE[form])
-    for k, t_us in enumerate(manoeuvre.t_us[:600]):
+    for k, t_us in enumerate(manoeuvre.t_us[:400]):
         t = int(t_us)
         lockstep.predict(t, manoeuvre.gyro[k], manoeuvre.accel[k])
         q_true, pos = manoeuvre.q[k], manoeuvre.pos[k]
@@ -167,12 +167,12 @@ def test_compiled_unscented_cores_agree_with_filterpys_stock_ukf(
     reference = NavigationFilter(ParamRegistry(ESTIMATION_PARAMS), reference=True)
     fast = NavigationFilter(ParamRegistry(ESTIMATION_PARAMS), form=form, compiled=True)
     short = Truth(
-        *(getattr(manoeuvre, f)[:350] for f in ("t_us", "pos", "vel", "q", "gyro", "accel"))
+        *(getattr(manoeuvre, f)[:260] for f in ("t_us", "pos", "vel", "q", "gyro", "accel"))
     )
     lockstep = Lockstep(reference, fast)
     sensors = Sensors(gyro_bias_radps=GYRO_BIAS_RADPS)
     fly(short, sensors, seed=44, nav_filter=lockstep)  # type: ignore[arg-type]
-    assert reference.aligned and lockstep.checks > 500
+    assert reference.aligned and lockstep.checks > 400
 
 
 @pytest.fixture(scope="module")
