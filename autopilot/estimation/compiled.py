@@ -8,15 +8,13 @@ numba is an optional dependency (the `compiled` extra): without it, or when its 
 compiled or cached, compiler_status() says why and NavigationFilter runs the numpy forms. The
 kernels are compiled with explicit types at their first import and cached on disk beside their
 source (or, in a read-only install, in numba's per-user cache; NUMBA_CACHE_DIR moves it); `make
-setup` compiles them once (`python -m autopilot.estimation.compiled`), so an autopilot loads them
-and never compiles on its first step.
+setup` compiles them once (`python -m autopilot.estimation`), so an autopilot loads them and never
+compiles on its first step.
 """
 
 from __future__ import annotations
 
 import functools
-import sys
-import time
 from dataclasses import dataclass
 from types import ModuleType
 
@@ -162,19 +160,3 @@ class CompiledCore:
         if ratio <= 1.0:
             return True, ratio, q_out
         return False, ratio, q_ref
-
-
-def main() -> int:
-    """Compile (or load) the kernels now and say which; exit status 0 when they are available."""
-    t0 = time.perf_counter()
-    status = compiler_status()
-    took_s = time.perf_counter() - t0
-    if status.available:
-        print(f"compiled filter cores ready ({status.detail}, {took_s:.1f} s)")
-        return 0
-    print(f"compiled filter cores unavailable: {status.detail}; the numpy forms will fly")
-    return 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

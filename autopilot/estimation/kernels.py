@@ -13,8 +13,10 @@ are updated in place; q_ref (4,) is read and the new reference is returned. A ke
 NOT_PD (and changes nothing) when a Cholesky pivot is not positive. Measurement kinds: MOCAP
 (z = north, east, down, 0; args = yaw_meas_rad, latency_s, gyro_frd_radps[3]), MAG (args =
 mag_ref_ned_gauss[3]), SONAR (no args). r_diag holds the measurement variances (independent axes).
-Every function is compiled on import with explicit types and cached on disk (cache=True): the
-first import after an edit compiles (seconds), every later one loads.
+The six entry kernels are compiled on import with explicit types and cached on disk (cache=True,
+the helpers compiled into them): the first import after an edit compiles (tens of seconds), every
+later one loads (`make setup` and `make test` compile them first: python -m
+autopilot.estimation).
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ _FUSE = f"float64(int64, {_F8_1D}, {_F8_2D}, {_F8_1D}, {_F8_1D}, {_F8_1D}, float
 # -- rotations on scalars (autopilot.rotation's conventions: [w, x, y, z], Hamilton) ---------------
 
 
-@njit(cache=True)
+@njit
 def _qmul(a, b):
     return (
         a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
@@ -57,7 +59,7 @@ def _qmul(a, b):
     )
 
 
-@njit(cache=True)
+@njit
 def _qexp(x, y, z):
     """Unit quaternion of the rotation vector (x, y, z) rad."""
     angle = math.sqrt(x * x + y * y + z * z)
@@ -65,7 +67,7 @@ def _qexp(x, y, z):
     return (math.cos(0.5 * angle), x * k, y * k, z * k)
 
 
-@njit(cache=True)
+@njit
 def _qlog(q):
     """Rotation vector (rad, angle in [0, pi]) of a unit quaternion."""
     w, x, y, z = q
@@ -79,7 +81,7 @@ def _qlog(q):
     return (x * scale, y * scale, z * scale)
 
 
-@njit(cache=True)
+@njit
 def _qnormalize(q):
     norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     if q[0] < 0.0:
@@ -87,7 +89,7 @@ def _qnormalize(q):
     return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
 
 
-@njit(cache=True)
+@njit
 def _rotmat(q):
     """R_ned_frd of q_ned_frd as nine scalars, row major."""
     w, x, y, z = q
@@ -104,12 +106,12 @@ def _rotmat(q):
     )
 
 
-@njit(cache=True)
+@njit
 def _tuple4(a):
     return (a[0], a[1], a[2], a[3])
 
 
-@njit(cache=True)
+@njit
 def _wrap_pi(angle):
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -117,14 +119,14 @@ def _wrap_pi(angle):
 # -- the models, for every point -------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def _reference_next(q_ref, gyro, x, dt):
     """process_model.propagate_reference: q_ref turned by the bias-corrected gyro over dt."""
     e = _qexp((gyro[0] - x[9]) * dt, (gyro[1] - x[10]) * dt, (gyro[2] - x[11]) * dt)
     return _qnormalize(_qmul(_tuple4(q_ref), e))
 
 
-@njit(cache=True)
+@njit
 def _propagate(points, dt, q_ref, q_ref_next, gyro, accel):
     """process_model.propagate_sigmas for every row of points (rows, 15)."""
     out = np.empty_like(points)
@@ -153,7 +155,7 @@ def _propagate(points, dt, q_ref, q_ref_next, gyro, accel):
     return out
 
 
-@njit(cache=True)
+@njit
 def _measure(kind, points, q_ref, args):
     """measurements.mocap_h / mag_h / sonar_h for every row of points: (rows, m)."""
     rows = points.shape[0]
@@ -186,7 +188,7 @@ def _measure(kind, points, q_ref, args):
 # -- linear algebra on small matrices --------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def _cholesky_lower(a):
     """Lower L with L L^T = a, and whether every pivot was positive."""
     n = a.shape[0]
@@ -207,7 +209,7 @@ def _cholesky_lower(a):
     return low, True
 
 
-@njit(cache=True)
+@njit
 def _solve_spd(s, b):
     """s^-1 b for a small SPD s (m, m) and b (m, k), by Cholesky; ok False when s is not PD."""
     low, ok = _cholesky_lower(s)
@@ -229,7 +231,7 @@ def _solve_spd(s, b):
     return out, True
 
 
-@njit(cache=True)
+@njit
 def _qr_r(a):
     """sqrt_ukf._qr_r: the R of a Householder QR of a (rows >= columns), diagonal >= 0."""
     a = a.copy()
@@ -265,7 +267,7 @@ def _qr_r(a):
 # -- pieces every core shares ----------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def _sigma_points(x, columns, spread):
     """x, then x + spread * each column of `columns`, then x - each (filterpy's order)."""
     n = x.shape[0]
@@ -279,7 +281,7 @@ def _sigma_points(x, columns, spread):
     return out
 
 
-@njit(cache=True)
+@njit
 def _weighted_mean(wm, points):
     out = np.zeros(points.shape[1])
     for i in range(points.shape[0]):
@@ -288,7 +290,7 @@ def _weighted_mean(wm, points):
     return out
 
 
-@njit(cache=True)
+@njit
 def _deviations(points, mean):
     out = np.empty_like(points)
     for i in range(points.shape[0]):
@@ -297,7 +299,7 @@ def _deviations(points, mean):
     return out
 
 
-@njit(cache=True)
+@njit
 def _weighted_cross(wc, a, b):
     """sum_i wc_i a_i b_i^T for rows a (N, p), b (N, q): (p, q)."""
     p, q = a.shape[1], b.shape[1]
@@ -311,7 +313,7 @@ def _weighted_cross(wc, a, b):
     return out
 
 
-@njit(cache=True)
+@njit
 def _gate_ratio(y, s, gate_sd):
     """Largest y_i^2 / (gate^2 S_ii); NaN when any is (never fused)."""
     ratio = 0.0
@@ -322,7 +324,7 @@ def _gate_ratio(y, s, gate_sd):
     return ratio
 
 
-@njit(cache=True)
+@njit
 def _fold(x, p, q_ref, symmetrise):
     """The USQUE reset: the mean attitude error into q_ref, zeroed in x; P symmetrised."""
     q = _qnormalize(_qmul(q_ref, _qexp(x[6], x[7], x[8])))
@@ -337,7 +339,7 @@ def _fold(x, p, q_ref, symmetrise):
     return np.array(q)
 
 
-@njit(cache=True)
+@njit
 def _innovation_moments(kind, points, x, z, r_diag, q_ref, args, wm, wc, y_out, s_out):
     """Measurement sigma points' mean, deviations, S (into s_out), P_xz; y into y_out."""
     zs = _measure(kind, points, q_ref, args)
@@ -461,13 +463,13 @@ def srukf_fuse(
     return ratio
 
 
-@njit(cache=True)
+@njit
 def _jacobian_points(x):
     """ekf.jacobian's points: x, then x + step e_k, then x - step e_k."""
     return _sigma_points(x, np.eye(x.shape[0]), JACOBIAN_STEP)
 
 
-@njit(cache=True)
+@njit
 def _central_difference(out, n):
     """d f / d x (m, n) from f at _jacobian_points (rows 1..n plus, n+1..2n minus)."""
     m = out.shape[1]

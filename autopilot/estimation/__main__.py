@@ -1,0 +1,25 @@
+"""`python -m autopilot.estimation`: compile (or load) the estimator's numba kernels now and say
+whether the compiled cores are available here; exit status 0 when they are, 1 when the numpy
+forms will fly. `make setup` and `make test` run it, so that no autopilot compiles at start."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from autopilot.estimation.compiled import compiler_status
+
+
+def main() -> int:
+    t0 = time.perf_counter()
+    status = compiler_status()
+    took_s = time.perf_counter() - t0
+    if status.available:
+        print(f"compiled filter cores ready ({status.detail}, {took_s:.1f} s)")
+        return 0
+    print(f"compiled filter cores unavailable: {status.detail}; the numpy forms will fly")
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
