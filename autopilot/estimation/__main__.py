@@ -7,18 +7,21 @@ from __future__ import annotations
 import sys
 import time
 
-from autopilot.estimation.compiled import compiler_status
+from autopilot.estimation.compiled import CompiledUnavailable, compiler_status, load_form
+from autopilot.estimation.cores import FILTER_FORMS
 
 
 def main() -> int:
     t0 = time.perf_counter()
-    status = compiler_status()
+    try:
+        for form in FILTER_FORMS:
+            load_form(form)
+    except CompiledUnavailable as exc:
+        print(f"compiled filter cores unavailable: {exc}; the numpy forms will fly")
+        return 1
     took_s = time.perf_counter() - t0
-    if status.available:
-        print(f"compiled filter cores ready ({status.detail}, {took_s:.1f} s)")
-        return 0
-    print(f"compiled filter cores unavailable: {status.detail}; the numpy forms will fly")
-    return 1
+    print(f"compiled filter cores ready ({compiler_status().detail}, {took_s:.1f} s)")
+    return 0
 
 
 if __name__ == "__main__":

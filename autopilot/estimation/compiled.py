@@ -5,11 +5,11 @@ can run here.
     core = CompiledCore("srukf")   # the FilterCore interface of autopilot.estimation.cores
 
 numba is an optional dependency (the `compiled` extra): without it, or when its kernels cannot be
-compiled or cached, compiler_status() says why and NavigationFilter runs the numpy forms. The
-kernels are compiled with explicit types at their first import and cached on disk beside their
-source (or, in a read-only install, in numba's per-user cache; NUMBA_CACHE_DIR moves it); `make
-setup` compiles them once (`python -m autopilot.estimation`), so an autopilot loads them and never
-compiles on its first step.
+compiled or cached, compiler_status() (or CompiledUnavailable from a core) says why and
+NavigationFilter runs the numpy forms. A form's kernels are compiled with explicit types when its
+first core is made and cached on disk beside their source (or, in a read-only install, in numba's
+per-user cache; NUMBA_CACHE_DIR moves it); `make setup` compiles all of them once (`python -m
+autopilot.estimation`), so an autopilot loads them and never compiles at start.
 """
 
 from __future__ import annotations
@@ -17,15 +17,13 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
-from autopilot.estimation.cores import ProcessNoise, merwe_points
+from autopilot.estimation.cores import MEASUREMENT_DIM, ProcessNoise, merwe_weights
 from autopilot.estimation.process_model import STATE_DIM
 from autopilot.estimation.sqrt_ukf import upper_sqrt
-
-# By kind, as kernels.MEASUREMENT_DIM (this module loads without numba).
-_MEASUREMENT_DIM = (4, 3, 1)
 
 
 @dataclass(frozen=True)
@@ -45,22 +43,33 @@ def _load() -> tuple[ModuleType | None, CompilerStatus]:
     try:
         from autopilot.estimation import kernels
     except RuntimeError as exc:  # numba: no writable cache location ("cannot cache function")
-        return None, CompilerStatus(False, f"numba cannot compile or cache: {exc}")
-    except Exception as exc:  # a numba/numpy mismatch, an LLVM failure: fly numpy, say why
+        return None, CompilerStatus(False, f"numba cannot cache: {exc}")
+    except Exception as exc:  # a numba/numpy mismatch: fly numpy, say why
         return None, CompilerStatus(False, f"numba failed: {type(exc).__name__}: {exc}")
     return kernels, CompilerStatus(True, f"numba {numba.__version__}")
 
 
 def compiler_status() -> CompilerStatus:
-    """Whether the compiled cores can run in this process (the first call imports the kernels)."""
+    """Whether the compiled cores can run in this process (the first call imports numba and the
+    kernels' module; each form's kernels load when a core of that form is first made)."""
     return _load()[1]
 
 
-def _kernels() -> ModuleType:
+class CompiledUnavailable(RuntimeError):
+    """The compiled cores cannot run here (the message says why)."""
+
+
+def load_form(form: str) -> tuple[Any, Any]:
+    """The compiled predict and fuse kernels of form; CompiledUnavailable when numba is absent
+    or cannot compile them."""
     kernels, status = _load()
     if kernels is None:
-        raise RuntimeError(f"compiled filter cores unavailable: {status.detail}")
-    return kernels
+        raise CompiledUnavailable(status.detail)
+    try:
+        pair: tuple[Any, Any] = kernels.load(form)
+    except Exception as exc:  # an LLVM or typing failure on this platform
+        raise CompiledUnavailable(f"numba failed: {type(exc).__name__}: {exc}") from exc
+    return pair
 
 
 class CompiledCore:
@@ -70,17 +79,13 @@ class CompiledCore:
     compiled = True
 
     def __init__(self, form: str) -> None:
-        k = _kernels()
         self.form = form
-        self._predict = k.PREDICT[form]
-        self._fuse = k.FUSE[form]
+        self._predict, self._fuse = load_form(form)
         self._square_root = form == "srukf"
-        points = merwe_points()
-        self._wm = np.ascontiguousarray(points.Wm, dtype=float)
-        self._wc = np.ascontiguousarray(points.Wc, dtype=float)
+        weights = merwe_weights(STATE_DIM)
+        self._wm, self._wc, self._spread = weights.wm, weights.wc, weights.spread
         if self._wc.min() < 0.0:
             raise ValueError("the compiled cores need non-negative covariance weights")
-        self._spread = float(np.sqrt(points.alpha**2 * (STATE_DIM + points.kappa)))
         self.x = np.zeros(STATE_DIM)
         self._m = np.eye(STATE_DIM)  # P, or U for the square-root form
         self.y, self.S = np.zeros(0), np.zeros((0, 0))
@@ -137,7 +142,7 @@ class CompiledCore:
         q_ref: np.ndarray,
         args: np.ndarray,
     ) -> tuple[bool, float, np.ndarray]:
-        m = _MEASUREMENT_DIM[kind]
+        m = MEASUREMENT_DIM[kind]
         y, s = np.empty(m), np.empty((m, m))
         q_out = np.empty(4)
         ratio = self._fuse(

@@ -10,27 +10,28 @@ import it through autopilot.estimation.compiled, which falls back to the numpy f
 
 Conventions: x (15,) and the covariance p (15, 15) (its upper factor u for the square-root core)
 are updated in place; q_ref (4,) is read and the new reference is returned. A kernel returns
-NOT_PD (and changes nothing) when a Cholesky pivot is not positive. Measurement kinds: MOCAP
-(z = north, east, down, 0; args = yaw_meas_rad, latency_s, gyro_frd_radps[3]), MAG (args =
-mag_ref_ned_gauss[3]), SONAR (no args). r_diag holds the measurement variances (independent axes).
-The six entry kernels are compiled on import with explicit types and cached on disk (cache=True,
-the helpers compiled into them): the first import after an edit compiles (tens of seconds), every
-later one loads (`make setup` and `make test` compile them first: python -m
-autopilot.estimation).
+NOT_PD (and changes nothing) when a Cholesky pivot is not positive. Measurement kinds and their
+args are autopilot.estimation.cores' (MOCAP, MAG, SONAR); r_diag holds the measurement variances
+(independent axes).
+Each form's two kernels are compiled by `load(form)` for one explicit signature and cached on
+disk (cache=True, the helpers compiled into them): the first load after an edit of this file
+compiles (tens of seconds), every later one loads (`make setup` and `make test` compile all
+three forms first: python -m autopilot.estimation).
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
 
+from autopilot.estimation.cores import MAG, MEASUREMENT_DIM, MOCAP
 from autopilot.estimation.ekf import JACOBIAN_STEP
 from autopilot.estimation.process_model import GRAVITY_MPS2, STATE_DIM
 
-MOCAP, MAG, SONAR = 0, 1, 2
-MEASUREMENT_DIM = (4, 3, 1)  # by kind
 OK, NOT_PD = 0, 1
 
 # Below this (rad) exp / log of a rotation use their series (autopilot.rotation's thresholds).
@@ -358,7 +359,7 @@ def _innovation_moments(kind, points, x, z, r_diag, q_ref, args, wm, wc, y_out, 
 # -- the three cores -------------------------------------------------------------------------------
 
 
-@njit(_PREDICT, cache=True)
+@njit(cache=True)
 def ukf_predict(x, p, q_ref, gyro, accel, dt, q_noise, wm, wc, spread, q_ref_out):
     """Unscented predict over dt of x, p (in place); the folded reference into q_ref_out."""
     low, ok = _cholesky_lower(p)
@@ -374,7 +375,7 @@ def ukf_predict(x, p, q_ref, gyro, accel, dt, q_noise, wm, wc, spread, q_ref_out
     return OK
 
 
-@njit(_FUSE, cache=True)
+@njit(cache=True)
 def ukf_fuse(kind, x, p, q_ref, z, r_diag, gate_sd, args, wm, wc, spread, y_out, s_out, q_ref_out):
     """One gated unscented update of x, p (in place when fused); returns the gate ratio (fused
     when <= 1, NaN when P is not positive definite)."""
@@ -405,7 +406,7 @@ def ukf_fuse(kind, x, p, q_ref, z, r_diag, gate_sd, args, wm, wc, spread, y_out,
     return ratio
 
 
-@njit(_PREDICT, cache=True)
+@njit(cache=True)
 def srukf_predict(x, u, q_ref, gyro, accel, dt, q_upper, wm, wc, spread, q_ref_out):
     """Square-root predict: u (upper, P = u^T u) from one QR of the weighted deviations stacked
     on q_upper (the upper factor of Q)."""
@@ -427,7 +428,7 @@ def srukf_predict(x, u, q_ref, gyro, accel, dt, q_upper, wm, wc, spread, q_ref_o
     return OK
 
 
-@njit(_FUSE, cache=True)
+@njit(cache=True)
 def srukf_fuse(
     kind, x, u, q_ref, z, r_diag, gate_sd, args, wm, wc, spread, y_out, s_out, q_ref_out
 ):
@@ -480,7 +481,7 @@ def _central_difference(out, n):
     return jac
 
 
-@njit(_PREDICT, cache=True)
+@njit(cache=True)
 def ekf_predict(x, p, q_ref, gyro, accel, dt, q_noise, wm, wc, spread, q_ref_out):
     """EKF predict: x through the model, P = F P F^T + Q with F by central differences."""
     n = x.shape[0]
@@ -493,7 +494,7 @@ def ekf_predict(x, p, q_ref, gyro, accel, dt, q_noise, wm, wc, spread, q_ref_out
     return OK
 
 
-@njit(_FUSE, cache=True)
+@njit(cache=True)
 def ekf_fuse(kind, x, p, q_ref, z, r_diag, gate_sd, args, wm, wc, spread, y_out, s_out, q_ref_out):
     """EKF update with the Joseph form (ekf.ExtendedKf.update)."""
     n = x.shape[0]
@@ -526,5 +527,21 @@ def ekf_fuse(kind, x, p, q_ref, z, r_diag, gate_sd, args, wm, wc, spread, y_out,
     return ratio
 
 
-PREDICT = {"ukf": ukf_predict, "srukf": srukf_predict, "ekf": ekf_predict}
-FUSE = {"ukf": ukf_fuse, "srukf": srukf_fuse, "ekf": ekf_fuse}
+_KERNELS = {
+    "ukf": (ukf_predict, ukf_fuse),
+    "srukf": (srukf_predict, srukf_fuse),
+    "ekf": (ekf_predict, ekf_fuse),
+}
+
+
+@functools.cache
+def load(form: str) -> tuple[Any, Any]:
+    """The predict and fuse kernels of form ("ukf", "srukf", "ekf"), compiled for their one
+    signature — loaded from the cache when it is fresh — and closed to any other (a call with
+    other types raises TypeError instead of compiling in flight). Only the form that runs is
+    loaded: each pair costs memory and load time."""
+    pair = _KERNELS[form]
+    for kernel, signature in zip(pair, (_PREDICT, _FUSE), strict=True):
+        kernel.compile(signature)
+        kernel.disable_compile()
+    return pair

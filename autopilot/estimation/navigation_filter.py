@@ -39,7 +39,7 @@ import numpy as np
 
 from autopilot.commander_api import Event, Severity
 from autopilot.estimation.alignment import GroundAlignment
-from autopilot.estimation.compiled import compiler_status
+from autopilot.estimation.compiled import CompiledUnavailable, CompilerStatus, compiler_status
 from autopilot.estimation.cores import (
     FILTER_FORMS,
     KIND_NAMES,
@@ -207,7 +207,7 @@ class NavigationFilter:
             raise ValueError(f"NavigationFilter: parameters missing: {', '.join(missing)}")
         status = compiler_status()
         if compiled and not status.available:
-            raise RuntimeError(f"NavigationFilter: compiled cores unavailable: {status.detail}")
+            raise CompiledUnavailable(f"NavigationFilter: compiled cores: {status.detail}")
         self._params = params
         self._names = names
         self._revision: object = object()
@@ -215,6 +215,7 @@ class NavigationFilter:
         self._fixed_form = "ukf" if reference else form
         self._reference = reference
         self._compiled = status.available and not reference if compiled is None else compiled
+        self._compiled_required = bool(compiled)
         self._compiler = status
         self._core: FilterCore | None = None
         self._noise_key: tuple[float, ...] = ()
@@ -250,7 +251,13 @@ class NavigationFilter:
 
     def _switch_core(self, form: str) -> None:
         """Run `form` from now on, with the estimate the previous core had."""
-        core = make_core(form, compiled=self._compiled, reference=self._reference)
+        try:
+            core = make_core(form, compiled=self._compiled, reference=self._reference)
+        except CompiledUnavailable as exc:  # this platform cannot compile it: fly numpy
+            if self._compiled_required:
+                raise
+            self._compiled, self._compiler = False, CompilerStatus(False, str(exc))
+            core = make_core(form, compiled=False)
         if self._core is not None:
             core.x, core.P = self._core.x.copy(), self._core.P.copy()
         self._core = core

@@ -24,10 +24,12 @@ negative; the navigation filter uses alpha = 1, beta = 2, kappa = 0).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints
+
+if TYPE_CHECKING:  # the navigation filter needs upper_sqrt without importing filterpy
+    from filterpy.kalman import MerweScaledSigmaPoints
 
 BatchFn = Callable[..., np.ndarray]
 

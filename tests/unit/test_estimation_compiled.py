@@ -5,6 +5,7 @@ reported when numba is missing; the core changed in flight through EKF_FORM."""
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from collections.abc import Iterator
 
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter, compiled
-from autopilot.estimation.cores import KIND_NAMES
+from autopilot.estimation.cores import KIND_NAMES, merwe_weights
 from autopilot.hal.frames import SensorFrame
 from autopilot.params import ParamError, ParamRegistry
 from autopilot.rotation import quat_to_rotmat
@@ -286,3 +287,30 @@ def test_without_numba_the_vehicle_reports_the_fallback_in_a_statustext(no_numba
     assert mavlink.MAV_SEVERITY_NOTICE in [
         m.severity for m in gcs.inbox if m.get_type() == "STATUSTEXT"
     ]
+
+
+@pytest.mark.parametrize(("alpha", "beta", "kappa"), [(1.0, 2.0, 0.0), (0.5, 2.0, 1.0)])
+def test_merwe_weights_are_filterpys(alpha: float, beta: float, kappa: float) -> None:
+    from filterpy.kalman import MerweScaledSigmaPoints
+
+    points = MerweScaledSigmaPoints(15, alpha=alpha, beta=beta, kappa=kappa)
+    ours = merwe_weights(15, alpha, beta, kappa)
+    np.testing.assert_allclose(ours.wm, points.Wm, rtol=1e-15)
+    np.testing.assert_allclose(ours.wc, points.Wc, rtol=1e-15)
+    lambda_ = alpha**2 * (15 + kappa) - 15
+    assert ours.spread == pytest.approx(np.sqrt(15 + lambda_), rel=1e-15)
+
+
+def test_a_compiled_autopilot_does_not_import_filterpy() -> None:
+    """filterpy (with scipy.stats and matplotlib) is the numpy forms' and the reference's; the
+    compiled cores need numpy and numba only (measured: 2 s and ~70 MB of a vehicle's start)."""
+    code = (
+        "import sys\n"
+        "from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter\n"
+        "from autopilot.params import ParamRegistry\n"
+        "nf = NavigationFilter(ParamRegistry(ESTIMATION_PARAMS))\n"
+        "print(nf.core.compiled, 'filterpy' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    available = compiled.compiler_status().available
+    assert out.stdout.split() == [str(available), str(not available)]
