@@ -315,6 +315,23 @@ def _weighted_cross(wc, a, b):
 
 
 @njit
+def _weighted_gram(wc, a):
+    """sum_i wc_i a_i a_i^T (p, p), symmetric: the upper triangle summed, then mirrored."""
+    p = a.shape[1]
+    out = np.zeros((p, p))
+    for i in range(a.shape[0]):
+        w = wc[i]
+        for r in range(p):
+            war = w * a[i, r]
+            for c in range(r, p):
+                out[r, c] += war * a[i, c]
+    for r in range(p):
+        for c in range(r):
+            out[r, c] = out[c, r]
+    return out
+
+
+@njit
 def _gate_ratio(y, s, gate_sd):
     """Largest y_i^2 / (gate^2 S_ii); NaN when any is (never fused)."""
     ratio = 0.0
@@ -347,7 +364,7 @@ def _innovation_moments(kind, points, x, z, r_diag, q_ref, args, wm, wc, y_out, 
     zp = _weighted_mean(wm, zs)
     dz = _deviations(zs, zp)
     dx = _deviations(points, x)
-    s = _weighted_cross(wc, dz, dz)
+    s = _weighted_gram(wc, dz)
     m = zp.shape[0]
     for i in range(m):
         s[i, i] += r_diag[i]
@@ -370,7 +387,7 @@ def ukf_predict(x, p, q_ref, gyro, accel, dt, q_noise, wm, wc, spread, q_ref_out
     mean = _weighted_mean(wm, sf)
     dev = _deviations(sf, mean)
     x[:] = mean
-    p[:, :] = _weighted_cross(wc, dev, dev) + q_noise
+    p[:, :] = _weighted_gram(wc, dev) + q_noise
     q_ref_out[:] = _fold(x, p, q_next, True)
     return OK
 

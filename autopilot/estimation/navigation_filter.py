@@ -232,7 +232,8 @@ class NavigationFilter:
         self._last_mocap_us: int | None = None
         self._ratios = {"mocap": 0.0, "mag": 0.0, "sonar": 0.0}
         self._rejected = {"mocap": 0, "mag": 0, "sonar": 0}
-        self._innovations: dict[str, Innovation] = {}
+        # Per kind: the last gated update's (y, S, fused, count); Innovation made when asked.
+        self._innovations: dict[str, tuple[np.ndarray, np.ndarray, bool, int]] = {}
         self.realignments = 0  # alignments restarted because of an IMU gap
         self.mocap_resets = 0  # positions taken from mocap on its return after a loss
         self._refresh_params()
@@ -476,7 +477,8 @@ class NavigationFilter:
         the first); see Innovation."""
         if kind not in self._ratios:
             raise ValueError(f"innovation: kind {kind!r} is not one of {tuple(self._ratios)}")
-        return self._innovations.get(kind)
+        last = self._innovations.get(kind)
+        return None if last is None else Innovation(*last)
 
     def nav_state(self) -> NavState:
         """The estimate at the latest IMU sample's time (zeros and infinite variances before
@@ -535,9 +537,8 @@ class NavigationFilter:
         name = KIND_NAMES[kind]
         self._ratios[name] = ratio
         previous = self._innovations.get(name)
-        self._innovations[name] = Innovation(
-            core.y, core.S, fused, 1 if previous is None else previous.count + 1
-        )
+        count = 1 if previous is None else previous[3] + 1
+        self._innovations[name] = (core.y, core.S, fused, count)
         if not fused:
             self._rejected[name] += 1
         return fused

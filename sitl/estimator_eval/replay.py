@@ -96,7 +96,7 @@ def replay(
                 before = nf.innovation("mocap")
                 fused["mocap"] += nf.update_mocap(capture, track.pos_ned_m[m], track.q_ned_frd[m])
                 inno = nf.innovation("mocap")
-                if inno is not None and inno is not before:  # this one reached the gate
+                if inno is not None and (before is None or inno.count != before.count):
                     nis.append(inno.nis)
                     nis_frame.append(k)
             m += 1
