@@ -10,6 +10,6 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     no-op without numba): autopilot processes that SITL and contract tests start then load them
     instead of each compiling for tens of seconds while their world waits (`make test` does the
     same first: `make compile`)."""
-    from autopilot.estimation.compiled import compiler_status
+    from autopilot.estimation.compiled import load_all
 
-    compiler_status()
+    load_all()

@@ -7,20 +7,17 @@ from __future__ import annotations
 import sys
 import time
 
-from autopilot.estimation.compiled import CompiledUnavailable, compiler_status, load_form
-from autopilot.estimation.cores import FILTER_FORMS
+from autopilot.estimation.compiled import load_all
 
 
 def main() -> int:
     t0 = time.perf_counter()
-    try:
-        for form in FILTER_FORMS:
-            load_form(form)
-    except CompiledUnavailable as exc:
-        print(f"compiled filter cores unavailable: {exc}; the numpy forms will fly")
-        return 1
+    status = load_all()
     took_s = time.perf_counter() - t0
-    print(f"compiled filter cores ready ({compiler_status().detail}, {took_s:.1f} s)")
+    if not status.available:
+        print(f"compiled filter cores unavailable: {status.detail}; the numpy forms will fly")
+        return 1
+    print(f"compiled filter cores ready ({status.detail}, {took_s:.1f} s)")
     return 0
 
 

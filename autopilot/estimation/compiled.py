@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.estimation.cores import MEASUREMENT_DIM, ProcessNoise, merwe_weights
+from autopilot.estimation.cores import FILTER_FORMS, MEASUREMENT_DIM, ProcessNoise, merwe_weights
 from autopilot.estimation.process_model import STATE_DIM
 from autopilot.estimation.sqrt_ukf import upper_sqrt
 
@@ -70,6 +70,17 @@ def load_form(form: str) -> tuple[Any, Any]:
     except Exception as exc:  # an LLVM or typing failure on this platform
         raise CompiledUnavailable(f"numba failed: {type(exc).__name__}: {exc}") from exc
     return pair
+
+
+def load_all() -> CompilerStatus:
+    """Compile (or load) every form's kernels now: what `python -m autopilot.estimation`, `make
+    setup` and a test session do first, so that no autopilot compiles at start."""
+    try:
+        for form in FILTER_FORMS:
+            load_form(form)
+    except CompiledUnavailable as exc:
+        return CompilerStatus(False, str(exc))
+    return compiler_status()
 
 
 class CompiledCore:
