@@ -15,7 +15,8 @@ def main() -> int:
     status = load_all()
     took_s = time.perf_counter() - t0
     if not status.available:
-        print(f"compiled filter cores unavailable: {status.detail}; the numpy forms will fly")
+        why = f"{status.detail} ({status.error})" if status.error else status.detail
+        print(f"compiled filter cores unavailable: {why}; the numpy forms will fly")
         return 1
     print(f"compiled filter cores ready ({status.detail}, {took_s:.1f} s)")
     return 0

@@ -1,7 +1,7 @@
 """The compiled filter cores (numba kernels of autopilot.estimation.kernels) and whether they
 can run here.
 
-    status = compiler_status()     # CompilerStatus(available, detail)
+    status = compiler_status()     # CompilerStatus(available, detail, error)
     core = CompiledCore("srukf")   # the FilterCore interface of autopilot.estimation.cores
 
 numba is an optional dependency (the `compiled` extra): without it, or when its kernels cannot be
@@ -28,10 +28,12 @@ from autopilot.estimation.sqrt_ukf import upper_sqrt
 
 @dataclass(frozen=True)
 class CompilerStatus:
-    """available: the compiled cores can run; detail: the compiler and its version, or why not."""
+    """available: the compiled cores can run; detail: the compiler and its version, or in a few
+    words why not (it goes into a STATUSTEXT); error: the full error, if there was one."""
 
     available: bool
     detail: str
+    error: str = ""
 
 
 @functools.cache
@@ -43,9 +45,9 @@ def _load() -> tuple[ModuleType | None, CompilerStatus]:
     try:
         from autopilot.estimation import kernels
     except RuntimeError as exc:  # numba: no writable cache location ("cannot cache function")
-        return None, CompilerStatus(False, f"numba cannot cache: {exc}")
+        return None, CompilerStatus(False, "no numba cache dir", str(exc))
     except Exception as exc:  # a numba/numpy mismatch: fly numpy, say why
-        return None, CompilerStatus(False, f"numba failed: {type(exc).__name__}: {exc}")
+        return None, CompilerStatus(False, "numba failed", f"{type(exc).__name__}: {exc}")
     return kernels, CompilerStatus(True, f"numba {numba.__version__}")
 
 
@@ -56,7 +58,11 @@ def compiler_status() -> CompilerStatus:
 
 
 class CompiledUnavailable(RuntimeError):
-    """The compiled cores cannot run here (the message says why)."""
+    """The compiled cores cannot run here: status says why."""
+
+    def __init__(self, status: CompilerStatus) -> None:
+        super().__init__(f"{status.detail}: {status.error}" if status.error else status.detail)
+        self.status = status
 
 
 def load_form(form: str) -> tuple[Any, Any]:
@@ -64,11 +70,12 @@ def load_form(form: str) -> tuple[Any, Any]:
     or cannot compile them."""
     kernels, status = _load()
     if kernels is None:
-        raise CompiledUnavailable(status.detail)
+        raise CompiledUnavailable(status)
     try:
         pair: tuple[Any, Any] = kernels.load(form)
     except Exception as exc:  # an LLVM or typing failure on this platform
-        raise CompiledUnavailable(f"numba failed: {type(exc).__name__}: {exc}") from exc
+        failed = CompilerStatus(False, "numba failed to compile", f"{type(exc).__name__}: {exc}")
+        raise CompiledUnavailable(failed) from exc
     return pair
 
 
@@ -79,7 +86,7 @@ def load_all() -> CompilerStatus:
         for form in FILTER_FORMS:
             load_form(form)
     except CompiledUnavailable as exc:
-        return CompilerStatus(False, str(exc))
+        return exc.status
     return compiler_status()
 
 

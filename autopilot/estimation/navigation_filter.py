@@ -39,7 +39,7 @@ import numpy as np
 
 from autopilot.commander_api import Event, Severity
 from autopilot.estimation.alignment import GroundAlignment
-from autopilot.estimation.compiled import CompiledUnavailable, CompilerStatus, compiler_status
+from autopilot.estimation.compiled import CompiledUnavailable, compiler_status
 from autopilot.estimation.cores import (
     FILTER_FORMS,
     KIND_NAMES,
@@ -207,7 +207,7 @@ class NavigationFilter:
             raise ValueError(f"NavigationFilter: parameters missing: {', '.join(missing)}")
         status = compiler_status()
         if compiled and not status.available:
-            raise CompiledUnavailable(f"NavigationFilter: compiled cores: {status.detail}")
+            raise CompiledUnavailable(status)
         self._params = params
         self._names = names
         self._revision: object = object()
@@ -257,7 +257,7 @@ class NavigationFilter:
         except CompiledUnavailable as exc:  # this platform cannot compile it: fly numpy
             if self._compiled_required:
                 raise
-            self._compiled, self._compiler = False, CompilerStatus(False, str(exc))
+            self._compiled, self._compiler = False, exc.status
             core = make_core(form, compiled=False)
         if self._core is not None:
             core.x, core.P = self._core.x.copy(), self._core.P.copy()
