@@ -73,8 +73,11 @@ class FilterCore(Protocol):
     compiled: bool
     x: np.ndarray
     P: np.ndarray
-    y: np.ndarray
-    S: np.ndarray
+
+    @property
+    def y(self) -> np.ndarray: ...  # the last fuse's innovation (m,)
+    @property
+    def S(self) -> np.ndarray: ...  # and its covariance (m, m)
 
     def predict(
         self,

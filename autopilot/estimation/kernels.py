@@ -373,6 +373,19 @@ def _innovation_moments(kind, points, x, z, r_diag, q_ref, args, wm, wc, y_out, 
     return dx, dz, _weighted_cross(wc, dx, dz)
 
 
+@njit
+def _gated_gain(kind, points, x, z, r_diag, gate_sd, q_ref, args, wm, wc, y_out, s_out):
+    """The unscented update up to its gain: y and S (into y_out, s_out), the gate ratio, the
+    deviations dx, dz, P_xz and K^T = S^-1 P_xz^T; the ratio is NaN when S is not PD (K^T empty
+    unless the ratio is <= 1)."""
+    dx, dz, pxz = _innovation_moments(kind, points, x, z, r_diag, q_ref, args, wm, wc, y_out, s_out)
+    ratio = _gate_ratio(y_out, s_out, gate_sd)
+    if not ratio <= 1.0:
+        return ratio, dx, dz, pxz, np.zeros((0, 0))
+    k_t, ok = _solve_spd(s_out, pxz.T.copy())
+    return (ratio if ok else math.nan), dx, dz, pxz, k_t
+
+
 # -- the three cores -------------------------------------------------------------------------------
 
 
@@ -400,15 +413,12 @@ def ukf_fuse(kind, x, p, q_ref, z, r_diag, gate_sd, args, wm, wc, spread, y_out,
     if not ok:
         return math.nan
     q = _tuple4(q_ref)
-    points = _sigma_points(x, low, spread)
-    _dx, _dz, pxz = _innovation_moments(kind, points, x, z, r_diag, q, args, wm, wc, y_out, s_out)
-    ratio = _gate_ratio(y_out, s_out, gate_sd)
+    ratio, _dx, _dz, pxz, k_t = _gated_gain(
+        kind, _sigma_points(x, low, spread), x, z, r_diag, gate_sd, q, args, wm, wc, y_out, s_out
+    )
     if not ratio <= 1.0:
         return ratio
-    # K^T = S^-1 P_xz^T (S symmetric); x += K y; P -= K S K^T = P_xz K^T.
-    k_t, ok = _solve_spd(s_out, pxz.T.copy())
-    if not ok:
-        return math.nan
+    # x += K y; P -= K S K^T = P_xz K^T.
     n, m = x.shape[0], y_out.shape[0]
     for i in range(n):
         for c in range(m):
@@ -453,13 +463,11 @@ def srukf_fuse(
     (sqrt_ukf's square-root Joseph form)."""
     q = _tuple4(q_ref)
     points = _sigma_points(x, u.T, spread)
-    dx, dz, pxz = _innovation_moments(kind, points, x, z, r_diag, q, args, wm, wc, y_out, s_out)
-    ratio = _gate_ratio(y_out, s_out, gate_sd)
+    ratio, dx, dz, _pxz, k_t = _gated_gain(
+        kind, points, x, z, r_diag, gate_sd, q, args, wm, wc, y_out, s_out
+    )
     if not ratio <= 1.0:
         return ratio
-    k_t, ok = _solve_spd(s_out, pxz.T.copy())
-    if not ok:
-        return math.nan
     rows, n, m = points.shape[0], x.shape[0], y_out.shape[0]
     stacked = np.empty((rows + m, n))
     for i in range(rows):
@@ -544,7 +552,7 @@ def ekf_fuse(kind, x, p, q_ref, z, r_diag, gate_sd, args, wm, wc, spread, y_out,
     return ratio
 
 
-_KERNELS = {
+_KERNELS: dict[str, tuple[Any, Any]] = {
     "ukf": (ukf_predict, ukf_fuse),
     "srukf": (srukf_predict, srukf_fuse),
     "ekf": (ekf_predict, ekf_fuse),

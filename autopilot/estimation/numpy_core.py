@@ -4,6 +4,8 @@ gate around them. The fallback where the compiled cores cannot run, and their cr
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
@@ -62,7 +64,7 @@ class NumpyCore:
         self.form = form
         self.reference = reference
         self._filter: UnscentedKalmanFilter | SquareRootUkf | ExtendedKf
-        self._hx = _BATCH_HX
+        self._hx: tuple[Callable[..., np.ndarray], ...] = _BATCH_HX
         if form == "srukf":
             self._filter = SquareRootUkf(STATE_DIM, _points(), propagate_sigmas)
         elif form == "ekf":

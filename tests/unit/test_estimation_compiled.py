@@ -8,6 +8,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ import pytest
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter, compiled
 from autopilot.estimation.cores import KIND_NAMES, merwe_weights
 from autopilot.hal.frames import SensorFrame
+from autopilot.nav_state import NavState
 from autopilot.params import ParamError, ParamRegistry
 from autopilot.rotation import quat_to_rotmat
 from autopilot.vehicle import Vehicle, VehicleConfig
@@ -103,7 +105,7 @@ class Lockstep:
     def update_sonar(self, *args: object) -> object:
         return self._call("update_sonar", *args)
 
-    def nav_state(self):  # type: ignore[no-untyped-def]
+    def nav_state(self) -> NavState:
         return self.filters[0].nav_state()
 
 
@@ -280,13 +282,11 @@ def test_without_numba_the_vehicle_reports_the_fallback_in_a_statustext(no_numba
     vehicle = Vehicle(VehicleConfig(sysid=1), contract_core())
     gcs = Gcs(vehicle)
     vehicle.step(SensorFrame(10_000, 1, np.zeros(3), np.array([0.0, 0.0, -9.80665])))
-    texts = [m.text for m in gcs.collect() if m.get_type() == "STATUSTEXT"]
-    assert "EKF: UKF numpy (numba not installed)" in texts
+    said: list[Any] = [m for m in gcs.collect() if m.get_type() == "STATUSTEXT"]
+    told = [m for m in said if m.text == "EKF: UKF numpy (numba not installed)"]
+    assert [m.severity for m in told] == [mavlink.MAV_SEVERITY_NOTICE]
     assert vehicle.estimator.implementation == "UKF numpy (numba not installed)"
     assert any(e.text.startswith("EKF: UKF numpy") for e in vehicle.events)
-    assert mavlink.MAV_SEVERITY_NOTICE in [
-        m.severity for m in gcs.inbox if m.get_type() == "STATUSTEXT"
-    ]
 
 
 @pytest.mark.parametrize(("alpha", "beta", "kappa"), [(1.0, 2.0, 0.0), (0.5, 2.0, 1.0)])
