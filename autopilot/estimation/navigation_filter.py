@@ -415,14 +415,14 @@ class NavigationFilter:
     def _reset_position(self, pos_ned_m: np.ndarray, var_m2: float) -> None:
         """Set the position to pos_ned_m with variance var_m2 per axis, uncorrelated with the
         rest of the state (a reset, counted in mocap_resets)."""
-        ukf = self.core
-        p = ukf.P
+        core = self.core
+        p = core.P.copy()
         p[POS, :] = 0.0
         p[:, POS] = 0.0
         p[POS, POS] = np.eye(3) * var_m2
-        x = ukf.x.copy()
+        x = core.x.copy()
         x[POS] = pos_ned_m
-        ukf.x, ukf.P = x, p
+        core.x, core.P = x, p
         self.mocap_resets += 1
 
     def update_mag(self, t_us: int, mag_frd_gauss: object) -> bool:
