@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import math
 import queue
-import struct
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -26,10 +25,12 @@ from typing import Any, Protocol
 import dialect
 from dialect import mavlink
 from gcs import mavlink_units as mu
+from gcs import mission_protocol, param_protocol
+from gcs.files.mission_item import MissionItem
 from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.links import Link, open_link, pack_message
 from gcs.modes import main_sub_from_name
-from gcs.results import VehicleResult
+from gcs.results import VehicleResult, result_name
 from gcs.vehicle_state import VehicleState
 
 Target = int | str | Sequence[int] | None
@@ -49,18 +50,6 @@ class Recorder(Protocol):
     """Where the fleet hands every message it receives or sends (see gcs.telemetry_log)."""
 
     def record(self, msg: Any, outgoing: bool) -> None: ...
-
-
-def result_name(value: int, enum: str = "MAV_RESULT") -> str:
-    entry = mavlink.enums[enum].get(value)
-    if entry is None:
-        return str(value)
-    return entry.name.removeprefix(enum + "_").removeprefix("MAV_MISSION_")
-
-
-def float32(value: float) -> float:
-    """value as a MAVLink REAL32 holds it."""
-    return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
 class Subscription:
@@ -448,7 +437,7 @@ class Fleet:
         p = _seven(params)
 
         def build(sysid: int, confirmation: int) -> Any:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
             return self._packer.command_long_encode(sysid, compid, command, confirmation, *p)
 
         return self.for_each(target, lambda s: self._command(s, command, build, timeout_s, retries))
@@ -472,14 +461,15 @@ class Fleet:
         p = [float(v) for v in params] + [math.nan] * (4 - len(params))
 
         def build(sysid: int, _confirmation: int) -> Any:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
             return self._packer.command_int_encode(
                 sysid, compid, frame, command, 0, 0, p[0], p[1], p[2], p[3], x, y, z
             )
 
         return self.for_each(target, lambda s: self._command(s, command, build, timeout_s, retries))
 
-    def _autopilot_compid(self, sysid: int) -> int:
+    def autopilot_compid(self, sysid: int) -> int:
+        """The component id the vehicle's autopilot was heard from (1 until heard)."""
         with self._state_lock:
             st = self._states.get(sysid)
             return st.compid if st is not None else 1
@@ -599,7 +589,7 @@ class Fleet:
                 def build(s: int, _c: int) -> Any:
                     return self._packer.command_int_encode(
                         s,
-                        self._autopilot_compid(s),
+                        self.autopilot_compid(s),
                         mavlink.MAV_FRAME_GLOBAL,
                         mavlink.MAV_CMD_DO_REPOSITION,
                         0,
@@ -666,7 +656,7 @@ class Fleet:
                     self._packer.set_position_target_local_ned_encode(
                         self.time_boot_ms(),
                         sysid,
-                        self._autopilot_compid(sysid),
+                        self.autopilot_compid(sysid),
                         mavlink.MAV_FRAME_LOCAL_NED,
                         mask,
                         *pos,
@@ -716,7 +706,7 @@ class Fleet:
         rate = 0.0 if yaw_rate_radps is None else float(yaw_rate_radps)
         ids = [i for i in self.resolve_targets(target) if i in self._link_of]
         for sysid in ids:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
 
             def build(s: int = sysid, c: int = compid) -> Any:
                 return self._packer.set_position_target_local_ned_encode(
@@ -794,51 +784,36 @@ class Fleet:
     def mission_upload(
         self, target: Target, items: Sequence[Any], **kw: Any
     ) -> dict[int, VehicleResult]:
-        from gcs.files.mission_item import MissionItem
-        from gcs.mission_protocol import upload
-
         # Checked before anything is sent: a bad list must not start an upload it cannot finish.
         bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
         if bad:
             raise ValueError(f"mission items {bad} are not MissionItem")
         if len(items) > 0xFFFF:
             raise ValueError(f"{len(items)} items: MISSION_COUNT holds at most 65535")
-        return self.for_each(target, lambda s: upload(self, s, items, **kw))
+        return self.for_each(target, lambda s: mission_protocol.upload(self, s, items, **kw))
 
     def mission_download(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.mission_protocol import download
-
-        return self.for_each(target, lambda s: download(self, s, **kw))
+        return self.for_each(target, lambda s: mission_protocol.download(self, s, **kw))
 
     def mission_clear(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.mission_protocol import clear
-
-        return self.for_each(target, lambda s: clear(self, s, **kw))
+        return self.for_each(target, lambda s: mission_protocol.clear(self, s, **kw))
 
     def param_list(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import fetch_all
-
-        return self.for_each(target, lambda s: fetch_all(self, s, **kw))
+        return self.for_each(target, lambda s: param_protocol.fetch_all(self, s, **kw))
 
     def param_get(self, target: Target, name: str, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import get
-
-        return self.for_each(target, lambda s: get(self, s, name, **kw))
+        return self.for_each(target, lambda s: param_protocol.get(self, s, name, **kw))
 
     def param_set(
         self, target: Target, name: str, value: float, **kw: Any
     ) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import set_value
-
-        return self.for_each(target, lambda s: set_value(self, s, name, value, **kw))
+        return self.for_each(target, lambda s: param_protocol.set_value(self, s, name, value, **kw))
 
     def param_set_many(
         self, target: Target, values: dict[str, float], **kw: Any
     ) -> dict[int, VehicleResult]:
         """Set each parameter; the result's value maps name -> per-parameter VehicleResult."""
-        from gcs.param_protocol import set_many
-
-        return self.for_each(target, lambda s: set_many(self, s, values, **kw))
+        return self.for_each(target, lambda s: param_protocol.set_many(self, s, values, **kw))
 
 
 def _seven(params: Sequence[float]) -> list[float]:

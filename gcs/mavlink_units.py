@@ -6,6 +6,7 @@ Everything else in gcs/ works in SI units and calls these.
 from __future__ import annotations
 
 import math
+import struct
 
 DEGE7_PER_DEG = 1e7
 LOCAL_INT_PER_M = 1e4  # MISSION_ITEM_INT / COMMAND_INT x, y in local frames: metres * 1e4
@@ -60,3 +61,8 @@ def s_from_ms(value_ms: float) -> float:
 
 def s_from_us(value_us: float) -> float:
     return value_us / 1e6
+
+
+def float32(value: float) -> float:
+    """value as a MAVLink REAL32 holds it."""
+    return struct.unpack("<f", struct.pack("<f", value))[0]

@@ -14,20 +14,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from dialect import mavlink
+from gcs.exchange import Exchange
 from gcs.files.mission_item import MissionItem
-from gcs.fleet import result_name
-from gcs.results import VehicleResult
-
-if TYPE_CHECKING:
-    from gcs.fleet import Fleet
+from gcs.results import VehicleResult, result_name
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
 
-def _for_us(fleet: Fleet, mission_type: int):
+def _for_us(fleet: Exchange, mission_type: int):
     def check(m: Any) -> bool:
         return (
             getattr(m, "target_system", 0) in (0, fleet.sysid)
@@ -37,7 +34,9 @@ def _for_us(fleet: Fleet, mission_type: int):
     return check
 
 
-def _item_int(fleet: Fleet, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int) -> Any:
+def _item_int(
+    fleet: Exchange, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int
+) -> Any:
     x, y, z = it.to_int_fields()
     p1, p2, p3, p4 = it.params[:4]
     return fleet.mav.mission_item_int_encode(
@@ -60,7 +59,7 @@ def _item_int(fleet: Fleet, sysid: int, compid: int, seq: int, it: MissionItem, 
 
 
 def _item_float(
-    fleet: Fleet, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int
+    fleet: Exchange, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int
 ) -> Any:
     p = [0.0 if math.isnan(v) and i in (4, 5) else v for i, v in enumerate(it.params)]
     return fleet.mav.mission_item_encode(
@@ -69,7 +68,7 @@ def _item_float(
 
 
 def upload(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     items: Sequence[MissionItem],
     *,
@@ -81,7 +80,7 @@ def upload(
     requesting every item."""
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     n = len(items)
     start = fleet.clock()
     sends = 1  # attempts: the first try plus every resend after a timeout
@@ -136,7 +135,7 @@ def upload(
 
 
 def download(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     *,
     mission_type: int = MISSION,
@@ -146,7 +145,7 @@ def download(
     """Download one vehicle's mission; value is the list of MissionItem."""
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
     sends = 1  # attempts: the first try plus every resend after a timeout
     mine = _for_us(fleet, mission_type)
@@ -220,7 +219,7 @@ def download(
 
 
 def clear(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     *,
     mission_type: int = MISSION,
@@ -229,7 +228,7 @@ def clear(
 ) -> VehicleResult:
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
     mine = _for_us(fleet, mission_type)
     with fleet.subscribe(sysid, ("MISSION_ACK",)) as sub:

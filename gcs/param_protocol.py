@@ -9,14 +9,12 @@ from __future__ import annotations
 
 import math
 import re
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from dialect import mavlink
-from gcs.fleet import float32
+from gcs.exchange import Exchange
+from gcs.mavlink_units import float32
 from gcs.results import VehicleResult
-
-if TYPE_CHECKING:
-    from gcs.fleet import Fleet
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_]{1,16}$")
 
@@ -33,7 +31,7 @@ def _named(name: str) -> Any:
 
 
 def get(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     name: str,
     *,
@@ -44,7 +42,7 @@ def get(
     pid = check_name(name)
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
     with fleet.subscribe(sysid, ("PARAM_VALUE",)) as sub:
         for attempt in range(1, retries + 2):
@@ -66,7 +64,7 @@ def get(
 
 
 def set_value(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     name: str,
     value: float,
@@ -82,7 +80,7 @@ def set_value(
     want = float32(value)
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
     with fleet.subscribe(sysid, ("PARAM_VALUE",)) as sub:
         for attempt in range(1, retries + 2):
@@ -112,7 +110,7 @@ def set_value(
 
 
 def set_many(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     values: dict[str, float],
     *,
@@ -139,12 +137,12 @@ def set_many(
 
 
 def fetch_all(
-    fleet: Fleet, sysid: int, *, timeout_s: float | None = None, retries: int | None = None
+    fleet: Exchange, sysid: int, *, timeout_s: float | None = None, retries: int | None = None
 ) -> VehicleResult:
     """Every parameter of one vehicle; value maps name -> float, in index order."""
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
     by_index: dict[int, tuple[str, float]] = {}
     count: int | None = None

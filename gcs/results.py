@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from dialect import mavlink
+
 
 @dataclass(frozen=True)
 class VehicleResult:
@@ -33,3 +35,12 @@ class VehicleResult:
 
 def all_ok(results: dict[int, VehicleResult]) -> bool:
     return bool(results) and all(r.ok for r in results.values())
+
+
+def result_name(value: int, enum: str = "MAV_RESULT") -> str:
+    """The name of a MAV_RESULT (or another result enum's) value without its prefix, as
+    VehicleResult.status holds it; the number itself if the dialect does not know it."""
+    entry = mavlink.enums[enum].get(value)
+    if entry is None:
+        return str(value)
+    return entry.name.removeprefix(enum + "_").removeprefix("MAV_MISSION_")

@@ -13,7 +13,7 @@ import contextlib
 import shlex
 from pathlib import Path
 
-from gcs.cli import UsageError, _HelpExit, _Parser, add_commands
+from gcs.command_parser import HelpExit, Parser, UsageError, add_commands
 from gcs.commands import GcsSession
 from gcs.conditions import CONDITION_NAMES
 from gcs.modes import MODE_NAMES
@@ -22,8 +22,8 @@ HISTORY_FILE = Path.home() / ".ultraswarm_gcs_history"
 
 
 def build_shell_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="gcs", add_help=False)
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    parser = Parser(prog="gcs", add_help=False)
+    sub = parser.add_subparsers(dest="command", parser_class=Parser)
     add_commands(sub)
     for p in sub.choices.values():
         p.add_argument(
@@ -108,7 +108,7 @@ class GcsShell(cmd.Cmd):
         except UsageError as exc:
             self.session.say(str(exc))
             return False
-        except _HelpExit:
+        except HelpExit:
             return False
         try:
             self.last_status = self.session.run(args)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from dialect import mavlink
-from gcs.files.mission_item import Mission, MissionItem, load_mission
+from gcs.files import Mission, MissionItem, load_mission
 from gcs.files.plan import format_plan
 from gcs.fleet import Fleet
 from gcs.telemetry_log import SessionRecorder

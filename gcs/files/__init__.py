@@ -4,13 +4,8 @@ MAVProxy and QGC parameter files. Every reader either returns the whole file's c
 """
 
 from gcs.files.errors import FileFormatError
-from gcs.files.mission_item import (
-    Mission,
-    MissionItem,
-    load_mission,
-    mission_from_items,
-    save_mission,
-)
+from gcs.files.mission_file import load_mission, save_mission
+from gcs.files.mission_item import Mission, MissionItem, mission_from_items
 from gcs.files.params_file import ParamFile, load_params, save_params
 
 __all__ = [

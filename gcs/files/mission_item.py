@@ -11,11 +11,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from dialect import mavlink
 from gcs import mavlink_units as mu
-from gcs.files.errors import FileFormatError
 
 GLOBAL_FRAMES = frozenset(
     {
@@ -147,32 +145,3 @@ def mission_from_items(items: list[MissionItem]) -> Mission:
     ):
         return Mission(items=list(items), home=first.params[4:7], home_in_items=True)
     return Mission(items=list(items))
-
-
-def load_mission(path: str | Path) -> Mission:
-    """Read a .plan (JSON) or .waypoints / .txt (QGC WPL 110) file."""
-    from gcs.files import plan, waypoints
-
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(str(p), "file", f"cannot read: {exc}") from exc
-    if p.suffix.lower() == ".plan":
-        return plan.parse_plan(text, str(p))
-    if text.lstrip().startswith("QGC WPL"):
-        return waypoints.parse_waypoints(text, str(p))
-    raise FileFormatError(str(p), "line 1", "neither a .plan file nor a 'QGC WPL 110' file")
-
-
-def save_mission(mission: Mission, path: str | Path) -> None:
-    """Write by extension: .plan as QGroundControl JSON, anything else as QGC WPL 110."""
-    from gcs.files import plan, waypoints
-
-    p = Path(path)
-    text = (
-        plan.format_plan(mission)
-        if p.suffix.lower() == ".plan"
-        else waypoints.format_waypoints(mission)
-    )
-    p.write_text(text, encoding="utf-8")
