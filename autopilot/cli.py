@@ -12,8 +12,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.vehicle import DEFAULT_ORIGIN
+from flightcore.geodesy import GeodeticOrigin
 
 DEFAULT_GCS = ("127.0.0.1:14550", "127.0.0.1:14540")
 HAL_PORT_BASE = 4560

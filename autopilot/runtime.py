@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Protocol, cast
 
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.vehicle import DEFAULT_ORIGIN, Vehicle, VehicleConfig
+from flightcore.geodesy import GeodeticOrigin
 
 log = logging.getLogger("autopilot")
 

@@ -27,12 +27,12 @@ from autopilot.commander_api import CommanderApi, Event
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.endpoint import MavlinkEndpoint
 from autopilot.mavlink.flock_input import FlockOffset
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.mavlink.neighbors import NeighborTable
 from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, TelemetryView
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry, ParamSpec
 from autopilot.setpoint import Setpoint
+from flightcore.geodesy import GeodeticOrigin
 
 if TYPE_CHECKING:
     from autopilot.flightlog import FlightRecorder

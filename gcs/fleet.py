@@ -584,7 +584,7 @@ class Fleet:
         def one(sysid: int) -> VehicleResult:
             origin = self.request_origin(sysid)
             if origin is not None:
-                lat, lon, alt = origin.geodetic_from_ned(north, east, down)
+                lat, lon, alt = origin.to_geodetic((north, east, down))
 
                 def build(s: int, _c: int) -> Any:
                     return self._packer.command_int_encode(

@@ -44,9 +44,9 @@ import numpy as np
 import rerun as rr
 
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs import mavlink_units as mu
 from gcs.files.mission_item import GLOBAL_FRAMES
-from gcs.geo import GeodeticOrigin
 from gcs.identity import GCS_SYSTEM_ID
 from gcs.modes import mode_name_from_custom_mode
 
@@ -293,7 +293,7 @@ class RerunTelemetry:
     def _on_hil_state_quaternion(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         if v.origin is None:
             return
-        ned = v.origin.ned_from_geodetic(
+        ned = v.origin.to_ned(
             mu.deg_from_dege7(msg.lat), mu.deg_from_dege7(msg.lon), mu.m_from_mm(msg.alt)
         )
         self.rec.log(f"world/truth/{sysid}", rr.Points3D.from_fields(positions=[ned]))
@@ -397,15 +397,15 @@ class RerunTelemetry:
             if it.frame == mavlink.MAV_FRAME_LOCAL_NED:
                 points.append((mu.m_from_local_int(it.x), mu.m_from_local_int(it.y), it.z))
             elif it.frame in GLOBAL_FRAMES and v.origin is not None and (it.x or it.y):
-                n, e, _ = v.origin.ned_from_geodetic(
-                    mu.deg_from_dege7(it.x), mu.deg_from_dege7(it.y), 0.0
-                )
                 relative = it.frame in (
                     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                 )
                 down = -it.z if relative else v.origin.alt_m - it.z
-                points.append((n, e, down))
+                n, e, _ = v.origin.to_ned(
+                    mu.deg_from_dege7(it.x), mu.deg_from_dege7(it.y), v.origin.alt_m - down
+                )
+                points.append((float(n), float(e), down))
         if not points:
             self._event(sysid, "gcs", "mission has no positions to draw (no origin?)", "WARN")
             return

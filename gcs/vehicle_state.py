@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs import mavlink_units as mu
-from gcs.geo import GeodeticOrigin
 from gcs.modes import mode_name_from_custom_mode
 
 # ESTIMATOR_STATUS flags that a mocap-navigated vehicle needs for position flight.
@@ -288,9 +288,10 @@ class VehicleState:
     def _hil_state(self, msg: Any, rx: float) -> None:
         self._time_usec(msg, rx)
         if self.origin is not None:
-            self.truth_pos_ned_m = self.origin.ned_from_geodetic(
+            n, e, d = self.origin.to_ned(
                 mu.deg_from_dege7(msg.lat), mu.deg_from_dege7(msg.lon), mu.m_from_mm(msg.alt)
             )
+            self.truth_pos_ned_m = (float(n), float(e), float(d))
 
 
 _HANDLERS = {

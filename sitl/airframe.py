@@ -7,8 +7,9 @@ the rotor forces are the aircraft XML's own functions (sitl/aircraft/<model>/REA
 Arena placement: the arena's NED origin (floor centre) is the geodetic point ARENA_LAT_DEG,
 ARENA_LON_DEG on JSBSim's WGS-84 earth, with the floor (JSBSim's terrain) at sea level so that the
 atmosphere is ISA sea level (1.225 kg/m^3), the condition the CoaX figures were identified in.
-Arena NED is the local tangent plane there; over the 12 m arena the ellipsoid falls away from it
-by under 3 um, far below the mocap's error, so truth uses the tangent-plane mapping.
+Arena NED is the local tangent plane there; truth maps JSBSim's geodetic position into it to first
+order (flightcore.geodesy's tangent scale, every physics step), within a few micrometres of the
+exact conversion over the 12 m arena, far below the mocap's error.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.hal import ActuatorFrame
+from flightcore.geodesy import GeodeticOrigin
+from flightcore.rotation import quat_from_euler_floats
 from sitl import jsbsim_units as u
 from sitl.truth import TruthState
 from sitl.variation import AirframeVariation
@@ -40,9 +43,7 @@ ARENA_LAT_DEG = 47.3769
 ARENA_LON_DEG = 8.5417
 ARENA_FLOOR_ALT_M = 0.0
 
-# WGS-84, for the tangent-plane mapping of JSBSim's geodetic position to arena NED.
-_WGS84_A_M = 6378137.0
-_WGS84_E2 = 6.69437999014e-3
+ARENA_ORIGIN = GeodeticOrigin(ARENA_LAT_DEG, ARENA_LON_DEG, ARENA_FLOOR_ALT_M)
 
 _MODEL_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -255,15 +256,11 @@ class Airframe:
         self.cg_height_at_rest_m = cg_z_m - skids.contact_z_m - static_deflection_m
         self.mass_kg = u.kg_from_slug(fdm["inertia/mass-slugs"])
 
-        lat0 = math.radians(ARENA_LAT_DEG)
-        s = math.sin(lat0)
-        w = math.sqrt(1.0 - _WGS84_E2 * s * s)
-        self._r_north_m = _WGS84_A_M * (1.0 - _WGS84_E2) / w**3  # meridian radius
-        self._r_east_m = _WGS84_A_M / w * math.cos(lat0)  # prime vertical x cos(lat)
-        self._lat0_rad = lat0
+        self._r_north_m, self._r_east_m = ARENA_ORIGIN.tangent_scale_m()  # m per rad
+        self._lat0_rad = math.radians(ARENA_LAT_DEG)
         self._lon0_rad = math.radians(ARENA_LON_DEG)
         cg_height_m = self.cg_height_at_rest_m - pos[2]
-        fdm["ic/lat-geod-rad"] = lat0 + pos[0] / self._r_north_m
+        fdm["ic/lat-geod-rad"] = self._lat0_rad + pos[0] / self._r_north_m
         fdm["ic/long-gc-rad"] = self._lon0_rad + pos[1] / self._r_east_m
         fdm["ic/h-agl-ft"] = u.ft_from_m(cg_height_m)
         fdm["ic/psi-true-rad"] = yaw_rad
@@ -473,9 +470,6 @@ class Airframe:
         ]
         ft = u.M_PER_FT
         acc = ft / m_slug  # specific force = non-gravitational force / mass, JSBSim units
-        cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-        cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-        cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
         return (
             (lat - self._lat0_rad) * self._r_north_m,
             (lon - self._lon0_rad) * self._r_east_m,
@@ -483,10 +477,7 @@ class Airframe:
             vn * ft,
             ve * ft,
             vd * ft,
-            cr * cp * cy + sr * sp * sy,  # [w, x, y, z] of the ZYX rotation FRD -> NED
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
+            *quat_from_euler_floats(phi, theta, psi),  # q_ned_frd [w, x, y, z]
             p,
             q,
             r,
@@ -507,17 +498,11 @@ class Airframe:
             return tuple(self._row[0:3].tolist() + self._row[6:10].tolist())
         lat, lon, alt_ft = (n.get_double_value() for n in self._pose_nodes[:3])
         phi, theta, psi = (n.get_double_value() for n in self._pose_nodes[3:])
-        cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-        cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-        cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
         return (
             (lat - self._lat0_rad) * self._r_north_m,
             (lon - self._lon0_rad) * self._r_east_m,
             ARENA_FLOOR_ALT_M - alt_ft * u.M_PER_FT,
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
+            *quat_from_euler_floats(phi, theta, psi),
         )
 
     def truth(self) -> TruthState:

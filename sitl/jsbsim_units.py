@@ -6,10 +6,11 @@ XML and this module is SI. The factors are exact by definition (international fo
 
 from __future__ import annotations
 
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+
 M_PER_FT = 0.3048
 M_PER_IN = 0.0254
 KG_PER_LB = 0.45359237
-STANDARD_GRAVITY_MPS2 = 9.80665
 N_PER_LBF = KG_PER_LB * STANDARD_GRAVITY_MPS2  # 4.4482216152605
 KG_PER_SLUG = N_PER_LBF / M_PER_FT  # 1 slug = 1 lbf*s^2/ft = 14.59390293720636 kg
 NM_PER_LBFFT = N_PER_LBF * M_PER_FT

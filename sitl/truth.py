@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.nav_state import EstimatorHealth, NavState
-from autopilot.rotation import quat_to_euler
+from flightcore.rotation import quat_to_euler
 
 
 @dataclass(frozen=True, slots=True)

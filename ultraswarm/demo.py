@@ -44,7 +44,7 @@ def demo_missions(
         side = -1.0 if e0 < 0 else 1.0  # lanes open away from the middle vehicle
         items = []
         for dn, de in LOOP_NE_M:
-            lat, lon, _ = origin.geodetic_from_ned(n0 + dn, e0 + side * de, -alt)
+            lat, lon, _ = origin.to_geodetic((n0 + dn, e0 + side * de, -alt))
             items.append(
                 MissionItem(
                     mavlink.MAV_CMD_NAV_WAYPOINT,
@@ -86,7 +86,7 @@ def fly_demo(
             raise PilotError(f"vehicle {sysid} has not sent its origin and home")
         planned[sysid] = []
         for it in mission.items:  # relative altitude: above home, where the vehicle armed
-            north, east, _ = origin.ned_from_geodetic(it.params[4], it.params[5], origin.alt_m)
+            north, east, _ = origin.to_ned(it.params[4], it.params[5], origin.alt_m)
             planned[sysid].append((north, east, home[2] - it.params[6]))
         pilot.check(f"mission upload {path.name}", fleet.mission_upload([sysid], mission.items))
         print(f"  uploaded {path}", flush=True)

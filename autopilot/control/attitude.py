@@ -1,7 +1,7 @@
 """Attitude geometry of the cascade: tilt from a desired acceleration, and the body-rate setpoint
 that turns the current attitude towards a desired one with tilt before yaw.
 
-Frames: arena NED, body FRD, quaternions [w, x, y, z] mapping FRD into NED (autopilot.rotation).
+Frames: arena NED, body FRD, quaternions [w, x, y, z] mapping FRD into NED (flightcore.rotation).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from autopilot.rotation import (
+from flightcore.rotation import (
     quat_conjugate,
     quat_from_euler,
     quat_multiply,

@@ -28,10 +28,9 @@ from autopilot.control.pid import PidAxis, PidGains
 from autopilot.hal.frames import ActuatorFrame
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamSpec
-from autopilot.rotation import quat_to_rotmat
 from autopilot.setpoint import Setpoint
-
-GRAVITY_MPS2 = 9.80665
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_to_rotmat
 
 POSITION_PARAMS = ParamGroup(
     ParamSpec("MPC_XY_P", 0.95, 0.0, 10.0, "1/s", "Horizontal position gain"),
@@ -250,7 +249,7 @@ class CascadedPid:
 
         if horizontal_vel:
             roll_sp, pitch_sp, force, limited = tilt_from_accel(
-                accel_sp, yaw_sp, p["MPC_TILTMAX"], GRAVITY_MPS2
+                accel_sp, yaw_sp, p["MPC_TILTMAX"], STANDARD_GRAVITY_MPS2
             )
             for i, axis in enumerate(self._vel_xy):
                 axis.report_saturation(int(np.sign(accel_sp[i])) if limited else 0)
@@ -259,12 +258,12 @@ class CascadedPid:
             tilt_max = p["MPC_TILTMAX"]
             roll_sp = min(max(roll_in, -tilt_max), tilt_max)
             pitch_sp = min(max(pitch_in, -tilt_max), tilt_max)
-            force = np.array([0.0, 0.0, accel_sp[2] - GRAVITY_MPS2])
+            force = np.array([0.0, 0.0, accel_sp[2] - STANDARD_GRAVITY_MPS2])
 
         # Collective: the thrust along the current thrust axis that gives the vertical demand.
         cos_tilt = max(float(r_ned_frd[2, 2]), 0.5)
         if vertical_vel:
-            collective = -min(force[2], 0.0) / (GRAVITY_MPS2 * cos_tilt)
+            collective = -min(force[2], 0.0) / (STANDARD_GRAVITY_MPS2 * cos_tilt)
         elif setpoint.thrust_frac is not None and math.isfinite(setpoint.thrust_frac):
             frac = min(max(setpoint.thrust_frac, 0.0), 1.0)
             collective = p["MPC_THR_MIN"] + frac * (p["MPC_THR_MAX"] - p["MPC_THR_MIN"])

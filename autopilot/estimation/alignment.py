@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.estimation.process_model import GRAVITY_MPS2
-from autopilot.rotation import quat_from_euler, quat_to_rotmat, yaw_from_quat
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_from_euler, quat_to_rotmat, yaw_from_quat
 
 # A sample whose specific-force magnitude is further than this from g means the vehicle is being
 # moved: the averaging window starts again. Wide enough for MEMS noise and rotor vibration.
@@ -58,7 +58,10 @@ class GroundAlignment:
 
     def add_imu(self, accel_frd_mps2: np.ndarray, gyro_frd_radps: np.ndarray, dt_s: float) -> None:
         """One IMU sample (specific force m/s^2, body rates rad/s, FRD) covering dt_s."""
-        if abs(float(np.linalg.norm(accel_frd_mps2)) - GRAVITY_MPS2) > STILL_ACCEL_TOL_MPS2:
+        if (
+            abs(float(np.linalg.norm(accel_frd_mps2)) - STANDARD_GRAVITY_MPS2)
+            > STILL_ACCEL_TOL_MPS2
+        ):
             self.restart()
             return
         self._accel_sum += accel_frd_mps2

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.estimation.process_model import GYRO_BIAS, POS, VEL, sigma_attitudes
-from autopilot.rotation import (
+from flightcore.rotation import (
     quat_from_rotvec,
     quat_multiply,
     quat_to_rotmat,

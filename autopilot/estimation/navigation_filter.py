@@ -51,7 +51,7 @@ from autopilot.estimation.process_model import (
 from autopilot.estimation.sqrt_ukf import SquareRootUkf
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamGroup, ParamSpec
-from autopilot.rotation import (
+from flightcore.rotation import (
     quat_from_rotvec,
     quat_multiply,
     quat_normalize,

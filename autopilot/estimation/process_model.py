@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.rotation import (
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import (
     quat_conjugate,
     quat_from_rotvec,
     quat_multiply,
@@ -32,8 +33,7 @@ ATT = slice(6, 9)
 GYRO_BIAS = slice(9, 12)
 ACCEL_BIAS = slice(12, 15)
 
-GRAVITY_MPS2 = 9.80665
-GRAVITY_NED_MPS2 = np.array([0.0, 0.0, GRAVITY_MPS2])
+GRAVITY_NED_MPS2 = np.array([0.0, 0.0, STANDARD_GRAVITY_MPS2])
 
 
 def sigma_attitudes(sigmas: np.ndarray, q_ref: np.ndarray) -> np.ndarray:

@@ -22,8 +22,8 @@ import numpy as np
 from autopilot.commander_api import ManualInput
 from autopilot.guidance.params import GuidanceConfig
 from autopilot.nav_state import NavState
-from autopilot.rotation import wrap_pi
 from autopilot.setpoint import Setpoint
+from flightcore.rotation import wrap_pi
 
 _NAN2 = (math.nan, math.nan)
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.rotation import wrap_pi
+from flightcore.rotation import wrap_pi
 
 _ARRIVED_M = 1e-6  # a carrot this close to the end point is on it (the profile tail is geometric)
 

@@ -3,10 +3,9 @@
 endpoint.py ties together: links (per-peer parsing and signing), streams (rates on the vehicle
 clock), telemetry (message builders), commands, params_protocol, mission_protocol, offboard
 (SET_POSITION_TARGET_*), mocap (external pose input), neighbors (US_NEIGHBOR_LIST), units (the one
-MAVLink <-> SI converter) and geo (arena NED <-> WGS84).
+MAVLink <-> SI converter); arena NED <-> WGS84 is flightcore.geodesy.
 """
 
 from autopilot.mavlink.endpoint import MavlinkEndpoint
-from autopilot.mavlink.geo import GeodeticOrigin
 
-__all__ = ["GeodeticOrigin", "MavlinkEndpoint"]
+__all__ = ["MavlinkEndpoint"]

@@ -22,9 +22,9 @@ from autopilot.commander_api import (
     CommandResult,
 )
 from autopilot.mavlink import mode_info, units
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 
 if TYPE_CHECKING:
     from collections.abc import Hashable

@@ -28,7 +28,6 @@ from autopilot.commander_api import (
 )
 from autopilot.mavlink import commands, offboard, telemetry, units
 from autopilot.mavlink.flock_input import FlockOffset, flock_offset_from_params
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.mavlink.links import Link, SigningError, pack_next
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose_from_message
@@ -38,6 +37,7 @@ from autopilot.mavlink.streams import StreamError, StreamScheduler
 from autopilot.modes import FlightMode
 from autopilot.params import ParamRegistry
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 
 VERSION = (0, 1, 0)
 FIRMWARE_TYPE_OFFICIAL = 255

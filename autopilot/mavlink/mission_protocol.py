@@ -20,8 +20,8 @@ import numpy as np
 
 from autopilot.commander_api import CommandResult, MissionItem
 from autopilot.mavlink import units
-from autopilot.mavlink.geo import GeodeticOrigin
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 
 MAX_ITEMS = 500
 ITEM_TIMEOUT_US = 1_500_000  # MAVLink's mission item timeout; generous for SITL speed-ups

@@ -7,13 +7,13 @@ its prediction, with their own timestamps when those are plausible on the vehicl
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from dialect import mavlink
+from flightcore.rotation import quat_from_euler
 
 MOCAP_RELAY_SYSID = 251  # the tracking relay's system id (ARCHITECTURE / MAVLINK_CONTRACT)
 
@@ -53,21 +53,6 @@ class PoseFix:
         return min(max(self.arrival_us, 0), frame_t_us)
 
 
-def quaternion_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
-    """ZYX Euler angles -> q_ned_frd [w, x, y, z]."""
-    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
-    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
-    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
-
-
 def _fix(stamp_us: int, arrival_us: int, pos: Any, q: Any) -> PoseFix:
     p = np.array(pos, dtype=float)
     quat = np.array(q, dtype=float)
@@ -87,7 +72,7 @@ def pose_from_message(msg: Any, arrival_us: int) -> PoseFix:
     if kind == "ATT_POS_MOCAP":
         return _fix(msg.time_usec, arrival_us, (msg.x, msg.y, msg.z), msg.q)
     if kind == "VISION_POSITION_ESTIMATE":
-        q = quaternion_from_euler(msg.roll, msg.pitch, msg.yaw)
+        q = quat_from_euler(msg.roll, msg.pitch, msg.yaw)
         return _fix(msg.usec, arrival_us, (msg.x, msg.y, msg.z), q)
     if kind == "ODOMETRY":
         if msg.estimator_type == mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT:

@@ -16,9 +16,9 @@ import math
 import numpy as np
 
 from autopilot.mavlink import units
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.setpoint import Setpoint
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 
 _POS = (
     mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE

@@ -15,11 +15,12 @@ from autopilot.commander_api import CommanderStatus
 from autopilot.hal.codec import SONAR_MAX_CM, SONAR_MIN_CM
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink import mode_info, offboard, units
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.modes import FlightMode
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamRegistry, ParamSpec
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
+from flightcore.rotation import rotate_ned_to_frd
 
 # The cell count is the failsafe's BAT_N_CELLS (0: not monitored, remaining unknown).
 TELEMETRY_PARAMS = ParamGroup(
@@ -377,23 +378,11 @@ def _upper_triangle(diag: np.ndarray) -> list[float]:
     return out
 
 
-def _rotation_frd_from_ned(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = (float(c) for c in q)
-    r_ned_frd = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    return r_ned_frd.T
-
-
 def odometry(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
     nav = view.nav
     p, q, w = nav.pos_ned_m, nav.q_ned_frd, nav.omega_frd_radps
     # child frame BODY_FRD: velocity in body axes, as the message defines.
-    v_frd = _rotation_frd_from_ned(q) @ nav.vel_ned_mps
+    v_frd = rotate_ned_to_frd(q, nav.vel_ned_mps)
     pose_var = np.concatenate([nav.pos_var_m2, nav.att_var_rad2])
     # Rate variance is not estimated; unknown rates would poison the block, so the velocity block
     # carries linear velocity variance (rotated axes have the same trace) and zeros for rates.

@@ -23,7 +23,7 @@ import numpy as np
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 from autopilot.estimation.process_model import ACCEL_BIAS, ATT, GYRO_BIAS, POS, VEL
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_conjugate, quat_multiply, rotvec_from_quat
+from flightcore.rotation import quat_conjugate, quat_multiply, rotvec_from_quat
 from sitl.estimator_eval.recording import FlightRecord
 
 STATE_DIM = 15

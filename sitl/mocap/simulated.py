@@ -10,11 +10,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flightcore.rotation import quat_from_rotvec, quat_multiply
 from sitl.mocap.recording import MocapCsvWriter
 from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSample
 from sitl.sensors import validate
 from sitl.sensors.draws import BlockDraws
-from sitl.sensors.geometry import quat_from_rotation_vector, quat_multiply
 from sitl.truth import TruthState
 
 
@@ -191,7 +191,7 @@ class SimulatedMocap:
         if seen.size < n:
             z, pos_ned_m, q_ned_frd, norm = z[seen], pos_ned_m[seen], q_ned_frd[seen], norm[seen]
         q_meas = quat_multiply(
-            q_ned_frd / norm[:, None], quat_from_rotation_vector(z[:, 3:] * cfg.att_sigma_rad)
+            q_ned_frd / norm[:, None], quat_from_rotvec(z[:, 3:] * cfg.att_sigma_rad)
         )
         q_meas /= np.sqrt(np.einsum("ij,ij->i", q_meas, q_meas))[:, None]
         p_meas = pos_ned_m + z[:, :3] * cfg.pos_sigma_m

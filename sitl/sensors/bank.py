@@ -28,11 +28,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from autopilot.hal.frames import SensorFrame
+from flightcore.rotation import body_vector_form, quat_to_rotmat
 from sitl.sensors import validate
 from sitl.sensors.battery import _CELL_OCV_V, _SOC, BatteryModel
 from sitl.sensors.config import SensorConfig
 from sitl.sensors.draws import BlockDraws
-from sitl.sensors.geometry import body_vector_form, quat_to_rotation_batch
 from sitl.sensors.imu import ImuModel
 from sitl.sensors.magnetometer import MagModel
 from sitl.sensors.sonar import SonarModel, ping_m
@@ -178,7 +178,9 @@ class SensorBank:
     def _rotation(entry: list) -> np.ndarray:
         """R_ned_frd of an entry's rows, shape (N, 3, 3), computed once when first needed."""
         if entry[2] is None:
-            entry[2] = quat_to_rotation_batch(entry[1][:, ROW_Q])
+            q = entry[1][:, ROW_Q]
+            # Normalised here: a slightly denormalised truth quaternion must not scale vectors.
+            entry[2] = quat_to_rotmat(q / np.sqrt(np.einsum("ij,ij->i", q, q))[:, None])
         return entry[2]
 
     def check_rows(self, rows: np.ndarray) -> np.ndarray:

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flightcore.constants import STANDARD_GRAVITY_MPS2
 from sitl.sensors import validate
 from sitl.sensors.noise import TriadNoise, TriadNoiseConfig, triad_samples
 from sitl.sensors.vibration import VibrationConfig
 
-G0_MPS2 = 9.80665
 DEG = math.pi / 180.0
 _B_TO_K = math.sqrt(3.0 / 100.0)
 
@@ -27,10 +27,10 @@ MPU6000_GYRO = TriadNoiseConfig(
     saturation=2000.0 * DEG,  # +-2000 deg/s full scale
 )
 MPU6000_ACCEL = TriadNoiseConfig(
-    noise_density=400e-6 * G0_MPS2,  # 400 ug/sqrt(Hz)
-    random_walk=36e-6 * G0_MPS2 * _B_TO_K,  # bias instability 36 ug
-    turn_on_bias_max=50e-3 * G0_MPS2,  # +-50 mg zero-g offset
-    saturation=16.0 * G0_MPS2,  # +-16 g full scale
+    noise_density=400e-6 * STANDARD_GRAVITY_MPS2,  # 400 ug/sqrt(Hz)
+    random_walk=36e-6 * STANDARD_GRAVITY_MPS2 * _B_TO_K,  # bias instability 36 ug
+    turn_on_bias_max=50e-3 * STANDARD_GRAVITY_MPS2,  # +-50 mg zero-g offset
+    saturation=16.0 * STANDARD_GRAVITY_MPS2,  # +-16 g full scale
 )
 # Memsense nIMU (the paper's IMU): gyro 0.36-0.56 deg/s 1-sigma at 50 Hz bandwidth, so a density
 # of 0.46 / sqrt(50) deg/s/sqrt(Hz). Its accelerometer and bias figures are estimates (10 mg
@@ -42,10 +42,10 @@ MEMSENSE_GYRO = TriadNoiseConfig(
     saturation=300.0 * DEG,
 )
 MEMSENSE_ACCEL = TriadNoiseConfig(
-    noise_density=10e-3 * G0_MPS2 / math.sqrt(50.0),
-    random_walk=1e-3 * G0_MPS2 * _B_TO_K,
-    turn_on_bias_max=30e-3 * G0_MPS2,
-    saturation=10.0 * G0_MPS2,
+    noise_density=10e-3 * STANDARD_GRAVITY_MPS2 / math.sqrt(50.0),
+    random_walk=1e-3 * STANDARD_GRAVITY_MPS2 * _B_TO_K,
+    turn_on_bias_max=30e-3 * STANDARD_GRAVITY_MPS2,
+    saturation=10.0 * STANDARD_GRAVITY_MPS2,
 )
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.hal.frames import SensorFrame
+from flightcore.rotation import quat_normalize, quat_to_rotmat
 from sitl.sensors import validate
 from sitl.sensors.bank import ROW_LEN, SensorBank
 from sitl.sensors.config import SensorConfig
-from sitl.sensors.geometry import quat_to_rotation
 from sitl.truth import TruthState
 
 
@@ -22,7 +22,8 @@ def _checked_rotation(truth: TruthState) -> np.ndarray:
             raise ValueError(f"truth.{name} must be finite with shape (3,), got {v!r}")
     validate.vector("truth.rotor_speed_radps", truth.rotor_speed_radps, 2)
     validate.non_negative("truth.power_w", truth.power_w)
-    return quat_to_rotation(truth.q_ned_frd)  # raises on a bad quaternion
+    validate.vector("truth.q_ned_frd", truth.q_ned_frd, 4)
+    return quat_to_rotmat(quat_normalize(truth.q_ned_frd))  # raises on a zero quaternion
 
 
 def truth_row(truth: TruthState) -> np.ndarray:

@@ -16,15 +16,15 @@ import numpy as np
 
 import dialect
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
 from autopilot.vehicle import Vehicle, VehicleConfig, VehicleCore
 from dialect import mavlink
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.geodesy import GeodeticOrigin
 
 FRAME_US = 2_500  # 400 Hz HAL
 ORIGIN = GeodeticOrigin(47.3977, 8.5456, 488.0)
-GRAVITY_MPS2 = 9.80665
 MAG_NED_GAUSS = np.array([0.21, 0.014, 0.43])  # Zurich-like field
 REST_POS_NED_M = np.array([0.5, -0.25, -0.06])  # skids on the floor, CG 6 cm up
 RELAY_SYSID = 251
@@ -145,7 +145,7 @@ class RestingWorld:
             t_us=self.t_us,
             frame=self.frame,
             gyro_frd_radps=rng.normal(0.0, 0.002, 3),
-            accel_frd_mps2=np.array([0.0, 0.0, -GRAVITY_MPS2]) + rng.normal(0.0, 0.02, 3),
+            accel_frd_mps2=np.array([0.0, 0.0, -STANDARD_GRAVITY_MPS2]) + rng.normal(0.0, 0.02, 3),
             mag_frd_gauss=self.mag_frd_gauss + rng.normal(0.0, 0.002, 3)
             if self.frame % 4 == 0
             else None,

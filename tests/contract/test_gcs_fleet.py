@@ -14,9 +14,9 @@ from collections.abc import Iterator
 import pytest
 
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs.files import MissionItem, load_mission
 from gcs.fleet import Fleet
-from gcs.geo import GeodeticOrigin
 from gcs.scripted_peer import PeerScript, ScriptedPeer
 
 pytestmark = pytest.mark.contract
@@ -292,7 +292,7 @@ def test_goto_uses_do_reposition_through_the_vehicle_origin(fleet: Fleet) -> Non
         cmd = peers[0].messages("COMMAND_INT")[-1][1]
         assert cmd.command == mavlink.MAV_CMD_DO_REPOSITION
         origin = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
-        n, e, d = origin.ned_from_geodetic(cmd.x / 1e7, cmd.y / 1e7, cmd.z)
+        n, e, d = origin.to_ned(cmd.x / 1e7, cmd.y / 1e7, cmd.z)
         assert (n, e, d) == pytest.approx((2.0, -1.0, -1.5), abs=0.02)
     finally:
         _stop(peers)

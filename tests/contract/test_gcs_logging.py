@@ -16,9 +16,9 @@ import pytest
 
 import dialect
 from dialect import mavlink, mavutil_connection
+from flightcore.geodesy import GeodeticOrigin
 from gcs.convert import convert_tlog
 from gcs.fleet import Fleet
-from gcs.geo import GeodeticOrigin
 from gcs.links import pack_message
 from gcs.modes import custom_mode_from_name
 from gcs.scripted_peer import ScriptedPeer, telemetry_messages
@@ -171,7 +171,7 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
     rows = df["/world/mission/1/points:Points3D:positions"].dropna()
     pts = rows.iloc[-1]
     want = [
-        origin.ned_from_geodetic(lat / 1e7, lon / 1e7, 490.0)
+        origin.to_ned(lat / 1e7, lon / 1e7, 490.0)
         for lat, lon in [(473977690, 85455940), (473977690, 85456337)]
     ]
     for got, exp in zip(pts, want, strict=True):

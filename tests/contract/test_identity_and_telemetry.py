@@ -11,9 +11,9 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from tests.contract.harness import ORIGIN, REST_POS_NED_M, Gcs, RestingWorld, make_vehicle
 
 pytestmark = pytest.mark.contract

@@ -19,7 +19,8 @@ import dialect
 from autopilot.hal.codec import decode_actuator_frame, encode_sensor_frame
 from autopilot.hal.frames import SensorFrame
 from dialect import mavlink
-from tests.contract.harness import FRAME_US, GRAVITY_MPS2, MAG_NED_GAUSS, REST_POS_NED_M
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from tests.contract.harness import FRAME_US, MAG_NED_GAUSS, REST_POS_NED_M
 
 pytestmark = pytest.mark.contract
 
@@ -63,7 +64,7 @@ class FakeSimulator:
             self.t_us,
             self.frame,
             self.rng.normal(0, 0.002, 3),
-            np.array([0, 0, -GRAVITY_MPS2]) + self.rng.normal(0, 0.02, 3),
+            np.array([0, 0, -STANDARD_GRAVITY_MPS2]) + self.rng.normal(0, 0.02, 3),
             mag_frd_gauss=MAG_NED_GAUSS if self.frame % 4 == 0 else None,
             sonar_range_m=0.06 if self.frame % 40 == 0 else None,
             battery_voltage_v=11.8,
@@ -208,7 +209,9 @@ def test_process_round_trip(tmp_path) -> None:
         sim.sock.sendto(
             encode_sensor_frame(
                 sim.hal,
-                SensorFrame(sim.t_us, sim.frame, np.zeros(3), np.array([0, 0, -GRAVITY_MPS2])),
+                SensorFrame(
+                    sim.t_us, sim.frame, np.zeros(3), np.array([0, 0, -STANDARD_GRAVITY_MPS2])
+                ),
             ),
             sim.hal_addr,
         )

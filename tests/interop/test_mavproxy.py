@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flightcore.geodesy import GeodeticOrigin
 from sitl.truth_log import read_truth_log
-from tests.interop.local_geodesy import offset_m
 from tests.interop.mavproxy_driver import MavproxyConsole
 from tests.interop.observer import VehicleObserver, px4_custom_mode
 from tests.interop.truth import track_of, visited_within
@@ -154,9 +154,10 @@ def _check_origin_matches_file(obs: VehicleObserver) -> tuple[float, float, floa
 def _mission_targets_ned(origin: tuple[float, float, float], home_d_m: float) -> list[np.ndarray]:
     """NED of the file's items 1..3 (relative altitudes above home)."""
     targets = []
+    geo = GeodeticOrigin(origin[0], origin[1], 0.0)
     for line in MISSION_FILE.read_text().splitlines()[2:]:
         f = line.split("\t")
-        n, e = offset_m(origin[0], origin[1], float(f[8]), float(f[9]))
+        n, e, _ = geo.to_ned(float(f[8]), float(f[9]), 0.0)
         targets.append(np.array([n, e, home_d_m - float(f[10])]))
     return targets
 

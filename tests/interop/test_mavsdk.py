@@ -23,8 +23,8 @@ from mavsdk.asyncio.plugins.param import ParamError
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
 from autopilot.guidance.offboard import OFFBOARD_PARAMS
+from flightcore.geodesy import GeodeticOrigin
 from sitl.truth_log import read_truth_log
-from tests.interop.local_geodesy import offset_deg, offset_m
 from tests.interop.mavsdk_session import MavsdkSession, first_where, mavsdk_session
 from tests.interop.observer import VehicleObserver
 from tests.interop.truth import track_of, visited_within
@@ -140,11 +140,8 @@ def test_mavsdk_discovers_vehicle_and_reads_identity(tmp_path: Path) -> None:
                     "GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN") is not None, 5.0
                 )
                 origin = obs.require("GPS_GLOBAL_ORIGIN")
-                n, e = offset_m(
-                    origin.latitude / 1e7,
-                    origin.longitude / 1e7,
-                    pos.latitude_deg,
-                    pos.longitude_deg,
+                n, e, _ = GeodeticOrigin(origin.latitude / 1e7, origin.longitude / 1e7, 0.0).to_ned(
+                    pos.latitude_deg, pos.longitude_deg, 0.0
                 )
                 ned = obs.position_ned_m()
                 assert ned is not None
@@ -193,7 +190,9 @@ def test_mavsdk_goto_location_and_return_to_launch(tmp_path: Path) -> None:
                 here = await first_where(
                     s.telemetry.subscribe_position(), lambda p: True, 5.0, "position"
                 )
-                lat, lon = offset_deg(here.latitude_deg, here.longitude_deg, 0.0, GOTO_EAST_M)
+                lat, lon, _ = GeodeticOrigin(
+                    here.latitude_deg, here.longitude_deg, 0.0
+                ).to_geodetic((0.0, GOTO_EAST_M, 0.0))
                 ned = obs.position_ned_m()
                 target = (ned[0], ned[1] + GOTO_EAST_M, ned[2])
                 t_goto = obs.vehicle_time_s
@@ -344,8 +343,9 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
                     "home position",
                 )
                 items = []
+                at_home = GeodeticOrigin(home.latitude_deg, home.longitude_deg, 0.0)
                 for dn, de in MISSION_OFFSETS_M:
-                    lat, lon = offset_deg(home.latitude_deg, home.longitude_deg, dn, de)
+                    lat, lon, _ = at_home.to_geodetic((dn, de, 0.0))
                     items.append(
                         MissionItem(
                             latitude_deg=lat,
@@ -407,17 +407,17 @@ def test_mavsdk_mission_upload_and_fly(tmp_path: Path) -> None:
 def _targets_ned(
     obs: VehicleObserver, items: list[MissionItem]
 ) -> list[tuple[float, float, float]]:
-    """Arena NED of lat/lon items, through the vehicle's GPS_GLOBAL_ORIGIN (converted here, not
-    with the vehicle's code), at relative altitudes above the vehicle's current home."""
+    """Arena NED of lat/lon items, through the vehicle's GPS_GLOBAL_ORIGIN (with
+    flightcore.geodesy, which tests/unit/test_geodesy.py checks against published figures), at
+    relative altitudes above the vehicle's current home."""
     obs.wait_for("GPS_GLOBAL_ORIGIN", lambda o: o.latest("GPS_GLOBAL_ORIGIN") is not None, 5.0)
     obs.wait_for("HOME_POSITION", lambda o: o.latest("HOME_POSITION") is not None, 5.0)
-    origin = obs.require("GPS_GLOBAL_ORIGIN")
+    o = obs.require("GPS_GLOBAL_ORIGIN")
+    origin = GeodeticOrigin(o.latitude / 1e7, o.longitude / 1e7, 0.0)
     home_d_m = float(obs.require("HOME_POSITION").z)
     out: list[tuple[float, float, float]] = []
     for it in items:
-        n, e = offset_m(
-            origin.latitude / 1e7, origin.longitude / 1e7, it.latitude_deg, it.longitude_deg
-        )
+        n, e, _ = origin.to_ned(it.latitude_deg, it.longitude_deg, 0.0)
         out.append((n, e, home_d_m - float(it.relative_altitude_m)))
     return out
 

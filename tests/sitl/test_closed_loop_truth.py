@@ -19,8 +19,8 @@ from autopilot.control import CONTROL_PARAMS, CascadedPid
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 from autopilot.hal.frames import ActuatorFrame
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_conjugate, quat_multiply, quat_to_euler, rotvec_from_quat
 from autopilot.setpoint import Setpoint
+from flightcore.rotation import quat_conjugate, quat_multiply, quat_to_euler, rotvec_from_quat
 from sitl.airframe import Airframe, hover_trim
 from sitl.mocap.simulated import MocapConfig, SimulatedMocap
 from sitl.sensors.config import SensorConfig

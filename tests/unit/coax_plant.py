@@ -25,7 +25,8 @@ import numpy as np
 
 from autopilot.hal.frames import ActuatorFrame
 from autopilot.nav_state import EstimatorHealth, NavState
-from autopilot.rotation import (
+from flightcore.constants import ISA_SEA_LEVEL_DENSITY_KGPM3, STANDARD_GRAVITY_MPS2
+from flightcore.rotation import (
     quat_from_euler,
     quat_from_rotvec,
     quat_multiply,
@@ -33,9 +34,6 @@ from autopilot.rotation import (
     quat_to_euler,
     quat_to_rotmat,
 )
-
-GRAVITY_MPS2 = 9.80665
-RHO_KGPM3 = 1.225
 
 
 @dataclass
@@ -84,7 +82,11 @@ class CoaxPlant:
         if hover:
             # Rotor speeds of a level hover with zero yaw torque (solved from the thrust and
             # torque factors), so a test can start in the air.
-            a = p.mass_kg * GRAVITY_MPS2 / (p.kt_lower + p.kt_upper * p.km_lower / p.km_upper)
+            a = (
+                p.mass_kg
+                * STANDARD_GRAVITY_MPS2
+                / (p.kt_lower + p.kt_upper * p.km_lower / p.km_upper)
+            )
             self.omega_lower = float(np.sqrt(a))
             self.omega_upper = float(np.sqrt(a * p.km_lower / p.km_upper))
         else:
@@ -151,9 +153,9 @@ class CoaxPlant:
         )
         r_ned_frd = quat_to_rotmat(self.q)
         vb = r_ned_frd.T @ self.vel
-        ram_k = -math.sqrt(0.5 * RHO_KGPM3 * p.disc_area_m2 * (t_u + t_l))
+        ram_k = -math.sqrt(0.5 * ISA_SEA_LEVEL_DENSITY_KGPM3 * p.disc_area_m2 * (t_u + t_l))
         ram_x, ram_y = ram_k * vb[0], ram_k * vb[1]
-        drag_k = -0.5 * RHO_KGPM3 * p.drag_cd_area_m2
+        drag_k = -0.5 * ISA_SEA_LEVEL_DENSITY_KGPM3 * p.drag_cd_area_m2
         force_body = np.array(
             [
                 fu[0] + fl[0] + ram_x + drag_k * vb[0] * abs(vb[0]),
@@ -176,7 +178,7 @@ class CoaxPlant:
             ]
         )
         accel_ned = r_ned_frd @ force_body / p.mass_kg
-        accel_ned[2] += GRAVITY_MPS2
+        accel_ned[2] += STANDARD_GRAVITY_MPS2
         self.specific_force_frd = force_body / p.mass_kg
         self.omega = self.omega + omega_dot * h
         self.vel = self.vel + accel_ned * h

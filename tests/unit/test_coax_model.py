@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from autopilot.hal import ActuatorFrame
+from flightcore.constants import ISA_SEA_LEVEL_DENSITY_KGPM3
+from flightcore.rotation import quat_to_euler
 from sitl.airframe import Airframe, hover_trim, model_path
 from sitl.variation import AirframeVariation
 
@@ -28,7 +30,6 @@ TAU_BAR_S = 1.6
 TAU_SWASH_S = 0.08
 MAX_TILT_RAD = math.radians(15.0)
 HUB_LOWER_M = 0.103
-RHO_KGPM3 = 1.225
 CD_AREA_M2 = 1.05 * 0.02
 
 
@@ -124,15 +125,6 @@ def test_differential_rotor_speed_yaws_the_documented_way(trim: dict, delta: flo
     assert t.omega_frd_radps[2] == pytest.approx(r_expected, rel=0.03)
 
 
-def euler_rad(q: np.ndarray) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) of a [w, x, y, z] quaternion mapping FRD into NED (ZYX order)."""
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
 @pytest.mark.parametrize(
     ("servo", "axis"), [("servo_roll", 0), ("servo_pitch", 1)], ids=["roll", "pitch"]
 )
@@ -148,11 +140,11 @@ def test_cyclic_step_tilts_the_right_way(trim: dict, servo: str, axis: int, sign
     assert np.sign(t.omega_frd_radps[axis]) == sign
     assert abs(t.omega_frd_radps[1 - axis]) < 0.2 * abs(t.omega_frd_radps[axis])
     af.step(round(0.1 / af.physics_dt_s))
-    tilt = euler_rad(af.truth().q_ned_frd)[axis]
+    tilt = quat_to_euler(af.truth().q_ned_frd)[axis]
     assert np.sign(tilt) == sign and abs(tilt) > math.radians(1.5)
     af.step(round(2.75 / af.physics_dt_s))
     t = af.truth()
-    roll, pitch, _ = euler_rad(t.q_ned_frd)
+    roll, pitch, _ = quat_to_euler(t.q_ned_frd)
     assert max(abs(roll), abs(pitch)) < math.radians(2.0)  # settled near level
     # heading north: body +y is east, body +x is north
     drift = t.vel_ned_mps[1] if axis == 0 else -t.vel_ned_mps[0]
@@ -247,7 +239,7 @@ def test_flybar_gives_the_upper_rotor_a_restoring_moment(trim: dict) -> None:
     af.step(round(0.4 / af.physics_dt_s))
     t = af.truth()
     assert abs(t.omega_frd_radps[0]) < 0.25  # the roll has been stopped and turned back
-    assert abs(euler_rad(t.q_ned_frd)[0]) < math.radians(5.0)
+    assert abs(quat_to_euler(t.q_ned_frd)[0]) < math.radians(5.0)
 
 
 def test_resting_on_the_ground_does_not_drift_or_bounce() -> None:
@@ -270,7 +262,7 @@ def test_resting_on_the_ground_does_not_drift_or_bounce() -> None:
     assert np.linalg.norm(end.omega_frd_radps) < 1e-4
     # At rest the accelerometer reads the reaction to gravity: about -g along body z.
     assert end.accel_frd_mps2 == pytest.approx([0.0, 0.0, -9.808], abs=0.005)
-    assert euler_rad(end.q_ned_frd)[2] == pytest.approx(0.7, abs=1e-5)
+    assert quat_to_euler(end.q_ned_frd)[2] == pytest.approx(0.7, abs=1e-5)
 
 
 def test_five_percent_rotor_speed_step_climbs_as_physics_says(trim: dict) -> None:
@@ -297,7 +289,7 @@ def test_five_percent_rotor_speed_step_climbs_as_physics_says(trim: dict) -> Non
         wu = wu0 * (1.0 + 0.05 * (1.0 - math.exp(-t / TAU_UPPER_S)))
         wl = wl0 * (1.0 + 0.05 * (1.0 - math.exp(-t / TAU_LOWER_S)))
         thrust = KT_UPPER * wu**2 + KT_LOWER * wl**2
-        drag = 0.5 * RHO_KGPM3 * CD_AREA_M2 * v * abs(v)
+        drag = 0.5 * ISA_SEA_LEVEL_DENSITY_KGPM3 * CD_AREA_M2 * v * abs(v)
         v += (thrust - w_n - drag) / mass * dt
         h += v * dt
     assert 3.0 < h < 4.5
@@ -429,6 +421,6 @@ def test_a_tipped_over_helicopter_comes_to_rest_on_its_structure() -> None:
     assert t.on_ground
     assert np.all(np.isfinite(t.pos_ned_m))
     assert np.linalg.norm(t.vel_ned_mps) < 1e-3 and np.linalg.norm(t.omega_frd_radps) < 1e-2
-    roll = euler_rad(t.q_ned_frd)[0]
+    roll = quat_to_euler(t.q_ned_frd)[0]
     assert abs(roll) > math.radians(20.0)  # lying on its side, not back on its skids
     assert -0.3 < t.pos_ned_m[2] < 0.0  # CG above the floor

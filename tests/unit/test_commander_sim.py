@@ -19,13 +19,13 @@ from autopilot.commander_api import Event
 from autopilot.modes import FlightMode
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_from_euler
 from autopilot.setpoint import Setpoint
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_from_euler
 
 pytestmark = pytest.mark.unit
 
 DT_US = 10_000
-G_MPS2 = 9.81
 
 
 class PointMassSim:
@@ -93,12 +93,15 @@ class PointMassSim:
 
     def _move(self, sp: Setpoint, dt_s: float) -> None:
         if sp.idle:
-            acc = np.array([0.0, 0.0, G_MPS2]) - 3.0 * self.vel  # falls and settles
+            acc = np.array([0.0, 0.0, STANDARD_GRAVITY_MPS2]) - 3.0 * self.vel  # falls and settles
         elif sp.thrust_frac is not None:
             # Stick flight: tilt gives horizontal acceleration, thrust 0.5 hovers.
             roll, pitch = sp.roll_rad or 0.0, sp.pitch_rad or 0.0
             c, s = math.cos(self.yaw), math.sin(self.yaw)
-            a_fwd, a_right = -G_MPS2 * math.tan(pitch), G_MPS2 * math.tan(roll)
+            a_fwd, a_right = (
+                -STANDARD_GRAVITY_MPS2 * math.tan(pitch),
+                STANDARD_GRAVITY_MPS2 * math.tan(roll),
+            )
             acc = np.array(
                 [a_fwd * c - a_right * s, a_fwd * s + a_right * c, (1 - 2 * sp.thrust_frac) * 5]
             )

@@ -11,7 +11,7 @@ import pytest
 
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_to_rotmat
+from flightcore.rotation import quat_to_rotmat
 from tests.unit import test_ukf
 from tests.unit.test_ukf import (
     GYRO_BIAS_RADPS,

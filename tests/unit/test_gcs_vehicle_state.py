@@ -1,16 +1,14 @@
-"""Vehicle state from MAVLink messages, modes, geodesy, wait conditions, status table, keys."""
+"""Vehicle state from MAVLink messages, modes, wait conditions, status table, keys."""
 
 from __future__ import annotations
-
-import math
 
 import pytest
 
 import dialect
 from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs.conditions import parse_condition
-from gcs.geo import GeodeticOrigin
 from gcs.links import pack_message
 from gcs.manual_keys import Sticks, apply_key
 from gcs.modes import MODE_NAMES, custom_mode_from_name, mode_name_from_custom_mode
@@ -48,22 +46,6 @@ def test_auto_ready_reads_as_hold_and_unknown_is_named() -> None:
     assert mode_name_from_custom_mode(9 << 16) == "UNKNOWN(9,0)"
     with pytest.raises(ValueError, match="unknown mode"):
         custom_mode_from_name("ACRO_PLUS")
-
-
-def test_geodetic_round_trip_and_scale() -> None:
-    origin = GeodeticOrigin(47.397742, 8.545594, 488.0)
-    lat, lon, alt = origin.geodetic_from_ned(5.0, -3.0, -1.5)
-    assert alt == pytest.approx(489.5)
-    n, e, d = origin.ned_from_geodetic(lat, lon, alt)
-    assert (n, e, d) == pytest.approx((5.0, -3.0, -1.5), abs=1e-9)
-    # One microdegree of latitude is about 0.111 m anywhere; of longitude, times cos(lat).
-    assert origin.ned_from_geodetic(47.397743, 8.545594, 488.0)[0] == pytest.approx(
-        0.1112, rel=2e-3
-    )
-    east = origin.ned_from_geodetic(47.397742, 8.545595, 488.0)[1]
-    assert east == pytest.approx(0.1113 * math.cos(math.radians(47.397742)), rel=3e-3)
-    with pytest.raises(ValueError):
-        GeodeticOrigin(91.0, 0.0, 0.0)
 
 
 def test_state_from_a_realistic_message_sequence() -> None:

@@ -7,13 +7,14 @@ import pytest
 
 from autopilot.control import MIXER_PARAMS, CoaxMixer, MixerDemand
 from autopilot.params import ParamRegistry
+from flightcore.constants import STANDARD_GRAVITY_MPS2
 
 pytestmark = pytest.mark.unit
 
 OMEGA_MAX = 320.0
 KT_U, KT_L = 2.26e-5, 3.15e-5
 KM_U, KM_L = 9.97e-7, 8.97e-7
-WEIGHT_N = 0.302 * 9.80665
+WEIGHT_N = 0.302 * STANDARD_GRAVITY_MPS2
 
 
 def thrust_and_yaw(mu: float, ml: float) -> tuple[float, float]:

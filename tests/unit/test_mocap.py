@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from flightcore.rotation import quat_from_euler, quat_multiply, quat_to_rotmat
 from sitl.mocap import (
     MocapConfig,
     MocapCsvWriter,
@@ -19,7 +20,6 @@ from sitl.mocap import (
     UdpCsvMocap,
     read_mocap_csv,
 )
-from sitl.sensors.geometry import quat_from_euler, quat_multiply, quat_to_rotation
 from sitl.sensors.overrides import apply_overrides
 from sitl.truth import TruthState
 
@@ -190,7 +190,7 @@ def test_replay_of_a_file(tmp_path):
     assert [s.capture_t_us for s in replay.poll(2500)] == [0, 1000, 2000]
     got = replay.poll(10_000)
     assert [s.capture_t_us for s in got] == [3000, 4000]
-    R = quat_to_rotation(got[-1].q_ned_frd)
+    R = quat_to_rotmat(got[-1].q_ned_frd)
     assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.4, abs=1e-6)
 
 

@@ -14,6 +14,7 @@ import pytest
 
 import dialect
 from dialect import mavlink
+from flightcore.rotation import quat_from_euler
 from sitl.mocap import (
     RELAY_COMPID,
     RELAY_SYSID,
@@ -25,7 +26,6 @@ from sitl.mocap import (
     TrackingRelay,
 )
 from sitl.mocap.service import RelayService
-from sitl.sensors.geometry import quat_from_euler
 from sitl.truth import TruthState
 
 pytestmark = pytest.mark.unit

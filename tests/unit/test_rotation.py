@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.rotation import (
+from flightcore.rotation import (
     quat_conjugate,
     quat_from_euler,
+    quat_from_euler_floats,
     quat_from_rotvec,
     quat_multiply,
     quat_normalize,
@@ -49,6 +50,15 @@ def test_euler_round_trip() -> None:
         e = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
         np.testing.assert_allclose(quat_to_euler(quat_from_euler(*e)), e, atol=1e-9)
         assert abs(yaw_from_quat(quat_from_euler(*e)) - e[2]) < 1e-9
+
+
+def test_euler_floats_are_the_array_form() -> None:
+    # The simulator's per-step form (plain floats) is the same rotation as the array form.
+    rng = np.random.default_rng(3)
+    for e in rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi], size=(100, 3)):
+        q = np.array(quat_from_euler_floats(*e))
+        assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
+        np.testing.assert_allclose(q if q[0] >= 0 else -q, quat_from_euler(*e), atol=1e-15)
 
 
 def test_rotmat_round_trip_and_orthonormal() -> None:

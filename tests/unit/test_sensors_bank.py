@@ -9,10 +9,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from flightcore.rotation import body_vector_form, quat_from_euler, quat_normalize, quat_to_rotmat
 from sitl.sensors import ImuModel, SensorConfig, SensorSuite
 from sitl.sensors.bank import ROW_LEN, SensorBank
 from sitl.sensors.draws import BlockDraws, UniformFeed
-from sitl.sensors.geometry import body_vector_form, quat_from_euler, quat_to_rotation
 from sitl.sensors.vibration import VibrationConfig
 from sitl.truth import TruthState
 
@@ -158,5 +158,5 @@ def test_body_vector_form_is_the_rotation_transpose():
     rng = np.random.default_rng(4)
     q = rng.normal(size=(50, 4))
     got = (q[:, :, None] * q[:, None, :]).reshape(-1, 16) @ form / (q * q).sum(axis=1)[:, None]
-    want = np.array([quat_to_rotation(x).T @ v for x in q])
+    want = np.array([quat_to_rotmat(quat_normalize(x)).T @ v for x in q])
     assert np.abs(got - want).max() < 1e-15

@@ -9,6 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_from_euler, quat_to_rotmat
 from sitl.sensors import (
     BatteryConfig,
     BatteryModel,
@@ -25,7 +27,6 @@ from sitl.sensors import (
     TriadNoiseConfig,
     VibrationConfig,
 )
-from sitl.sensors.geometry import quat_from_euler, quat_to_rotation
 from sitl.truth import TruthState
 
 pytestmark = pytest.mark.unit
@@ -49,7 +50,7 @@ def truth(
         vel_ned_mps=np.zeros(3),
         q_ned_frd=quat_from_euler(roll, pitch, yaw),
         omega_frd_radps=np.zeros(3),
-        accel_frd_mps2=np.array([0.0, 0.0, -9.80665]),
+        accel_frd_mps2=np.array([0.0, 0.0, -STANDARD_GRAVITY_MPS2]),
         rotor_speed_radps=rotors,
         on_ground=False,
         power_w=power_w,
@@ -58,7 +59,7 @@ def truth(
 
 def sonar_reading(config: SonarConfig, t: TruthState, seed: int = 0) -> float | None:
     model = SonarModel(config, np.random.default_rng(seed))
-    return model.sample(t.pos_ned_m, quat_to_rotation(t.q_ned_frd), t.rotor_speed_radps)
+    return model.sample(t.pos_ned_m, quat_to_rotmat(t.q_ned_frd), t.rotor_speed_radps)
 
 
 # --- sonar -------------------------------------------------------------------------------------
@@ -99,7 +100,7 @@ def test_sonar_dropout_fraction_matches_setting():
     cfg = replace(QUIET_SONAR, dropout_prob=0.2)
     model = SonarModel(cfg, np.random.default_rng(5))
     t = truth(height_m=1.5)
-    R = quat_to_rotation(t.q_ned_frd)
+    R = quat_to_rotmat(t.q_ned_frd)
     n = 20_000
     missed = sum(model.sample(t.pos_ned_m, R, HOVER_RADPS) is None for _ in range(n))
     # Binomial standard deviation is 0.0028: 0.01 is more than 3.5 sigma.
@@ -111,7 +112,7 @@ def test_sonar_noise_grows_with_range():
     model = SonarModel(cfg, np.random.default_rng(6))
     for height in (0.5, 3.0):
         t = truth(height_m=height)
-        R = quat_to_rotation(t.q_ned_frd)
+        R = quat_to_rotmat(t.q_ned_frd)
         r = np.array([model.sample(t.pos_ned_m, R, HOVER_RADPS) for _ in range(10_000)])
         assert np.mean(r) == pytest.approx(height, abs=0.003)
         assert np.std(r) == pytest.approx(0.01 + 0.01 * height, rel=0.05)
@@ -120,7 +121,7 @@ def test_sonar_noise_grows_with_range():
 def test_rotor_wash_spikes_read_short_only_while_rotors_turn():
     cfg = replace(QUIET_SONAR, spike_prob=0.1)
     t = truth(height_m=2.0)
-    R = quat_to_rotation(t.q_ned_frd)
+    R = quat_to_rotmat(t.q_ned_frd)
     for rotors, expected in ((HOVER_RADPS, 0.1), ((0.0, 0.0), 0.0)):
         model = SonarModel(cfg, np.random.default_rng(7))
         r = np.array([model.sample(t.pos_ned_m, R, rotors) for _ in range(10_000)])
@@ -142,7 +143,7 @@ CLEAN_MAG = MagConfig(
 def test_mag_field_direction_matches_the_configured_location(yaw_deg):
     earth = EarthFieldConfig(declination_deg=-4.0, inclination_deg=60.0, strength_gauss=0.5)
     model = MagModel(replace(CLEAN_MAG, earth=earth), np.random.default_rng(0))
-    b = model.sample(quat_to_rotation(quat_from_euler(0.0, 0.0, math.radians(yaw_deg))), 0.0)
+    b = model.sample(quat_to_rotmat(quat_from_euler(0.0, 0.0, math.radians(yaw_deg))), 0.0)
     assert np.linalg.norm(b) == pytest.approx(0.5, rel=1e-9)
     # Level: heading from the horizontal components is declination minus yaw.
     heading_deg = math.degrees(math.atan2(b[1], b[0]))
@@ -164,7 +165,7 @@ def test_mag_hard_iron_soft_iron_and_motor_current():
         current_coeff_gauss_per_a=(0.0, 0.001, 0.004),
     )
     model = MagModel(cfg, np.random.default_rng(0))
-    R = quat_to_rotation(quat_from_euler(0.1, -0.2, 0.7))
+    R = quat_to_rotmat(quat_from_euler(0.1, -0.2, 0.7))
     ideal = model.ideal_frd_gauss(R)
     got = model.sample(R, current_a=5.0)
     expected = np.diag([1.1, 0.9, 1.0]) @ ideal + [0.01, -0.02, 0.03] + np.array([0, 0.005, 0.02])
@@ -386,14 +387,14 @@ def test_rotor_vibration_shows_at_the_rotor_frequency_and_stops_with_the_rotors(
     for rotors in ((200.0, 240.0), (110.0, 0.0)):
         expected_rms = math.sqrt(sum((w / 220.0) ** 4 for w in rotors) / 2.0)
         frames = run_suite(SensorSuite(cfg, seed=1, frame_hz=frame_hz), 10.0, rotors=rotors)
-        shake = np.array([f.accel_frd_mps2 for f in frames]) - [0.0, 0.0, -9.80665]
+        shake = np.array([f.accel_frd_mps2 for f in frames]) - [0.0, 0.0, -STANDARD_GRAVITY_MPS2]
         np.testing.assert_allclose(shake[:, :2], 0.0, atol=1e-12)
         assert np.sqrt(np.mean(shake[:, 2] ** 2)) == pytest.approx(expected_rms, rel=0.05)
         spectrum = np.abs(np.fft.rfft(shake[:, 2]))
         peak_hz = np.fft.rfftfreq(len(shake), 1.0 / frame_hz)[np.argmax(spectrum)]
         assert peak_hz == pytest.approx(max(rotors) / (2 * math.pi), abs=0.1)
     still = run_suite(SensorSuite(cfg, seed=1, frame_hz=frame_hz), 1.0, rotors=(0.0, 0.0))
-    assert all(np.array_equal(f.accel_frd_mps2, [0.0, 0.0, -9.80665]) for f in still)
+    assert all(np.array_equal(f.accel_frd_mps2, [0.0, 0.0, -STANDARD_GRAVITY_MPS2]) for f in still)
 
 
 def test_vibration_off_by_default_leaves_the_noise_unchanged():

@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from flightcore.constants import STANDARD_GRAVITY_MPS2
 from sitl.sensors import ImuConfig, ImuModel, TriadNoise, TriadNoiseConfig
 from sitl.sensors.allan import fit_white_and_random_walk, overlapping_allan_variance
 from sitl.sensors.imu import (
@@ -83,7 +84,7 @@ def test_readings_saturate_at_full_scale():
     gyro, accel = imu.sample(np.array([100.0, -100.0, 1.0]), np.array([0.0, 0.0, -300.0]), 0.005)
     assert gyro[0] == pytest.approx(math.radians(2000.0))
     assert gyro[1] == pytest.approx(-math.radians(2000.0))
-    assert accel[2] == pytest.approx(-16 * 9.80665)
+    assert accel[2] == pytest.approx(-16 * STANDARD_GRAVITY_MPS2)
 
 
 def test_memsense_is_far_noisier_than_mpu6000():

@@ -12,7 +12,7 @@ import pytest
 from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter
 from autopilot.estimation.process_model import GRAVITY_NED_MPS2
 from autopilot.params import ParamRegistry
-from autopilot.rotation import (
+from flightcore.rotation import (
     quat_conjugate,
     quat_from_euler,
     quat_from_rotvec,

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from autopilot.hal import ActuatorFrame
+from flightcore.rotation import quat_to_euler
 from sitl.airframe import Airframe, hover_trim
 from sitl.truth import TruthState
 
@@ -43,20 +44,12 @@ def hovering(trim: dict, model: str = "xcell", **kwargs) -> Airframe:
     )
 
 
-def euler_rad(q: np.ndarray) -> tuple[float, float, float]:
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
 def pd_hover(t: TruthState, trim: dict, target_ned_m: np.ndarray) -> ActuatorFrame:
     """A small cascaded PD loop on truth: position -> attitude -> cyclic, altitude ->
     collective, heading -> tail rotor. Gains from the model's moment and force per unit
     command, for roughly 1 rad/s position, 2 rad/s altitude, 6 rad/s attitude and 4 rad/s
     heading bandwidths."""
-    roll, pitch, yaw = euler_rad(t.q_ned_frd)
+    roll, pitch, yaw = quat_to_euler(t.q_ned_frd)
     r = t.omega_frd_radps[2]  # roll/pitch rate damping comes from the rotor's flapping
     err = target_ned_m - t.pos_ned_m
     v = t.vel_ned_mps
@@ -110,7 +103,7 @@ def test_cyclic_signs(trim: dict, servo: str, axis: int) -> None:
     af.step(round(0.2 / af.physics_dt_s))
     t = af.truth()
     assert t.omega_frd_radps[axis] > 0.05
-    tilt = euler_rad(t.q_ned_frd)[axis] - (trim["roll_rad"], trim["pitch_rad"])[axis]
+    tilt = quat_to_euler(t.q_ned_frd)[axis] - (trim["roll_rad"], trim["pitch_rad"])[axis]
     assert tilt > math.radians(0.5)
 
 
@@ -129,7 +122,7 @@ def test_much_less_stable_than_the_coax(trim: dict) -> None:
             af.step(round(0.1 / af.physics_dt_s))
             t = af.truth()
             worst_drift = max(worst_drift, float(np.linalg.norm(t.pos_ned_m - start)))
-        pitch_end = euler_rad(t.q_ned_frd)[1] - tr["pitch_rad"]
+        pitch_end = quat_to_euler(t.q_ned_frd)[1] - tr["pitch_rad"]
         results[model] = (worst_drift, abs(pitch_end))
     coax_drift, coax_pitch = results["coax"]
     xcell_drift, _ = results["xcell"]

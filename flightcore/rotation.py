@@ -1,6 +1,7 @@
-"""Rotation maths of the autopilot: quaternions, rotation vectors, rotation matrices, Euler angles.
+"""Rotation maths: quaternions, rotation vectors, rotation matrices, Euler angles.
 
-Conventions (the same as MAVLink and autopilot.nav_state):
+One home for the vehicle (estimator, controllers, MAVLink fields), the simulator (truth, sensor
+and mocap models) and the tests. Conventions (the same as MAVLink and autopilot.nav_state):
 - quaternions are scalar-first [w, x, y, z], unit length, Hamilton product;
 - a quaternion named q_ned_frd (and a matrix R_ned_frd) maps FRD body vectors into NED:
   v_ned = R_ned_frd @ v_frd;
@@ -9,7 +10,7 @@ Conventions (the same as MAVLink and autopilot.nav_state):
 - a rotation vector is axis * angle in radians (the exponential coordinates of a rotation).
 
 Every function accepts a single item or a stack along leading axes (shape (..., 4), (..., 3),
-(..., 3, 3)) so the estimator can treat all sigma points at once.
+(..., 3, 3)) so the estimator can treat all sigma points, and the simulator a whole flock, at once.
 """
 
 from __future__ import annotations
@@ -180,21 +181,26 @@ def quat_to_euler(q: np.ndarray) -> np.ndarray:
     return np.stack((roll, pitch, yaw), axis=-1)
 
 
-def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
-    """q_ned_frd (shape (4,)) of ZYX Euler angles in rad."""
-    cr, sr = np.cos(0.5 * roll_rad), np.sin(0.5 * roll_rad)
-    cp, sp = np.cos(0.5 * pitch_rad), np.sin(0.5 * pitch_rad)
-    cy, sy = np.cos(0.5 * yaw_rad), np.sin(0.5 * yaw_rad)
-    return quat_normalize(
-        np.array(
-            [
-                cr * cp * cy + sr * sp * sy,
-                sr * cp * cy - cr * sp * sy,
-                cr * sp * cy + sr * cp * sy,
-                cr * cp * sy - sr * sp * cy,
-            ]
-        )
+def quat_from_euler_floats(
+    roll_rad: float, pitch_rad: float, yaw_rad: float
+) -> tuple[float, float, float, float]:
+    """q_ned_frd [w, x, y, z] of ZYX Euler angles in rad, as plain floats: for callers that
+    convert every physics step (the simulator's truth), where an array would cost more than the
+    maths. Unit length to rounding."""
+    cr, sr = math.cos(0.5 * roll_rad), math.sin(0.5 * roll_rad)
+    cp, sp = math.cos(0.5 * pitch_rad), math.sin(0.5 * pitch_rad)
+    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
     )
+
+
+def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """q_ned_frd (shape (4,), w >= 0) of ZYX Euler angles in rad."""
+    return quat_normalize(np.array(quat_from_euler_floats(roll_rad, pitch_rad, yaw_rad)))
 
 
 def yaw_from_quat(q: np.ndarray) -> np.ndarray:
@@ -214,3 +220,41 @@ def rotate_ned_to_frd(q_ned_frd: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
     """v_frd = R_ned_frd^T v_ned, with broadcasting over leading axes (..., 4), (..., 3)."""
     r = quat_to_rotmat(q_ned_frd)
     return np.einsum("...ji,...j->...i", r, np.asarray(v_ned, dtype=float))
+
+
+def _rotmat_homogeneous(q: np.ndarray) -> np.ndarray:
+    """R_ned_frd of a unit quaternion written as a homogeneous quadratic in q (equal to
+    quat_to_rotmat's matrix for |q| = 1), shape (3, 3)."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+        ]
+    )
+
+
+def body_vector_form(v_ned: np.ndarray) -> np.ndarray:
+    """F, shape (16, 3), such that a fixed NED vector seen in body axes is
+    R_ned_frd(q)^T v_ned = (q outer q).ravel() @ F / |q|^2 for any non-zero quaternion q, or
+    for N of them at once, (N, 16) @ F: a matrix product instead of N rotation matrices (the
+    simulated magnetometer sees the earth's field this way, a whole flock per call)."""
+    v = np.asarray(v_ned, dtype=float)
+    e = np.eye(4)
+    form = np.empty((4, 4, 3))
+    for k in range(4):
+        for m in range(4):
+            # Polarisation of the quadratic form: the symmetric coefficient of q_k q_m.
+            r = (
+                _rotmat_homogeneous(e[k])
+                if k == m
+                else 0.5
+                * (
+                    _rotmat_homogeneous(e[k] + e[m])
+                    - _rotmat_homogeneous(e[k])
+                    - _rotmat_homogeneous(e[m])
+                )
+            )
+            form[k, m] = r.T @ v
+    return form.reshape(16, 3)
