@@ -27,14 +27,14 @@ FAILSAFE_PARAMS = ParamGroup(
     ParamSpec("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS heartbeat loss before hold"),
     ParamSpec("COM_DL_LAND_T", 20.0, 0.0, 600.0, "s", "Further GCS loss before landing"),
     ParamSpec("COM_OF_LOSS_T", 1.0, 0.1, 60.0, "s", "Offboard setpoint loss timeout"),
-    ParamSpec("COM_OBL_ACT", 0.0, 0.0, 1.0, "", "Offboard loss action: 0 hold, 1 land"),
+    ParamSpec("COM_OBL_ACT", 0.0, 0.0, 1.0, "enum", "Offboard loss action: 0 hold, 1 land"),
     ParamSpec("COM_RC_LOSS_T", 0.5, 0.1, 60.0, "s", "Manual stick loss timeout (MANUAL/STAB)"),
     ParamSpec("COM_MOCAP_LOSS_T", 0.5, 0.05, 10.0, "s", "No mocap fused this long: hold"),
     ParamSpec("COM_MOCAP_LAND_T", 5.0, 0.1, 60.0, "s", "No mocap fused this long: land"),
     ParamSpec("COM_EKF_T", 1.0, 0.0, 10.0, "s", "Estimator unhealthy this long: land"),
     ParamSpec("COM_TILT_MAX", 60.0, 10.0, 180.0, "deg", "Tilt beyond this counts as a crash"),
     ParamSpec("COM_TILT_T", 0.2, 0.0, 5.0, "s", "Tilt held this long: terminate"),
-    ParamSpec("BAT_N_CELLS", 2.0, 0.0, 12.0, "", "Battery cells in series (0: no monitoring)"),
+    ParamSpec("BAT_N_CELLS", 2.0, 0.0, 12.0, "count", "Battery cells in series (0: no monitoring)"),
     ParamSpec("BAT_LOW_V", 3.6, 2.5, 4.3, "V", "Cell voltage for the return failsafe"),
     ParamSpec("BAT_CRIT_V", 3.4, 2.5, 4.3, "V", "Cell voltage for the land failsafe"),
     ParamSpec("BAT_FS_T", 2.0, 0.0, 30.0, "s", "Battery below a threshold this long"),
@@ -99,25 +99,26 @@ class FailsafeAction(enum.IntEnum):
 
 @dataclass(frozen=True, slots=True)
 class FailsafeConfig:
-    """FAILSAFE_PARAMS in SI units (s, rad, V per cell, m)."""
+    """FAILSAFE_PARAMS in SI units (s, rad, V per cell, m). No defaults here: build it with
+    from_params (FAILSAFE_PARAMS.defaults() for the declared ones)."""
 
-    link_loss_s: float = 10.0
-    link_land_s: float = 20.0
-    offboard_loss_s: float = 1.0
-    offboard_loss_land: bool = False
-    manual_loss_s: float = 0.5
-    mocap_loss_s: float = 0.5
-    mocap_land_s: float = 5.0
-    ekf_s: float = 1.0
-    tilt_max_rad: float = math.radians(60.0)
-    tilt_s: float = 0.2
-    n_cells: int = 3
-    low_cell_v: float = 3.6
-    crit_cell_v: float = 3.4
-    battery_s: float = 2.0
-    fence_radius_m: float = 6.0
-    fence_alt_m: float = 6.0
-    fence_margin_m: float = 0.5
+    link_loss_s: float
+    link_land_s: float
+    offboard_loss_s: float
+    offboard_loss_land: bool
+    manual_loss_s: float
+    mocap_loss_s: float
+    mocap_land_s: float
+    ekf_s: float
+    tilt_max_rad: float
+    tilt_s: float
+    n_cells: int
+    low_cell_v: float
+    crit_cell_v: float
+    battery_s: float
+    fence_radius_m: float
+    fence_alt_m: float
+    fence_margin_m: float
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> FailsafeConfig:

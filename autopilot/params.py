@@ -7,7 +7,12 @@ Each module declares its parameters beside the code that uses them:
     )
 
 and the runtime builds one `ParamRegistry` from all groups. Values are floats (MAVLink REAL32 only:
-see MAVLINK_CONTRACT.md); names are at most 16 characters, as PARAM_VALUE allows.
+see docs/mavlink_contract.md); names are at most 16 characters, as PARAM_VALUE allows.
+
+A default is written once, in its ParamSpec: the typed config objects the pure code takes
+(FailsafeConfig, GuidanceConfig) have no defaults of their own and are built with `from_params`
+(from the registry, or from `GROUP.defaults()`). Every spec names its unit; angles a person sets
+are in degrees (deg, deg/s), as PX4's are, and become radians where the config is built.
 """
 
 from __future__ import annotations
@@ -64,6 +69,18 @@ class ParamGroup(tuple[ParamSpec, ...]):
 
     def __new__(cls, *specs: ParamSpec) -> ParamGroup:
         return super().__new__(cls, specs)
+
+    def defaults(self) -> dict[str, float]:
+        """name -> declared default: what a config's from_params reads when nothing was set
+        (the one place a default is written is its ParamSpec)."""
+        return {spec.name: spec.default for spec in self}
+
+
+def _exact_text(value: float) -> str:
+    """%.9g (all a REAL32 set over MAVLink needs), or repr where that would not read back as
+    exactly value (a default such as MC_RP_RATE_MAX, 3 rad/s declared in deg/s)."""
+    short = f"{value:.9g}"
+    return short if float(short) == value else repr(value)
 
 
 class ParamRegistry(Mapping[str, float]):
@@ -129,7 +146,7 @@ class ParamRegistry(Mapping[str, float]):
     def save(self, path: Path) -> None:
         """Write `NAME value` lines (MAVProxy's parameter file format), atomically."""
         tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text("".join(f"{n:<16} {self._values[n]:.9g}\n" for n in self._names))
+        tmp.write_text("".join(f"{n:<16} {_exact_text(self._values[n])}\n" for n in self._names))
         tmp.replace(path)
 
     def load(self, path: Path) -> None:

@@ -37,16 +37,16 @@ POSITION_PARAMS = ParamGroup(
     ParamSpec("MPC_Z_P", 1.5, 0.0, 10.0, "1/s", "Vertical position gain"),
     ParamSpec("MPC_XY_VEL_P", 4.0, 0.0, 20.0, "1/s", "Horizontal velocity P gain"),
     ParamSpec("MPC_XY_VEL_I", 0.2, 0.0, 20.0, "1/s2", "Horizontal velocity I gain"),
-    ParamSpec("MPC_XY_VEL_D", 0.0, 0.0, 5.0, "", "Horizontal velocity D gain"),
+    ParamSpec("MPC_XY_VEL_D", 0.0, 0.0, 5.0, "1", "Horizontal velocity D gain"),
     ParamSpec("MPC_Z_VEL_P", 4.0, 0.0, 30.0, "1/s", "Vertical velocity P gain"),
     ParamSpec("MPC_Z_VEL_I", 2.0, 0.0, 30.0, "1/s2", "Vertical velocity I gain"),
     ParamSpec("MPC_XY_VEL_MAX", 0.7, 0.05, 5.0, "m/s", "Largest horizontal speed"),
     ParamSpec("MPC_Z_VEL_MAX_UP", 1.0, 0.05, 5.0, "m/s", "Largest climb speed"),
     ParamSpec("MPC_Z_VEL_MAX_DN", 0.7, 0.05, 5.0, "m/s", "Largest descent speed"),
     ParamSpec("MPC_ACC_HOR_MAX", 3.0, 0.1, 10.0, "m/s2", "Largest horizontal accel setpoint"),
-    ParamSpec("MPC_TILTMAX", math.radians(25.0), 0.05, 1.2, "rad", "Largest tilt"),
-    ParamSpec("MPC_THR_MIN", 0.4, 0.0, 1.0, "", "Least collective (thrust/hover)"),
-    ParamSpec("MPC_THR_MAX", 1.6, 1.0, 3.0, "", "Most collective (thrust/hover)"),
+    ParamSpec("MPC_TILTMAX", 25.0, 3.0, 68.0, "deg", "Largest tilt"),
+    ParamSpec("MPC_THR_MIN", 0.4, 0.0, 1.0, "1", "Least collective (thrust/hover)"),
+    ParamSpec("MPC_THR_MAX", 1.6, 1.0, 3.0, "1", "Most collective (thrust/hover)"),
     ParamSpec("MPC_I_XY_MAX", 1.5, 0.0, 5.0, "m/s2", "Horizontal velocity integrator bound"),
     ParamSpec("MPC_I_Z_MAX", 3.0, 0.0, 9.0, "m/s2", "Vertical velocity integrator bound"),
 )
@@ -72,10 +72,13 @@ ATTITUDE_PARAMS = ParamGroup(
     ParamSpec("MC_PITCHRATE_D", 0.07, 0.0, 1.0, "s2/rad", "Pitch rate D"),
     ParamSpec("MC_YAWRATE_P", 0.07, 0.0, 1.0, "s/rad", "Yaw rate P (differential per rad/s)"),
     ParamSpec("MC_YAWRATE_I", 0.15, 0.0, 5.0, "1/rad", "Yaw rate I"),
-    ParamSpec("MC_RP_RATE_MAX", 3.0, 0.1, 20.0, "rad/s", "Largest roll/pitch rate setpoint"),
-    ParamSpec("MC_YAWRATE_MAX", 2.0, 0.1, 20.0, "rad/s", "Largest yaw rate setpoint"),
-    ParamSpec("MC_RATE_I_MAX", 0.5, 0.0, 1.0, "", "Roll/pitch rate integrator bound (servo)"),
-    ParamSpec("MC_YR_I_MAX", 0.3, 0.0, 1.0, "", "Yaw rate integrator bound (differential)"),
+    # 3 and 2 rad/s, the values the gains were tuned with (exact through degrees and back).
+    ParamSpec(
+        "MC_RP_RATE_MAX", math.degrees(3.0), 5.0, 1000.0, "deg/s", "Largest roll/pitch rate sp"
+    ),
+    ParamSpec("MC_YAWRATE_MAX", math.degrees(2.0), 5.0, 1000.0, "deg/s", "Largest yaw rate sp"),
+    ParamSpec("MC_RATE_I_MAX", 0.5, 0.0, 1.0, "norm", "Roll/pitch rate integrator bound (servo)"),
+    ParamSpec("MC_YR_I_MAX", 0.3, 0.0, 1.0, "norm", "Yaw rate integrator bound (differential)"),
     ParamSpec("MC_DTERM_CUT", 20.0, 0.0, 50.0, "Hz", "Rate D-term low-pass corner (0: off)"),
 )
 
@@ -131,6 +134,9 @@ class CascadedPid:
             raise ValueError(f"CascadedPid: parameters missing: {', '.join(missing)}")
         self._params = params
         self._names = names
+        self._degree_names = [
+            spec.name for group in CONTROL_PARAMS for spec in group if spec.units.startswith("deg")
+        ]
         self._revision: object = object()
         self._p: dict[str, float] = {}
         self._mixer = CoaxMixer(params)
@@ -145,6 +151,8 @@ class CascadedPid:
         if revision is not None and revision == self._revision:
             return
         p = {n: float(self._params[n]) for n in self._names}
+        for name in self._degree_names:  # declared in degrees for people; the loops use radians
+            p[name] = math.radians(p[name])
         self._p = p
         self._revision = revision if revision is not None else object()
         for axis in self._vel_xy:

@@ -35,10 +35,10 @@ from autopilot.hal.frames import ActuatorFrame
 from autopilot.params import ParamGroup, ParamSpec
 
 MIXER_PARAMS = ParamGroup(
-    ParamSpec("MOT_HOVER_U", 0.7086, 0.05, 0.98, "", "Upper motor command at hover trim"),
-    ParamSpec("MOT_HOVER_L", 0.7470, 0.05, 0.98, "", "Lower motor command at hover trim"),
-    ParamSpec("MOT_UP_SHARE", 0.3923, 0.05, 0.95, "", "Upper rotor share of hover thrust"),
-    ParamSpec("MOT_MIN", 0.15, 0.0, 0.9, "", "Lowest motor command while flying"),
+    ParamSpec("MOT_HOVER_U", 0.7086, 0.05, 0.98, "norm", "Upper motor command at hover trim"),
+    ParamSpec("MOT_HOVER_L", 0.7470, 0.05, 0.98, "norm", "Lower motor command at hover trim"),
+    ParamSpec("MOT_UP_SHARE", 0.3923, 0.05, 0.95, "1", "Upper rotor share of hover thrust"),
+    ParamSpec("MOT_MIN", 0.15, 0.0, 0.9, "norm", "Lowest motor command while flying"),
     ParamSpec("MOT_TAU_U", 0.185, 0.0, 2.0, "s", "Upper rotor speed time constant"),
     ParamSpec("MOT_TAU_L", 0.115, 0.0, 2.0, "s", "Lower rotor speed time constant"),
 )

@@ -93,7 +93,7 @@ ESTIMATION_PARAMS = (
         ParamSpec("EKF_MAG_NOISE", 5e-3, 1e-5, 1.0, "gauss", "Magnetometer 1-sigma"),
         ParamSpec("EKF_MAG_GATE", 5.0, 1.0, 100.0, "SD", "Magnetometer innovation gate"),
         ParamSpec("EKF_RNG_NOISE", 2e-2, 1e-4, 1.0, "m", "Sonar 1-sigma (constant part)"),
-        ParamSpec("EKF_RNG_SFE", 1e-2, 0.0, 0.5, "", "Sonar 1-sigma per metre of range"),
+        ParamSpec("EKF_RNG_SFE", 1e-2, 0.0, 0.5, "m/m", "Sonar 1-sigma per metre of range"),
         ParamSpec("EKF_RNG_GATE", 5.0, 1.0, 100.0, "SD", "Sonar innovation gate"),
         ParamSpec("EKF_RNG_MIN", 0.03, 0.0, 10.0, "m", "Shortest valid sonar range"),
         ParamSpec("EKF_RNG_MAX", 6.0, 0.1, 20.0, "m", "Longest valid sonar range"),

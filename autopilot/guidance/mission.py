@@ -22,7 +22,7 @@ import numpy as np
 
 from autopilot.commander_api import MissionItem
 from autopilot.guidance.maneuvers import GoTo, Hold, Land, Maneuver, Return, Track, leg_limits
-from autopilot.guidance.params import GuidanceConfig
+from autopilot.guidance.params import GUIDANCE_PARAMS, GuidanceConfig
 from autopilot.nav_state import NavState
 
 NAV_WAYPOINT = 16
@@ -101,7 +101,7 @@ class MissionRunner:
         self._wait_s = 0.0  # hold / loiter / delay left after arrival
         self._arrived = False
         self._sp_ned_m = np.zeros(3)
-        self._cfg = GuidanceConfig()
+        self._cfg = GuidanceConfig.from_params(GUIDANCE_PARAMS.defaults())  # until start()
         self._home_ned_m = np.zeros(3)
         self._implicit_takeoff = False
 

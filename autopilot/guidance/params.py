@@ -18,53 +18,55 @@ from autopilot.params import ParamGroup, ParamSpec
 
 GUIDANCE_PARAMS = ParamGroup(
     ParamSpec("MPC_XY_CRUISE", 1.0, 0.05, 3.0, "m/s", "Horizontal cruise speed of auto legs"),
-    ParamSpec("MPC_ACC_HOR", 1.0, 0.1, 5.0, "m/s^2", "Horizontal acceleration of auto legs"),
+    ParamSpec("MPC_ACC_HOR", 1.0, 0.1, 5.0, "m/s2", "Horizontal acceleration of auto legs"),
     ParamSpec("MPC_Z_VEL_UP", 0.5, 0.05, 2.0, "m/s", "Climb speed of auto legs and takeoff"),
     ParamSpec("MPC_Z_VEL_DN", 0.5, 0.05, 2.0, "m/s", "Descent speed of auto legs"),
-    ParamSpec("MPC_ACC_VERT", 1.0, 0.1, 5.0, "m/s^2", "Vertical acceleration of auto legs"),
+    ParamSpec("MPC_ACC_VERT", 1.0, 0.1, 5.0, "m/s2", "Vertical acceleration of auto legs"),
     ParamSpec("MPC_LAND_SPEED", 0.3, 0.05, 1.0, "m/s", "Descent speed below MPC_LAND_ALT"),
     ParamSpec("MPC_LAND_ALT", 1.0, 0.0, 6.0, "m", "Height above home where landing slows"),
     ParamSpec("MPC_YAWRAUTO_MAX", 45.0, 5.0, 360.0, "deg/s", "Yaw rate of auto heading changes"),
     ParamSpec("NAV_ACC_RAD", 0.305, 0.05, 2.0, "m", "Waypoint acceptance radius (3-D)"),
     ParamSpec("NAV_MAX_LEAD", 1.0, 0.1, 5.0, "m", "Setpoint lead over vehicle before it waits"),
     ParamSpec("MIS_TAKEOFF_ALT", 1.0, 0.2, 5.5, "m", "Default takeoff height above home"),
-    ParamSpec("MIS_END_ACTION", 0.0, 0.0, 1.0, "", "After the last item: 0 hold, 1 land"),
-    ParamSpec("MIS_YAW_MODE", 0.0, 0.0, 1.0, "", "Mission heading: 0 keep, 1 face the leg"),
+    ParamSpec("MIS_END_ACTION", 0.0, 0.0, 1.0, "enum", "After the last item: 0 hold, 1 land"),
+    ParamSpec("MIS_YAW_MODE", 0.0, 0.0, 1.0, "enum", "Mission heading: 0 keep, 1 face the leg"),
     ParamSpec("RTL_RETURN_ALT", 1.5, 0.3, 5.5, "m", "Return height above home (climb if lower)"),
     ParamSpec("RTL_MIN_DIST", 0.5, 0.0, 5.0, "m", "Closer to home than this: land straight"),
     ParamSpec("MPC_VEL_MANUAL", 1.0, 0.1, 3.0, "m/s", "POSCTL horizontal speed at full stick"),
     ParamSpec("MPC_Z_VEL_MAN", 0.5, 0.1, 2.0, "m/s", "ALTCTL/POSCTL climb speed at full stick"),
     ParamSpec("MPC_MAN_TILT_MAX", 15.0, 1.0, 45.0, "deg", "MANUAL/STABILIZED tilt at full stick"),
     ParamSpec("MPC_MAN_Y_MAX", 90.0, 5.0, 360.0, "deg/s", "Yaw rate at full yaw stick"),
-    ParamSpec("MPC_HOLD_DZ", 0.1, 0.0, 0.5, "", "Stick deadzone around centre"),
+    ParamSpec("MPC_HOLD_DZ", 0.1, 0.0, 0.5, "norm", "Stick deadzone around centre"),
 )
 
 
 @dataclass(frozen=True, slots=True)
 class GuidanceConfig:
-    """GUIDANCE_PARAMS in SI units (m, m/s, m/s^2, rad, rad/s)."""
+    """GUIDANCE_PARAMS in SI units (m, m/s, m/s^2, rad, rad/s). No defaults here: build it
+    with from_params (GUIDANCE_PARAMS.defaults() for the declared ones; without
+    MPC_XY_VEL_MAX, speed_max_mps is unlimited)."""
 
-    cruise_mps: float = 1.0
-    speed_max_mps: float = math.inf
-    accel_xy_mps2: float = 1.0
-    climb_mps: float = 0.5
-    descend_mps: float = 0.5
-    accel_z_mps2: float = 1.0
-    land_mps: float = 0.3
-    land_slow_alt_m: float = 1.0
-    yaw_rate_auto_radps: float = math.radians(45.0)
-    acceptance_m: float = 0.305
-    max_lead_m: float = 1.0
-    takeoff_alt_m: float = 1.0
-    end_action_land: bool = False
-    face_leg: bool = False
-    return_alt_m: float = 1.5
-    return_min_dist_m: float = 0.5
-    manual_speed_mps: float = 1.0
-    manual_climb_mps: float = 0.5
-    manual_tilt_rad: float = math.radians(15.0)
-    manual_yaw_rate_radps: float = math.radians(90.0)
-    stick_deadzone: float = 0.1
+    cruise_mps: float
+    speed_max_mps: float
+    accel_xy_mps2: float
+    climb_mps: float
+    descend_mps: float
+    accel_z_mps2: float
+    land_mps: float
+    land_slow_alt_m: float
+    yaw_rate_auto_radps: float
+    acceptance_m: float
+    max_lead_m: float
+    takeoff_alt_m: float
+    end_action_land: bool
+    face_leg: bool
+    return_alt_m: float
+    return_min_dist_m: float
+    manual_speed_mps: float
+    manual_climb_mps: float
+    manual_tilt_rad: float
+    manual_yaw_rate_radps: float
+    stick_deadzone: float
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> GuidanceConfig:

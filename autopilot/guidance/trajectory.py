@@ -25,13 +25,14 @@ _ARRIVED_M = 1e-6  # a carrot this close to the end point is on it (the profile 
 
 @dataclass(frozen=True, slots=True)
 class LegLimits:
-    """Speed and acceleration limits of one leg (all > 0): m/s and m/s^2."""
+    """Speed and acceleration limits of one leg (all > 0): m/s and m/s^2; max_lead_m: how far
+    the carrot may run ahead of the vehicle (NAV_MAX_LEAD)."""
 
     speed_xy_mps: float
     speed_up_mps: float
     speed_down_mps: float
     accel_mps2: float
-    max_lead_m: float = 1.0
+    max_lead_m: float
 
     def __post_init__(self) -> None:
         for name in ("speed_xy_mps", "speed_up_mps", "speed_down_mps", "accel_mps2", "max_lead_m"):

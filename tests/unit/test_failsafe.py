@@ -10,6 +10,7 @@ import pytest
 
 from autopilot.commander_api import RESULT_DENIED, ManualInput, MissionItem, Severity
 from autopilot.failsafe import (
+    FAILSAFE_PARAMS,
     PRECEDENCE,
     FailsafeAction,
     FailsafeConfig,
@@ -260,7 +261,7 @@ def _nav(t_us: int, **health: object) -> NavState:
 
 def test_every_failsafe_at_once_is_ordered_by_the_documented_precedence() -> None:
     mon = FailsafeMonitor()
-    cfg = FailsafeConfig()
+    cfg = FailsafeConfig.from_params(FAILSAFE_PARAMS.defaults())
     active = []
     # 3 s with everything wrong (the estimate non-finite, so the estimator failsafe holds even
     # with mocap stale)
@@ -270,7 +271,7 @@ def test_every_failsafe_at_once_is_ordered_by_the_documented_precedence() -> Non
             armed=True,
             mode=FlightMode.OFFBOARD,
             nav=_nav(20_000_000 + k, healthy=False, mocap_age_s=1.0 + k * 1e-6),
-            battery_voltage_v=9.0,
+            battery_voltage_v=cfg.n_cells * 3.0,  # below BAT_CRIT_V per cell
             gcs_last_t_us=0,
             offboard_age_s=5.0,
             manual_age_s=math.inf,

@@ -12,7 +12,7 @@ from autopilot.commander import COMMANDER_PARAMS
 from autopilot.guidance.land_detector import LandDetector
 from autopilot.guidance.maneuvers import LAND_PUSH_BELOW_HOME_M, GoTo, Land, Return, braking_point
 from autopilot.guidance.offboard import OffboardStream, setpoint_problem
-from autopilot.guidance.params import GuidanceConfig
+from autopilot.guidance.params import GUIDANCE_PARAMS, GuidanceConfig
 from autopilot.guidance.trajectory import LegLimits, StraightLeg, YawPlanner
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry
@@ -21,7 +21,9 @@ from autopilot.setpoint import Setpoint
 pytestmark = pytest.mark.unit
 
 DT = 0.01
-LIM = LegLimits(speed_xy_mps=1.0, speed_up_mps=0.5, speed_down_mps=0.4, accel_mps2=1.0)
+LIM = LegLimits(
+    speed_xy_mps=1.0, speed_up_mps=0.5, speed_down_mps=0.4, accel_mps2=1.0, max_lead_m=1.0
+)
 
 
 def nav_at(pos: np.ndarray, vel: np.ndarray | None = None, t_us: int = 0) -> NavState:
@@ -85,7 +87,7 @@ def test_speed_change_mid_leg_is_smooth() -> None:
     vehicle = np.zeros(3)
     for _ in range(300):
         vehicle, _ = leg.step(DT, vehicle)
-    leg.set_limits(LegLimits(0.5, 0.5, 0.4, 1.0))
+    leg.set_limits(LegLimits(0.5, 0.5, 0.4, 1.0, 1.0))
     speeds = []
     for _ in range(300):
         vehicle, vel = leg.step(DT, vehicle)
@@ -96,7 +98,7 @@ def test_speed_change_mid_leg_is_smooth() -> None:
 
 def test_limits_and_points_are_validated() -> None:
     with pytest.raises(ValueError, match="accel_mps2"):
-        LegLimits(1.0, 0.5, 0.5, 0.0)
+        LegLimits(1.0, 0.5, 0.5, 0.0, 1.0)
     with pytest.raises(ValueError, match="leg end"):
         StraightLeg(np.zeros(3), np.array([1.0, np.nan, 0.0]), LIM)
     with pytest.raises(ValueError, match="dt_s"):
@@ -117,7 +119,7 @@ def test_yaw_planner_turns_the_short_way_at_its_rate() -> None:
 
 
 def test_landing_descends_fast_then_slow_and_stops_pressing_below_home() -> None:
-    cfg = GuidanceConfig()
+    cfg = GuidanceConfig.from_params(GUIDANCE_PARAMS.defaults())
     home = np.array([0.0, 0.0, 0.0])
     land = Land(np.array([1.0, 2.0, -3.0]), np.array([1.0, 2.0]), home, cfg)
     nav = nav_at(np.array([1.0, 2.0, -3.0]))
@@ -141,7 +143,7 @@ def test_landing_descends_fast_then_slow_and_stops_pressing_below_home() -> None
 
 
 def test_return_near_home_lands_straight_and_far_climbs_first() -> None:
-    cfg = GuidanceConfig()
+    cfg = GuidanceConfig.from_params(GUIDANCE_PARAMS.defaults())
     near = Return(np.array([0.2, 0.1, -0.8]), np.zeros(3), cfg)
     assert near.phase == "land"
     far = Return(np.array([3.0, 0.0, -0.8]), np.zeros(3), cfg)
