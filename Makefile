@@ -3,6 +3,9 @@ PY      ?= python3.11
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
+# Every package of ours (a top-level directory with an __init__.py) and the benchmarks; the
+# tests are pytest's to run. dialect/generated is excluded in pyproject.toml (mavgen's output).
+PACKAGES := $(filter-out tests,$(patsubst %/__init__.py,%,$(wildcard */__init__.py))) bench
 
 .PHONY: setup demo test lint regress clean
 
@@ -21,8 +24,7 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/mypy autopilot/estimation autopilot/control autopilot/guidance autopilot/params.py \
-		autopilot/modes.py autopilot/commander_api.py autopilot/hal
+	$(BIN)/mypy $(PACKAGES)
 
 test: lint
 	$(BIN)/pytest

@@ -163,7 +163,7 @@ def _receive_fleet(port: int, proc, go, done, log: bool, workdir: Path) -> Trial
         stamp = f"{time.monotonic_ns()}"
         recorder = SessionRecorder(workdir / f"{stamp}.tlog", workdir / f"{stamp}.rrd")
     fleet = Fleet([f"udpin:127.0.0.1:{port}"], recorder=recorder, heartbeat_hz=1.0)
-    fleet.links[0].sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+    # Its udpin link asks for the same 4 MiB receive buffer (gcs/links.py) the baseline gets.
     fleet.start()
     go.set()
     first = last = None
@@ -198,7 +198,8 @@ def _fanout(n: int, trials: int) -> None:
 
     fleet = Fleet(["udpin:127.0.0.1:0"], timeout_s=1.0).start()
     script = PeerScript(telemetry_hz=0.0, heartbeat_hz=2.0)  # quiet peers: time the requests
-    peers = [ScriptedPeer(i, fleet.links[0].address, script).start() for i in range(1, n + 1)]
+    gcs_addr = ("127.0.0.1", fleet.links[0].local_port)
+    peers = [ScriptedPeer(i, gcs_addr, script).start() for i in range(1, n + 1)]
     try:
         heard = fleet.wait_for_vehicles(n, 20.0)
         items = load_mission(Path(__file__).resolve().parents[1] / "tests/data/gcs/square.plan")

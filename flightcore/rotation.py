@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 # Below this angle (rad) exp/log use their Taylor series: sin(x)/x loses precision near zero.
 _SMALL_ANGLE_RAD = 1e-6
@@ -28,7 +29,7 @@ def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray | float:
     return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def quat_normalize(q: np.ndarray) -> np.ndarray:
+def quat_normalize(q: ArrayLike) -> np.ndarray:
     """Unit quaternion(s) with non-negative scalar part (q and -q are the same rotation)."""
     q = np.asarray(q, dtype=float)
     if q.shape == (4,):
@@ -40,8 +41,8 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
     # A non-finite component makes the norm non-finite, so one check covers both faults.
     if not (np.all(norm > 0.0) and np.all(np.isfinite(norm))):
         raise ValueError("quaternion must be finite and non-zero")
-    q = q / norm
-    return np.where(q[..., :1] < 0.0, -q, q)
+    unit = q / norm
+    return np.where(unit[..., :1] < 0.0, -unit, unit)
 
 
 def _left_matrix(p: np.ndarray) -> np.ndarray:
@@ -56,7 +57,7 @@ def _right_matrix(q: np.ndarray) -> np.ndarray:
     return np.array([[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]])
 
 
-def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+def quat_multiply(p: ArrayLike, q: ArrayLike) -> np.ndarray:
     """Hamilton product p ⊗ q, shapes (..., 4); broadcasting like numpy."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -87,13 +88,13 @@ def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
+def quat_conjugate(q: ArrayLike) -> np.ndarray:
     """The inverse rotation of unit quaternion(s) q."""
     q = np.asarray(q, dtype=float)
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
+def quat_from_rotvec(rotvec_rad: ArrayLike) -> np.ndarray:
     """Unit quaternion(s) of rotation vector(s) (axis * angle, rad), shape (..., 3) -> (..., 4)."""
     rv = np.asarray(rotvec_rad, dtype=float)
     if rv.shape == (3,):  # one vector: scalar maths is several times faster than numpy's
@@ -109,7 +110,7 @@ def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
     return out
 
 
-def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
+def rotvec_from_quat(q: ArrayLike) -> np.ndarray:
     """Rotation vector(s) (rad, angle in [0, pi]) of unit quaternion(s), (..., 4) -> (..., 3)."""
     q = np.asarray(q, dtype=float)
     # q and -q are one rotation: take the representative with w >= 0 for the shortest angle.
@@ -124,7 +125,7 @@ def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
     return vec * scale
 
 
-def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
+def quat_to_rotmat(q: ArrayLike) -> np.ndarray:
     """R_ned_frd of q_ned_frd, shape (..., 4) -> (..., 3, 3)."""
     q = np.asarray(q, dtype=float)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
@@ -141,7 +142,7 @@ def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
     return r
 
 
-def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
+def rotmat_to_quat(r: ArrayLike) -> np.ndarray:
     """q_ned_frd of a rotation matrix R_ned_frd, shape (3, 3) -> (4,) (w >= 0).
 
     Shepperd's method: pick the largest of the four squared components to divide by, so the
@@ -168,7 +169,7 @@ def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
     return quat_normalize(np.array(q))
 
 
-def quat_to_euler(q: np.ndarray) -> np.ndarray:
+def quat_to_euler(q: ArrayLike) -> np.ndarray:
     """Roll, pitch, yaw (rad, ZYX) of q_ned_frd, shape (..., 4) -> (..., 3).
 
     Pitch is clamped to +-pi/2 where rounding would push asin's argument past 1.
@@ -203,20 +204,20 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.nda
     return quat_normalize(np.array(quat_from_euler_floats(roll_rad, pitch_rad, yaw_rad)))
 
 
-def yaw_from_quat(q: np.ndarray) -> np.ndarray:
+def yaw_from_quat(q: ArrayLike) -> np.ndarray:
     """Yaw (rad, ZYX) of q_ned_frd, shape (..., 4) -> (...)."""
     q = np.asarray(q, dtype=float)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def rotate_frd_to_ned(q_ned_frd: np.ndarray, v_frd: np.ndarray) -> np.ndarray:
+def rotate_frd_to_ned(q_ned_frd: ArrayLike, v_frd: ArrayLike) -> np.ndarray:
     """v_ned = R_ned_frd v_frd, with broadcasting over leading axes (..., 4), (..., 3)."""
     r = quat_to_rotmat(q_ned_frd)
     return np.einsum("...ij,...j->...i", r, np.asarray(v_frd, dtype=float))
 
 
-def rotate_ned_to_frd(q_ned_frd: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
+def rotate_ned_to_frd(q_ned_frd: ArrayLike, v_ned: ArrayLike) -> np.ndarray:
     """v_frd = R_ned_frd^T v_ned, with broadcasting over leading axes (..., 4), (..., 3)."""
     r = quat_to_rotmat(q_ned_frd)
     return np.einsum("...ji,...j->...i", r, np.asarray(v_ned, dtype=float))
@@ -235,7 +236,7 @@ def _rotmat_homogeneous(q: np.ndarray) -> np.ndarray:
     )
 
 
-def body_vector_form(v_ned: np.ndarray) -> np.ndarray:
+def body_vector_form(v_ned: ArrayLike) -> np.ndarray:
     """F, shape (16, 3), such that a fixed NED vector seen in body axes is
     R_ned_frd(q)^T v_ned = (q outer q).ravel() @ F / |q|^2 for any non-zero quaternion q, or
     for N of them at once, (N, 16) @ F: a matrix product instead of N rotation matrices (the

@@ -76,6 +76,11 @@ class Link:
             self._write(data, sysid)
             self.bytes_out += len(data)
 
+    @property
+    def local_port(self) -> int:
+        """The UDP/TCP port a socket link is bound to (what `udpin:127.0.0.1:0` was given)."""
+        raise LinkError(f"{self.spec!r} is not a socket link: it has no local port")
+
     def close(self) -> None:
         self.closed = True
 
@@ -100,7 +105,6 @@ class _SocketLink(Link):
 
     @property
     def local_port(self) -> int:
-        """The UDP/TCP port this link is bound to (what `udpin:127.0.0.1:0` was given)."""
         return int(self.sock.getsockname()[1])
 
     def _wait_readable(self, timeout_s: float) -> bool:

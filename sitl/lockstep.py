@@ -103,7 +103,10 @@ class UdpLockstep:
             if sysid is None or sysid not in frames:
                 continue
             for msg in self._parser.parse_buffer(data) or []:
-                if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and msg.time_usec == t_us:
+                if (
+                    isinstance(msg, mavlink.MAVLink_hil_actuator_controls_message)
+                    and msg.time_usec == t_us
+                ):
                     answers[sysid] = decode_actuator_frame(msg)
         self._started = True
         return answers

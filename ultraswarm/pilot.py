@@ -236,7 +236,11 @@ class Pilot:
     def _do_mission(self, step: dict[str, Any]) -> None:
         hold_s = float(step.get("hold_s", 0.0))
         acc_m = float(step.get("acceptance_m", 0.0))
-        points = [tuple(float(v) for v in p) for p in step["waypoints_ned_m"]]
+        points: list[tuple[float, float, float]] = []
+        for p in step["waypoints_ned_m"]:
+            if len(p) != 3:
+                raise PilotError(f"mission waypoint {p!r}: expected north, east, down in metres")
+            points.append((float(p[0]), float(p[1]), float(p[2])))
         items = [
             MissionItem(
                 mavlink.MAV_CMD_NAV_WAYPOINT,

@@ -37,7 +37,7 @@ def probability(name: str, value: float) -> float:
     return v
 
 
-def vector(name: str, value: Sequence[float], length: int) -> tuple[float, ...]:
+def vector(name: str, value: Sequence[float] | np.ndarray, length: int) -> tuple[float, ...]:
     try:
         values = tuple(float(x) for x in value)
     except TypeError as exc:
