@@ -1,8 +1,8 @@
 """Flight modes and their MAVLink identity.
 
 custom_mode uses PX4's layout (main_mode << 16 | sub_mode << 24), which MAVSDK decodes for a generic
-autopilot (MAVLINK_CONTRACT.md). FLOCK is ours: main mode 6 (OFFBOARD family) would confuse MAVSDK's
-offboard plugin, so it takes a main mode PX4 does not use.
+autopilot (docs/mavlink_contract.md). FLOCK is ours: main mode 6 (OFFBOARD family) would confuse
+MAVSDK's offboard plugin, so it takes a main mode PX4 does not use.
 """
 
 from __future__ import annotations

@@ -226,7 +226,7 @@ class Fleet:
             if sub.wants(msg):
                 sub.offer(msg)
         if discovered and self.ask_origin and state.origin is None:
-            # The vehicle sends its origin on change and on request (MAVLINK_CONTRACT.md); ask
+            # The vehicle sends its origin on change and on request (docs/mavlink_contract.md); ask
             # once, as MAVSDK does, so positions in lat/lon (missions, truth) can be placed.
             self._spawn(self._ask_origin, f"gcs-origin-{src}", src)
 

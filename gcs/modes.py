@@ -1,7 +1,7 @@
 """Flight-mode names and their custom_mode numbers, as the vehicle's MAVLink contract states them.
 
 custom_mode uses PX4's layout, ``main_mode << 16 | sub_mode << 24``. The GCS holds its own copy
-of the table (it never imports the autopilot); the contract in MAVLINK_CONTRACT.md is the
+of the table (it never imports the autopilot); the contract in docs/mavlink_contract.md is the
 authority both sides follow.
 """
 

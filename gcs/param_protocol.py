@@ -1,4 +1,4 @@
-"""The MAVLink parameter protocol, GCS side. Values are REAL32 (MAVLINK_CONTRACT.md).
+"""The MAVLink parameter protocol, GCS side. Values are REAL32 (docs/mavlink_contract.md).
 
 list: PARAM_REQUEST_LIST -> PARAM_VALUE x count; gaps re-read by index
 get:  PARAM_REQUEST_READ (by name) -> PARAM_VALUE

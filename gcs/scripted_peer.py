@@ -1,5 +1,5 @@
-"""A scripted MAVLink vehicle: a stand-in that answers like MAVLINK_CONTRACT.md says, for testing
-and benchmarking the GCS over real loopback UDP before (and besides) the real autopilot.
+"""A scripted MAVLink vehicle: a stand-in that answers as docs/mavlink_contract.md says, for
+testing and benchmarking the GCS over real loopback UDP before (and besides) the real autopilot.
 
 It is deliberately simple — no flight dynamics: commands change its mode and armed flags, missions
 and parameters are stored, telemetry is a smooth made-up circle. Faults can be scripted: drop the

@@ -60,7 +60,7 @@ from flightcore.rotation import (
     yaw_from_quat,
 )
 
-# Default tuning: the MPU-6000 class IMU and Vicon class mocap of REFERENCE.md, chosen by the
+# Default tuning: the MPU-6000 class IMU and Vicon class mocap of docs/reference.md, chosen by the
 # NEES / NIS consistency of sitl/estimator_eval over seeded SITL flights (docs/estimation.md).
 # Noise densities and bias walks are the datasheet figures (walks from the bias instability,
 # K = B sqrt(3 / 100 s)), except the gyro's: 3.5e-4 rad/s/rtHz, not 8.7e-5, covers the error of

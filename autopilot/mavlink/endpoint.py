@@ -3,7 +3,7 @@
 No sockets and no clock: `receive(data, peer, t_us)` takes the bytes of one datagram (or serial
 read) from a peer, `publish(view, events, reached)` runs once per vehicle step with the vehicle
 clock, and `take_outgoing()` hands over [(peer or None, bytes)] for the shell to send (None: every
-unsigned link). What is said and answered follows /work/shared/MAVLINK_CONTRACT.md.
+unsigned link). What is said and answered follows docs/mavlink_contract.md.
 """
 
 from __future__ import annotations

@@ -15,7 +15,8 @@ import numpy as np
 from dialect import mavlink
 from flightcore.rotation import quat_from_euler
 
-MOCAP_RELAY_SYSID = 251  # the tracking relay's system id (ARCHITECTURE / MAVLINK_CONTRACT)
+# The tracking relay's system id (docs/architecture.md §5, docs/mavlink_contract.md "Identity").
+MOCAP_RELAY_SYSID = 251
 
 # ODOMETRY frames we take as the arena's NED frame. 14 (MOCAP_NED) and 16 (VISION_NED) are
 # "reserved" in today's common.xml but MAVSDK's Mocap plugin still sends 14.

@@ -1,5 +1,5 @@
 """The MAVLink parameter protocol over a ParamRegistry: PARAM_REQUEST_LIST, PARAM_REQUEST_READ
-(by name and by index), PARAM_SET. Every value is REAL32 (MAVLINK_CONTRACT.md)."""
+(by name and by index), PARAM_SET. Every value is REAL32 (docs/mavlink_contract.md)."""
 
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from dialect import mavlink
 
-# Default rates, Hz (MAVLINK_CONTRACT.md "Sent by the vehicle").
+# Default rates, Hz (docs/mavlink_contract.md "Sent by the vehicle").
 DEFAULT_RATES_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,

@@ -3,7 +3,7 @@
 MAVProxy (`param save`):   NAME value            one per line, '#' comments, any whitespace
 QGroundControl:            sysid\tcompid\tNAME\tvalue\ttype   with '#' header comments
 
-Values are REAL32 on our vehicles (MAVLINK_CONTRACT.md), held here as Python floats.
+Values are REAL32 on our vehicles (docs/mavlink_contract.md), held here as Python floats.
 """
 
 from __future__ import annotations

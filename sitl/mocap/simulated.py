@@ -20,7 +20,7 @@ from sitl.truth import TruthState
 
 @dataclass(frozen=True, slots=True)
 class MocapConfig:
-    """Vicon / Qualisys class system (REFERENCE.md: < 2 mm, 100-240 Hz, 6-7 ms latency).
+    """Vicon / Qualisys class system (docs/reference.md: < 2 mm, 100-240 Hz, 6-7 ms latency).
 
     rate_hz: capture rate. observe() takes the first call in each capture period.
     latency_s: capture to delivery (processing and network), so poll() returns a sample exactly

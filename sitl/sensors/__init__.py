@@ -8,7 +8,7 @@
 A suite is a bank of one: a vehicle's frames are the same either way (sitl/sensors/bank.py).
 
 Each model is pure (seeded numpy Generator, time from the caller) and configurable; defaults come
-from /work/shared/REFERENCE.md. `allan` measures noise density and bias random walk of recordings.
+from docs/reference.md. `allan` measures noise density and bias random walk of recordings.
 """
 
 from sitl.sensors.bank import SensorBank

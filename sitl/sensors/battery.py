@@ -26,7 +26,7 @@ class BatteryConfig:
     voltage_noise_v, current_noise_a: sensor noise per reading.
     rate_hz: readings per second, NaN between readings (None: every HAL frame).
 
-    Defaults give about 16 min of hover at the CoaX's 36 W motor power (REFERENCE.md: ~17 min).
+    Defaults give about 16 min of hover at the CoaX's 36 W motor power (docs/reference.md: ~17 min).
     """
 
     cells: int = 2

@@ -1,6 +1,6 @@
 """IMU model: gyro and accelerometer triads with Kalibr-style noise, and the two presets.
 
-Preset figures come from /work/shared/REFERENCE.md. Where the datasheet gives a bias instability B
+Preset figures come from docs/reference.md. Where the datasheet gives a bias instability B
 rather than a random-walk coefficient K, K is chosen so that the walk alone reaches an Allan
 deviation of B at tau = 100 s: K = B * sqrt(3 / 100) (an estimate; datasheets do not give K).
 """

@@ -1,5 +1,5 @@
 """Commands (COMMAND_LONG and COMMAND_INT): every one addressed to us gets a COMMAND_ACK with the
-right result, and does what it says (MAVLINK_CONTRACT.md "Answered by the vehicle")."""
+right result, and does what it says (docs/mavlink_contract.md "Answered by the vehicle")."""
 
 from __future__ import annotations
 

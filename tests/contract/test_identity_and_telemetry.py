@@ -1,5 +1,5 @@
 """The vehicle's identity and telemetry, as MAVSDK, MAVProxy and QGC read them
-(MAVLINK_CONTRACT.md "Identity" and "Sent by the vehicle")."""
+(docs/mavlink_contract.md "Identity" and "Sent by the vehicle")."""
 
 from __future__ import annotations
 

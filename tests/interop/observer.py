@@ -62,7 +62,7 @@ class _Store:
 
 
 def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
-    """HEARTBEAT.custom_mode in PX4's layout (MAVLINK_CONTRACT.md "Identity")."""
+    """HEARTBEAT.custom_mode in PX4's layout (docs/mavlink_contract.md "Identity")."""
     return main_mode << 16 | sub_mode << 24
 
 

@@ -44,7 +44,8 @@ pytestmark = pytest.mark.interop
 DATA = Path(__file__).parent / "data"
 MISSION_FILE = DATA / "arena_l_then_land.waypoints"
 
-# PX4-layout custom modes (MAVLINK_CONTRACT.md "Identity"), typed as numbers at MAVProxy's prompt.
+# PX4-layout custom modes (docs/mavlink_contract.md "Identity"), typed as numbers at MAVProxy's
+# prompt.
 MODE_OFFBOARD = px4_custom_mode(6)
 MODE_HOLD = px4_custom_mode(4, 3)
 MODE_MISSION = px4_custom_mode(4, 4)
@@ -57,7 +58,7 @@ VELOCITY_DURATION_S = 3.0
 # MAVProxy sends one setpoint per `velocity` command; an operator script repeats it well inside
 # the vehicle's 1.0 s setpoint-loss timeout.
 VELOCITY_REPEAT_S = 0.2
-VISIT_RADIUS_M = 0.305  # the paper's waypoint visit criterion (REFERENCE.md), judged on truth
+VISIT_RADIUS_M = 0.305  # the paper's waypoint visit criterion (docs/reference.md), judged on truth
 WALL_GUARD_S = 20.0
 PREARM_HEALTH_BIT = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 # One `param show` line: mavproxy_param.py param_show prints "%-16.16s %s" (name, value).

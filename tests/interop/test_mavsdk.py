@@ -36,8 +36,8 @@ TAKEOFF_ALT_M = 1.5
 ALT_TOLERANCE_M = 0.2  # hover altitude held within this of the target (estimate and truth)
 OFFBOARD_SPEED_MPS = 0.3
 OFFBOARD_DURATION_S = 3.0
-SETPOINT_PERIOD_S = 0.05  # MAVSDK users stream setpoints at 20 Hz (MAVLINK_CONTRACT.md)
-VISIT_RADIUS_M = 0.305  # the paper's waypoint visit criterion (REFERENCE.md), judged on truth
+SETPOINT_PERIOD_S = 0.05  # MAVSDK users stream setpoints at 20 Hz (docs/mavlink_contract.md)
+VISIT_RADIUS_M = 0.305  # the paper's waypoint visit criterion (docs/reference.md), judged on truth
 WALL_GUARD_S = 20.0  # wall-clock guard for any one phase at speed 1
 
 
@@ -51,7 +51,7 @@ async def _act(what: str, call: Awaitable[object], obs: VehicleObserver) -> None
 
 async def _wait_healthy_and_armable(s: MavsdkSession) -> None:
     # health_all_ok needs GPS and home: a mocap-only vehicle passes on local position health and
-    # is_armable (MAVLINK_CONTRACT.md "MAVSDK health").
+    # is_armable (docs/mavlink_contract.md "MAVSDK health").
     await first_where(
         s.telemetry.subscribe_health(),
         lambda h: h.is_local_position_ok and h.is_armable,
@@ -427,7 +427,8 @@ def test_mavsdk_param_get_set_real32(tmp_path: Path) -> None:
         with running_sitl(tmp_path, vehicles=1, speed="1") as sitl:
             async with mavsdk_session(sitl.mavsdk_port) as s:
                 all_params = await s.param.get_all_params()
-                # REAL32 only (MAVLINK_CONTRACT.md): MAVSDK sorts what it reads into float_params.
+                # REAL32 only (docs/mavlink_contract.md): MAVSDK sorts what it reads into
+                # float_params.
                 assert all_params.float_params, "no float parameters"
                 assert not all_params.int_params, [p.name for p in all_params.int_params]
                 name = _pick_tunable(all_params.float_params)
@@ -441,8 +442,8 @@ def test_mavsdk_param_get_set_real32(tmp_path: Path) -> None:
                 await s.param.set_param_float(name, old)
                 assert await s.param.get_param_float(name) == pytest.approx(old, rel=1e-6)
 
-                # Out of range: the vehicle echoes the unchanged value (MAVLINK_CONTRACT.md), so
-                # MAVSDK must report failure and the value must stay.
+                # Out of range: the vehicle echoes the unchanged value (docs/mavlink_contract.md),
+                # so MAVSDK must report failure and the value must stay.
                 spec = OFFBOARD_PARAMS[0]
                 before = await s.param.get_param_float(spec.name)
                 with pytest.raises(ParamError):

@@ -1,7 +1,7 @@
 """A small pure-Python rigid-body coaxial helicopter for the controller unit tests.
 
-Same physics as the JSBSim model's documented conventions (REFERENCE.md, sitl/aircraft/coax), in
-a few lines of numpy so that unit tests need no JSBSim:
+Same physics as the JSBSim model's documented conventions (docs/reference.md,
+sitl/aircraft/coax), in a few lines of numpy so that unit tests need no JSBSim:
 - rotor speeds follow the commands (fraction of Omega_max = 320 rad/s) with first-order lags
   0.185 s (upper) / 0.115 s (lower); thrust k_T*Omega_air^2, drag torque k_M*Omega_air^2 with the
   air-relative speeds Omega_u + r, Omega_l - r (the coax's aerodynamic yaw damping);

@@ -1,6 +1,6 @@
 """The CoaX JSBSim model against the published figures and against physics, on sim time.
 
-Reference figures: /work/shared/REFERENCE.md (Fankhauser et al., IROS 2011). Every check here
+Reference figures: docs/reference.md (Fankhauser et al., IROS 2011). Every check here
 would fail if a sign, a time constant, a unit conversion or a moment arm in coax.xml were wrong.
 """
 

@@ -1,5 +1,5 @@
-"""The coaxial mixer, judged on the rotor physics of REFERENCE.md (thrust k_T*Omega^2, drag torque
-k_M*Omega^2, Omega = command * Omega_max)."""
+"""The coaxial mixer, judged on the rotor physics of docs/reference.md (thrust k_T*Omega^2, drag
+torque k_M*Omega^2, Omega = command * Omega_max)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The XCell-60-class single-rotor airframe: trim, control signs, and flyable by a simple loop.
 
-Figures from Gavrilets' X-Cell 60 SE (REFERENCE.md): 8.2 kg, rotor speed 167 rad/s. The model
+Figures from Gavrilets' X-Cell 60 SE (docs/reference.md): 8.2 kg, rotor speed 167 rad/s. The model
 maps the coax's actuator channels onto collective, tail rotor and cyclic
 (sitl/aircraft/xcell/README.md).
 """

@@ -133,7 +133,7 @@
     <property value="0">fcs/var/servo-pitch-offset</property>
 
     <channel name="parameters">
-      <!-- Nominal CoaX figures (REFERENCE.md) times the airframe's variation. -->
+      <!-- Nominal CoaX figures (docs/reference.md) times the airframe's variation. -->
       <fcs_function name="fcs/param/omega-max-upper-radps">
         <function><product><value>320</value><property>fcs/var/motor-scale-upper</property></product></function>
       </fcs_function>
