@@ -6,17 +6,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from gcs.files import plan, waypoints
-from gcs.files.errors import FileFormatError
+from gcs.files.errors import FileFormatError, read_text
 from gcs.files.mission_item import Mission
 
 
 def load_mission(path: str | Path) -> Mission:
     """Read a .plan (JSON) or .waypoints / .txt (QGC WPL 110) file."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(str(p), "file", f"cannot read: {exc}") from exc
+    text = read_text(p)
     if p.suffix.lower() == ".plan":
         return plan.parse_plan(text, str(p))
     if text.lstrip().startswith("QGC WPL"):

@@ -13,7 +13,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from gcs.files.errors import FileFormatError
+from gcs.files.errors import FileFormatError, read_text
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_]{1,16}$")
 REAL32_TYPE = 9  # MAV_PARAM_TYPE_REAL32
@@ -89,11 +89,7 @@ def parse_params(text: str, path: str = "<params>") -> ParamFile:
 
 def load_params(path: str | Path) -> ParamFile:
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(str(p), "file", f"cannot read: {exc}") from exc
-    return parse_params(text, str(p))
+    return parse_params(read_text(p), str(p))
 
 
 def _fmt_value(v: float) -> str:
