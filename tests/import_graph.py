@@ -201,18 +201,18 @@ def _chain(parents: Mapping[str, Import | None], last: Import) -> list[Import]:
 
 
 def violations(graph: ImportGraph, rule: Rule) -> list[str]:
-    """Each breach of the rule, as the chain of import lines that leads to it."""
-    found: list[str] = []
+    """Each breach of the rule once: the import that breaks it, led to by the shortest chain of
+    import lines from a module the rule covers."""
+    shortest: dict[Import, list[Import]] = {}
     edges = graph.internal_edges()
     for start in sorted(m for m in graph.modules if _matches(m, rule.importers)):
         if rule.allowed_only:
             for i in graph.edges_from(start):
                 top = i.imported.split(".")[0]
-                if top in sys.stdlib_module_names or _matches(i.imported, rule.allowed):
-                    continue
-                found.append(f"{rule.name}: {i.where()}")
-        # Breadth first through our modules, so each forbidden module is reported by its
-        # shortest chain of imports.
+                if top not in sys.stdlib_module_names and not _matches(i.imported, rule.allowed):
+                    shortest[i] = [i]
+        # Breadth first through our modules, so each forbidden import is reached by its
+        # shortest chain.
         parents: dict[str, Import | None] = {start: None}
         queue = [start]
         while queue:
@@ -220,11 +220,14 @@ def violations(graph: ImportGraph, rule: Rule) -> list[str]:
             for i in graph.edges_from(module):
                 if _matches(i.imported, rule.forbidden):
                     chain = _chain(parents, i)
-                    found.append(f"{rule.name}: " + " -> ".join(c.where() for c in chain))
+                    if i not in shortest or len(chain) < len(shortest[i]):
+                        shortest[i] = chain
                 elif i.imported in edges and i.imported not in parents:
                     parents[i.imported] = i
                     queue.append(i.imported)
-    return sorted(set(found))
+    return sorted(
+        f"{rule.name}: " + " -> ".join(c.where() for c in chain) for chain in shortest.values()
+    )
 
 
 def main(argv: list[str]) -> int:

@@ -83,7 +83,7 @@ def test_every_rule_covers_modules_that_exist(graph: import_graph.ImportGraph) -
     """A rule whose importers match nothing (a renamed package) would pass vacuously."""
     for rule in RULES:
         importers = [m for m in graph.modules if import_graph._matches(m, rule.importers)]
-        assert importers or "design" in rule.importers, f"{rule.name}: no module matches"
+        assert importers, f"{rule.name}: no module matches"
 
 
 def _write(root: Path, files: dict[str, str]) -> None:
