@@ -30,11 +30,12 @@ from numba import njit
 
 from autopilot.estimation.cores import MAG, MEASUREMENT_DIM, MOCAP
 from autopilot.estimation.ekf import JACOBIAN_STEP
-from autopilot.estimation.process_model import GRAVITY_MPS2, STATE_DIM
+from autopilot.estimation.process_model import STATE_DIM
+from flightcore.constants import STANDARD_GRAVITY_MPS2
 
 OK, NOT_PD = 0, 1
 
-# Below this (rad) exp / log of a rotation use their series (autopilot.rotation's thresholds).
+# Below this (rad) exp / log of a rotation use their series (flightcore.rotation's thresholds).
 _EXP_SERIES_RAD = 1e-4
 _LOG_SERIES_RAD = 1e-6
 # A sonar sigma point this tilted or more sees the floor at this cosine (measurements.sonar_h).
@@ -47,7 +48,7 @@ _PREDICT = f"int64({_F8_1D}, {_F8_2D}, {_F8_1D}, {_F8_1D}, {_F8_1D}, float64, {_
 _FUSE = f"float64(int64, {_F8_1D}, {_F8_2D}, {_F8_1D}, {_F8_1D}, {_F8_1D}, float64, {_F8_1D}, {_F8_1D}, {_F8_1D}, float64, {_F8_1D}, {_F8_2D}, {_F8_1D})"  # noqa: E501
 
 
-# -- rotations on scalars (autopilot.rotation's conventions: [w, x, y, z], Hamilton) ---------------
+# -- rotations on scalars (flightcore.rotation's conventions: [w, x, y, z], Hamilton) -------------
 
 
 @njit
@@ -139,7 +140,7 @@ def _propagate(points, dt, q_ref, q_ref_next, gyro, accel):
         fx, fy, fz = accel[0] - s[12], accel[1] - s[13], accel[2] - s[14]
         an = r[0] * fx + r[1] * fy + r[2] * fz
         ae = r[3] * fx + r[4] * fy + r[5] * fz
-        ad = r[6] * fx + r[7] * fy + r[8] * fz + GRAVITY_MPS2
+        ad = r[6] * fx + r[7] * fy + r[8] * fz + STANDARD_GRAVITY_MPS2
         turn = _qexp((gyro[0] - s[9]) * dt, (gyro[1] - s[10]) * dt, (gyro[2] - s[11]) * dt)
         q_next = _qmul(q, turn)
         att = _qlog(_qmul(conj_next, q_next))

@@ -63,9 +63,9 @@ from autopilot.estimation.process_model import (
 from autopilot.estimation.sqrt_ukf import upper_sqrt
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamGroup, ParamSpec
-from autopilot.rotation import quat_normalize, quat_to_euler, quat_to_rotmat
+from flightcore.rotation import quat_normalize, quat_to_euler, quat_to_rotmat
 
-# Default tuning: the MPU-6000 class IMU and Vicon class mocap of REFERENCE.md, chosen by the
+# Default tuning: the MPU-6000 class IMU and Vicon class mocap of docs/reference.md, chosen by the
 # NEES / NIS consistency of sitl/estimator_eval over seeded SITL flights (docs/estimation.md).
 # Noise densities and bias walks are the datasheet figures (walks from the bias instability,
 # K = B sqrt(3 / 100 s)), except the gyro's: 3.5e-4 rad/s/rtHz, not 8.7e-5, covers the error of
@@ -99,7 +99,7 @@ ESTIMATION_PARAMS = (
         ParamSpec("EKF_MAG_NOISE", 5e-3, 1e-5, 1.0, "gauss", "Magnetometer 1-sigma"),
         ParamSpec("EKF_MAG_GATE", 5.0, 1.0, 100.0, "SD", "Magnetometer innovation gate"),
         ParamSpec("EKF_RNG_NOISE", 2e-2, 1e-4, 1.0, "m", "Sonar 1-sigma (constant part)"),
-        ParamSpec("EKF_RNG_SFE", 1e-2, 0.0, 0.5, "", "Sonar 1-sigma per metre of range"),
+        ParamSpec("EKF_RNG_SFE", 1e-2, 0.0, 0.5, "m/m", "Sonar 1-sigma per metre of range"),
         ParamSpec("EKF_RNG_GATE", 5.0, 1.0, 100.0, "SD", "Sonar innovation gate"),
         ParamSpec("EKF_RNG_MIN", 0.03, 0.0, 10.0, "m", "Shortest valid sonar range"),
         ParamSpec("EKF_RNG_MAX", 6.0, 0.1, 20.0, "m", "Longest valid sonar range"),

@@ -28,7 +28,7 @@ from autopilot.estimation.process_model import (
     propagate_sigmas,
 )
 from autopilot.estimation.sqrt_ukf import SquareRootUkf
-from autopilot.rotation import quat_from_rotvec, quat_multiply, quat_normalize
+from flightcore.rotation import quat_from_rotvec, quat_multiply, quat_normalize
 
 
 def _points(

@@ -3,7 +3,7 @@
 No sockets and no clock: `receive(data, peer, t_us)` takes the bytes of one datagram (or serial
 read) from a peer, `publish(view, events, reached)` runs once per vehicle step with the vehicle
 clock, and `take_outgoing()` hands over [(peer or None, bytes)] for the shell to send (None: every
-unsigned link). What is said and answered follows /work/shared/MAVLINK_CONTRACT.md.
+unsigned link). What is said and answered follows docs/mavlink_contract.md.
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ from autopilot.commander_api import (
 )
 from autopilot.mavlink import commands, offboard, telemetry, units
 from autopilot.mavlink.flock_input import FlockOffset, flock_offset_from_params
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.mavlink.links import Link, SigningError, pack_next
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose_from_message
@@ -38,6 +37,7 @@ from autopilot.mavlink.streams import StreamError, StreamScheduler
 from autopilot.modes import FlightMode
 from autopilot.params import ParamRegistry
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 
 VERSION = (0, 1, 0)
 FIRMWARE_TYPE_OFFICIAL = 255

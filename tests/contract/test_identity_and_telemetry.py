@@ -1,5 +1,5 @@
 """The vehicle's identity and telemetry, as MAVSDK, MAVProxy and QGC read them
-(MAVLINK_CONTRACT.md "Identity" and "Sent by the vehicle")."""
+(docs/mavlink_contract.md "Identity" and "Sent by the vehicle")."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from tests.contract.harness import ORIGIN, REST_POS_NED_M, Gcs, RestingWorld, make_vehicle
 
 pytestmark = pytest.mark.contract

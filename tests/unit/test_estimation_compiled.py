@@ -18,9 +18,10 @@ from autopilot.estimation.cores import KIND_NAMES, merwe_weights
 from autopilot.hal.frames import SensorFrame
 from autopilot.nav_state import NavState
 from autopilot.params import ParamError, ParamRegistry
-from autopilot.rotation import quat_to_rotmat
 from autopilot.vehicle import Vehicle, VehicleConfig
 from dialect import mavlink
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_to_rotmat
 from sitl.estimator_eval.recording import FlightRecord, record_flights
 from sitl.estimator_eval.replay import replay
 from tests.contract.harness import Gcs, contract_core
@@ -271,7 +272,7 @@ def test_without_numba_the_numpy_core_flies_and_says_so(no_numba: None) -> None:
     assert not status.available and status.detail == "numba not installed"
     nf = NavigationFilter(ParamRegistry(ESTIMATION_PARAMS))
     assert not nf.core.compiled and nf.implementation == "UKF numpy (numba not installed)"
-    nf.predict(1_000, np.zeros(3), np.array([0.0, 0.0, -9.80665]))
+    nf.predict(1_000, np.zeros(3), np.array([0.0, 0.0, -STANDARD_GRAVITY_MPS2]))
     [event] = nf.take_events()
     assert event.text == "EKF: UKF numpy (numba not installed)" and event.t_us == 1_000
     with pytest.raises(RuntimeError, match="numba not installed"):
@@ -281,7 +282,7 @@ def test_without_numba_the_numpy_core_flies_and_says_so(no_numba: None) -> None:
 def test_without_numba_the_vehicle_reports_the_fallback_in_a_statustext(no_numba: None) -> None:
     vehicle = Vehicle(VehicleConfig(sysid=1), contract_core())
     gcs = Gcs(vehicle)
-    vehicle.step(SensorFrame(10_000, 1, np.zeros(3), np.array([0.0, 0.0, -9.80665])))
+    vehicle.step(SensorFrame(10_000, 1, np.zeros(3), np.array([0.0, 0.0, -STANDARD_GRAVITY_MPS2])))
     said: list[Any] = [m for m in gcs.collect() if m.get_type() == "STATUSTEXT"]
     told = [m for m in said if m.text == "EKF: UKF numpy (numba not installed)"]
     assert [m.severity for m in told] == [mavlink.MAV_SEVERITY_NOTICE]

@@ -1,6 +1,7 @@
-"""Rotation maths of the autopilot: quaternions, rotation vectors, rotation matrices, Euler angles.
+"""Rotation maths: quaternions, rotation vectors, rotation matrices, Euler angles.
 
-Conventions (the same as MAVLink and autopilot.nav_state):
+One home for the vehicle (estimator, controllers, MAVLink fields), the simulator (truth, sensor
+and mocap models) and the tests. Conventions (the same as MAVLink and autopilot.nav_state):
 - quaternions are scalar-first [w, x, y, z], unit length, Hamilton product;
 - a quaternion named q_ned_frd (and a matrix R_ned_frd) maps FRD body vectors into NED:
   v_ned = R_ned_frd @ v_frd;
@@ -9,7 +10,7 @@ Conventions (the same as MAVLink and autopilot.nav_state):
 - a rotation vector is axis * angle in radians (the exponential coordinates of a rotation).
 
 Every function accepts a single item or a stack along leading axes (shape (..., 4), (..., 3),
-(..., 3, 3)) so the estimator can treat all sigma points at once.
+(..., 3, 3)) so the estimator can treat all sigma points, and the simulator a whole flock, at once.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 # Below this angle (rad) exp/log use their Taylor series: sin(x)/x loses precision near zero.
 _SMALL_ANGLE_RAD = 1e-6
@@ -27,7 +29,7 @@ def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray | float:
     return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def quat_normalize(q: np.ndarray) -> np.ndarray:
+def quat_normalize(q: ArrayLike) -> np.ndarray:
     """Unit quaternion(s) with non-negative scalar part (q and -q are the same rotation)."""
     q = np.asarray(q, dtype=float)
     if q.shape == (4,):
@@ -39,8 +41,8 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
     # A non-finite component makes the norm non-finite, so one check covers both faults.
     if not (np.all(norm > 0.0) and np.all(np.isfinite(norm))):
         raise ValueError("quaternion must be finite and non-zero")
-    q = q / norm
-    return np.where(q[..., :1] < 0.0, -q, q)
+    unit = q / norm
+    return np.where(unit[..., :1] < 0.0, -unit, unit)
 
 
 def _left_matrix(p: np.ndarray) -> np.ndarray:
@@ -55,7 +57,7 @@ def _right_matrix(q: np.ndarray) -> np.ndarray:
     return np.array([[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]])
 
 
-def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+def quat_multiply(p: ArrayLike, q: ArrayLike) -> np.ndarray:
     """Hamilton product p ⊗ q, shapes (..., 4); broadcasting like numpy."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -86,13 +88,13 @@ def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
+def quat_conjugate(q: ArrayLike) -> np.ndarray:
     """The inverse rotation of unit quaternion(s) q."""
     q = np.asarray(q, dtype=float)
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
+def quat_from_rotvec(rotvec_rad: ArrayLike) -> np.ndarray:
     """Unit quaternion(s) of rotation vector(s) (axis * angle, rad), shape (..., 3) -> (..., 4)."""
     rv = np.asarray(rotvec_rad, dtype=float)
     if rv.shape == (3,):  # one vector: scalar maths is several times faster than numpy's
@@ -108,7 +110,7 @@ def quat_from_rotvec(rotvec_rad: np.ndarray) -> np.ndarray:
     return out
 
 
-def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
+def rotvec_from_quat(q: ArrayLike) -> np.ndarray:
     """Rotation vector(s) (rad, angle in [0, pi]) of unit quaternion(s), (..., 4) -> (..., 3)."""
     q = np.asarray(q, dtype=float)
     # q and -q are one rotation: take the representative with w >= 0 for the shortest angle.
@@ -123,7 +125,7 @@ def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
     return vec * scale
 
 
-def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
+def quat_to_rotmat(q: ArrayLike) -> np.ndarray:
     """R_ned_frd of q_ned_frd, shape (..., 4) -> (..., 3, 3)."""
     q = np.asarray(q, dtype=float)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
@@ -140,7 +142,7 @@ def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
     return r
 
 
-def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
+def rotmat_to_quat(r: ArrayLike) -> np.ndarray:
     """q_ned_frd of a rotation matrix R_ned_frd, shape (3, 3) -> (4,) (w >= 0).
 
     Shepperd's method: pick the largest of the four squared components to divide by, so the
@@ -167,7 +169,7 @@ def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
     return quat_normalize(np.array(q))
 
 
-def quat_to_euler(q: np.ndarray) -> np.ndarray:
+def quat_to_euler(q: ArrayLike) -> np.ndarray:
     """Roll, pitch, yaw (rad, ZYX) of q_ned_frd, shape (..., 4) -> (..., 3).
 
     Pitch is clamped to +-pi/2 where rounding would push asin's argument past 1.
@@ -180,37 +182,80 @@ def quat_to_euler(q: np.ndarray) -> np.ndarray:
     return np.stack((roll, pitch, yaw), axis=-1)
 
 
-def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
-    """q_ned_frd (shape (4,)) of ZYX Euler angles in rad."""
-    cr, sr = np.cos(0.5 * roll_rad), np.sin(0.5 * roll_rad)
-    cp, sp = np.cos(0.5 * pitch_rad), np.sin(0.5 * pitch_rad)
-    cy, sy = np.cos(0.5 * yaw_rad), np.sin(0.5 * yaw_rad)
-    return quat_normalize(
-        np.array(
-            [
-                cr * cp * cy + sr * sp * sy,
-                sr * cp * cy - cr * sp * sy,
-                cr * sp * cy + sr * cp * sy,
-                cr * cp * sy - sr * sp * cy,
-            ]
-        )
+def quat_from_euler_floats(
+    roll_rad: float, pitch_rad: float, yaw_rad: float
+) -> tuple[float, float, float, float]:
+    """q_ned_frd [w, x, y, z] of ZYX Euler angles in rad, as plain floats: for callers that
+    convert every physics step (the simulator's truth), where an array would cost more than the
+    maths. Unit length to rounding."""
+    cr, sr = math.cos(0.5 * roll_rad), math.sin(0.5 * roll_rad)
+    cp, sp = math.cos(0.5 * pitch_rad), math.sin(0.5 * pitch_rad)
+    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
     )
 
 
-def yaw_from_quat(q: np.ndarray) -> np.ndarray:
+def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """q_ned_frd (shape (4,), w >= 0) of ZYX Euler angles in rad."""
+    return quat_normalize(np.array(quat_from_euler_floats(roll_rad, pitch_rad, yaw_rad)))
+
+
+def yaw_from_quat(q: ArrayLike) -> np.ndarray:
     """Yaw (rad, ZYX) of q_ned_frd, shape (..., 4) -> (...)."""
     q = np.asarray(q, dtype=float)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def rotate_frd_to_ned(q_ned_frd: np.ndarray, v_frd: np.ndarray) -> np.ndarray:
+def rotate_frd_to_ned(q_ned_frd: ArrayLike, v_frd: ArrayLike) -> np.ndarray:
     """v_ned = R_ned_frd v_frd, with broadcasting over leading axes (..., 4), (..., 3)."""
     r = quat_to_rotmat(q_ned_frd)
     return np.einsum("...ij,...j->...i", r, np.asarray(v_frd, dtype=float))
 
 
-def rotate_ned_to_frd(q_ned_frd: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
+def rotate_ned_to_frd(q_ned_frd: ArrayLike, v_ned: ArrayLike) -> np.ndarray:
     """v_frd = R_ned_frd^T v_ned, with broadcasting over leading axes (..., 4), (..., 3)."""
     r = quat_to_rotmat(q_ned_frd)
     return np.einsum("...ji,...j->...i", r, np.asarray(v_ned, dtype=float))
+
+
+def _rotmat_homogeneous(q: np.ndarray) -> np.ndarray:
+    """R_ned_frd of a unit quaternion written as a homogeneous quadratic in q (equal to
+    quat_to_rotmat's matrix for |q| = 1), shape (3, 3)."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+        ]
+    )
+
+
+def body_vector_form(v_ned: ArrayLike) -> np.ndarray:
+    """F, shape (16, 3), such that a fixed NED vector seen in body axes is
+    R_ned_frd(q)^T v_ned = (q outer q).ravel() @ F / |q|^2 for any non-zero quaternion q, or
+    for N of them at once, (N, 16) @ F: a matrix product instead of N rotation matrices (the
+    simulated magnetometer sees the earth's field this way, a whole flock per call)."""
+    v = np.asarray(v_ned, dtype=float)
+    e = np.eye(4)
+    form = np.empty((4, 4, 3))
+    for k in range(4):
+        for m in range(4):
+            # Polarisation of the quadratic form: the symmetric coefficient of q_k q_m.
+            r = (
+                _rotmat_homogeneous(e[k])
+                if k == m
+                else 0.5
+                * (
+                    _rotmat_homogeneous(e[k] + e[m])
+                    - _rotmat_homogeneous(e[k])
+                    - _rotmat_homogeneous(e[m])
+                )
+            )
+            form[k, m] = r.T @ v
+    return form.reshape(16, 3)
