@@ -31,8 +31,10 @@ import numpy as np
 import dialect
 from autopilot.hal.codec import encode_sensor_frame
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
+from autopilot.hal.serial_link import SerialHal
+from autopilot.hal.udp_lockstep import UdpLockstepHal
 from sitl.firmware_link import FirmwareLockstep, build_firmware
-from sitl.lockstep import HAL_COMPONENT, UdpLockstep
+from sitl.lockstep import HAL_COMPONENT, Lockstep, UdpLockstep
 from ultraswarm.sitl_process import free_udp_port
 
 BAUD = 921_600
@@ -41,18 +43,14 @@ BAUD = 921_600
 def answer_forever(spec: str, ready: mp.synchronize.Event) -> None:
     """The autopilot stand-in: every frame answered at once through the real HAL client."""
     if spec.startswith("serial:"):
-        from autopilot.hal.serial_link import SerialHal
-
-        hal: object = SerialHal(spec.removeprefix("serial:"), BAUD, sysid=1)
+        hal: SerialHal | UdpLockstepHal = SerialHal(spec.removeprefix("serial:"), BAUD, sysid=1)
     else:
-        from autopilot.hal.udp_lockstep import UdpLockstepHal
-
         hal = UdpLockstepHal("127.0.0.1", int(spec.removeprefix("udp:")), sysid=1)
     ready.set()
     while True:
         if select.select([hal], [], [], 1.0)[0]:
-            for f in hal.read_frames():  # type: ignore[attr-defined]
-                hal.send(ActuatorFrame(f.t_us, 0.55, 0.56, 0.1, -0.1, True))  # type: ignore[attr-defined]
+            for f in hal.read_frames():
+                hal.send(ActuatorFrame(f.t_us, 0.55, 0.56, 0.1, -0.1, True))
 
 
 def frame(k: int) -> SensorFrame:
@@ -64,11 +62,11 @@ def frame(k: int) -> SensorFrame:
     )  # fmt: skip
 
 
-def run(link: object, frames: int, first: int) -> float:
-    link.exchange({1: frame(first)})  # type: ignore[attr-defined]  # startup, not timed
+def run(link: Lockstep, frames: int, first: int) -> float:
+    link.exchange({1: frame(first)})  # startup, not timed
     start = time.perf_counter()
     for k in range(first + 1, first + 1 + frames):
-        link.exchange({1: frame(k)})  # type: ignore[attr-defined]
+        link.exchange({1: frame(k)})
     return frames / (time.perf_counter() - start)
 
 
@@ -85,11 +83,11 @@ def main() -> None:
             ready = fork.Event()
             if path == "udp":
                 port = free_udp_port()
-                link: object = UdpLockstep({1: port}, {1: free_udp_port()})
+                link: Lockstep = UdpLockstep({1: port}, {1: free_udp_port()})
                 spec = f"udp:{port}"
             else:
-                link = FirmwareLockstep({1: free_udp_port()}, exe=exe)
-                spec = f"serial:{link.uart_paths[1]}"  # type: ignore[attr-defined]
+                firmware = FirmwareLockstep({1: free_udp_port()}, exe=exe)
+                link, spec = firmware, f"serial:{firmware.uart_paths[1]}"
             peer = fork.Process(target=answer_forever, args=(spec, ready), daemon=True)
             peer.start()
             ready.wait(10)
@@ -98,7 +96,7 @@ def main() -> None:
             finally:
                 peer.terminate()
                 peer.join()
-                link.close()  # type: ignore[attr-defined]
+                link.close()
     burst = len(encode_sensor_frame(dialect.codec(1, HAL_COMPONENT), frame(5)))
     uart_fps = BAUD / 10 / (burst + 0)  # 8N1: 10 bits a byte; the answer travels the other wire
     udp, serial = (statistics.median(results[p]) for p in ("udp", "serial"))
