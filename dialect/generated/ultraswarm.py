@@ -6,6 +6,7 @@ Generated from: ('ultraswarm.xml,development.xml,common.xml,standard.xml,minimal
 Note: this file has been auto-generated. DO NOT EDIT
 """
 import hashlib
+import hmac
 import json
 import logging
 import os
@@ -17931,44 +17932,33 @@ class MAVLink(object):
             ret.append(m)
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
-        """check signature on incoming message"""
+        """check signature on incoming message: the signature first, then the timestamp; only a
+        genuine packet updates the stream timestamps (UltraSwarm: dialect/generate.py)"""
         assert self.signing.secret_key is not None
-
-        timestamp_buf = msgbuf[-12:-6]
-        link_id = msgbuf[-13]
-        tbytes: Tuple[int, int] = self.mav_sign_unpacker.unpack(timestamp_buf)
-        tlow, thigh = tbytes
-        timestamp = tlow + (thigh << 32)
-
-        # see if the timestamp is acceptable
-        stream_key = (link_id, srcSystem, srcComponent)
-        if stream_key in self.signing.stream_timestamps:
-            if timestamp <= self.signing.stream_timestamps[stream_key]:
-                # reject old timestamp
-                logger.info("old timestamp")
-                return False
-        else:
-            # a new stream has appeared. Accept the timestamp if it is at most
-            # one minute behind our current timestamp
-            if timestamp + 6000 * 1000 < self.signing.timestamp:
-                logger.info("bad new stream %s %s", timestamp / (100.0 * 1000 * 60 * 60 * 24 * 365), self.signing.timestamp / (100.0 * 1000 * 60 * 60 * 24 * 365))
-                return False
-            logger.info("new stream")
-
-        # set the streams timestamp so we reject timestamps that go backwards
-        self.signing.stream_timestamps[stream_key] = timestamp
 
         h = hashlib.new("sha256")
         h.update(self.signing.secret_key)
         h.update(msgbuf[:-6])
-        sig1 = h.digest()[:6]
-        sig2 = msgbuf[-6:]
-        if sig1 != sig2:
+        if not hmac.compare_digest(h.digest()[:6], bytes(msgbuf[-6:])):
             logger.info("sig mismatch")
             return False
 
-        # the timestamp we next send with is the max of the received timestamp and
-        # our current timestamp
+        link_id = msgbuf[-13]
+        tbytes: Tuple[int, int] = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        tlow, thigh = tbytes
+        timestamp = tlow + (thigh << 32)
+        stream_key = (link_id, srcSystem, srcComponent)
+        last = self.signing.stream_timestamps.get(stream_key)
+        if last is not None:
+            if timestamp <= last:
+                logger.info("old timestamp")
+                return False
+        elif timestamp + 6000 * 1000 < self.signing.timestamp:
+            # a new stream more than a minute behind our own timestamp: a replay
+            logger.info("bad new stream")
+            return False
+        self.signing.stream_timestamps[stream_key] = timestamp
+        # the timestamp we next send with is the max of the received one and our own
         self.signing.timestamp = max(self.signing.timestamp, timestamp)
         return True
 

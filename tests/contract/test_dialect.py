@@ -260,3 +260,68 @@ def test_c_headers_build_and_round_trip(tmp_path: Path) -> None:
     packet_len, payload_len = map(int, result.stdout.split())
     assert payload_len == 253
     assert packet_len == 253 + 12  # MAVLink 2 header (10) + checksum (2), unsigned
+
+
+SIGNING_KEY = bytes(range(32))
+SIGNING_T0 = 400_000_000_000  # 10 us units since 2015-01-01
+HOURS_AHEAD_10US = 3 * 3600 * 100_000
+
+
+def _signer(codec, key: bytes, timestamp: int, link_id: int = 1):
+    codec.signing.secret_key = key
+    codec.signing.sign_outgoing = True
+    codec.signing.link_id = link_id
+    codec.signing.timestamp = timestamp
+    return codec
+
+
+def _genuine_after_forged(module) -> int:
+    """Feed one forged packet (wrong key, timestamp hours ahead, same stream as the genuine
+    sender) and then ten genuine signed packets to a receiver built from `module`; how many of
+    the ten it accepts."""
+    null = type("Null", (), {"write": lambda self, _b: None})()
+    receiver = module.MAVLink(null, srcSystem=1, srcComponent=1)
+    receiver.robust_parsing = True
+    receiver.signing.secret_key = SIGNING_KEY
+    receiver.signing.timestamp = SIGNING_T0
+    forger = _signer(
+        module.MAVLink(null, srcSystem=245, srcComponent=190),
+        bytes(32 * [9]),
+        SIGNING_T0 + HOURS_AHEAD_10US,
+    )
+    genuine = _signer(
+        module.MAVLink(null, srcSystem=245, srcComponent=190), SIGNING_KEY, SIGNING_T0
+    )
+    forged = forger.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(forger)
+    assert [m.get_type() for m in receiver.parse_buffer(forged) or []] == ["BAD_DATA"]
+    accepted = 0
+    for i in range(10):
+        data = genuine.command_long_encode(1, 1, 512, i, 148, 0, 0, 0, 0, 0, 0).pack(genuine)
+        accepted += sum(m.get_type() == "COMMAND_LONG" for m in receiver.parse_buffer(data) or [])
+    return accepted
+
+
+def test_forged_timestamp_locks_out_stock_pymavlink_but_not_our_dialect() -> None:
+    from pymavlink.dialects.v20 import common as stock
+
+    # The defect exists in what mavgen makes (so this test can tell the two apart) ...
+    assert _genuine_after_forged(stock) == 0
+    # ... and not in our generated module: the signature is verified before anything is stored.
+    assert _genuine_after_forged(mavlink) == 10
+
+
+def test_signature_fix_refuses_mavgen_output_it_does_not_recognise() -> None:
+    with pytest.raises(RuntimeError, match="check_signature"):
+        generate.verify_signature_first("import hashlib\n")
+
+
+def test_replayed_and_old_signed_packets_are_still_refused() -> None:
+    receiver = _signer(dialect.codec(1, 1), SIGNING_KEY, SIGNING_T0)
+    receiver.signing.sign_outgoing = False
+    sender = _signer(dialect.codec(245, 190), SIGNING_KEY, SIGNING_T0 + 10)
+    first = sender.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(sender)
+    assert [m.get_type() for m in receiver.parse_buffer(first) or []] == ["COMMAND_LONG"]
+    assert [m.get_type() for m in receiver.parse_buffer(first) or []] == ["BAD_DATA"]  # replay
+    stale = _signer(dialect.codec(246, 190), SIGNING_KEY, SIGNING_T0 - 7_000_000)
+    old = stale.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(stale)
+    assert [m.get_type() for m in receiver.parse_buffer(old) or []] == ["BAD_DATA"]  # > 1 min old
