@@ -4,9 +4,10 @@ Loop: wait on the HAL and the MAVLink socket. MAVLink datagrams are handed to th
 come; when HAL frames arrive, the MAVLink socket is drained first (in SITL the world sends the
 relay's mocap for time t just before the HAL frame of t, so a run is deterministic), then the
 vehicle steps and the actuator answer goes back at once. Outgoing MAVLink goes to the configured
-ground stations and to every peer that sent us something (signed links get their own copies).
-The wall clock is read here only, to say "no HAL frames for N s" when the simulator or MCU is
-silent. SIGTERM / SIGINT end the loop cleanly; an accepted reboot re-executes the process.
+ground stations and to every peer that sent us something (signed, once a key is set).
+The wall clock is read here only: to say "no HAL frames for N s" when the simulator or MCU is
+silent, and once at start as the floor of the signing timestamp. SIGTERM / SIGINT end the loop
+cleanly; an accepted reboot re-executes the process.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import Protocol, cast
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.vehicle import DEFAULT_ORIGIN, Vehicle, VehicleConfig
+from dialect import signing_timestamp_10us
 
 log = logging.getLogger("autopilot")
 
@@ -91,7 +93,13 @@ class Runtime:
     ) -> None:
         self.config = config
         self.vehicle = vehicle_factory(
-            VehicleConfig(config.sysid, config.origin, config.params_path, config.log_dir)
+            VehicleConfig(
+                config.sysid,
+                config.origin,
+                config.params_path,
+                config.log_dir,
+                signing_floor_10us=signing_timestamp_10us(time.time()),
+            )
         )
         self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
         self.mav_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -120,7 +128,6 @@ class Runtime:
         out = self.vehicle.take_outgoing()
         if not out:
             return
-        signed = self.vehicle.signed_peers()
         talkers = self.vehicle.endpoint.telemetry_peers()
         everyone = list(
             dict.fromkeys([*self.config.gcs, *(p for p in self._peers if p in talkers)])
@@ -128,8 +135,6 @@ class Runtime:
         for peer, data in out:
             targets = everyone if peer is None else [peer]
             for addr in targets:
-                if peer is None and addr in signed:
-                    continue
                 try:
                     self.mav_sock.sendto(data, cast(tuple[str, int], addr))
                 except OSError as exc:

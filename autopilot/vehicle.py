@@ -3,7 +3,7 @@
     vehicle = Vehicle(VehicleConfig(sysid=1))
     vehicle.receive_mavlink(datagram, peer)       # any time, from any peer
     act = vehicle.step(sensor_frame)              # the vehicle clock is sensor_frame.t_us
-    for peer, data in vehicle.take_outgoing():    # peer None: every unsigned link
+    for peer, data in vehicle.take_outgoing():    # peer None: every link
         ...
 
 Used in-process by the SITL world for batch runs and by autopilot/runtime.py, the process shell.
@@ -29,6 +29,12 @@ from autopilot.mavlink.endpoint import MavlinkEndpoint
 from autopilot.mavlink.flock_input import FlockOffset
 from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.mavlink.neighbors import NeighborTable
+from autopilot.mavlink.signing import (
+    SigningKey,
+    load_signing_key,
+    save_signing_key,
+    signing_key_path,
+)
 from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, TelemetryView
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry, ParamSpec
@@ -103,14 +109,18 @@ def _groups(declared: Iterable[Any]) -> tuple[Iterable[ParamSpec], ...]:
 @dataclass(frozen=True, slots=True)
 class VehicleConfig:
     """sysid: MAVLink system id 1..250. origin: the arena NED origin on WGS84. params_path: a
-    parameter file loaded at start (if it exists) and rewritten on every accepted change.
-    log_dir: where the flight log goes (None: no log). compid: the autopilot's component."""
+    parameter file loaded at start (if it exists) and rewritten on every accepted change; the
+    MAVLink signing key is kept beside it (signing.signing_key_path). log_dir: where the flight
+    log goes (None: no log). compid: the autopilot's component. signing_floor_10us: the shell's
+    wall clock as a signing timestamp (10 us units since 2015), so a restarted vehicle never
+    signs with a timestamp older than now; 0 where there is no wall clock (in-process runs)."""
 
     sysid: int
     origin: GeodeticOrigin = DEFAULT_ORIGIN
     params_path: Path | None = None
     log_dir: Path | None = None
     compid: int = 1
+    signing_floor_10us: int = 0
 
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 250:
@@ -139,6 +149,9 @@ class Vehicle:
         self.estimator = core.make_estimator(self.params)
         self.controller = core.make_controller(self.params)
         self.commander = core.make_commander(self.params)
+        self._key_path = (
+            signing_key_path(config.params_path) if config.params_path is not None else None
+        )
         self.endpoint = MavlinkEndpoint(
             config.sysid,
             self.params,
@@ -146,6 +159,9 @@ class Vehicle:
             config.origin,
             compid=config.compid,
             on_params_changed=self._params_changed,
+            signing_key=load_signing_key(self._key_path) if self._key_path else None,
+            signing_floor_10us=config.signing_floor_10us,
+            on_signing_changed=self._signing_changed,
         )
         self._times = _SensorTimes()
         self._last_act = ActuatorFrame(0)
@@ -160,12 +176,8 @@ class Vehicle:
         self.endpoint.receive(data, peer, trusted=trusted)
 
     def take_outgoing(self) -> list[tuple[Hashable | None, bytes]]:
-        """Bytes to send since the last call: (peer, data), peer None = every unsigned link."""
+        """Bytes to send since the last call: (peer, data), peer None = every link."""
         return self.endpoint.take_outgoing()
-
-    def signed_peers(self) -> frozenset[Hashable]:
-        """Peers whose link is signed: they get their own copies, never the None ones."""
-        return self.endpoint.signed_peers()
 
     @property
     def neighbors(self) -> NeighborTable:
@@ -186,8 +198,16 @@ class Vehicle:
         if self.flight_log is not None:
             self.flight_log.write_params(self.endpoint.now_us(), {name: value})
 
+    def _signing_changed(self, key: SigningKey | None) -> None:
+        if self._key_path is not None:
+            save_signing_key(self._key_path, key)
+
     def close(self) -> None:
-        """Finish the flight log (if any); the vehicle takes no more steps after this."""
+        """Keep the signing timestamp reached (a restart continues from it); finish the flight
+        log (if any). The vehicle takes no more steps after this."""
+        if self._key_path is not None and self.endpoint.signing.enabled:
+            self.endpoint.signing.advance(self.endpoint.now_us())
+            save_signing_key(self._key_path, self.endpoint.signing.saved())
         if self.flight_log is not None:
             self.flight_log.close()
 

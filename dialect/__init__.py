@@ -13,7 +13,14 @@ from typing import Any
 
 from dialect.generated import ultraswarm as mavlink
 
-__all__ = ["codec", "mavlink", "mavutil_connection"]
+__all__ = ["codec", "mavlink", "mavutil_connection", "signing_timestamp_10us"]
+
+SIGNING_EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01T00:00:00Z, MAVLink 2 signing's epoch
+
+
+def signing_timestamp_10us(unix_s: float) -> int:
+    """A Unix time as a MAVLink 2 signing timestamp: 10 us units since 2015-01-01 UTC."""
+    return max(int((unix_s - SIGNING_EPOCH_UNIX_S) * 100_000), 0)
 
 
 class _NullFile:

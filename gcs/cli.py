@@ -142,6 +142,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="switch to this mode first (e.g. STABILIZED)",
     )
 
+    p = sub.add_parser("signing", help="set (setup) or clear (remove) the vehicles' signing key")
+    p.add_argument(
+        "action",
+        choices=("setup", "remove"),
+        help="setup: send our --signing-key (trusted link, disarmed); remove: signing off",
+    )
+
     p = sub.add_parser("watch", help="print raw messages as they arrive")
     p.add_argument("types", nargs="*", type=str.upper, help="message names (default: all)")
     p.add_argument("--count", type=int, default=None, help="stop after this many")
@@ -200,6 +207,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--retries", type=int, default=3, help="resends after a timeout")
     parser.add_argument("--sysid", type=int, default=GCS_SYSTEM_ID, help="our system id")
     parser.add_argument(
+        "--signing-key",
+        metavar="PASSPHRASE",
+        default=None,
+        help="sign everything sent (MAVLink 2); the key is SHA-256 of the passphrase, as "
+        "MAVProxy's `signing setup PASSPHRASE` makes it",
+    )
+    parser.add_argument(
         "--log-dir",
         type=Path,
         default=Path("logs"),
@@ -238,8 +252,14 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     from gcs.commands import GcsSession
     from gcs.fleet import Fleet
     from gcs.links import LinkError
+    from gcs.signing import key_from_passphrase
     from gcs.telemetry_log import SessionRecorder
 
+    try:
+        key = None if args.signing_key is None else key_from_passphrase(args.signing_key)
+    except ValueError as exc:
+        print(f"ultraswarm gcs: {exc}", file=sys.stderr)
+        return 2
     recorder = None
     if not args.no_log:
         tlog_path, rrd_path = _session_paths(args.log_dir, datetime.datetime.now())
@@ -255,6 +275,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
             recorder=recorder,
             timeout_s=args.timeout,
             retries=args.retries,
+            signing_key=key,
         )
     except (LinkError, ValueError) as exc:
         print(f"ultraswarm gcs: {exc}", file=sys.stderr)

@@ -137,6 +137,10 @@ class GcsSession:
     def cmd_mode(self, args: argparse.Namespace, target: str) -> int:
         return self.report(self.fleet.set_mode(target, args.name), f"mode {args.name}")
 
+    def cmd_signing(self, args: argparse.Namespace, target: str) -> int:
+        enable = args.action == "setup"
+        return self.report(self.fleet.setup_signing(target, enable), f"signing {args.action}")
+
     def cmd_takeoff(self, args: argparse.Namespace, target: str) -> int:
         return self.report(self.fleet.takeoff(target, args.alt_m), "takeoff")
 

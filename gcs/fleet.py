@@ -30,6 +30,7 @@ from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.links import Link, open_link, pack_message
 from gcs.modes import main_sub_from_name
 from gcs.results import VehicleResult
+from gcs.signing import keep_up_with_clock, sign_with
 from gcs.vehicle_state import VehicleState
 
 Target = int | str | Sequence[int] | None
@@ -134,6 +135,8 @@ class Fleet:
         timeout_s: float = 1.0,
         retries: int = 3,
         ask_origin: bool = True,
+        signing_key: bytes | None = None,
+        wall_clock: Callable[[], float] = time.time,
     ) -> None:
         if not connections:
             raise ValueError("at least one connection string is needed")
@@ -158,6 +161,12 @@ class Fleet:
                 link.close()
             raise
         self._packer = dialect.codec(sysid, compid)
+        # With a key, everything we send is signed (MAVLink 2); what vehicles send is read
+        # whether signed or not, so a fleet may mix signed and unsigned vehicles.
+        self.signing_key = signing_key
+        self.wall_clock = wall_clock
+        if signing_key is not None:
+            sign_with(self._packer, signing_key, wall_clock())
         self._pack_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._states: dict[int, VehicleState] = {}
@@ -396,6 +405,8 @@ class Fleet:
 
     def _heartbeat_loop(self) -> None:
         while not self._stop.is_set():
+            with self._pack_lock:
+                keep_up_with_clock(self._packer, self.wall_clock())
             if self.heartbeat_enabled:
                 hb = self._packer.heartbeat_encode(
                     mavlink.MAV_TYPE_GCS,
@@ -572,6 +583,40 @@ class Fleet:
 
     def mission_start(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
         return self.command_long(target, mavlink.MAV_CMD_MISSION_START, (0, 0), **kw)
+
+    def setup_signing(self, target: Target, enable: bool = True) -> dict[int, VehicleResult]:
+        """SETUP_SIGNING with our key (enable) or all zeros (turn signing off) to each target.
+        MAVLink gives SETUP_SIGNING no ACK; our vehicles answer with a STATUSTEXT ("signing on
+        for system N", or "signing: <why not>"), which is the result here. The vehicle takes a
+        key only over a link it trusts and never while armed."""
+        if enable and self.signing_key is None:
+            raise ValueError("no signing key: start the GCS with --signing-key")
+        key = list(self.signing_key or b"") if enable else [0] * 32
+        want = "signing on" if enable else "signing off"
+
+        def one(sysid: int) -> VehicleResult:
+            start = self.clock()
+            with self._pack_lock:
+                stamp = self._packer.signing.timestamp if enable else 0
+            msg = self._packer.setup_signing_encode(
+                sysid, self._autopilot_compid(sysid), key, stamp
+            )
+            with self.subscribe(sysid, ("STATUSTEXT",)) as sub:
+                for attempt in range(1, self.retries + 2):
+                    sub.send(msg)
+                    text = sub.expect(lambda m: m.text.startswith("signing"), self.timeout_s)
+                    if text is not None:
+                        ok = text.text.startswith(want)
+                        status = "ACCEPTED" if ok else "DENIED"
+                        detail = "" if ok else text.text
+                        return VehicleResult(
+                            sysid, ok, status, attempt, self.clock() - start, detail
+                        )
+            return VehicleResult(
+                sysid, False, "TIMEOUT", self.retries + 1, self.clock() - start, "no answer"
+            )
+
+        return self.for_each(target, one)
 
     def goto(
         self,

@@ -2,8 +2,10 @@
 
 No sockets and no clock: `receive(data, peer, t_us)` takes the bytes of one datagram (or serial
 read) from a peer, `publish(view, events, reached)` runs once per vehicle step with the vehicle
-clock, and `take_outgoing()` hands over [(peer or None, bytes)] for the shell to send (None: every
-unsigned link). What is said and answered follows /work/shared/MAVLINK_CONTRACT.md.
+clock, and `take_outgoing()` hands over [(peer or None, bytes)] for the shell to send (None:
+every link). What is said and answered follows /work/shared/MAVLINK_CONTRACT.md; signing is
+the system's (signing.py): once a key is set, everything sent is signed and unsigned commands
+are refused.
 """
 
 from __future__ import annotations
@@ -29,11 +31,12 @@ from autopilot.commander_api import (
 from autopilot.mavlink import commands, offboard, telemetry, units
 from autopilot.mavlink.flock_input import FlockOffset, flock_offset_from_params
 from autopilot.mavlink.geo import GeodeticOrigin
-from autopilot.mavlink.links import Link, SigningError, pack_next
+from autopilot.mavlink.links import Link, pack_next
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose_from_message
 from autopilot.mavlink.neighbors import NeighborTable
 from autopilot.mavlink.params_protocol import ParamProtocol
+from autopilot.mavlink.signing import SigningError, SigningKey, SystemSigning
 from autopilot.mavlink.streams import StreamError, StreamScheduler
 from autopilot.modes import FlightMode
 from autopilot.params import ParamRegistry
@@ -119,6 +122,9 @@ class MavlinkEndpoint:
         on_params_changed: Callable[[str, float], None] | None = None,
         takeoff_param: str = "MIS_TAKEOFF_ALT",
         cruise_param: str = "MPC_XY_CRUISE",
+        signing_key: SigningKey | None = None,
+        signing_floor_10us: int = 0,
+        on_signing_changed: Callable[[SigningKey | None], None] | None = None,
     ) -> None:
         if not 1 <= sysid <= 250:
             raise ValueError(f"system id {sysid} outside 1..250")
@@ -132,7 +138,10 @@ class MavlinkEndpoint:
         self._cruise_param = cruise_param
         self._on_params_changed = on_params_changed or (lambda _n, _v: None)
         self._links: dict[Hashable, Link] = {}
+        self.signing = SystemSigning(signing_key, signing_floor_10us)
+        self._on_signing_changed = on_signing_changed or (lambda _k: None)
         self._broadcast = dialect.codec(sysid, compid)
+        self.signing.attach(self._broadcast)
         self._out: list[tuple[Hashable | None, bytes]] = []
         self.streams = StreamScheduler()
         self._t_us = 0
@@ -162,13 +171,10 @@ class MavlinkEndpoint:
     def link(self, peer: Hashable, trusted: bool = False) -> Link:
         link = self._links.get(peer)
         if link is None:
-            link = self._links[peer] = Link(peer, self.sysid, self.compid, trusted)
+            link = self._links[peer] = Link(peer, self.sysid, self.compid, trusted, self.signing)
         elif trusted:
             link.trusted = True
         return link
-
-    def signed_peers(self) -> frozenset[Hashable]:
-        return frozenset(p for p, link in self._links.items() if link.signed)
 
     def telemetry_peers(self) -> frozenset[Hashable]:
         """Peers that get broadcast telemetry: every one that spoke as something other than the
@@ -176,19 +182,11 @@ class MavlinkEndpoint:
         return frozenset(p for p, link in self._links.items() if link.sysids - {MOCAP_RELAY_SYSID})
 
     def send(self, msg: mavlink.MAVLink_message, peer: Hashable | None = None) -> None:
-        """Queue msg for one peer, or (None) for every link: unsigned links get one shared copy,
-        each signed link its own signed copy."""
-        if peer is not None:
-            link = self.link(peer)
-            # Unsigned replies share the broadcast codec's sequence numbers, so a GCS sees one
-            # gap-free sequence (MAVProxy and QGC count gaps as link loss).
-            data = link.pack(msg, self._t_us) if link.signed else pack_next(self._broadcast, msg)
-            self._out.append((peer, data))
-            return
-        self._out.append((None, pack_next(self._broadcast, msg)))
-        for p, link in self._links.items():
-            if link.signed:
-                self._out.append((p, link.pack(msg, self._t_us)))
+        """Queue msg for one peer, or (None) for every link. Replies and broadcasts share one
+        codec, so a GCS sees one gap-free sequence (MAVProxy and QGC count gaps as link loss);
+        with signing on, every packet is signed."""
+        self.signing.advance(self._t_us)
+        self._out.append((peer, pack_next(self._broadcast, msg)))
 
     def take_outgoing(self) -> list[tuple[Hashable | None, bytes]]:
         out, self._out = self._out, []
@@ -248,6 +246,13 @@ class MavlinkEndpoint:
 
     def mission_seq_offset(self) -> int:
         return self.mission.seq_offset
+
+    def landing_sequence_seq(self) -> int | None:
+        """The commander's seq of the mission's first DO_LAND_START item, None without one."""
+        for raw in self.mission.items:
+            if raw.command == mavlink.MAV_CMD_DO_LAND_START:
+                return raw.seq - self.mission.seq_offset
+        return None
 
     def takeoff_default_alt_m(self) -> float:
         if self._takeoff_param in self.params:
@@ -344,7 +349,10 @@ class MavlinkEndpoint:
         if t_us is not None:
             self._t_us = max(self._t_us, int(t_us))
         link = self.link(peer, trusted)
-        for msg in link.parse(data):
+        msgs = link.parse(data)
+        for refusal in link.refusals_to_tell(self._t_us):
+            self.statustext(Severity.WARNING, refusal, peer)
+        for msg in msgs:
             src = (msg.get_srcSystem(), msg.get_srcComponent())
             if src == (self.sysid, self.compid):
                 continue  # our own packets echoed back by a router
@@ -457,14 +465,19 @@ class MavlinkEndpoint:
             self._ftp_nak(msg, peer)
         elif kind == "SETUP_SIGNING":
             try:
-                link.setup_signing(
-                    bytes(msg.secret_key), msg.initial_timestamp, t, self._status().armed
+                self.signing.setup(
+                    bytes(msg.secret_key),
+                    msg.initial_timestamp,
+                    t,
+                    trusted=link.trusted,
+                    armed=self._status().armed,
                 )
             except SigningError as exc:
                 self.statustext(Severity.WARNING, f"signing: {exc}", peer)
             else:
-                state = "on" if link.signed else "off"
-                self.statustext(Severity.INFO, f"signing {state} for this link", peer)
+                self._on_signing_changed(self.signing.saved())
+                state = "on" if self.signing.enabled else "off"
+                self.statustext(Severity.INFO, f"signing {state} for system {self.sysid}")
 
     def _ack(self, command: int, result: CommandResult, msg, peer: Hashable) -> None:
         self.send(

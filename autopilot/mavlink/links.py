@@ -1,12 +1,7 @@
-"""Per-peer MAVLink links: each peer has its own parser (a byte stream per peer keeps partial
-packets apart) and, when signing is set up on it, its own signing state.
-
-Signing (MAVLink 2): optional per link because MAVSDK cannot sign. A key is set with SETUP_SIGNING
-only over a trusted link and never while armed; an all-zero key turns signing off. A signed link
-accepts only correctly signed packets (RADIO_STATUS excepted, as the signing spec allows) and
-signs everything sent to it. The signing timestamp (10 us units since 2015-01-01) starts from the
-one SETUP_SIGNING carried and advances with the vehicle clock, so the core never reads a wall
-clock.
+"""Per-peer MAVLink links: each peer has its own parser, so a byte stream per peer keeps partial
+packets apart. Signing is the system's, not the link's (autopilot/mavlink/signing.py): every
+link's parser shares it, and what a signed vehicle refuses from an unsigned peer is decided here
+with the link's trust.
 """
 
 from __future__ import annotations
@@ -14,11 +9,12 @@ from __future__ import annotations
 from collections.abc import Hashable
 
 import dialect
+from autopilot.mavlink.signing import SystemSigning
 from dialect import mavlink
 
-SIGNING_KEY_LEN = 32
-# Unsigned messages a signed link still takes: radios inject RADIO_STATUS without keys.
-UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
+# A peer whose packets of one kind are refused for want of a signature hears why at most this
+# often per kind (so a refused command is told even while its heartbeats are refused too).
+REFUSAL_NOTICE_US = 5_000_000
 
 
 def pack_next(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
@@ -29,27 +25,24 @@ def pack_next(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
     return data
 
 
-class SigningError(ValueError):
-    """A SETUP_SIGNING refused; the link's signing is unchanged."""
-
-
 class Link:
-    """One peer: parser, packer, signing state."""
+    """One peer: its parser, whether it is trusted (may set keys), what it was refused."""
 
-    def __init__(self, peer: Hashable, sysid: int, compid: int, trusted: bool) -> None:
+    def __init__(
+        self, peer: Hashable, sysid: int, compid: int, trusted: bool, signing: SystemSigning
+    ) -> None:
         self.peer = peer
         self.trusted = trusted
         self.mav = dialect.codec(sysid, compid)
-        self._signing_base: tuple[int, int] | None = None  # (timestamp_10us, t_us) at setup
-        self.rejected = 0  # packets dropped: bad CRC, bad or missing signature, garbage
+        self._signing = signing
+        signing.attach(self.mav)
+        self.rejected = 0  # packets dropped: bad CRC, unsigned or badly signed, garbage
         self.sysids: set[int] = set()  # source systems heard on this link
-
-    @property
-    def signed(self) -> bool:
-        return self.mav.signing.secret_key is not None
+        self._untold: dict[str, str] = {}  # message type -> reason, refused and not yet told
+        self._told_us: dict[str, int] = {}  # message type -> when its refusal was last told
 
     def parse(self, data: bytes) -> list[mavlink.MAVLink_message]:
-        """Every good message in data; bad data and badly signed packets are counted and dropped."""
+        """Every good message in data; bad data and refused packets are counted and dropped."""
         out: list[mavlink.MAVLink_message] = []
         try:
             msgs = self.mav.parse_buffer(data) or []
@@ -59,39 +52,24 @@ class Link:
         for m in msgs:
             if m.get_type() in ("BAD_DATA", "UNKNOWN"):
                 self.rejected += 1
-            else:
-                self.sysids.add(m.get_srcSystem())
-                out.append(m)
+                continue
+            why = self._signing.refusal(m, self.trusted)
+            if why:
+                self.rejected += 1
+                self._untold[m.get_type()] = why
+                continue
+            self.sysids.add(m.get_srcSystem())
+            out.append(m)
         return out
 
-    def setup_signing(self, key: bytes, initial_timestamp: int, t_us: int, armed: bool) -> None:
-        """Apply SETUP_SIGNING's key; all zeros (with timestamp 0) disables signing."""
-        if not self.trusted:
-            raise SigningError("keys only over a trusted link")
-        if armed:
-            raise SigningError("keys not changed while armed")
-        if len(key) != SIGNING_KEY_LEN:
-            raise SigningError(f"signing key must be {SIGNING_KEY_LEN} bytes")
-        if not any(key):
-            self.mav.signing.secret_key = None
-            self.mav.signing.sign_outgoing = False
-            self.mav.signing.allow_unsigned_callback = None
-            self._signing_base = None
-            return
-        if initial_timestamp <= 0:
-            raise SigningError("signing needs a timestamp")
-        self.mav.signing.secret_key = bytes(key)
-        self.mav.signing.sign_outgoing = True
-        self.mav.signing.link_id = 0
-        self.mav.signing.timestamp = int(initial_timestamp)
-        self.mav.signing.stream_timestamps = {}
-        self.mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
-        self._signing_base = (int(initial_timestamp), int(t_us))
-
-    def pack(self, msg: mavlink.MAVLink_message, t_us: int) -> bytes:
-        if self._signing_base is not None:
-            base_ts, base_us = self._signing_base
-            self.mav.signing.timestamp = max(
-                self.mav.signing.timestamp, base_ts + (t_us - base_us) // 10
-            )
-        return pack_next(self.mav, msg)
+    def refusals_to_tell(self, t_us: int) -> list[str]:
+        """Reasons to send this peer now: each kind of refused message once per
+        REFUSAL_NOTICE_US."""
+        out = []
+        for kind, why in self._untold.items():
+            told = self._told_us.get(kind)
+            if told is None or t_us - told >= REFUSAL_NOTICE_US:
+                self._told_us[kind] = t_us
+                out.append(why)
+        self._untold.clear()
+        return out

@@ -28,6 +28,7 @@ GRAVITY_MPS2 = 9.80665
 MAG_NED_GAUSS = np.array([0.21, 0.014, 0.43])  # Zurich-like field
 REST_POS_NED_M = np.array([0.5, -0.25, -0.06])  # skids on the floor, CG 6 cm up
 RELAY_SYSID = 251
+RELAY_PEER = ("127.0.0.1", 14600)
 
 
 class HoverController:
@@ -83,9 +84,8 @@ class Gcs:
 
     def collect(self) -> list[mavlink.MAVLink_message]:
         """Parse what the vehicle queued for us (ours and broadcast) into the inbox."""
-        signed = self.vehicle.signed_peers()
         for peer, data in self.vehicle.take_outgoing():
-            if peer == self.peer or (peer is None and self.peer not in signed):
+            if peer in (self.peer, None):
                 self.inbox.extend(self.rx.parse_buffer(data) or [])
         return self.inbox
 
@@ -162,7 +162,8 @@ class RestingWorld:
             if self.mocap and self.frame % 4 == 0:  # 100 Hz mocap, sent before the HAL frame
                 pos = REST_POS_NED_M + self.rng.normal(0.0, 0.001, 3)
                 msg = self.relay.att_pos_mocap_encode(self.t_us, self.relay_q, *pos)
-                self.vehicle.receive_mavlink(msg.pack(self.relay), ("127.0.0.1", 14600))
+                # The relay's host is trusted, as the runtime's default trusted host is.
+                self.vehicle.receive_mavlink(msg.pack(self.relay), RELAY_PEER, trusted=True)
             self.acts.append(self.vehicle.step(self.sensor_frame()))
 
 

@@ -19,6 +19,7 @@ import pytest
 
 from gcs.files import load_mission
 from gcs.fleet import Fleet
+from gcs.signing import key_from_passphrase
 from gcs.telemetry_log import SessionRecorder
 
 pytestmark = pytest.mark.contract
@@ -29,15 +30,20 @@ STEP_S = 0.01
 
 
 class VehicleBridge:
-    """One in-process vehicle on its own UDP port, sending to the GCS address."""
+    """One in-process vehicle on its own UDP port, sending to the GCS address and to every
+    address it has heard from (as the runtime does). trusted: its peers may set signing keys."""
 
-    def __init__(self, sysid: int, gcs_address: tuple[str, int], tmp_path: Path) -> None:
+    def __init__(
+        self, sysid: int, gcs_address: tuple[str, int], tmp_path: Path, trusted: bool = False
+    ) -> None:
         self.vehicle = harness.make_vehicle(params_path=tmp_path / f"v{sysid}.params", sysid=sysid)
         self.world = harness.RestingWorld(self.vehicle, seed=sysid)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setblocking(False)
         self.gcs_address = gcs_address
+        self.peers: dict[tuple[str, int], None] = {gcs_address: None}
+        self.trusted = trusted
         self.sim_s = 0.0
         self.error: BaseException | None = None
         self._stop = threading.Event()
@@ -52,12 +58,13 @@ class VehicleBridge:
                         data, addr = self.sock.recvfrom(65535)
                     except BlockingIOError:
                         break
-                    self.vehicle.receive_mavlink(data, addr)
+                    self.peers.setdefault(addr, None)
+                    self.vehicle.receive_mavlink(data, addr, trusted=self.trusted)
                 self.world.run_s(STEP_S)
                 self.sim_s += STEP_S
                 for peer, data in self.vehicle.take_outgoing():
-                    if peer is None or peer == self.gcs_address:
-                        self.sock.sendto(data, self.gcs_address)
+                    for addr in self.peers if peer is None else [peer]:
+                        self.sock.sendto(data, addr)
                 ahead_s = self.sim_s - (time.monotonic() - t0)
                 if ahead_s > 0:
                     time.sleep(ahead_s)
@@ -150,3 +157,37 @@ def test_session_logs_hold_the_real_vehicles_telemetry(session, tmp_path: Path) 
     assert st.msg_counts.get("LOCAL_POSITION_NED", 0) > 10
     assert st.msg_counts.get("ATTITUDE_QUATERNION", 0) > 10
     assert recorder.dropped == 0
+
+
+def test_gcs_signs_and_an_unsigned_gcs_on_another_port_is_told_why(tmp_path: Path) -> None:
+    signed = Fleet(
+        ["udpin:127.0.0.1:0"], signing_key=key_from_passphrase("arena"), timeout_s=0.5
+    ).start()
+    bridge = VehicleBridge(1, signed.links[0].address, tmp_path, trusted=True).start()
+    unsigned = None
+    try:
+        assert signed.wait_for_vehicles(1, 10.0) == [1]
+        unsigned = Fleet(
+            [f"udpout:127.0.0.1:{bridge.sock.getsockname()[1]}"], sysid=247, timeout_s=0.5
+        ).start()
+        assert unsigned.wait_for_vehicles(1, 10.0) == [1]
+        assert unsigned.set_mode(1, "POSCTL")[1].ok  # no key on the vehicle yet
+        setup = signed.setup_signing(1)[1]
+        assert setup.ok, setup.line()
+        assert bridge.vehicle.endpoint.signing.enabled
+        assert signed.set_mode(1, "HOLD")[1].ok
+        refused = unsigned.set_mode(1, "POSCTL", retries=0)[1]
+        assert refused.status == "TIMEOUT"
+        assert unsigned.wait_until(
+            1,
+            lambda s: any("unsigned COMMAND_LONG refused" in t.text for t in s.statustexts),
+            2.0,
+        )[1].ok
+        assert unsigned.state(1).mode_name == "HOLD"  # the unsigned GCS still reads telemetry
+        assert signed.setup_signing(1, enable=False)[1].ok
+        assert unsigned.set_mode(1, "POSCTL")[1].ok
+    finally:
+        if unsigned is not None:
+            unsigned.close()
+        bridge.stop()
+        signed.close()
