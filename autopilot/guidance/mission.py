@@ -5,7 +5,8 @@ NAV_ACC_RAD, param4 yaw deg; NaN = the MIS_YAW_MODE policy: keep the heading or 
 NAV_LOITER_UNLIM, NAV_LOITER_TIME (param1 s), NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF
 (altitude from the item's z, or MIS_TAKEOFF_ALT when it has no position), NAV_DELAY (param1 s),
 DO_CHANGE_SPEED (param2 m/s, -1 = unchanged), DO_JUMP (param1 target seq, param2 repeat count:
-the jump is taken that many times, -1 = forever).
+the jump is taken that many times, -1 = forever), DO_LAND_START (a marker: where the landing
+sequence begins; MAV_CMD_DO_LAND_START jumps there, flying the mission passes it).
 
 Positions: an item without a position means "here" (the current setpoint). Reached items are
 reported when the vehicle is within the acceptance radius (waypoints, loiters, takeoff), when a
@@ -34,6 +35,7 @@ NAV_TAKEOFF = 22
 NAV_DELAY = 93
 DO_JUMP = 177
 DO_CHANGE_SPEED = 178
+DO_LAND_START = 189
 
 NAV_COMMANDS = frozenset(
     {
@@ -46,7 +48,7 @@ NAV_COMMANDS = frozenset(
         NAV_DELAY,
     }
 )
-DO_COMMANDS = frozenset({DO_JUMP, DO_CHANGE_SPEED})
+DO_COMMANDS = frozenset({DO_JUMP, DO_CHANGE_SPEED, DO_LAND_START})
 SUPPORTED_COMMANDS = NAV_COMMANDS | DO_COMMANDS
 
 
@@ -167,8 +169,8 @@ class MissionRunner:
             p1, p2, _, p4 = item.params
             # DO items are "reached" when carried out, as PX4 reports them: MAVSDK counts a
             # mission finished only once the last item, often a DO_CHANGE_SPEED, is reached.
-            if item.command == DO_CHANGE_SPEED:
-                if p2 > 0:
+            if item.command in (DO_CHANGE_SPEED, DO_LAND_START):
+                if item.command == DO_CHANGE_SPEED and p2 > 0:
                     self.cruise_mps = p2
                 self._reached.append(item.seq)
                 seq += 1

@@ -101,6 +101,7 @@ class CommandContext(Protocol):
     def reboot(self, cmd: Command) -> CommandResult: ...
     def takeoff_default_alt_m(self) -> float: ...
     def mission_seq_offset(self) -> int: ...
+    def landing_sequence_seq(self) -> int | None: ...
     def default_speed_mps(self) -> float: ...
     def note_intended_mode(self, mode: FlightMode) -> None: ...
 
@@ -202,6 +203,11 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         return com.takeoff(t, alt)
     if c == mavlink.MAV_CMD_NAV_LAND:
         return com.land(t)
+    if c == mavlink.MAV_CMD_DO_LAND_START:
+        # MAVProxy's `land`: fly the mission's landing sequence (from its DO_LAND_START item),
+        # or, with none loaded, land where we are.
+        start = ctx.landing_sequence_seq()
+        return com.land(t) if start is None else com.mission_start(t, start)
     if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
         return com.return_to_launch(t)
     if c == mavlink.MAV_CMD_MISSION_START:

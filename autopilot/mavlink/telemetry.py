@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.commander_api import CommanderStatus
+from autopilot.failsafe import FailsafeConfig, fence_breach
 from autopilot.hal.codec import SONAR_MAX_CM, SONAR_MIN_CM
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink import mode_info, offboard, units
@@ -111,6 +112,24 @@ _CONTROL_BITS = (
 )
 
 
+def global_position_ok(view: TelemetryView) -> bool:
+    """The global position is good: a fresh, fused mocap estimate placed on WGS84 through the
+    vehicle's geodetic origin (which it always has). Reported as the GPS bit of SYS_STATUS, the
+    bit MAVSDK's is_global_position_ok reads; its stock examples wait for it."""
+    return view.sensors.mocap_ok and view.estimator_aligned and view.nav.health.healthy
+
+
+def fence_ok(view: TelemetryView) -> bool | None:
+    """Inside the arena fence (the geofence failsafe's own test); None: no fence declared."""
+    p = view.params
+    if "GF_RADIUS" not in p:
+        return None
+    fence = FailsafeConfig(
+        fence_radius_m=p["GF_RADIUS"], fence_alt_m=p["GF_MAX_ALT"], fence_margin_m=p["GF_MARGIN"]
+    )
+    return not fence_breach(view.nav.pos_ned_m, fence)
+
+
 def sys_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
     s, st = view.sensors, view.status
     present = enabled = health = 0
@@ -129,6 +148,11 @@ def sys_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_mes
     bit(mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG, s.mag_present, True, s.mag_ok)
     bit(mavlink.MAV_SYS_STATUS_SENSOR_LASER_POSITION, s.sonar_present, True, s.sonar_ok)
     bit(mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION, s.mocap_present, True, s.mocap_ok)
+    bit(mavlink.MAV_SYS_STATUS_SENSOR_GPS, s.mocap_present, True, global_position_ok(view))
+    inside = fence_ok(view)
+    # Present and enabled always (the arena is a hard limit); healthy while inside. MAVProxy
+    # says "fence breach" when the health bit of a present fence is clear.
+    bit(mavlink.MAV_SYS_STATUS_GEOFENCE, inside is not None, True, bool(inside))
     bit(mavlink.MAV_SYS_STATUS_AHRS, True, True, view.estimator_aligned and view.nav.health.healthy)
     bit(mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, True, st.armed, not st.terminated)
     bit(

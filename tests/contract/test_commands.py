@@ -326,6 +326,7 @@ CONTRACT_COMMANDS = (
     (mavlink.MAV_CMD_DO_SET_STANDARD_MODE, (1,)),
     (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, 1.0)),
     (mavlink.MAV_CMD_NAV_LAND, ()),
+    (mavlink.MAV_CMD_DO_LAND_START, ()),
     (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, ()),
     (mavlink.MAV_CMD_MISSION_START, (0, 0)),
     (mavlink.MAV_CMD_DO_REPOSITION, (-1, 0, 0, math.nan, math.nan, math.nan, math.nan)),
@@ -399,3 +400,30 @@ def test_get_home_position_as_mavproxy_asks(world, gcs) -> None:
     gcs.command_long(mavlink.MAV_CMD_GET_HOME_POSITION)
     assert gcs.ack(mavlink.MAV_CMD_GET_HOME_POSITION).result == ACCEPTED
     assert len(gcs.take("HOME_POSITION")) == 1
+
+
+def test_do_land_start_flies_the_landing_sequence_or_lands_here(world, gcs) -> None:
+    from tests.contract.test_mission_protocol import item_int, upload
+
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 1.5)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
+    world.run_s(0.2)
+    # No mission: land where we are. MAVProxy's `land` addresses component 0.
+    gcs.command_long(mavlink.MAV_CMD_DO_LAND_START, target=(1, 0))
+    assert gcs.ack(mavlink.MAV_CMD_DO_LAND_START).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.LAND
+
+    items = [
+        item_int(gcs, 0, np.array([1.0, 0.0, -1.5])),
+        item_int(gcs, 1, np.array([1.0, 1.0, -1.5])),
+        item_int(gcs, 2, command=mavlink.MAV_CMD_DO_LAND_START, frame=mavlink.MAV_FRAME_MISSION),
+        item_int(gcs, 3, np.array([0.5, 0.5, -1.0])),
+        item_int(gcs, 4, np.array([0.5, 0.5, 0.0]), command=mavlink.MAV_CMD_NAV_LAND),
+    ]
+    assert upload(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    gcs.command_long(mavlink.MAV_CMD_DO_LAND_START, target=(1, 0))
+    assert gcs.ack(mavlink.MAV_CMD_DO_LAND_START).result == ACCEPTED
+    st = world.vehicle.commander.status()
+    # The landing sequence starts at the marker: past it, at the first item after it.
+    assert st.mode is FlightMode.MISSION and st.mission_current == 3

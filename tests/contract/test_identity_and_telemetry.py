@@ -75,11 +75,15 @@ def test_sys_status_bits_are_truthful(world, gcs) -> None:
         mavlink.MAV_SYS_STATUS_SENSOR_BATTERY,
         mavlink.MAV_SYS_STATUS_PREARM_CHECK,
         mavlink.MAV_SYS_STATUS_AHRS,
+        # The global position (mocap through the geodetic origin), which MAVSDK's
+        # is_global_position_ok reads from the GPS bit.
+        mavlink.MAV_SYS_STATUS_SENSOR_GPS,
+        # The arena fence: present, enabled, and healthy while inside (no MAVProxy alarm).
+        mavlink.MAV_SYS_STATUS_GEOFENCE,
     ):
         assert present & bit and enabled & bit and health & bit, hex(bit)
     motors = mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     assert present & motors and not enabled & motors  # disarmed
-    assert not present & mavlink.MAV_SYS_STATUS_SENSOR_GPS  # no GPS claimed
     assert s.voltage_battery == 11800 and s.current_battery == 40
     assert 0 <= s.battery_remaining <= 100
 
@@ -91,6 +95,16 @@ def test_sys_status_bits_are_truthful(world, gcs) -> None:
     assert s.onboard_control_sensors_present & vision
     assert not s.onboard_control_sensors_health & vision
     assert not s.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    assert not s.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_SENSOR_GPS
+
+
+def test_geofence_bit_clears_outside_the_arena(world, gcs) -> None:
+    world.vehicle.params.set("GF_RADIUS", 0.5)  # the resting pose (0.56 m out) is now outside
+    world.run_s(1.1)
+    s = gcs.take("SYS_STATUS")[-1]
+    fence = mavlink.MAV_SYS_STATUS_GEOFENCE
+    assert s.onboard_control_sensors_present & fence and s.onboard_control_sensors_enabled & fence
+    assert not s.onboard_control_sensors_health & fence
 
 
 def test_no_mocap_ever_means_vision_absent() -> None:
