@@ -7,7 +7,10 @@ answered too).
     clear:    MISSION_CLEAR_ALL -> MISSION_ACK
 
 Each step waits `timeout_s` and resends its last message up to `retries` times, as the protocol
-says; the vehicle drives the upload, so a re-request of an item is simply answered again.
+says. The vehicle drives the upload: a lost item is recovered on its own, by the vehicle asking
+for it again (or by our resend of it), never by starting the transfer over; MISSION_COUNT is sent
+again only while no item has been asked for yet. The result says how many items were asked for
+again, beside the attempts (our own resends) and the time.
 """
 
 from __future__ import annotations
@@ -86,6 +89,7 @@ def upload(
     start = fleet.clock()
     sends = 1  # attempts: the first try plus every resend after a timeout
     requested: set[int] = set()
+    requests = 0  # MISSION_REQUEST(_INT)s answered, re-requests of lost items included
     mine = _for_us(fleet, mission_type)
     with fleet.subscribe(sysid, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")) as sub:
         last = fleet.mav.mission_count_encode(sysid, compid, n, mission_type)
@@ -122,7 +126,9 @@ def upload(
                         f"ACCEPTED after only {len(requested)}/{n} items were requested",
                     )
                 name = result_name(msg.type, "MAV_MISSION_RESULT")
-                return VehicleResult(sysid, ok, name, sends, elapsed, f"{n} items", n)
+                again = requests - len(requested)
+                detail = f"{n} items" + (f", {again} asked for again" if again else "")
+                return VehicleResult(sysid, ok, name, sends, elapsed, detail, n)
             seq = msg.seq
             if not 0 <= seq < n:
                 return VehicleResult(
@@ -131,6 +137,7 @@ def upload(
             build = _item_int if msg.get_type() == "MISSION_REQUEST_INT" else _item_float
             last = build(fleet, sysid, compid, seq, items[seq], mission_type)
             requested.add(seq)
+            requests += 1
             waiting_for = f"the request after item {seq}"
             sub.send(last)
 

@@ -2,7 +2,9 @@
 
 Ports (per vehicle with system id i): HAL on UDP 4560+i (the world sends sensor frames there, as
 PX4's simulator port), the vehicle's MAVLink socket on 18570+i. Every vehicle sends its MAVLink to
-the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK).
+the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK), through
+the GCS-link fault proxy (sitl/gcs_link.py) when the scenario's [gcs_link] or gcs_outage events
+make that vehicle's link faulty.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 
+from sitl.gcs_link import GcsLinkProxy
 from sitl.lockstep import UdpLockstep
 from sitl.ports import (
     DEFAULT_GCS_PORTS,
@@ -55,6 +58,7 @@ class Sitl:
         self.mavlink_ports = {i: config.mavlink_port_base + i for i in ids}
         self.processes: dict[int, subprocess.Popen[bytes]] = {}
         self.world: World | None = None
+        self.gcs_proxy: GcsLinkProxy | None = None
         self._stop_reason = ""
 
     def describe(self) -> str:
@@ -76,6 +80,15 @@ class Sitl:
 
     def start(self) -> None:
         log_dir = self.config.log_dir
+        faults = self.config.scenario.gcs_link_faults()
+        if faults:
+            self.gcs_proxy = GcsLinkProxy(
+                faults,
+                self.config.gcs_ports,
+                {i: self.mavlink_ports[i] for i in faults},
+                self.config.scenario.seed,
+                lambda: self.world.t_us * 1e-6 if self.world is not None else 0.0,
+            ).start()
         for sysid in self.hal_ports:
             cmd = [
                 sys.executable,
@@ -88,8 +101,11 @@ class Sitl:
                 "--mavlink-port",
                 str(self.mavlink_ports[sysid]),
             ]
-            for port in self.config.gcs_ports:
-                cmd += ["--gcs", f"127.0.0.1:{port}"]
+            gcs = [("127.0.0.1", port) for port in self.config.gcs_ports]
+            if self.gcs_proxy is not None and sysid in faults:
+                gcs = self.gcs_proxy.gcs_targets(sysid)
+            for host, port in gcs:
+                cmd += ["--gcs", f"{host}:{port}"]
             if log_dir is not None:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
             cmd += list(self.config.autopilot_args)
@@ -142,6 +158,8 @@ class Sitl:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+        if self.gcs_proxy is not None:
+            self.gcs_proxy.close()
         if self.world is not None:
             self.world.close(reason or self._stop_reason or "stopped")
 

@@ -14,6 +14,14 @@
     loss = 0.0                # probability a relay packet is lost
     delay_ms = 0.0
 
+    [gcs_link]                # the vehicle <-> GCS links, both directions (sitl/gcs_link.py)
+    loss = 0.0
+    delay_ms = 0.0
+    jitter_ms = 0.0
+    [[gcs_link.vehicle]]      # overrides for one vehicle
+    sysid = 1
+    loss = 0.3
+
     [[vehicle]]               # one table per helicopter; sysid 1..N when omitted
     airframe = "coax"
     start_ned_m = [0.0, 0.0, 0.0]
@@ -21,7 +29,7 @@
 
     [[event]]                 # things the world does to a vehicle at a sim time
     kind = "mocap_blackout"   # the relay's radio link to `sysid` is silent from start_s to end_s
-    sysid = 1
+    sysid = 1                 # ("gcs_outage": its GCS link is down both ways)
     start_s = 20.0
     end_s = 30.0
 
@@ -39,6 +47,8 @@ from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+from sitl.gcs_link import LinkFaults
 
 ARENA_RADIUS_M = 6.0
 ARENA_HEIGHT_M = 6.0
@@ -59,7 +69,7 @@ class VehicleSpec:
     nominal: bool = False  # True: the base model without per-airframe variation
 
 
-WORLD_EVENT_KINDS = ("mocap_blackout",)
+WORLD_EVENT_KINDS = ("mocap_blackout", "gcs_outage")
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,6 +92,8 @@ class Scenario:
     battery_soc: float = 1.0  # state of charge at power-on
     link_loss: float = 0.0
     link_delay_ms: float = 0.0
+    gcs_link: LinkFaults = field(default_factory=LinkFaults)  # every vehicle's GCS link
+    gcs_link_overrides: tuple[tuple[int, LinkFaults], ...] = ()  # (sysid, faults)
     vehicles: tuple[VehicleSpec, ...] = field(default_factory=lambda: (VehicleSpec(1),))
     events: tuple[WorldEvent, ...] = ()
     flight: dict[str, Any] = field(default_factory=dict)  # for the regression runner
@@ -90,6 +102,22 @@ class Scenario:
     @property
     def physics_per_frame(self) -> int:
         return round(self.physics_hz / self.frame_hz)
+
+    def gcs_link_faults(self) -> dict[int, LinkFaults]:
+        """Each vehicle's GCS link faults (its override or the default, with its outages);
+        only vehicles whose link is faulty at all."""
+        overrides = dict(self.gcs_link_overrides)
+        out = {}
+        for v in self.vehicles:
+            outages = tuple(
+                (e.start_s, e.end_s)
+                for e in self.events
+                if e.kind == "gcs_outage" and e.sysid == v.sysid
+            )
+            f = replace(overrides.get(v.sysid, self.gcs_link), outages=outages)
+            if f.faulty:
+                out[v.sysid] = f
+        return out
 
     def with_vehicles(self, count: int, spacing_m: float = 1.5) -> Scenario:
         """The same world with `count` helicopters on a square grid about the arena centre,
@@ -179,7 +207,17 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
-    known = {"name", "world", "sensors", "link", "vehicle", "event", "flight", "criterion"}
+    known = {
+        "name",
+        "world",
+        "sensors",
+        "link",
+        "gcs_link",
+        "vehicle",
+        "event",
+        "flight",
+        "criterion",
+    }
     if unknown := set(doc) - known:
         raise ScenarioError(f"{source}: unknown section(s) {sorted(unknown)}")
     world = doc.get("world", {})
@@ -204,6 +242,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         kw["link_loss"] = _number(link["loss"], f"{source}: link.loss")
     if "delay_ms" in link:
         kw["link_delay_ms"] = _number(link["delay_ms"], f"{source}: link.delay_ms")
+    kw.update(_gcs_link(doc.get("gcs_link", {}), source))
     vehicles = []
     for i, v in enumerate(doc.get("vehicle", [])):
         where = f"{source}: vehicle[{i}]"
@@ -234,6 +273,33 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     kw["flight"] = dict(doc.get("flight", {}))
     kw["criteria"] = tuple(doc.get("criterion", []))
     return _checked(replace(base, **kw), source)
+
+
+_GCS_LINK_KEYS = ("loss", "delay_ms", "jitter_ms")
+
+
+def _link_faults(table: dict[str, Any], where: str, base: LinkFaults) -> LinkFaults:
+    if unknown := set(table) - {*_GCS_LINK_KEYS, "sysid", "vehicle"}:
+        raise ScenarioError(f"{where}: unknown key(s) {sorted(unknown)}")
+    values = {
+        k: _number(table[k], f"{where}.{k}") if k in table else getattr(base, k)
+        for k in _GCS_LINK_KEYS
+    }
+    try:
+        return LinkFaults(values["loss"], values["delay_ms"], values["jitter_ms"])
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def _gcs_link(table: dict[str, Any], source: str) -> dict[str, Any]:
+    default = _link_faults(table, f"{source}: gcs_link", LinkFaults())
+    overrides = []
+    for i, v in enumerate(table.get("vehicle", [])):
+        where = f"{source}: gcs_link.vehicle[{i}]"
+        if not isinstance(v.get("sysid"), int):
+            raise ScenarioError(f"{where}: needs an integer sysid")
+        overrides.append((v["sysid"], _link_faults(v, where, default)))
+    return {"gcs_link": default, "gcs_link_overrides": tuple(overrides)}
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -250,11 +250,18 @@ class Pilot:
         self.check("mission upload", self.fleet.mission_upload(self.vehicles, items))
         self.check("mission start", self.fleet.mission_start(self.vehicles))
         last = len(items) - 1
-        self.wait_sim(
-            lambda st: st.mission_reached_seq == last,
-            float(step.get("timeout_s", 120.0)),
-            "mission complete",
-        )
+        active: set[int] = set()
+
+        def complete(st: VehicleState) -> bool:
+            # The last MISSION_ITEM_REACHED, or (should that one be lost on a faulty link) the
+            # 1 Hz MISSION_CURRENT saying COMPLETE after it said ACTIVE for this mission.
+            if st.mission_state == mavlink.MISSION_STATE_ACTIVE:
+                active.add(st.sysid)
+            return st.mission_reached_seq == last or (
+                st.sysid in active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
+            )
+
+        self.wait_sim(complete, float(step.get("timeout_s", 120.0)), "mission complete")
 
     def _do_velocity(self, step: dict[str, Any]) -> None:
         frame = step.get("frame", "ned")

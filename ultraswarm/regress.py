@@ -52,8 +52,11 @@ def run_scenario(
     ids = [v.sysid for v in scenario.vehicles]
     error = ""
     wall0 = time.monotonic()
-    # The GCS binds its port before the vehicles exist, so nothing else can take it.
-    fleet = Fleet(["udpin:127.0.0.1:0"], heartbeat_hz=5.0)
+    # The GCS binds its port before the vehicles exist, so nothing else can take it. A scenario
+    # flown through a faulty GCS link may ask for more resends ([flight] gcs_retries).
+    fleet = Fleet(
+        ["udpin:127.0.0.1:0"], heartbeat_hz=5.0, retries=int(flight.get("gcs_retries", 3))
+    )
     port = fleet.links[0].local_port
     with (
         fleet,  # listening before the vehicles start

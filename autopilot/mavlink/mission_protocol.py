@@ -284,6 +284,9 @@ class MissionProtocol:
         self._geodesy = geodesy
         self._on_refused = on_refused
         self._upload: _Upload | None = None
+        # The last finished upload and its answer: a GCS whose MISSION_ACK was lost resends the
+        # last item, and hears the same answer again instead of silence.
+        self._finished: tuple[_Upload, int] | None = None
         self.items: list[RawItem] = []  # the accepted mission, as uploaded
         self.has_home_item = False
 
@@ -346,7 +349,7 @@ class MissionProtocol:
                 return
             result = self._set_mission([])
             if result.accepted:
-                self.items, self.has_home_item = [], False
+                self.items, self.has_home_item, self._finished = [], False, None
                 self._ack(peer, src, mavlink.MAV_MISSION_ACCEPTED)
             else:
                 self._on_refused(result.text or "mission clear refused")
@@ -371,11 +374,15 @@ class MissionProtocol:
             self._finish(_Upload(peer, src, 0, [], t_us))
             return
         self._upload = _Upload(peer, src, int(msg.count), [], t_us)
+        self._finished = None
         self._request(self._upload, t_us)
 
     def _item(self, msg, peer: Hashable, t_us: int) -> None:
         up = self._upload
         if up is None or up.peer != peer:
+            done = self._finished
+            if up is None and done and done[0].peer == peer and msg.seq == done[0].count - 1:
+                self._ack(peer, done[0].target, done[1])  # our ACK was lost: say it again
             return  # a late duplicate of a finished upload, or someone else's
         expected = len(up.items)
         if msg.seq != expected:
@@ -402,15 +409,19 @@ class MissionProtocol:
             ]
         except MissionItemError as exc:
             self._on_refused(str(exc))
-            self._ack(up.peer, up.target, exc.result)
+            self._answer(up, exc.result)
             return
         result = self._set_mission(items)
         if not result.accepted:
             self._on_refused(result.text or "mission refused")
-            self._ack(up.peer, up.target, mavlink.MAV_MISSION_DENIED)
+            self._answer(up, mavlink.MAV_MISSION_DENIED)
             return
         self.items, self.has_home_item = list(up.items), home
-        self._ack(up.peer, up.target, mavlink.MAV_MISSION_ACCEPTED)
+        self._answer(up, mavlink.MAV_MISSION_ACCEPTED)
+
+    def _answer(self, up: _Upload, result: int) -> None:
+        self._finished = (up, result)
+        self._ack(up.peer, up.target, result)
 
     def tick(self, t_us: int) -> None:
         """Re-request a lost item, or give up, on the vehicle clock."""

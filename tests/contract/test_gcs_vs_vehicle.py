@@ -12,12 +12,15 @@ import math
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+import dialect
+from dialect import mavlink
 from gcs.files import load_mission
+from gcs.files.mission_item import MissionItem
 from gcs.fleet import Fleet
 from gcs.signing import key_from_passphrase
 from gcs.telemetry_log import SessionRecorder
@@ -34,8 +37,14 @@ class VehicleBridge:
     address it has heard from (as the runtime does). trusted: its peers may set signing keys."""
 
     def __init__(
-        self, sysid: int, gcs_address: tuple[str, int], tmp_path: Path, trusted: bool = False
+        self,
+        sysid: int,
+        gcs_address: tuple[str, int],
+        tmp_path: Path,
+        trusted: bool = False,
+        lose: Callable[[str, str], bool] | None = None,
     ) -> None:
+        """lose(direction "in" / "out", message type) -> True drops that datagram."""
         self.vehicle = harness.make_vehicle(params_path=tmp_path / f"v{sysid}.params", sysid=sysid)
         self.world = harness.RestingWorld(self.vehicle, seed=sysid)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -44,6 +53,8 @@ class VehicleBridge:
         self.gcs_address = gcs_address
         self.peers: dict[tuple[str, int], None] = {gcs_address: None}
         self.trusted = trusted
+        self.lose = lose or (lambda _d, _t: False)
+        self._types = dialect.codec(0, 0)
         self.sim_s = 0.0
         self.error: BaseException | None = None
         self._stop = threading.Event()
@@ -59,10 +70,13 @@ class VehicleBridge:
                     except BlockingIOError:
                         break
                     self.peers.setdefault(addr, None)
-                    self.vehicle.receive_mavlink(data, addr, trusted=self.trusted)
+                    if not self.lose("in", self._type(data)):
+                        self.vehicle.receive_mavlink(data, addr, trusted=self.trusted)
                 self.world.run_s(STEP_S)
                 self.sim_s += STEP_S
                 for peer, data in self.vehicle.take_outgoing():
+                    if self.lose("out", self._type(data)):
+                        continue
                     for addr in self.peers if peer is None else [peer]:
                         self.sock.sendto(data, addr)
                 ahead_s = self.sim_s - (time.monotonic() - t0)
@@ -70,6 +84,10 @@ class VehicleBridge:
                     time.sleep(ahead_s)
         except BaseException as exc:  # surfaced by the test, not lost in a thread
             self.error = exc
+
+    def _type(self, data: bytes) -> str:
+        msgs = self._types.parse_buffer(data) or []
+        return msgs[0].get_type() if msgs else ""
 
     def start(self) -> VehicleBridge:
         self._thread.start()
@@ -191,3 +209,39 @@ def test_gcs_signs_and_an_unsigned_gcs_on_another_port_is_told_why(tmp_path: Pat
             unsigned.close()
         bridge.stop()
         signed.close()
+
+
+def test_mission_upload_recovers_lost_items_one_by_one(tmp_path: Path) -> None:
+    """Items 1 and 2 are lost once each on the way to the vehicle, and the vehicle's final
+    MISSION_ACK once on the way back: each lost item is sent again on its own (our resend or the
+    vehicle's request, whichever comes first), the vehicle repeats its answer to the resent last
+    item, and the transfer is never started over."""
+    lost = {"in": {"MISSION_ITEM_INT": [1, 2]}, "out": {"MISSION_ACK": [0]}}
+    seen: dict[tuple[str, str], int] = {}
+
+    def lose(direction: str, kind: str) -> bool:
+        n = seen[(direction, kind)] = seen.get((direction, kind), 0) + 1
+        return n - 1 in lost.get(direction, {}).get(kind, [])
+
+    fleet = Fleet(["udpin:127.0.0.1:0"], timeout_s=0.5, retries=4).start()
+    bridge = VehicleBridge(1, fleet.links[0].address, tmp_path, lose=lose).start()
+    try:
+        assert fleet.wait_for_vehicles(1, 10.0) == [1]
+        items = [
+            MissionItem(
+                mavlink.MAV_CMD_NAV_WAYPOINT,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                (0, 0, 0, math.nan, float(i), 1.0, -1.5),
+            )
+            for i in range(4)
+        ]
+        up = fleet.mission_upload(1, items)[1]
+        assert up.ok, up.line()
+        assert seen[("in", "MISSION_COUNT")] == 1  # one transfer, never restarted
+        # 4 items, the 2 lost ones again, and the last one again for the lost answer.
+        assert seen[("in", "MISSION_ITEM_INT")] >= 7
+        assert seen[("out", "MISSION_ACK")] == 2  # the lost answer was given again
+        assert bridge.vehicle.commander.status().mission_count == 4
+    finally:
+        bridge.stop()
+        fleet.close()

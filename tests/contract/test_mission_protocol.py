@@ -311,3 +311,16 @@ def test_mission_current_follows_an_upload_at_once(world, gcs) -> None:
     (mc,) = gcs.take("MISSION_CURRENT")
     assert mc.total == 3 and mc.seq == 0
     assert mc.mission_state == mavlink.MISSION_STATE_NOT_STARTED
+
+
+def test_a_lost_final_ack_is_answered_again_when_the_last_item_comes_again(world, gcs) -> None:
+    items = [item_int(gcs, i, p) for i, p in enumerate(ARENA_POINTS)]
+    assert upload(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    # The GCS never heard that ACK (a lossy link): it resends the last item, as it must.
+    gcs.send(items[-1])
+    acks = gcs.take("MISSION_ACK")
+    assert [a.type for a in acks] == [mavlink.MAV_MISSION_ACCEPTED]
+    assert world.vehicle.commander.status().mission_count == len(items)
+    # Only the last item of the finished upload, and only for its sender.
+    gcs.send(items[0])
+    assert gcs.take("MISSION_ACK") == []
