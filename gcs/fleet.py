@@ -28,7 +28,7 @@ from dialect import mavlink
 from gcs import mavlink_units as mu
 from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.links import Link, open_link, pack_message
-from gcs.modes import main_sub_from_name
+from gcs.modes import custom_mode_from_name
 from gcs.results import VehicleResult
 from gcs.signing import keep_up_with_clock, sign_with
 from gcs.vehicle_state import VehicleState
@@ -550,12 +550,13 @@ class Fleet:
         )
 
     def set_mode(self, target: Target, name: str, **kw: Any) -> dict[int, VehicleResult]:
-        """DO_SET_MODE with a PX4-style (main, sub) mode; ValueError for unknown names."""
-        main, sub = main_sub_from_name(name)
+        """DO_SET_MODE with the whole custom_mode in param2, as QGC sends it: a number no vehicle
+        can read in another layout (a small one is PX4's main mode to MAVSDK and ArduCopter's
+        mode to MAVProxy, docs/interop.md). ValueError for unknown names."""
         return self.command_long(
             target,
             mavlink.MAV_CMD_DO_SET_MODE,
-            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub),
+            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode_from_name(name)),
             **kw,
         )
 

@@ -36,12 +36,6 @@ def custom_mode_from_name(name: str) -> int:
     return main << 16 | sub << 24
 
 
-def main_sub_from_name(name: str) -> tuple[int, int]:
-    """(main_mode, sub_mode) for a mode name (case-insensitive). Raises ValueError if unknown."""
-    custom = custom_mode_from_name(name)
-    return (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
-
-
 def mode_name_from_custom_mode(custom_mode: int) -> str:
     """Mode name for a custom_mode number; ``UNKNOWN(main,sub)`` when it is not in the table.
 

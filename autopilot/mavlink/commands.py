@@ -20,6 +20,7 @@ from autopilot.commander_api import (
     RESULT_UNSUPPORTED,
     CommanderApi,
     CommandResult,
+    LandedState,
 )
 from autopilot.mavlink import mode_info, units
 from autopilot.mavlink.geo import GeodeticOrigin
@@ -140,14 +141,34 @@ def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, 
         return None, str(exc)
 
 
-def _mode_from_do_set_mode(cmd: Command) -> FlightMode:
+def mode_from_do_set_mode(cmd: Command, airborne: bool) -> FlightMode:
+    """The mode a DO_SET_MODE asks for (ValueError: none of ours).
+
+    param2 >= 65536 is a whole custom_mode (QGC, MAVProxy's `mode 393216`). A smaller one is a
+    mode number in one of two layouts, told apart by param1, the base mode: MAVSDK (and
+    pymavlink's PX4 path) fill it truly, with SAFETY_ARMED while armed, and send PX4's main mode
+    with the sub mode in param3; MAVProxy's `mode NAME` sends ArduCopter's number with the bare
+    CUSTOM_MODE_ENABLED flag. In the air the vehicle is armed, so a bare base mode is
+    ArduCopter's layout there. On the ground the two coincide: PX4's reading first (the
+    contract; MAVSDK may start offboard before arming), ArduCopter's where PX4 names no mode of
+    ours (STABILIZE 0, LOITER 5, LAND 9, POSHOLD 16)."""
     main = cmd.p(2)
     if not math.isfinite(main) or main < 0:
         raise ValueError(f"custom mode {main} refused")
     if main >= CUSTOM_MODE_MIN:
         return FlightMode.from_custom_mode(int(main))
-    sub = cmd.p(3) if math.isfinite(cmd.p(3)) else 0.0
-    return FlightMode.from_main_sub(int(main), int(sub))
+    sub = cmd.i(3, 0)
+    bare = cmd.i(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) == (
+        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    )
+    if bare and sub == 0 and airborne:
+        return mode_info.arducopter_mode(int(main))
+    try:
+        return FlightMode.from_main_sub(int(main), sub)
+    except ValueError:
+        if bare and sub == 0 and int(main) in mode_info.ARDUCOPTER_MODES:
+            return mode_info.arducopter_mode(int(main))
+        raise
 
 
 def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
@@ -176,8 +197,13 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         base = cmd.i(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
         if not base & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return denied("only custom modes can be set")
+        airborne = com.status().landed in (
+            LandedState.IN_AIR,
+            LandedState.TAKEOFF,
+            LandedState.LANDING,
+        )
         try:
-            mode = _mode_from_do_set_mode(cmd)
+            mode = mode_from_do_set_mode(cmd, airborne)
         except ValueError as exc:
             return denied(str(exc))
         ctx.note_intended_mode(mode)

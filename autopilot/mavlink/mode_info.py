@@ -1,5 +1,6 @@
-"""How our flight modes present themselves to ground stations: names, MAV_STANDARD_MODE, and the
-AVAILABLE_MODES list (every mode, FLOCK included) that QGroundControl's generic plugin reads."""
+"""How our flight modes present themselves to ground stations: names, MAV_STANDARD_MODE, the
+AVAILABLE_MODES list (every mode, FLOCK included) that QGroundControl's generic plugin reads, and
+the ArduCopter mode numbers MAVProxy sends for our identity (docs/interop.md, "Identity")."""
 
 from __future__ import annotations
 
@@ -41,6 +42,35 @@ _PROPERTIES: dict[FlightMode, int] = {
 }
 
 AVAILABLE_MODES: tuple[FlightMode, ...] = tuple(FlightMode)
+
+
+# pymavlink's ArduCopter table (mavutil.mode_mapping_acm), which MAVProxy's `mode NAME` (and
+# pymavlink's set_mode_apm) use for a generic autopilot of MAV_TYPE_COAXIAL, and the mode of ours
+# each name asks for. GUIDED is a hold that takes goto targets (PX4's and QGC's "guided" is Hold);
+# LOITER and BRAKE hold too; POSHOLD is the stick position mode. Names without a counterpart are
+# refused, never mapped to something else.
+ARDUCOPTER_MODES: dict[int, tuple[str, FlightMode | None]] = {
+    0: ("STABILIZE", FlightMode.STABILIZED),
+    1: ("ACRO", None),
+    2: ("ALT_HOLD", FlightMode.ALTCTL),
+    3: ("AUTO", FlightMode.MISSION),
+    4: ("GUIDED", FlightMode.HOLD),
+    5: ("LOITER", FlightMode.HOLD),
+    6: ("RTL", FlightMode.RETURN),
+    7: ("CIRCLE", None),
+    9: ("LAND", FlightMode.LAND),
+    16: ("POSHOLD", FlightMode.POSCTL),
+    17: ("BRAKE", FlightMode.HOLD),
+    21: ("SMART_RTL", FlightMode.RETURN),
+}
+
+
+def arducopter_mode(number: int) -> FlightMode:
+    """Our mode for an ArduCopter mode number; ValueError (with the name) when we have none."""
+    name, mode = ARDUCOPTER_MODES.get(number, (str(number), None))
+    if mode is None:
+        raise ValueError(f"ArduCopter mode {name} not available")
+    return mode
 
 
 def standard_mode(mode: FlightMode) -> int:

@@ -427,3 +427,34 @@ def test_do_land_start_flies_the_landing_sequence_or_lands_here(world, gcs) -> N
     st = world.vehicle.commander.status()
     # The landing sequence starts at the marker: past it, at the first item after it.
     assert st.mode is FlightMode.MISSION and st.mission_current == 3
+
+
+def _set_mode_bare(gcs, number: int, base: int = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, sub=0):
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, base, number, sub)
+    return gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result
+
+
+def test_arducopter_numbers_on_the_ground_where_px4_names_no_mode(world, gcs) -> None:
+    """MAVProxy's `mode NAME` (bare base mode, ArduCopter's number, param3 0): on the ground PX4's
+    reading comes first (MAVSDK), ArduCopter's where PX4's names none of ours."""
+    status = world.vehicle.commander.status
+    for number, expected in ((0, "STABILIZED"), (5, "HOLD"), (16, "POSCTL"), (4, "HOLD")):
+        assert _set_mode_bare(gcs, number) == ACCEPTED, number
+        assert status().mode is FlightMode[expected], number
+    assert _set_mode_bare(gcs, 3) == ACCEPTED
+    assert status().mode is FlightMode.POSCTL  # PX4's POSCTL: the layouts coincide here
+    assert _set_mode_bare(gcs, 11) == DENIED  # ArduCopter DRIFT: none of ours
+    assert status().mode is FlightMode.POSCTL
+
+
+def test_arducopter_number_in_the_air(world, gcs) -> None:
+    """Airborne, a bare base mode is ArduCopter's layout: `mode RTL` (6) returns, where PX4's
+    reading (OFFBOARD) would be refused for want of setpoints. (The resting harness cannot fly;
+    TAKEOFF is its airborne state. The MAVProxy SITL test flies every name.)"""
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 1.5)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
+    world.run_s(0.1)
+    assert world.vehicle.commander.status().landed.name == "TAKEOFF"
+    assert _set_mode_bare(gcs, 6) == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.RETURN

@@ -114,16 +114,17 @@ def test_retries_then_succeeds_and_timeouts_are_reported(fleet: Fleet) -> None:
         _stop(peers)
 
 
-def test_set_mode_by_name_uses_px4_layout(fleet: Fleet) -> None:
+def test_set_mode_by_name_sends_the_whole_custom_mode(fleet: Fleet) -> None:
     peers = _peers(fleet, [5])
     try:
         r = fleet.set_mode(5, "flock")[5]
         assert r.ok
         cmd = _commands(peers[0])[-1]
         assert cmd.command == mavlink.MAV_CMD_DO_SET_MODE
+        # PX4's layout (main 12 << 16), whole: no vehicle reads it as another tool's small number.
         assert (cmd.param1, cmd.param2, cmd.param3) == (
             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-            12,
+            12 << 16,
             0,
         )
         assert fleet.wait_until(5, lambda s: s.mode_name == "FLOCK", 2.0)[5].ok
