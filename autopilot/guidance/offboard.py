@@ -1,7 +1,9 @@
 """Offboard setpoint stream: validation, freshness and the PX4 entry rule.
 
-PX4 engages offboard only while setpoints arrive at >= 2 Hz (COM_OF_RATE_MIN here) and leaves it
-when none came for COM_OF_LOSS_T (failsafe.py owns that timeout). Times are t_us of the autopilot.
+PX4 engages offboard once a setpoint is fresh, no older than 1/COM_OF_RATE_MIN (0.5 s at its
+2 Hz), so MAVSDK's documented start (one set_velocity_ned, then start()) is accepted at once; a
+stream must then keep coming, or the COM_OF_LOSS_T failsafe (failsafe.py) takes the vehicle out
+of OFFBOARD. Times are t_us of the autopilot.
 """
 
 from __future__ import annotations
@@ -54,12 +56,11 @@ def setpoint_problem(sp: Setpoint) -> str | None:
 
 
 class OffboardStream:
-    """The latest offboard setpoint and when the last two arrived."""
+    """The latest offboard setpoint and when it arrived."""
 
     def __init__(self) -> None:
         self.latest: Setpoint | None = None
         self.last_t_us: int | None = None
-        self.prev_t_us: int | None = None
 
     def push(self, t_us: int, sp: Setpoint) -> str | None:
         """Store a setpoint; returns why it was refused (and stores nothing), or None."""
@@ -68,17 +69,12 @@ class OffboardStream:
             return why
         if self.last_t_us is not None and t_us < self.last_t_us:
             return "offboard setpoint older than last"
-        self.prev_t_us, self.last_t_us, self.latest = self.last_t_us, int(t_us), sp
+        self.last_t_us, self.latest = int(t_us), sp
         return None
 
     def age_s(self, t_us: int) -> float:
         return math.inf if self.last_t_us is None else (t_us - self.last_t_us) * 1e-6
 
     def fresh_for_entry(self, t_us: int, min_rate_hz: float) -> bool:
-        """At least two setpoints, the last interval and the present age both within 1/rate."""
-        if self.last_t_us is None or self.prev_t_us is None:
-            return False
-        period_us = 1e6 / min_rate_hz
-        return (self.last_t_us - self.prev_t_us) <= period_us and (
-            t_us - self.last_t_us
-        ) <= period_us
+        """A setpoint no older than 1/min_rate_hz (one is enough, as in PX4)."""
+        return self.last_t_us is not None and (t_us - self.last_t_us) <= 1e6 / min_rate_hz

@@ -175,11 +175,14 @@ def test_offboard_entry_needs_a_fresh_stream_and_loss_holds() -> None:
     sim.armed_and_hovering(1.5)
     res = sim.cmd.set_mode(sim.t_us, FlightMode.OFFBOARD)
     assert res.result == RESULT_DENIED and "no setpoint stream" in res.text
-    # One setpoint is not a stream.
+    # One setpoint is enough, as in PX4 (MAVSDK sets one, then starts), while it is fresh.
     target = Setpoint(pos_ned_m=np.array([1.0, 1.0, -1.5]))
     assert sim.cmd.offboard_setpoint(sim.t_us, target).accepted
-    sim.step()
-    assert sim.cmd.set_mode(sim.t_us, FlightMode.OFFBOARD).result == RESULT_DENIED
+    sim.run(0.6)
+    assert sim.cmd.set_mode(sim.t_us, FlightMode.OFFBOARD).result == RESULT_DENIED  # stale
+    assert sim.cmd.offboard_setpoint(sim.t_us, target).accepted
+    assert sim.cmd.set_mode(sim.t_us, FlightMode.OFFBOARD).accepted
+    sim.cmd.set_mode(sim.t_us, FlightMode.HOLD)
     # A stream at 20 Hz (the sim's rate): accepted, and flown to.
     bad = Setpoint(vel_ned_mps=np.array([np.nan, 0.0, 0.0]))
     assert sim.cmd.offboard_setpoint(sim.t_us, bad).text == "offboard velocity not finite (3,)"

@@ -164,16 +164,16 @@ def test_goto_arrives_only_within_the_acceptance_radius() -> None:
     assert goto.arrived(nav_at(np.array([0.70, 0.0, 0.0])))
 
 
-def test_offboard_stream_entry_needs_two_setpoints_within_half_a_second() -> None:
+def test_offboard_stream_entry_needs_one_setpoint_at_most_half_a_second_old() -> None:
     stream = OffboardStream()
     sp = Setpoint(vel_ned_mps=np.zeros(3))
+    assert not stream.fresh_for_entry(0, 2.0)  # nothing yet
     assert stream.push(0, sp) is None
-    assert not stream.fresh_for_entry(100_000, 2.0)  # one setpoint is not a stream
-    assert stream.push(500_000, sp) is None  # exactly 2 Hz
-    assert stream.fresh_for_entry(500_000, 2.0)
-    assert not stream.fresh_for_entry(1_000_001, 2.0)  # the stream went quiet
-    assert stream.push(1_100_000, sp) is None  # 1.67 Hz interval
-    assert not stream.fresh_for_entry(1_100_000, 2.0)
+    assert stream.fresh_for_entry(0, 2.0)  # MAVSDK's set_velocity_ned then start(): at once
+    assert stream.fresh_for_entry(500_000, 2.0)  # 1 / 2 Hz old
+    assert not stream.fresh_for_entry(500_001, 2.0)  # older: the stream went quiet
+    assert stream.push(1_100_000, sp) is None
+    assert stream.fresh_for_entry(1_100_000, 2.0)
     assert stream.push(1_000_000, sp) == "offboard setpoint older than last"
     assert setpoint_problem(Setpoint()) == "offboard setpoint empty"
     assert setpoint_problem(Setpoint(thrust_frac=1.5)) == "offboard thrust outside 0..1"
