@@ -6,8 +6,8 @@ is a scriptable console: each `command()` is one line typed at the `MAV>` prompt
 collected line by line for the tests to search.
 
 Only the modules an operator would use here are loaded (`--default-modules`): link, mode, arm,
-cmdlong (takeoff, velocity, long), wp, param. `--no-state` keeps MAVProxy from writing logs or
-state directories into the working tree.
+cmdlong (takeoff, velocity, long), wp, param, misc (`land`). `--no-state` keeps MAVProxy from
+writing logs or state directories into the working tree.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
-MODULES = "link,mode,arm,cmdlong,wp,param"
+MODULES = "link,mode,arm,cmdlong,wp,param,misc"
 
 
 class MavproxyConsole:

@@ -268,51 +268,61 @@ def test_mavproxy_param_fetch_set(tmp_path: Path) -> None:
 
 
 # MAVProxy resolves `mode NAME` for a GENERIC autopilot of MAV_TYPE_COAXIAL through ArduCopter's
-# table (pymavlink mavutil.AP_MAV_TYPE_MODE_MAP), so these are the names an operator can type.
-# What each name means to an operator, as modes of ours (main, sub) that honour it.
-ACM_NAME_MEANS = {
-    "STABILIZE": {px4_custom_mode(7)},
-    "ALT_HOLD": {px4_custom_mode(2)},
-    "POSHOLD": {px4_custom_mode(3)},
-    "LOITER": {px4_custom_mode(4, 3), px4_custom_mode(3)},
-    "GUIDED": {px4_custom_mode(4, 3), px4_custom_mode(6)},
-    "AUTO": {px4_custom_mode(4, 4)},
-    "RTL": {px4_custom_mode(4, 5)},
-    "LAND": {px4_custom_mode(4, 6)},
-    "ACRO": {px4_custom_mode(5), px4_custom_mode(1)},
-}
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="Known limitation, decided for the contract: for MAV_TYPE_COAXIAL pymavlink (and so "
-    "MAVProxy's `mode NAME`) uses ArduCopter's mode numbers, while MAVSDK sends PX4 main modes "
-    "in the same DO_SET_MODE fields (param1 1, param2 N, param3 0): the two cannot be told "
-    "apart. The vehicle keeps the contract's PX4 reading, which MAVSDK's offboard and hold "
-    "need; MAVProxy users set modes by number (`mode 393216` = OFFBOARD) or through "
-    "`long DO_SET_MODE`. `mode AUTO` lands in POSCTL (a position hold). If the contract "
-    "changes the heartbeat type, this test passes and xfail(strict) flags it.",
+# table (pymavlink mavutil.AP_MAV_TYPE_MODE_MAP) and sends DO_SET_MODE with the bare base mode;
+# in the air the vehicle reads those numbers as ArduCopter's (docs/interop.md, "Identity").
+# Typed in flight, in this order, with the mode each must select (None: MAVProxy itself refuses
+# the name and the vehicle stays where it was). `rtl` is `mode RTL` (mavproxy_mode.py
+# unknown_command); `land` is DO_LAND_START (mavproxy_misc.py cmd_land).
+NAMES_IN_FLIGHT: tuple[tuple[str, int | None], ...] = (
+    ("mode ALT_HOLD", px4_custom_mode(2)),
+    ("mode POSHOLD", px4_custom_mode(3)),
+    ("mode LOITER", MODE_HOLD),
+    ("mode HOLD", None),  # not in ArduCopter's table: "Unknown mode HOLD"
+    ("mode RTL", px4_custom_mode(4, 5)),
+    ("mode GUIDED", MODE_HOLD),
+    ("rtl", px4_custom_mode(4, 5)),
+    ("mode LOITER", MODE_HOLD),
+    ("mode LAND", MODE_LAND),
+    ("mode GUIDED", MODE_HOLD),
+    ("land", MODE_LAND),
+    ("mode LOITER", MODE_HOLD),
+    ("mode AUTO", MODE_MISSION),  # runs the loaded mission, which ends with NAV_LAND
 )
-def test_mavproxy_mode_names_never_select_another_mode(tmp_path: Path) -> None:
-    """`mode NAME` must put the vehicle in the mode the name says, or leave it where it was."""
-    wrong, seen = [], []
+
+
+def test_mavproxy_mode_names_select_the_expected_modes_in_flight(tmp_path: Path) -> None:
+    selected, wrong = [], []
     with (
         running_sitl(tmp_path, vehicles=1, speed="1") as sitl,
         VehicleObserver(sitl.mavsdk_port) as obs,
         MavproxyConsole(sitl.gcs_port, tmp_path) as mp,
     ):
-        mp.wait_output(r"Detected vehicle 1:1|online system 1", 30.0)
-        obs.wait_for("a HEARTBEAT", lambda o: o.custom_mode() is not None, 10.0)
-        for name, honest in ACM_NAME_MEANS.items():
-            before = int(obs.require("HEARTBEAT").custom_mode)
-            mp.command(f"mode {name}")
-            obs.wait_vehicle_time(1.5, WALL_GUARD_S)
-            after = obs.custom_mode()
-            seen.append(f"{name}: {before}->{after}")
-            if after != before and after not in honest:
-                wrong.append(f"`mode {name}`: {before} -> {after}")
-            if after != before:
-                _set_mode(mp, obs, before, "back to the start mode")
-    assert not wrong, (
-        "MAVProxy mode names selected other modes: " + "; ".join(wrong) + f" (all: {seen})"
-    )
+        _wait_ready_and_arm(mp, obs)
+        mp.command(f"wp load {MISSION_FILE}")
+        mp.wait_output(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 20.0)
+        _take_off(mp, obs)
+        for line, expected in NAMES_IN_FLIGHT:
+            before = obs.custom_mode()
+            mark = mp.mark()
+            mp.command(line)
+            if expected is None:
+                mp.wait_output(r"Unknown mode", 5.0, after=mark)
+                obs.wait_vehicle_time(1.0, WALL_GUARD_S)
+                ok = obs.custom_mode() == before
+            else:
+                try:
+                    obs.wait_for(f"`{line}`", lambda o, e=expected: o.custom_mode() == e, 5.0)
+                    ok = True
+                except AssertionError:
+                    ok = False
+                obs.wait_vehicle_time(1.0, WALL_GUARD_S)  # let it fly that mode a little
+            (selected if ok else wrong).append(f"`{line}` -> {obs.custom_mode()}")
+        obs.wait_for("disarmed after the mission's NAV_LAND", lambda o: o.armed() is False, 60.0)
+    n = len(NAMES_IN_FLIGHT)
+    print(f"figure: MAVProxy names selecting the expected mode: {len(selected)}/{n}")
+    assert not wrong, f"wrong: {wrong}; right: {selected}"
+    _header, runs = read_truth_log(sitl.log_dir)
+    track = track_of(runs, 1)
+    radius_m = np.hypot(track.pos_ned_m[:, 0], track.pos_ned_m[:, 1])
+    assert radius_m.max() < 6.0 and -track.pos_ned_m[:, 2].min() < 6.0  # inside the arena
+    assert track.on_ground[-1] and not track.armed[-1]
