@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Mapping
+from dataclasses import replace
 
 import numpy as np
 
@@ -55,6 +56,7 @@ from autopilot.failsafe import (
     FailsafeInputs,
     FailsafeMonitor,
     fence_breach,
+    fence_of,
 )
 from autopilot.guidance.land_detector import LAND_DETECTOR_PARAMS, LandDetector
 from autopilot.guidance.maneuvers import (
@@ -186,6 +188,7 @@ class Commander:
         self._gcs_last_t_us: int | None = None
         self._sticks: ManualInput | None = None
         self._offboard = OffboardStream()
+        self._offboard_clamped = False  # the last OFFBOARD position was beyond the fence
         self._stick_modes = StickModes()
         self._stick_ground_hold = True
 
@@ -368,12 +371,26 @@ class Commander:
         self._run_failsafes(t_us, nav)
 
         flying = self._armed and not self._terminated
-        self._setpoint = self._guidance(t_us, dt_s, nav) if flying else _IDLE
+        self._setpoint = self._fenced(self._guidance(t_us, dt_s, nav), nav) if flying else _IDLE
         self._auto_disarm(t_us)
         if not self._armed:
             self._setpoint = _IDLE
         self._prearm = self._prearm_checks()
         return self._setpoint
+
+    def _fenced(self, sp: Setpoint, nav: NavState) -> Setpoint:
+        """The one exit of every mode's setpoint: a velocity toward the arena wall is cut so the
+        vehicle can stop before the breach line (guidance/fence.py)."""
+        if sp.vel_ned_mps is None or sp.idle:
+            return sp
+        vel = fence_of(self._fcfg).limit_velocity(
+            nav.pos_ned_m, sp.vel_ned_mps, self._gcfg.accel_xy_mps2, self._gcfg.accel_z_mps2
+        )
+        return (
+            sp
+            if np.array_equal(vel, sp.vel_ned_mps, equal_nan=True)
+            else replace(sp, vel_ned_mps=vel)
+        )
 
     def _run_failsafes(self, t_us: int, nav: NavState) -> None:
         inputs = FailsafeInputs(
@@ -436,9 +453,15 @@ class Commander:
             assert self._nav is not None
             self._maneuver = Land(self._nav.pos_ned_m, None, self._home_ned_m, self._gcfg)
         elif fs.target_ned_m is not None:
+            # From where the vehicle is, never from its last setpoint: that may be the very
+            # target beyond the wall that took it out (issue 13).
+            assert self._nav is not None
             self._enter_mode(t_us, FlightMode.HOLD)
             self._maneuver = GoTo(
-                self._setpoint_pos(), fs.target_ned_m, leg_limits(self._gcfg), 0.0
+                np.array(self._nav.pos_ned_m, dtype=float),
+                fs.target_ned_m,
+                leg_limits(self._gcfg),
+                0.0,
             )
         elif mode is not self._mode:
             self._enter_mode(t_us, mode)
@@ -621,6 +644,18 @@ class Commander:
         self._sticks = sticks
 
     def offboard_setpoint(self, t_us: int, setpoint: Setpoint) -> CommandResult:
+        """A position beyond the fence's breach line is clamped to the nearest point inside
+        (a stream is not refused item by item); the first of a run of them says so."""
+        if setpoint.pos_ned_m is not None:
+            pos = np.asarray(setpoint.pos_ned_m, dtype=float)
+            fence = fence_of(self._fcfg)
+            clamped = fence.clamped(pos) if fence.refusal(pos, "x") else pos
+            outside = not np.array_equal(clamped, pos, equal_nan=True)
+            if outside and not self._offboard_clamped:
+                self._event(int(t_us), Severity.WARNING, "OFFBOARD target outside arena, clamped")
+            self._offboard_clamped = outside
+            if outside:
+                setpoint = replace(setpoint, pos_ned_m=clamped)
         why = self._offboard.push(int(t_us), setpoint)
         return ACCEPTED if why is None else _denied(why)
 
@@ -778,6 +813,10 @@ class Commander:
 
     def set_mission(self, items: list[MissionItem]) -> CommandResult:
         why = validate_mission(items)
+        fence = fence_of(self._fcfg)
+        for item in items:
+            if why is None and item.pos_ned_m is not None:
+                why = fence.refusal(item.pos_ned_m, f"item {item.seq}") or None
         if why is not None:
             return _denied(f"Mission refused: {why}")
         self._mission_items = list(items)

@@ -14,11 +14,12 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from autopilot.commander_api import Severity
+from autopilot.guidance.fence import ArenaFence
 from autopilot.modes import FlightMode
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamSpec
@@ -34,6 +35,9 @@ FAILSAFE_PARAMS = ParamGroup(
     ParamSpec("COM_EKF_T", 1.0, 0.0, 10.0, "s", "Estimator unhealthy this long: land"),
     ParamSpec("COM_TILT_MAX", 60.0, 10.0, 180.0, "deg", "Tilt beyond this counts as a crash"),
     ParamSpec("COM_TILT_T", 0.2, 0.0, 5.0, "s", "Tilt held this long: terminate"),
+    ParamSpec("COM_IMPACT_ACC", 50.0, 10.0, 500.0, "m/s^2", "Acceleration beyond this: an impact"),
+    ParamSpec("COM_DIVERGE_M", 6.0, 1.0, 1000.0, "m", "Estimate this far past the fence: diverged"),
+    ParamSpec("COM_DIVERGE_V", 8.0, 1.0, 100.0, "m/s", "Estimated speed beyond this: diverged"),
     ParamSpec("BAT_N_CELLS", 2.0, 0.0, 12.0, "", "Battery cells in series (0: no monitoring)"),
     ParamSpec("BAT_LOW_V", 3.6, 2.5, 4.3, "V", "Cell voltage for the return failsafe"),
     ParamSpec("BAT_CRIT_V", 3.4, 2.5, 4.3, "V", "Cell voltage for the land failsafe"),
@@ -111,6 +115,9 @@ class FailsafeConfig:
     ekf_s: float = 1.0
     tilt_max_rad: float = math.radians(60.0)
     tilt_s: float = 0.2
+    impact_mps2: float = 50.0
+    diverge_m: float = 6.0
+    diverge_mps: float = 8.0
     n_cells: int = 3
     low_cell_v: float = 3.6
     crit_cell_v: float = 3.4
@@ -132,6 +139,9 @@ class FailsafeConfig:
             ekf_s=p["COM_EKF_T"],
             tilt_max_rad=math.radians(p["COM_TILT_MAX"]),
             tilt_s=p["COM_TILT_T"],
+            impact_mps2=p["COM_IMPACT_ACC"],
+            diverge_m=p["COM_DIVERGE_M"],
+            diverge_mps=p["COM_DIVERGE_V"],
             n_cells=round(p["BAT_N_CELLS"]),
             low_cell_v=p["BAT_LOW_V"],
             crit_cell_v=p["BAT_CRIT_V"],
@@ -188,33 +198,23 @@ def tilt_rad(q_ned_frd: np.ndarray) -> float:
     return math.acos(max(-1.0, min(1.0, cos_tilt)))
 
 
+def fence_of(cfg: FailsafeConfig) -> ArenaFence:
+    """The arena fence these parameters describe (guidance/fence.py: the one fence)."""
+    return ArenaFence(cfg.fence_radius_m, cfg.fence_alt_m, cfg.fence_margin_m)
+
+
 def fence_breach(pos_ned_m: np.ndarray, cfg: FailsafeConfig) -> bool:
-    """Outside the arena cylinder shrunk by the margin (radius about the origin, height above the
-    floor z = 0). Non-finite positions count as a breach: we cannot know we are inside."""
-    pos = np.asarray(pos_ned_m, dtype=float)
-    if not np.all(np.isfinite(pos)):
-        return True
-    radius = math.hypot(pos[0], pos[1])
-    return radius > cfg.fence_radius_m - cfg.fence_margin_m or -pos[2] > (
-        cfg.fence_alt_m - cfg.fence_margin_m
-    )
+    return fence_of(cfg).breached(pos_ned_m)
 
 
 def fence_recovery_point(pos_ned_m: np.ndarray, cfg: FailsafeConfig) -> np.ndarray:
     """The nearest point a further margin inside the breach line: where to stop and hold."""
-    pos = np.array(pos_ned_m, dtype=float)
-    r_max = max(cfg.fence_radius_m - 2.0 * cfg.fence_margin_m, 0.0)
-    alt_max = max(cfg.fence_alt_m - 2.0 * cfg.fence_margin_m, 0.0)
-    radius = math.hypot(pos[0], pos[1])
-    if radius > r_max and radius > 0.0:
-        pos[:2] *= r_max / radius
-    pos[2] = max(pos[2], -alt_max)
-    return pos
+    return fence_of(cfg).clamped(pos_ned_m)
 
 
 _TEXTS = {
     ("terminate", FailsafeAction.TERMINATE): "Failsafe: flight termination",
-    ("crash", FailsafeAction.TERMINATE): "Failsafe: crash/tilt, motors off",
+    ("crash", FailsafeAction.TERMINATE): "Failsafe: crash (tilt), motors off",
     ("estimator", FailsafeAction.LAND_BLIND): "Failsafe: estimator unhealthy, landing",
     ("mocap", FailsafeAction.HOLD): "Failsafe: mocap lost, holding",
     ("mocap", FailsafeAction.LAND): "Failsafe: mocap lost, landing",
@@ -241,6 +241,7 @@ class FailsafeMonitor:
         self._battery_latched = FailsafeAction.NONE
         self._battery_since_t_us = 0
         self._crash_latched_t_us: int | None = None
+        self._crash_cause = ""
         self._fence_target: np.ndarray | None = None
 
     def _held_for(self, key: str, condition: bool, t_us: int, duration_s: float) -> int | None:
@@ -262,10 +263,10 @@ class FailsafeMonitor:
             return [self._active(*f) for f in found]
         nav = inp.nav
 
-        tilted = tilt_rad(nav.q_ned_frd) > cfg.tilt_max_rad
-        since = self._held_for("crash", tilted, t, cfg.tilt_s)
-        if since is not None and self._crash_latched_t_us is None:
-            self._crash_latched_t_us = since
+        if self._crash_latched_t_us is None:
+            cause, crash_t_us = self._crash(nav, t, cfg)
+            if cause:
+                self._crash_latched_t_us, self._crash_cause = crash_t_us, cause
         if self._crash_latched_t_us is not None:
             found.append(("crash", FailsafeAction.TERMINATE, self._crash_latched_t_us, None))
 
@@ -331,7 +332,32 @@ class FailsafeMonitor:
 
         active = [self._active(*f) for f in found]
         active.sort(key=lambda a: a.rank)
-        return active
+        return [
+            replace(a, text=f"Failsafe: crash ({self._crash_cause}), motors off")
+            if a.name == "crash"
+            else a
+            for a in active
+        ]
+
+    def _crash(self, nav: NavState, t: int, cfg: FailsafeConfig) -> tuple[str, int]:
+        """A crash, and when it began: the vehicle tipped over (tilt held COM_TILT_T), hit
+        something (an acceleration no flight makes), or its estimate ran away (far outside the
+        arena, or faster than the vehicle flies) as it does once the helicopter lies wrecked.
+        ("", t) when none."""
+        tilted = tilt_rad(nav.q_ned_frd) > cfg.tilt_max_rad
+        since = self._held_for("crash", tilted, t, cfg.tilt_s)
+        if since is not None:
+            return "tilt", since
+        acc = np.asarray(nav.accel_ned_mps2, dtype=float)
+        if np.all(np.isfinite(acc)) and float(np.linalg.norm(acc)) > cfg.impact_mps2:
+            return "impact", t
+        pos = np.asarray(nav.pos_ned_m, dtype=float)
+        vel = np.asarray(nav.vel_ned_mps, dtype=float)
+        if np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)):
+            away = max(math.hypot(pos[0], pos[1]) - cfg.fence_radius_m, -pos[2] - cfg.fence_alt_m)
+            if away > cfg.diverge_m or float(np.linalg.norm(vel)) > cfg.diverge_mps:
+                return "estimate diverged", t
+        return "", t
 
     def _update_battery(self, inp: FailsafeInputs, cfg: FailsafeConfig) -> None:
         # Latched: a loaded pack recovers voltage when the load drops, which must not cancel a

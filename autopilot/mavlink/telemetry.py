@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.commander_api import CommanderStatus
-from autopilot.failsafe import FailsafeConfig, fence_breach
+from autopilot.guidance.fence import ArenaFence
 from autopilot.hal.codec import SONAR_MAX_CM, SONAR_MIN_CM
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink import mode_info, offboard, units
@@ -124,10 +124,8 @@ def fence_ok(view: TelemetryView) -> bool | None:
     p = view.params
     if "GF_RADIUS" not in p:
         return None
-    fence = FailsafeConfig(
-        fence_radius_m=p["GF_RADIUS"], fence_alt_m=p["GF_MAX_ALT"], fence_margin_m=p["GF_MARGIN"]
-    )
-    return not fence_breach(view.nav.pos_ned_m, fence)
+    fence = ArenaFence(p["GF_RADIUS"], p["GF_MAX_ALT"], p["GF_MARGIN"])
+    return not fence.breached(view.nav.pos_ned_m)
 
 
 def sys_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:

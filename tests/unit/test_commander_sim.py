@@ -57,6 +57,7 @@ class PointMassSim:
         self._mocap_t_us = 0
         self.healthy = True
         self.tilt_rad = 0.0
+        self.accel_ned_mps2 = np.zeros(3)  # what the estimate reports (an impact: large)
         self.gcs_alive = False
         self.offboard: Setpoint | None = None
         self.events: list[Event] = []
@@ -85,6 +86,7 @@ class PointMassSim:
             q_ned_frd=quat_from_euler(self.tilt_rad, 0.0, self.yaw),
             euler_rad=np.array([self.tilt_rad, 0.0, self.yaw]),
             omega_frd_radps=np.zeros(3),
+            accel_ned_mps2=self.accel_ned_mps2.copy(),
             pos_var_m2=np.full(3, 1e-4),
             vel_var_m2ps2=np.full(3, 1e-3),
             att_var_rad2=np.full(3, 1e-4),

@@ -138,20 +138,17 @@ def test_low_battery_returns_then_critical_lands() -> None:
 
 
 def test_geofence_breach_stops_and_returns_inside() -> None:
+    """Flown setpoints stop short of the breach line (tests/unit/test_fence.py); something
+    else (a gust, a push) takes the vehicle over it here: the failsafe acts on the first step."""
     sim = PointMassSim()
     sim.armed_and_hovering()
     assert sim.cmd.reposition(sim.t_us, np.array([0.0, 3.0, -1.5]), None).accepted
     sim.run(8.0)
-    sim.offboard = Setpoint(vel_ned_mps=np.array([0.0, 1.0, 0.0]))
-    sim.run(0.2)
-    assert sim.cmd.set_mode(sim.t_us, FlightMode.OFFBOARD).accepted
     start = len(sim.trace)
-    sim.run(10.0, until=lambda: sim.cmd.mode is FlightMode.HOLD)
-    # Acted at the breach line (GF_RADIUS - GF_MARGIN = 5.5 m): at 1 m/s one 10 ms step is 1 cm,
-    # and the estimate's noise (2 mm sigma) may trip it a few millimetres early.
-    radius_at_action = math.hypot(sim.pos[0], sim.pos[1])
-    assert radius_at_action == pytest.approx(5.5, abs=0.015)
-    assert sim.cmd.status().failsafe == "geofence"
+    sim.pos = np.array([0.0, 5.51, -1.5])
+    sim.vel = np.array([0.0, 1.0, 0.0])
+    sim.run(1.0, until=lambda: sim.cmd.status().failsafe == "geofence")
+    assert sim.cmd.mode is FlightMode.HOLD and len(sim.trace) - start <= 2
     sim.run(8.0)
     radii = [math.hypot(p[0], p[1]) for _, p, _, _ in sim.trace[start:]]
     assert max(radii) < 6.0  # never reached the wall
@@ -188,7 +185,7 @@ def test_tilt_beyond_60_deg_for_0_2_s_terminates_and_a_blip_does_not() -> None:
     assert sim.t_s - tilt_s == pytest.approx(0.2, abs=1e-6)  # COM_TILT_T
     st = sim.cmd.status()
     assert st.terminated and st.failsafe == "crash" and sim.setpoint.idle
-    assert "Failsafe: crash/tilt, motors off" in sim.event_texts()
+    assert "Failsafe: crash (tilt), motors off" in sim.event_texts()
 
 
 def test_flight_termination_command_cuts_motors_now_and_latches() -> None:
