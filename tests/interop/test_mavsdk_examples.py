@@ -54,15 +54,27 @@ async def _takeoff_and_land(s: MavsdkSession, log: list[str]) -> None:
     await s.action.land()
 
 
-async def _offboard_velocity_ned(s: MavsdkSession, log: list[str]) -> None:
+async def _offboard_example(s: MavsdkSession, log: list[str], position: bool, steps) -> None:
+    """The two offboard examples share their frame: arm, one setpoint, start, the steps (text,
+    setpoint, pause s), stop."""
+    set_sp = s.offboard.set_position_ned if position else s.offboard.set_velocity_ned
     await _wait_for_global_position(s)
     log.append("-- Arming")
     await s.action.arm()
     log.append("-- Setting initial setpoint")
-    await s.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+    await set_sp(PositionNedYaw(0.0, 0.0, 0.0, 0.0) if position else VelocityNedYaw(0, 0, 0, 0))
     log.append("-- Starting offboard")
     await s.offboard.start()
-    for text, sp, pause_s in (
+    for text, sp, pause_s in steps:
+        log.append(text)
+        await set_sp(sp)
+        await asyncio.sleep(pause_s)
+    log.append("-- Stopping offboard")
+    await s.offboard.stop()
+
+
+async def _offboard_velocity_ned(s: MavsdkSession, log: list[str]) -> None:
+    steps = (
         ("-- Go up 2 m/s", VelocityNedYaw(0.0, 0.0, -2.0, 0.0), 4),
         ("-- Go North 2 m/s, turn to face East", VelocityNedYaw(2.0, 0.0, 0.0, 90.0), 4),
         ("-- Go South 2 m/s, turn to face West", VelocityNedYaw(-2.0, 0.0, 0.0, 270.0), 4),
@@ -70,33 +82,18 @@ async def _offboard_velocity_ned(s: MavsdkSession, log: list[str]) -> None:
         ("-- Go East 2 m/s", VelocityNedYaw(0.0, 2.0, 0.0, 0.0), 4),
         ("-- Turn to face South", VelocityNedYaw(0.0, 0.0, 0.0, 180.0), 2),
         ("-- Go down 1 m/s, turn to face North", VelocityNedYaw(0.0, 0.0, 1.0, 0.0), 4),
-    ):
-        log.append(text)
-        await s.offboard.set_velocity_ned(sp)
-        await asyncio.sleep(pause_s)
-    log.append("-- Stopping offboard")
-    await s.offboard.stop()
+    )
+    await _offboard_example(s, log, False, steps)
 
 
 async def _offboard_position_ned(s: MavsdkSession, log: list[str]) -> None:
-    await _wait_for_global_position(s)
-    log.append("-- Arming")
-    await s.action.arm()
-    log.append("-- Setting initial setpoint")
-    await s.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
-    log.append("-- Starting offboard")
-    await s.offboard.start()
-    for text, sp, pause_s in (
+    steps = (
         ("-- Go 0m North, 0m East, -5m Down", PositionNedYaw(0.0, 0.0, -5.0, 0.0), 10),
         ("-- Go 5m North, 0m East, -5m Down", PositionNedYaw(5.0, 0.0, -5.0, 90.0), 10),
         ("-- Go 5m North, 10m East, -5m Down", PositionNedYaw(5.0, 10.0, -5.0, 90.0), 15),
         ("-- Go 0m North, 10m East, 0m Down", PositionNedYaw(0.0, 10.0, 0.0, 180.0), 10),
-    ):
-        log.append(text)
-        await s.offboard.set_position_ned(sp)
-        await asyncio.sleep(pause_s)
-    log.append("-- Stopping offboard")
-    await s.offboard.stop()
+    )
+    await _offboard_example(s, log, True, steps)
 
 
 async def _goto(s: MavsdkSession, log: list[str]) -> None:
