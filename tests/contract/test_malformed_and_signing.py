@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -231,7 +232,7 @@ def test_key_persisted_beside_the_params_and_used_after_a_restart(tmp_path) -> N
     rx = signing_gcs_codec(timestamp=floor)
     rx.signing.sign_outgoing = False
     second.receive_mavlink(request_version(signing_gcs_codec(timestamp=floor)), ("h", 1))
-    parsed = []
+    parsed: list[Any] = []
     for _p, data in second.take_outgoing():
         parsed += rx.parse_buffer(data) or []
     assert [m.result for m in parsed if m.get_type() == "COMMAND_ACK"] == [0]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -67,7 +68,8 @@ class Flight:
             self.world.advance(self.link.exchange(self.world.sense()))
             self.k += 1
             for _peer, data in self.vehicle.take_outgoing():
-                for m in self.rx.parse_buffer(data) or []:
+                msgs: list[Any] = self.rx.parse_buffer(data) or []
+                for m in msgs:
                     if m.get_type() == "STATUSTEXT":
                         self.texts.append(m.text)
                     elif m.get_type() == "COMMAND_ACK":
@@ -89,11 +91,28 @@ class Flight:
         results = [r for c, r in self.acks if c == mavlink.MAV_CMD_DO_SET_MODE]
         return results[-1] if results else -1
 
-    def stream(self, mask: int, x: float, y: float, z: float, v: tuple = (0, 0, 0)):
+    def stream(
+        self, mask: int, x: float, y: float, z: float, v: tuple[float, float, float] = (0, 0, 0)
+    ) -> Callable[[], None]:
         def send() -> None:
             self.send(
                 self.gcs.set_position_target_local_ned_encode(
-                    0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, x, y, z, *v, 0, 0, 0, 0, 0
+                    0,
+                    1,
+                    1,
+                    mavlink.MAV_FRAME_LOCAL_NED,
+                    mask,
+                    x,
+                    y,
+                    z,
+                    v[0],
+                    v[1],
+                    v[2],
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
                 )
             )
 
