@@ -147,6 +147,7 @@ class MavlinkEndpoint:
         self._t_us = 0
         self._view: telemetry.TelemetryView | None = None
         self._last_mode: FlightMode | None = None
+        self._last_armed = False
         self._last_home: np.ndarray | None = None
         self._intended_custom_mode = 0
         self._pending_poses: list[PoseFix] = []
@@ -562,9 +563,10 @@ class MavlinkEndpoint:
         for seq in reached:
             self.send(mav.mission_item_reached_encode(seq + self.mission.seq_offset))
             self.streams.trigger(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, t)
-        if st.mode is not self._last_mode:
-            # A mode change shows at once: MAVSDK waits for it in the heartbeat.
-            self._last_mode = st.mode
+        if st.mode is not self._last_mode or st.armed != self._last_armed:
+            # A mode change or (dis)arming shows at once: MAVSDK waits for both in the heartbeat
+            # (and fills DO_SET_MODE's base mode from the armed flag it last saw).
+            self._last_mode, self._last_armed = st.mode, st.armed
             self.streams.trigger(mavlink.MAVLINK_MSG_ID_HEARTBEAT, t)
             self.streams.trigger(mavlink.MAVLINK_MSG_ID_CURRENT_MODE, t)
         home = np.asarray(st.home_ned_m, dtype=float)

@@ -140,6 +140,18 @@ def test_params_list_set_refuse_against_the_vehicle(session) -> None:
 
 
 @pytest.mark.parametrize("name", ["square.plan", "square.waypoints"])
+def test_mission_files_beyond_the_arena_are_refused_with_the_item(session, name: str) -> None:
+    """The square files reach 8 m from this vehicle's origin, past the 6 m arena: refused as a
+    whole with the first item outside (issue 13), the vehicle's mission unchanged."""
+    fleet, bridge, _ = session
+    up = fleet.mission_upload(1, load_mission(DATA / name).items)[1]
+    assert up.status == "DENIED", up.line()
+    texts = [t.text for t in fleet.state(1).statustexts]
+    assert any("outside arena" in t and "Mission refused: item" in t for t in texts), texts
+    assert bridge.vehicle.commander.status().mission_count == 0
+
+
+@pytest.mark.parametrize("name", ["arena_local.plan"])
 def test_mission_files_upload_and_download_against_the_vehicle(session, name: str) -> None:
     fleet, _, _ = session
     items = load_mission(DATA / name).items
