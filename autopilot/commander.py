@@ -649,7 +649,7 @@ class Commander:
         if setpoint.pos_ned_m is not None:
             pos = np.asarray(setpoint.pos_ned_m, dtype=float)
             fence = fence_of(self._fcfg)
-            clamped = fence.clamped(pos) if fence.refusal(pos, "x") else pos
+            clamped = fence.clamped(pos) if fence.refusal(pos) else pos
             outside = not np.array_equal(clamped, pos, equal_nan=True)
             if outside and not self._offboard_clamped:
                 self._event(int(t_us), Severity.WARNING, "OFFBOARD target outside arena, clamped")
