@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from sitl.gcs_link import GcsLinkProxy, LinkFaults, LinkModel
+from sitl.gcs_link import UP, GcsLinkProxy, LinkFaults, LinkModel
 from sitl.scenario import ScenarioError, parse_scenario
 
 pytestmark = pytest.mark.unit
@@ -107,22 +107,36 @@ def test_proxy_forwards_both_ways_on_simulated_time_and_drops_in_an_outage() -> 
         seed=5,
         sim_time_s=lambda: sim["t"],
     ).start()
+
+    def receive_as_time_passes(sock: socket.socket) -> tuple[bytes, tuple[str, int]]:
+        # The simulated clock moves in 10 ms steps until the datagram is out (the proxy may
+        # take its time to read it on a loaded machine).
+        sock.settimeout(0.02)
+        for _ in range(500):
+            sim["t"] += 0.01
+            try:
+                return sock.recvfrom(100)
+            except TimeoutError:
+                continue
+        raise AssertionError("never forwarded")
+
     try:
         (target,) = proxy.gcs_targets(1)
         vehicle.sendto(b"up", target)
         gcs.settimeout(0.2)
         with pytest.raises(TimeoutError):  # simulated time stands still: it waits
             gcs.recvfrom(100)
-        sim["t"] = 0.031
-        gcs.settimeout(2.0)
-        data, via = gcs.recvfrom(100)
-        assert data == b"up" and via == target
+        data, via = receive_as_time_passes(gcs)
+        assert data == b"up" and via == target and sim["t"] >= 0.03
         gcs.sendto(b"down", via)  # the GCS answers the address it heard the vehicle from
-        sim["t"] = 0.1
-        assert vehicle.recvfrom(100) == (b"down", target)
+        assert receive_as_time_passes(vehicle) == (b"down", target)
         sim["t"] = 15.0
+        up = proxy.models[(1, gcs.getsockname()[1], UP)]
         vehicle.sendto(b"lost", target)
-        time.sleep(0.05)
+        deadline = time.monotonic() + 5.0
+        while up.lost == 0 and time.monotonic() < deadline:  # read inside the outage
+            time.sleep(0.01)
+        assert up.lost == 1
         sim["t"] = 25.0
         gcs.settimeout(0.3)
         with pytest.raises(TimeoutError):
