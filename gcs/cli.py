@@ -81,6 +81,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--retries", type=int, default=3, help="resends after a timeout")
     parser.add_argument("--sysid", type=int, default=GCS_SYSTEM_ID, help="our system id")
     parser.add_argument(
+        "--signing-key",
+        metavar="PASSPHRASE",
+        default=None,
+        help="sign everything sent (MAVLink 2); the key is SHA-256 of the passphrase, as "
+        "MAVProxy's `signing setup PASSPHRASE` makes it",
+    )
+    parser.add_argument(
         "--log-dir",
         type=Path,
         default=Path("logs"),
@@ -119,8 +126,14 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     from gcs.commands import GcsSession
     from gcs.fleet import Fleet
     from gcs.links import LinkError
+    from gcs.signing import key_from_passphrase
     from gcs.telemetry_log import SessionRecorder
 
+    try:
+        key = None if args.signing_key is None else key_from_passphrase(args.signing_key)
+    except ValueError as exc:
+        print(f"ultraswarm gcs: {exc}", file=sys.stderr)
+        return 2
     recorder = None
     if not args.no_log:
         tlog_path, rrd_path = _session_paths(args.log_dir, datetime.datetime.now())
@@ -136,6 +149,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
             recorder=recorder,
             timeout_s=args.timeout,
             retries=args.retries,
+            signing_key=key,
         )
     except (LinkError, ValueError) as exc:
         print(f"ultraswarm gcs: {exc}", file=sys.stderr)

@@ -114,6 +114,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="switch to this mode first (e.g. STABILIZED)",
     )
 
+    p = sub.add_parser("signing", help="set (setup) or clear (remove) the vehicles' signing key")
+    p.add_argument(
+        "action",
+        choices=("setup", "remove"),
+        help="setup: send our --signing-key (trusted link, disarmed); remove: signing off",
+    )
+
     p = sub.add_parser("watch", help="print raw messages as they arrive")
     p.add_argument("types", nargs="*", type=str.upper, help="message names (default: all)")
     p.add_argument("--count", type=int, default=None, help="stop after this many")

@@ -12,13 +12,17 @@ import math
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+import dialect
+from dialect import mavlink
 from gcs.files import load_mission
+from gcs.files.mission_item import MissionItem
 from gcs.fleet import Fleet
+from gcs.signing import key_from_passphrase
 from gcs.telemetry_log import SessionRecorder
 
 pytestmark = pytest.mark.contract
@@ -29,15 +33,28 @@ STEP_S = 0.01
 
 
 class VehicleBridge:
-    """One in-process vehicle on its own UDP port, sending to the GCS address."""
+    """One in-process vehicle on its own UDP port, sending to the GCS address and to every
+    address it has heard from (as the runtime does). trusted: its peers may set signing keys."""
 
-    def __init__(self, sysid: int, gcs_address: tuple[str, int], tmp_path: Path) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        gcs_address: tuple[str, int],
+        tmp_path: Path,
+        trusted: bool = False,
+        lose: Callable[[str, str], bool] | None = None,
+    ) -> None:
+        """lose(direction "in" / "out", message type) -> True drops that datagram."""
         self.vehicle = harness.make_vehicle(params_path=tmp_path / f"v{sysid}.params", sysid=sysid)
         self.world = harness.RestingWorld(self.vehicle, seed=sysid)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setblocking(False)
         self.gcs_address = gcs_address
+        self.peers: dict[tuple[str, int], None] = {gcs_address: None}
+        self.trusted = trusted
+        self.lose = lose or (lambda _d, _t: False)
+        self._types = dialect.codec(0, 0)
         self.sim_s = 0.0
         self.error: BaseException | None = None
         self._stop = threading.Event()
@@ -52,17 +69,25 @@ class VehicleBridge:
                         data, addr = self.sock.recvfrom(65535)
                     except BlockingIOError:
                         break
-                    self.vehicle.receive_mavlink(data, addr)
+                    self.peers.setdefault(addr, None)
+                    if not self.lose("in", self._type(data)):
+                        self.vehicle.receive_mavlink(data, addr, trusted=self.trusted)
                 self.world.run_s(STEP_S)
                 self.sim_s += STEP_S
                 for peer, data in self.vehicle.take_outgoing():
-                    if peer is None or peer == self.gcs_address:
-                        self.sock.sendto(data, self.gcs_address)
+                    if self.lose("out", self._type(data)):
+                        continue
+                    for addr in self.peers if peer is None else [peer]:
+                        self.sock.sendto(data, addr)
                 ahead_s = self.sim_s - (time.monotonic() - t0)
                 if ahead_s > 0:
                     time.sleep(ahead_s)
         except BaseException as exc:  # surfaced by the test, not lost in a thread
             self.error = exc
+
+    def _type(self, data: bytes) -> str:
+        msgs = self._types.parse_buffer(data) or []
+        return msgs[0].get_type() if msgs else ""
 
     def start(self) -> VehicleBridge:
         self._thread.start()
@@ -115,6 +140,18 @@ def test_params_list_set_refuse_against_the_vehicle(session) -> None:
 
 
 @pytest.mark.parametrize("name", ["square.plan", "square.waypoints"])
+def test_mission_files_beyond_the_arena_are_refused_with_the_item(session, name: str) -> None:
+    """The square files reach 8 m from this vehicle's origin, past the 6 m arena: refused as a
+    whole with the first item outside (issue 13), the vehicle's mission unchanged."""
+    fleet, bridge, _ = session
+    up = fleet.mission_upload(1, load_mission(DATA / name).items)[1]
+    assert up.status == "DENIED", up.line()
+    texts = [t.text for t in fleet.state(1).statustexts]
+    assert any("outside arena" in t and "Mission refused: item" in t for t in texts), texts
+    assert bridge.vehicle.commander.status().mission_count == 0
+
+
+@pytest.mark.parametrize("name", ["arena_local.plan"])
 def test_mission_files_upload_and_download_against_the_vehicle(session, name: str) -> None:
     fleet, _, _ = session
     items = load_mission(DATA / name).items
@@ -150,3 +187,73 @@ def test_session_logs_hold_the_real_vehicles_telemetry(session, tmp_path: Path) 
     assert st.msg_counts.get("LOCAL_POSITION_NED", 0) > 10
     assert st.msg_counts.get("ATTITUDE_QUATERNION", 0) > 10
     assert recorder.dropped == 0
+
+
+def test_gcs_signs_and_an_unsigned_gcs_on_another_port_is_told_why(tmp_path: Path) -> None:
+    signed = Fleet(
+        ["udpin:127.0.0.1:0"], signing_key=key_from_passphrase("arena"), timeout_s=0.5
+    ).start()
+    bridge = VehicleBridge(1, signed.links[0].address, tmp_path, trusted=True).start()
+    unsigned = None
+    try:
+        assert signed.wait_for_vehicles(1, 10.0) == [1]
+        unsigned = Fleet(
+            [f"udpout:127.0.0.1:{bridge.sock.getsockname()[1]}"], sysid=247, timeout_s=0.5
+        ).start()
+        assert unsigned.wait_for_vehicles(1, 10.0) == [1]
+        assert unsigned.set_mode(1, "POSCTL")[1].ok  # no key on the vehicle yet
+        setup = signed.setup_signing(1)[1]
+        assert setup.ok, setup.line()
+        assert bridge.vehicle.endpoint.signing.enabled
+        assert signed.set_mode(1, "HOLD")[1].ok
+        refused = unsigned.set_mode(1, "POSCTL", retries=0)[1]
+        assert refused.status == "TIMEOUT"
+        assert unsigned.wait_until(
+            1,
+            lambda s: any("unsigned COMMAND_LONG refused" in t.text for t in s.statustexts),
+            2.0,
+        )[1].ok
+        assert unsigned.state(1).mode_name == "HOLD"  # the unsigned GCS still reads telemetry
+        assert signed.setup_signing(1, enable=False)[1].ok
+        assert unsigned.set_mode(1, "POSCTL")[1].ok
+    finally:
+        if unsigned is not None:
+            unsigned.close()
+        bridge.stop()
+        signed.close()
+
+
+def test_mission_upload_recovers_lost_items_one_by_one(tmp_path: Path) -> None:
+    """Items 1 and 2 are lost once each on the way to the vehicle, and the vehicle's final
+    MISSION_ACK once on the way back: each lost item is sent again on its own (our resend or the
+    vehicle's request, whichever comes first), the vehicle repeats its answer to the resent last
+    item, and the transfer is never started over."""
+    lost = {"in": {"MISSION_ITEM_INT": [1, 2]}, "out": {"MISSION_ACK": [0]}}
+    seen: dict[tuple[str, str], int] = {}
+
+    def lose(direction: str, kind: str) -> bool:
+        n = seen[(direction, kind)] = seen.get((direction, kind), 0) + 1
+        return n - 1 in lost.get(direction, {}).get(kind, [])
+
+    fleet = Fleet(["udpin:127.0.0.1:0"], timeout_s=0.5, retries=4).start()
+    bridge = VehicleBridge(1, fleet.links[0].address, tmp_path, lose=lose).start()
+    try:
+        assert fleet.wait_for_vehicles(1, 10.0) == [1]
+        items = [
+            MissionItem(
+                mavlink.MAV_CMD_NAV_WAYPOINT,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                (0, 0, 0, math.nan, float(i), 1.0, -1.5),
+            )
+            for i in range(4)
+        ]
+        up = fleet.mission_upload(1, items)[1]
+        assert up.ok, up.line()
+        assert seen[("in", "MISSION_COUNT")] == 1  # one transfer, never restarted
+        # 4 items, the 2 lost ones again, and the last one again for the lost answer.
+        assert seen[("in", "MISSION_ITEM_INT")] >= 7
+        assert seen[("out", "MISSION_ACK")] == 2  # the lost answer was given again
+        assert bridge.vehicle.commander.status().mission_count == 4
+    finally:
+        bridge.stop()
+        fleet.close()
