@@ -3,6 +3,7 @@ document exists, and the README's documents table lists every document in docs/.
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -46,7 +47,8 @@ def _text(path: str) -> str | None:
 
 def _inside(path: str, cited: str) -> Path | None:
     """Where a relative citation in file `path` points, if inside the repository."""
-    target = ((REPO_ROOT / path).parent / cited).resolve()
+    # normpath, not resolve(): a link inside the repository (.venv/bin/python) stays inside.
+    target = Path(os.path.normpath((REPO_ROOT / path).parent / cited))
     return target if target.is_relative_to(REPO_ROOT) else None
 
 
