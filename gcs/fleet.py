@@ -589,9 +589,7 @@ class Fleet:
             start = self.clock()
             with self._pack_lock:
                 stamp = self._packer.signing.timestamp if enable else 0
-            msg = self._packer.setup_signing_encode(
-                sysid, self.autopilot_compid(sysid), key, stamp
-            )
+            msg = self._packer.setup_signing_encode(sysid, self.autopilot_compid(sysid), key, stamp)
             with self.subscribe(sysid, ("STATUSTEXT",)) as sub:
                 for attempt in range(1, self.retries + 2):
                     sub.send(msg)
