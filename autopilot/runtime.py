@@ -4,9 +4,10 @@ Loop: wait on the HAL and the MAVLink socket. MAVLink datagrams are handed to th
 come; when HAL frames arrive, the MAVLink socket is drained first (in SITL the world sends the
 relay's mocap for time t just before the HAL frame of t, so a run is deterministic), then the
 vehicle steps and the actuator answer goes back at once. Outgoing MAVLink goes to the configured
-ground stations and to every peer that sent us something (signed links get their own copies).
-The wall clock is read here only, to say "no HAL frames for N s" when the simulator or MCU is
-silent. SIGTERM / SIGINT end the loop cleanly; an accepted reboot re-executes the process.
+ground stations and to every peer that sent us something (signed, once a key is set).
+The wall clock is read here only: to say "no HAL frames for N s" when the simulator or MCU is
+silent, and once at start as the floor of the signing timestamp. SIGTERM / SIGINT end the loop
+cleanly; an accepted reboot re-executes the process.
 
 The shell owns what touches the outside: the HAL link and a `VehicleShell` (the vehicle's MAVLink
 socket and its flight-log recorder, fed what the vehicle did each step, `Vehicle.last_step`),
@@ -29,8 +30,9 @@ from typing import Protocol, cast
 
 from autopilot.flightlog import FlightRecorder
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.vehicle import DEFAULT_ORIGIN, Vehicle, VehicleConfig
+from dialect import signing_timestamp_10us
+from flightcore.geodesy import GeodeticOrigin
 
 log = logging.getLogger("autopilot")
 
@@ -88,8 +90,8 @@ def open_hal(spec: str, sysid: int) -> HalLink:
 
 class MavlinkSocket:
     """A vehicle's own MAVLink UDP socket: datagrams in go to the vehicle, what it sends goes to
-    the configured ground stations and to every peer that sent us something (signed links get
-    their own copies). `vehicle` may be replaced (an in-process reboot keeps the socket)."""
+    the configured ground stations and to every peer that sent us something (signed, once a key
+    is set). `vehicle` may be replaced (an in-process reboot keeps the socket)."""
 
     def __init__(
         self,
@@ -135,14 +137,11 @@ class MavlinkSocket:
         out = self.vehicle.take_outgoing()
         if not out:
             return
-        signed = self.vehicle.signed_peers()
         talkers = self.vehicle.endpoint.telemetry_peers()
         everyone = list(dict.fromkeys([*self.gcs, *(p for p in self._peers if p in talkers)]))
         for peer, data in out:
             targets = everyone if peer is None else [peer]
             for addr in targets:
-                if peer is None and addr in signed:
-                    continue
                 try:
                     self.sock.sendto(data, cast(tuple[str, int], addr))
                 except OSError as exc:
@@ -154,13 +153,19 @@ class MavlinkSocket:
         self.sock.close()
 
 
-def flight_recorder(log_dir: Path | None, config: VehicleConfig) -> FlightRecorder | None:
+def flight_recorder(log_dir: Path | None, vehicle: Vehicle) -> FlightRecorder | None:
     """One flight log per flight (arming to disarming) under log_dir; None without a log_dir."""
     if log_dir is None:
         return None
-    origin = config.origin
+    origin = vehicle.config.origin
     return FlightRecorder(
-        log_dir, config.sysid, meta={"origin": [origin.lat_deg, origin.lon_deg, origin.alt_m]}
+        log_dir,
+        vehicle.config.sysid,
+        meta={
+            "origin": [origin.lat_deg, origin.lon_deg, origin.alt_m],
+            # EKF_FORM in the parameters says what flew
+            "estimator_at_start": vehicle.estimator.implementation,
+        },
     )
 
 
@@ -184,7 +189,7 @@ class VehicleShell:
         self.log_dir = log_dir
         self._factory = vehicle_factory
         self.vehicle = vehicle_factory(vehicle_config)
-        self.recorder = flight_recorder(log_dir, vehicle_config)
+        self.recorder = flight_recorder(log_dir, self.vehicle)
         self.mavlink = MavlinkSocket(self.vehicle, mavlink_host, mavlink_port, gcs, trusted_hosts)
 
     def step(self, frame: SensorFrame) -> ActuatorFrame:
@@ -197,16 +202,19 @@ class VehicleShell:
 
     def restart(self) -> None:
         """A reboot in place: a fresh vehicle from the same configuration (its parameter file
-        read again), a fresh recorder; the MAVLink socket stays bound."""
-        if self.recorder is not None:
-            self.recorder.close()
+        and signing key read again), a fresh recorder; the MAVLink socket stays bound."""
+        self._close_vehicle()
         self.vehicle = self._factory(self.vehicle_config)
-        self.recorder = flight_recorder(self.log_dir, self.vehicle_config)
+        self.recorder = flight_recorder(self.log_dir, self.vehicle)
         self.mavlink.vehicle = self.vehicle
 
-    def close(self) -> None:
+    def _close_vehicle(self) -> None:
+        self.vehicle.close()
         if self.recorder is not None:
             self.recorder.close()
+
+    def close(self) -> None:
+        self._close_vehicle()
         self.mavlink.close()
 
 
@@ -221,7 +229,13 @@ class Runtime:
     ) -> None:
         self.config = config
         self.shell = VehicleShell(
-            VehicleConfig(config.sysid, config.origin, config.params_path, params=config.params),
+            VehicleConfig(
+                config.sysid,
+                config.origin,
+                config.params_path,
+                params=config.params,
+                signing_floor_10us=signing_timestamp_10us(time.time()),
+            ),
             mavlink_host=config.mavlink_host,
             mavlink_port=config.port,
             gcs=config.gcs,
@@ -277,11 +291,12 @@ class Runtime:
             for s in (signal.SIGTERM, signal.SIGINT)
         }
         log.info(
-            "autopilot %d: HAL %s, MAVLink port %d, GCS %s",
+            "autopilot %d: HAL %s, MAVLink port %d, GCS %s, estimator %s",
             self.config.sysid,
             self.config.hal,
             self.config.port,
             ", ".join(f"{h}:{p}" for h, p in self.config.gcs),
+            self.vehicle.estimator.implementation,
         )
         hal_fd, mav_fd = self.hal.fileno(), self.mavlink.fileno()
         last_frame_wall = time.monotonic()

@@ -3,7 +3,7 @@
     vehicle = Vehicle(VehicleConfig(sysid=1))
     vehicle.receive_mavlink(datagram, peer)       # any time, from any peer
     act = vehicle.step(sensor_frame)              # the vehicle clock is sensor_frame.t_us
-    for peer, data in vehicle.take_outgoing():    # peer None: every unsigned link
+    for peer, data in vehicle.take_outgoing():    # peer None: every link
         ...
 
 Used in-process by the SITL world for batch runs and by autopilot/runtime.py, the process shell.
@@ -30,12 +30,18 @@ from autopilot.control import MIXER_PARAMS, ControlChain, Controller, make_mixer
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.endpoint import MavlinkEndpoint
 from autopilot.mavlink.flock_input import FlockOffset
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.mavlink.neighbors import NeighborTable
+from autopilot.mavlink.signing import (
+    SigningKey,
+    load_signing_key,
+    save_signing_key,
+    signing_key_path,
+)
 from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, TelemetryView
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry, ParamSpec
 from autopilot.step_record import StepRecord
+from flightcore.geodesy import GeodeticOrigin
 
 # A default in Zurich. Any fixed origin works: missions in lat/lon only need the GCS and the vehicle
 # to agree on it (GPS_GLOBAL_ORIGIN tells the GCS; --origin or SET_GPS_GLOBAL_ORIGIN change it).
@@ -48,6 +54,8 @@ MAG_TIMEOUT_US = 1_000_000
 class Estimator(Protocol):
     @property
     def aligned(self) -> bool: ...
+    @property
+    def implementation(self) -> str: ...  # which filter runs, and how (compiled or numpy)
 
     def predict(
         self, t_us: int, gyro_frd_radps: np.ndarray, accel_frd_mps2: np.ndarray
@@ -56,6 +64,7 @@ class Estimator(Protocol):
     def update_sonar(self, t_us: int, range_m: float) -> bool: ...
     def update_mocap(self, t_us: int, pos_ned_m: np.ndarray, q_ned_frd: np.ndarray) -> bool: ...
     def nav_state(self) -> NavState: ...
+    def take_events(self) -> list[Event]: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,15 +109,19 @@ def _groups(declared: Iterable[Any]) -> tuple[Iterable[ParamSpec], ...]:
 @dataclass(frozen=True, slots=True)
 class VehicleConfig:
     """sysid: MAVLink system id 1..250. origin: the arena NED origin on WGS84. params_path: a
-    parameter file loaded at start (if it exists) and rewritten on every accepted change.
-    compid: the autopilot's component. params: (name, value) set at start after the file (e.g.
-    CA_AIRFRAME for the airframe a simulator flies)."""
+    parameter file loaded at start (if it exists) and rewritten on every accepted change; the
+    MAVLink signing key is kept beside it (signing.signing_key_path). compid: the autopilot's
+    component. params: (name, value) set at start after the file (e.g. CA_AIRFRAME for the
+    airframe a simulator flies). signing_floor_10us: the shell's wall clock as a signing
+    timestamp (10 us units since 2015), so a restarted vehicle never signs with a timestamp older
+    than now; 0 where there is no wall clock (in-process runs without a shell)."""
 
     sysid: int
     origin: GeodeticOrigin = DEFAULT_ORIGIN
     params_path: Path | None = None
     compid: int = 1
     params: tuple[tuple[str, float], ...] = ()
+    signing_floor_10us: int = 0
 
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 250:
@@ -141,6 +154,9 @@ class Vehicle:
         self.control = ControlChain(self.controller, make_mixer(self.params))
         self._airframe = self.params["CA_AIRFRAME"]
         self.commander = core.make_commander(self.params)
+        self._key_path = (
+            signing_key_path(config.params_path) if config.params_path is not None else None
+        )
         self.endpoint = MavlinkEndpoint(
             config.sysid,
             self.params,
@@ -148,12 +164,15 @@ class Vehicle:
             config.origin,
             compid=config.compid,
             on_params_changed=self._params_changed,
+            signing_key=load_signing_key(self._key_path) if self._key_path else None,
+            signing_floor_10us=config.signing_floor_10us,
+            on_signing_changed=self._signing_changed,
         )
         self._times = _SensorTimes()
         self._last_act = ActuatorFrame(0)
         self._was_armed = False
         self.params_view: Mapping[str, float] = _ParamsView(self.params)
-        self.events: list[Event] = []  # every commander event, for batch runs to inspect
+        self.events: list[Event] = []  # every estimator and commander event, for batch runs
         self.last_step: StepRecord | None = None  # what the latest step did, for the shell
         self._param_changes: list[tuple[int, str, float]] = []
 
@@ -163,12 +182,8 @@ class Vehicle:
         self.endpoint.receive(data, peer, trusted=trusted)
 
     def take_outgoing(self) -> list[tuple[Hashable | None, bytes]]:
-        """Bytes to send since the last call: (peer, data), peer None = every unsigned link."""
+        """Bytes to send since the last call: (peer, data), peer None = every link."""
         return self.endpoint.take_outgoing()
-
-    def signed_peers(self) -> frozenset[Hashable]:
-        """Peers whose link is signed: they get their own copies, never the None ones."""
-        return self.endpoint.signed_peers()
 
     @property
     def neighbors(self) -> NeighborTable:
@@ -204,6 +219,17 @@ class Vehicle:
         self.control.reset()
         return warnings
 
+    def _signing_changed(self, key: SigningKey | None) -> None:
+        if self._key_path is not None:
+            save_signing_key(self._key_path, key)
+
+    def close(self) -> None:
+        """Keep the signing timestamp reached (a restart continues from it). The vehicle takes
+        no more steps after this."""
+        if self._key_path is not None and self.endpoint.signing.enabled:
+            self.endpoint.signing.advance(self.endpoint.now_us())
+            save_signing_key(self._key_path, self.endpoint.signing.saved())
+
     # ---------------------------------------------------------------- the loop
     def step(self, frame: SensorFrame) -> ActuatorFrame:
         """Advance the autopilot to frame.t_us; the actuator answer for this frame.
@@ -235,7 +261,7 @@ class Vehicle:
             act = ActuatorFrame(t)  # motors stopped, servos centred
         self._was_armed = armed
         self._last_act = act
-        events = self.commander.take_events() + notes
+        events = [*self.estimator.take_events(), *self.commander.take_events(), *notes]
         reached = self.commander.take_reached()
         self.events.extend(events)
         view = TelemetryView(

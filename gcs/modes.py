@@ -1,7 +1,7 @@
 """Flight-mode names and their custom_mode numbers, as the vehicle's MAVLink contract states them.
 
 custom_mode uses PX4's layout, ``main_mode << 16 | sub_mode << 24``. The GCS holds its own copy
-of the table (it never imports the autopilot); the contract in MAVLINK_CONTRACT.md is the
+of the table (it never imports the autopilot); the contract in docs/mavlink_contract.md is the
 authority both sides follow.
 """
 
@@ -34,12 +34,6 @@ def custom_mode_from_name(name: str) -> int:
         raise ValueError(f"unknown mode {name!r}; known modes: {', '.join(MODE_NAMES)}")
     main, sub = MODE_MAIN_SUB[key]
     return main << 16 | sub << 24
-
-
-def main_sub_from_name(name: str) -> tuple[int, int]:
-    """(main_mode, sub_mode) for a mode name (case-insensitive). Raises ValueError if unknown."""
-    custom = custom_mode_from_name(name)
-    return (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
 
 
 def mode_name_from_custom_mode(custom_mode: int) -> str:

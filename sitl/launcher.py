@@ -2,14 +2,17 @@
 
 Ports (per vehicle with system id i): HAL on UDP 4560+i (the world sends sensor frames there, as
 PX4's simulator port), the vehicle's MAVLink socket on 18570+i. Every vehicle sends its MAVLink to
-the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK).
+the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK), through
+the GCS-link fault proxy (sitl/gcs_link.py) when the scenario's [gcs_link] or gcs_outage events
+make that vehicle's link faulty.
 
 Process mode (the default) starts one autopilot process per vehicle. In-process mode
 (`in_process=True`) runs every vehicle's autopilot in this process through the vehicle step API,
 each with its own MAVLink socket on the same port and its own flight log, exactly as its process
 would (autopilot.runtime.VehicleShell), and the HAL frames carried as the HAL link would carry
 them, so a seeded flight is the same in both modes. A reboot request restarts the vehicle in
-place; a shutdown request ends the run as a process exiting does.
+place; a shutdown request ends the run as a process exiting does. The firmware serial path needs
+autopilot processes (in-process mode refuses it).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +31,10 @@ from types import FrameType
 from autopilot.hal import ActuatorFrame, SensorFrame
 from autopilot.runtime import VehicleShell
 from autopilot.vehicle import VehicleConfig
+from dialect import signing_timestamp_10us
+from sitl.gcs_link import GcsLinkProxy
 from sitl.lockstep import InProcessLockstep, Lockstep, UdpLockstep
+from sitl.mocap.client import natnet_feed
 from sitl.ports import (
     DEFAULT_GCS_PORTS,
     GCS_PORT,
@@ -104,6 +111,8 @@ class Sitl:
         # send back to the relay lands there, unread).
         self._relay: socket.socket | None = None
         self.world: World | None = None
+        self.gcs_proxy: GcsLinkProxy | None = None
+        self.firmware: Lockstep | None = None  # the serial path: scenario hal.link "firmware"
         self._stop_reason = ""
 
     def describe(self) -> str:
@@ -125,27 +134,54 @@ class Sitl:
         return "\n".join(lines)
 
     def start(self) -> None:
+        scenario = self.config.scenario
+        if self.config.in_process and scenario.hal_link == "firmware":
+            raise ValueError(
+                "in-process SITL steps each vehicle directly; the firmware serial path "
+                '([hal] link = "firmware") needs autopilot processes'
+            )
+        faults = scenario.gcs_link_faults()
+        if faults:
+            self.gcs_proxy = GcsLinkProxy(
+                faults,
+                self.config.gcs_ports,
+                {i: self.mavlink_ports[i] for i in faults},
+                scenario.seed,
+                lambda: self.world.t_us * 1e-6 if self.world is not None else 0.0,
+            ).start()
         if self.config.in_process:
             self._start_in_process()
         else:
             self._start_processes()
-        self.world = World(self.config.scenario, self.config.log_dir)
+        self.world = World(scenario, self.config.log_dir, mocap_feed=natnet_feed(scenario))
+
+    def _gcs_targets(self, sysid: int) -> list[tuple[str, int]]:
+        """Where vehicle sysid sends its MAVLink: the GCS ports, or its fault proxy's."""
+        if self.gcs_proxy is not None and (proxied := self.gcs_proxy.gcs_targets(sysid)):
+            return proxied
+        return [("127.0.0.1", port) for port in self.config.gcs_ports]
 
     def _start_in_process(self) -> None:
         self._relay = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._relay.bind(("127.0.0.1", 0))
         log_dir = self.config.log_dir
-        gcs = [("127.0.0.1", port) for port in self.config.gcs_ports]
+        # The shell's wall clock as the signing floor, as the autopilot process takes it.
+        signing_floor_10us = signing_timestamp_10us(time.time())
         try:
             for spec in self.config.scenario.vehicles:
                 sysid = spec.sysid
                 port = self.mavlink_ports[sysid]
+                config = VehicleConfig(
+                    sysid,
+                    params=airframe_params(spec.airframe),
+                    signing_floor_10us=signing_floor_10us,
+                )
                 try:
                     self.shells[sysid] = VehicleShell(
-                        VehicleConfig(sysid, params=airframe_params(spec.airframe)),
+                        config,
                         mavlink_host="0.0.0.0",
                         mavlink_port=port,
-                        gcs=gcs,
+                        gcs=self._gcs_targets(sysid),
                         trusted_hosts=frozenset({"127.0.0.1"}),
                         log_dir=None if log_dir is None else log_dir / f"vehicle{sysid}",
                     )
@@ -166,6 +202,13 @@ class Sitl:
     def _start_processes(self) -> None:
         log_dir = self.config.log_dir
         airframes = {v.sysid: v.airframe for v in self.config.scenario.vehicles}
+        hal = {i: f"udp:127.0.0.1:{p}" for i, p in self.hal_ports.items()}
+        if self.config.scenario.hal_link == "firmware":
+            from sitl.firmware_link import FirmwareLockstep
+
+            firmware = FirmwareLockstep(self.mavlink_ports)
+            hal = {i: f"serial:{path}" for i, path in firmware.uart_paths.items()}
+            self.firmware = firmware
         for sysid in self.hal_ports:
             cmd = [
                 sys.executable,
@@ -174,12 +217,12 @@ class Sitl:
                 "--sysid",
                 str(sysid),
                 "--hal",
-                f"udp:127.0.0.1:{self.hal_ports[sysid]}",
+                hal[sysid],
                 "--mavlink-port",
                 str(self.mavlink_ports[sysid]),
             ]
-            for port in self.config.gcs_ports:
-                cmd += ["--gcs", f"127.0.0.1:{port}"]
+            for host, port in self._gcs_targets(sysid):
+                cmd += ["--gcs", f"{host}:{port}"]
             if log_dir is not None:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
             for name, value in airframe_params(airframes[sysid]):
@@ -197,7 +240,7 @@ class Sitl:
             relay = self._relay.getsockname()
             autopilots = {i: InProcessAutopilot(shell, relay) for i, shell in self.shells.items()}
             return InProcessLockstep(autopilots, wire=True)
-        return UdpLockstep(self.hal_ports, self.mavlink_ports)
+        return self.firmware or UdpLockstep(self.hal_ports, self.mavlink_ports)
 
     def run(self, on_frame: Callable[[World, Lockstep], None] | None = None) -> RunResult:
         """Fly until the configured duration, a signal or an autopilot's end. on_frame(world,
@@ -247,8 +290,13 @@ class Sitl:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
         self._close_shells()
+        if self.gcs_proxy is not None:
+            self.gcs_proxy.close()
         if self.world is not None:
             self.world.close(reason or self._stop_reason or "stopped")
+            close_feed = getattr(self.world.mocap_source, "close", None)
+            if close_feed is not None:
+                close_feed()
 
     def __enter__(self) -> Sitl:
         self.start()

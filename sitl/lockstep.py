@@ -108,8 +108,8 @@ class UdpLockstep:
                 continue
             for msg in self._parser.parse_buffer(data) or []:
                 if (
-                    msg.get_type() == "HIL_ACTUATOR_CONTROLS"
-                    and getattr(msg, "time_usec", None) == t_us
+                    isinstance(msg, mavlink.MAVLink_hil_actuator_controls_message)
+                    and msg.time_usec == t_us
                 ):
                     answers[sysid] = decode_actuator_frame(msg)
         self._started = True

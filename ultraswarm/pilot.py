@@ -15,8 +15,9 @@ person at the ground station would, and records what it asked for and when (vehi
 
 Steps: arm, disarm, takeoff (alt_m), hold (sim_s), goto (ned_m), mission (waypoints_ned_m,
 hold_s, plan), velocity (segments: [[vn, ve, vd, sim_s], ...], frame "ned" or "body"),
-stop_velocity, land, return, mode (name), terminate, mute_heartbeat (sim_s), wait (until:
-"disarmed", "landed", "mode:NAME", "in_air", "reached:SEQ"; timeout_s of sim time).
+stop_velocity, land, return, mode (name), param (name, value: PARAM_SET, answered with the value),
+terminate, mute_heartbeat (sim_s), wait (until: "disarmed", "landed", "mode:NAME", "in_air",
+"reached:SEQ"; timeout_s of sim time).
 Every step fails loudly (PilotError with the vehicle's answer) rather than flying on.
 """
 
@@ -214,6 +215,10 @@ class Pilot:
     def _do_hold(self, step: dict[str, Any]) -> None:
         self.sleep_sim(float(step["sim_s"]))
 
+    def _do_param(self, step: dict[str, Any]) -> None:
+        name, value = str(step["name"]), float(step["value"])
+        self.check(f"param {name}={value:g}", self.fleet.param_set(self.vehicles, name, value))
+
     def _do_mode(self, step: dict[str, Any]) -> None:
         self.check(f"mode {step['name']}", self.fleet.set_mode(self.vehicles, step["name"]))
 
@@ -236,7 +241,11 @@ class Pilot:
     def _do_mission(self, step: dict[str, Any]) -> None:
         hold_s = float(step.get("hold_s", 0.0))
         acc_m = float(step.get("acceptance_m", 0.0))
-        points = [tuple(float(v) for v in p) for p in step["waypoints_ned_m"]]
+        points: list[tuple[float, float, float]] = []
+        for p in step["waypoints_ned_m"]:
+            if len(p) != 3:
+                raise PilotError(f"mission waypoint {p!r}: expected north, east, down in metres")
+            points.append((float(p[0]), float(p[1]), float(p[2])))
         items = [
             MissionItem(
                 mavlink.MAV_CMD_NAV_WAYPOINT,
@@ -250,11 +259,18 @@ class Pilot:
         self.check("mission upload", self.fleet.mission_upload(self.vehicles, items))
         self.check("mission start", self.fleet.mission_start(self.vehicles))
         last = len(items) - 1
-        self.wait_sim(
-            lambda st: st.mission_reached_seq == last,
-            float(step.get("timeout_s", 120.0)),
-            "mission complete",
-        )
+        active: set[int] = set()
+
+        def complete(st: VehicleState) -> bool:
+            # The last MISSION_ITEM_REACHED, or (should that one be lost on a faulty link) the
+            # 1 Hz MISSION_CURRENT saying COMPLETE after it said ACTIVE for this mission.
+            if st.mission_state == mavlink.MISSION_STATE_ACTIVE:
+                active.add(st.sysid)
+            return st.mission_reached_seq == last or (
+                st.sysid in active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
+            )
+
+        self.wait_sim(complete, float(step.get("timeout_s", 120.0)), "mission complete")
 
     def _do_velocity(self, step: dict[str, Any]) -> None:
         frame = step.get("frame", "ned")

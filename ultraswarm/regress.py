@@ -12,11 +12,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.fleet import Fleet
-from gcs.links import UdpInLink
 from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
 from sitl.truth_log import read_events, read_truth_log
 from ultraswarm.criteria import Flown, Verdict, judge
@@ -49,10 +49,12 @@ def run_scenario(
     *,
     speed: str | None = None,
     in_process: bool = False,
+    params: Mapping[str, float] | None = None,
     say=print,
 ) -> ScenarioOutcome:
     """Fly one scenario on a fresh SITL (its autopilots as processes, or in_process in the
-    world's process) and judge it."""
+    world's process) and judge it; params: vehicle parameters set (PARAM_SET) before its first
+    step."""
     scenario = load_scenario(source)
     report_dir = out_dir / scenario.name
     report_dir.mkdir(parents=True, exist_ok=True)
@@ -61,11 +63,12 @@ def run_scenario(
     ids = [v.sysid for v in scenario.vehicles]
     error = ""
     wall0 = time.monotonic()
-    # The GCS binds its port before the vehicles exist, so nothing else can take it.
-    fleet = Fleet(["udpin:127.0.0.1:0"], heartbeat_hz=5.0)
-    link = fleet.links[0]
-    assert isinstance(link, UdpInLink)
-    port = link.local_port
+    # The GCS binds its port before the vehicles exist, so nothing else can take it. A scenario
+    # flown through a faulty GCS link may ask for more resends ([flight] gcs_retries).
+    fleet = Fleet(
+        ["udpin:127.0.0.1:0"], heartbeat_hz=5.0, retries=int(flight.get("gcs_retries", 3))
+    )
+    port = fleet.links[0].local_port
     with (
         fleet,  # listening before the vehicles start
         running_sitl(
@@ -81,7 +84,8 @@ def run_scenario(
             heard = fleet.wait_for_vehicles(len(ids), DISCOVERY_TIMEOUT_S)
             if sorted(heard) != sorted(ids):
                 raise PilotError(f"heard vehicles {heard}, expected {ids}")
-            pilot.fly(list(flight.get("step", [])))
+            settings = [{"do": "param", "name": n, "value": v} for n, v in (params or {}).items()]
+            pilot.fly([*settings, *flight.get("step", [])])
         except PilotError as exc:
             error = str(exc)
             say(f"flight aborted: {error}")
@@ -113,6 +117,16 @@ def run_scenario(
     return ScenarioOutcome(scenario.name, passed, verdicts, error, report_dir, sim_s, wall_s)
 
 
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        if sep and name:
+            return name.strip(), float(value)
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE, e.g. EKF_FORM=1")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ultraswarm regress",
@@ -137,6 +151,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="run the autopilots inside the SITL process (ultraswarm sitl --in-process)",
     )
+    p.add_argument(
+        "--param",
+        action="append",
+        type=_param,
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a vehicle parameter before the flight (repeatable), e.g. EKF_FORM=1",
+    )
     p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     return p
 
@@ -157,7 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     outcomes = []
     for k, name in enumerate(names, 1):
         print(f"[{k}/{len(names)}] {name}", flush=True)
-        outcome = run_scenario(name, args.out, speed=args.speed, in_process=args.in_process)
+        outcome = run_scenario(
+            name, args.out, speed=args.speed, in_process=args.in_process, params=dict(args.param)
+        )
         outcomes.append(outcome)
         for v in outcome.verdicts:
             print(f"  {v.line()}")

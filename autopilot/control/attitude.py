@@ -1,7 +1,7 @@
 """Attitude geometry of the cascade: tilt from a desired acceleration, and the body-rate setpoint
 that turns the current attitude towards a desired one with tilt before yaw.
 
-Frames: arena NED, body FRD, quaternions [w, x, y, z] mapping FRD into NED (autopilot.rotation).
+Frames: arena NED, body FRD, quaternions [w, x, y, z] mapping FRD into NED (flightcore.rotation).
 The kernels take components (Python floats for one vehicle or (N,) columns for a batch) and an
 `ops` namespace (autopilot.control.elementwise).
 """

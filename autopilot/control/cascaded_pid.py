@@ -37,8 +37,8 @@ from autopilot.control.mixers import MIXER_PARAMS
 from autopilot.control.param_rows import ParamRows, Params
 from autopilot.control.pid import PidBank, PidGains
 from autopilot.params import ParamGroup, ParamSpec
+from flightcore.constants import STANDARD_GRAVITY_MPS2
 
-GRAVITY_MPS2 = 9.80665
 NAN = math.nan
 
 POSITION_PARAMS = ParamGroup(
@@ -46,16 +46,16 @@ POSITION_PARAMS = ParamGroup(
     ParamSpec("MPC_Z_P", 1.5, 0.0, 10.0, "1/s", "Vertical position gain"),
     ParamSpec("MPC_XY_VEL_P", 4.0, 0.0, 20.0, "1/s", "Horizontal velocity P gain"),
     ParamSpec("MPC_XY_VEL_I", 0.2, 0.0, 20.0, "1/s2", "Horizontal velocity I gain"),
-    ParamSpec("MPC_XY_VEL_D", 0.0, 0.0, 5.0, "", "Horizontal velocity D gain"),
+    ParamSpec("MPC_XY_VEL_D", 0.0, 0.0, 5.0, "1", "Horizontal velocity D gain"),
     ParamSpec("MPC_Z_VEL_P", 4.0, 0.0, 30.0, "1/s", "Vertical velocity P gain"),
     ParamSpec("MPC_Z_VEL_I", 2.0, 0.0, 30.0, "1/s2", "Vertical velocity I gain"),
     ParamSpec("MPC_XY_VEL_MAX", 0.7, 0.05, 5.0, "m/s", "Largest horizontal speed"),
     ParamSpec("MPC_Z_VEL_MAX_UP", 1.0, 0.05, 5.0, "m/s", "Largest climb speed"),
     ParamSpec("MPC_Z_VEL_MAX_DN", 0.7, 0.05, 5.0, "m/s", "Largest descent speed"),
     ParamSpec("MPC_ACC_HOR_MAX", 3.0, 0.1, 10.0, "m/s2", "Largest horizontal accel setpoint"),
-    ParamSpec("MPC_TILTMAX", math.radians(25.0), 0.05, 1.2, "rad", "Largest tilt"),
-    ParamSpec("MPC_THR_MIN", 0.4, 0.0, 1.0, "", "Least collective (thrust/hover)"),
-    ParamSpec("MPC_THR_MAX", 1.6, 1.0, 3.0, "", "Most collective (thrust/hover)"),
+    ParamSpec("MPC_TILTMAX", 25.0, 3.0, 68.0, "deg", "Largest tilt"),
+    ParamSpec("MPC_THR_MIN", 0.4, 0.0, 1.0, "1", "Least collective (thrust/hover)"),
+    ParamSpec("MPC_THR_MAX", 1.6, 1.0, 3.0, "1", "Most collective (thrust/hover)"),
     ParamSpec("MPC_I_XY_MAX", 1.5, 0.0, 5.0, "m/s2", "Horizontal velocity integrator bound"),
     ParamSpec("MPC_I_Z_MAX", 3.0, 0.0, 9.0, "m/s2", "Vertical velocity integrator bound"),
 )
@@ -81,16 +81,22 @@ ATTITUDE_PARAMS = ParamGroup(
     ParamSpec("MC_PITCHRATE_D", 0.07, 0.0, 1.0, "s2/rad", "Pitch rate D"),
     ParamSpec("MC_YAWRATE_P", 0.07, 0.0, 1.0, "s/rad", "Yaw rate P (differential per rad/s)"),
     ParamSpec("MC_YAWRATE_I", 0.15, 0.0, 5.0, "1/rad", "Yaw rate I"),
-    ParamSpec("MC_RP_RATE_MAX", 3.0, 0.1, 20.0, "rad/s", "Largest roll/pitch rate setpoint"),
-    ParamSpec("MC_YAWRATE_MAX", 2.0, 0.1, 20.0, "rad/s", "Largest yaw rate setpoint"),
-    ParamSpec("MC_RATE_I_MAX", 0.5, 0.0, 1.0, "", "Roll/pitch rate integrator bound (servo)"),
-    ParamSpec("MC_YR_I_MAX", 0.3, 0.0, 1.0, "", "Yaw rate integrator bound (differential)"),
+    # 3 and 2 rad/s, the values the gains were tuned with (exact through degrees and back).
+    ParamSpec(
+        "MC_RP_RATE_MAX", math.degrees(3.0), 5.0, 1000.0, "deg/s", "Largest roll/pitch rate sp"
+    ),
+    ParamSpec("MC_YAWRATE_MAX", math.degrees(2.0), 5.0, 1000.0, "deg/s", "Largest yaw rate sp"),
+    ParamSpec("MC_RATE_I_MAX", 0.5, 0.0, 1.0, "norm", "Roll/pitch rate integrator bound (servo)"),
+    ParamSpec("MC_YR_I_MAX", 0.3, 0.0, 1.0, "norm", "Yaw rate integrator bound (differential)"),
     ParamSpec("MC_DTERM_CUT", 20.0, 0.0, 50.0, "Hz", "Rate D-term low-pass corner (0: off)"),
 )
 
 CASCADED_PID_PARAMS = (POSITION_PARAMS, ATTITUDE_PARAMS)
 # The baseline flight control: the controller and every airframe's mixer (autopilot.control.chain).
 CONTROL_PARAMS = (*CASCADED_PID_PARAMS, *MIXER_PARAMS)
+_DEGREE_NAMES = [
+    spec.name for group in CASCADED_PID_PARAMS for spec in group if spec.units.startswith("deg")
+]
 
 
 def check_inputs(setpoints: SetpointBatch, nav: NavBatch, dt_s: np.ndarray, n: int) -> None:
@@ -160,7 +166,9 @@ class CascadedPid(ControllerBase):
     def _refresh_params(self) -> None:
         if not self._params.refresh():
             return
-        p = self._params.values()
+        p = dict(self._params.values())
+        for name in _DEGREE_NAMES:  # declared in degrees for people; the loops use radians
+            p[name] = np.radians(p[name])
         ops, n = self._ops, self.n
 
         def axes(*cols: np.ndarray | float) -> np.ndarray:
@@ -289,7 +297,7 @@ class CascadedPid(ControllerBase):
         # The acceleration's direction -> tilt (the tilt limit's cut stops the horizontal
         # integrators in the direction it cut), or the sticks' attitude.
         roll_sp, pitch_sp, fz, limited = tilt_from_accel(
-            ops, ax, ay, az, yaw_sp, g["tan_tilt_max"], GRAVITY_MPS2
+            ops, ax, ay, az, yaw_sp, g["tan_tilt_max"], STANDARD_GRAVITY_MPS2
         )
         cut = limited & horizontal
         self._vel.saturated[:, 0] = ops.sign(ax) * cut
@@ -299,14 +307,14 @@ class CascadedPid(ControllerBase):
             tilt_max = g["MPC_TILTMAX"]
             roll_sp = ops.where(sticks, _limit(ops, roll_in, -tilt_max, tilt_max), roll_sp)
             pitch_sp = ops.where(sticks, _limit(ops, pitch_in, -tilt_max, tilt_max), pitch_sp)
-            fz = ops.where(sticks, az - GRAVITY_MPS2, fz)
+            fz = ops.where(sticks, az - STANDARD_GRAVITY_MPS2, fz)
 
         # Collective: the thrust along the current thrust axis that gives the vertical demand
         # (R_ned_frd[2, 2] is the thrust axis' cosine to the vertical).
         r22 = 1.0 - 2.0 * (x * x + y * y)
         cos_tilt = ops.maximum(r22, 0.5)
         thr_min, thr_max = g["MPC_THR_MIN"], g["MPC_THR_MAX"]
-        collective = -ops.minimum(fz, 0.0) / (GRAVITY_MPS2 * cos_tilt)
+        collective = -ops.minimum(fz, 0.0) / (STANDARD_GRAVITY_MPS2 * cos_tilt)
         if ops.any(ops.logical_not(vertical)):
             frac = _limit(ops, thrust_in, 0.0, 1.0)
             open_loop = ops.where(

@@ -3,7 +3,7 @@
 MAVProxy (`param save`):   NAME value            one per line, '#' comments, any whitespace
 QGroundControl:            sysid\tcompid\tNAME\tvalue\ttype   with '#' header comments
 
-Values are REAL32 on our vehicles (MAVLINK_CONTRACT.md), held here as Python floats.
+Values are REAL32 on our vehicles (docs/mavlink_contract.md), held here as Python floats.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from gcs.files.errors import FileFormatError
+from gcs.files.errors import FileFormatError, read_text
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_]{1,16}$")
 REAL32_TYPE = 9  # MAV_PARAM_TYPE_REAL32
@@ -89,11 +89,7 @@ def parse_params(text: str, path: str = "<params>") -> ParamFile:
 
 def load_params(path: str | Path) -> ParamFile:
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FileFormatError(str(p), "file", f"cannot read: {exc}") from exc
-    return parse_params(text, str(p))
+    return parse_params(read_text(p), str(p))
 
 
 def _fmt_value(v: float) -> str:

@@ -19,13 +19,13 @@ from autopilot.commander_api import Event
 from autopilot.modes import FlightMode
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_from_euler
 from autopilot.setpoint import Setpoint
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_from_euler
 
 pytestmark = pytest.mark.unit
 
 DT_US = 10_000
-G_MPS2 = 9.81
 
 
 class PointMassSim:
@@ -57,6 +57,7 @@ class PointMassSim:
         self._mocap_t_us = 0
         self.healthy = True
         self.tilt_rad = 0.0
+        self.accel_ned_mps2 = np.zeros(3)  # what the estimate reports (an impact: large)
         self.gcs_alive = False
         self.offboard: Setpoint | None = None
         self.events: list[Event] = []
@@ -85,6 +86,7 @@ class PointMassSim:
             q_ned_frd=quat_from_euler(self.tilt_rad, 0.0, self.yaw),
             euler_rad=np.array([self.tilt_rad, 0.0, self.yaw]),
             omega_frd_radps=np.zeros(3),
+            accel_ned_mps2=self.accel_ned_mps2.copy(),
             pos_var_m2=np.full(3, 1e-4),
             vel_var_m2ps2=np.full(3, 1e-3),
             att_var_rad2=np.full(3, 1e-4),
@@ -93,12 +95,15 @@ class PointMassSim:
 
     def _move(self, sp: Setpoint, dt_s: float) -> None:
         if sp.idle:
-            acc = np.array([0.0, 0.0, G_MPS2]) - 3.0 * self.vel  # falls and settles
+            acc = np.array([0.0, 0.0, STANDARD_GRAVITY_MPS2]) - 3.0 * self.vel  # falls and settles
         elif sp.thrust_frac is not None:
             # Stick flight: tilt gives horizontal acceleration, thrust 0.5 hovers.
             roll, pitch = sp.roll_rad or 0.0, sp.pitch_rad or 0.0
             c, s = math.cos(self.yaw), math.sin(self.yaw)
-            a_fwd, a_right = -G_MPS2 * math.tan(pitch), G_MPS2 * math.tan(roll)
+            a_fwd, a_right = (
+                -STANDARD_GRAVITY_MPS2 * math.tan(pitch),
+                STANDARD_GRAVITY_MPS2 * math.tan(roll),
+            )
             acc = np.array(
                 [a_fwd * c - a_right * s, a_fwd * s + a_right * c, (1 - 2 * sp.thrust_frac) * 5]
             )

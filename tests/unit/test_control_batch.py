@@ -26,8 +26,8 @@ from autopilot.control import (
 from autopilot.control.mixers import MIXER_PARAMS, airframe
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_from_euler, quat_to_euler
 from autopilot.setpoint import Setpoint
+from flightcore.rotation import quat_from_euler, quat_to_euler
 
 pytestmark = pytest.mark.unit
 

@@ -38,7 +38,7 @@ AIRFRAME_PARAMS = ParamGroup(
         0,
         0,
         len(AIRFRAMES) - 1,
-        "",
+        "enum",
         "Mixer: " + ", ".join(f"{a.index} {a.name}" for a in AIRFRAMES) + " (at arming)",
     ),
 )

@@ -32,9 +32,9 @@ from autopilot.params import ParamGroup, ParamSpec
 TAIL_NEUTRAL = 0.5  # the tail command of zero tail thrust
 
 XCELL_MIXER_PARAMS = ParamGroup(
-    ParamSpec("XC_HOVER_COL", 0.471, 0.05, 0.98, "", "Main collective command at hover trim"),
-    ParamSpec("XC_TAIL_HOVER", 0.649, 0.0, 1.0, "", "Tail collective command at hover trim"),
-    ParamSpec("XC_TQ_PROFILE", 0.66, 0.0, 1.0, "", "Profile share of the hover rotor torque"),
+    ParamSpec("XC_HOVER_COL", 0.471, 0.05, 0.98, "norm", "Main collective command at hover trim"),
+    ParamSpec("XC_TAIL_HOVER", 0.649, 0.0, 1.0, "norm", "Tail collective command at hover trim"),
+    ParamSpec("XC_TQ_PROFILE", 0.66, 0.0, 1.0, "1", "Profile share of the hover rotor torque"),
 )
 
 
