@@ -7,8 +7,8 @@ import math
 import pytest
 
 import dialect
-from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.modes import FlightMode
 from gcs.conditions import parse_condition
 from gcs.geo import GeodeticOrigin
 from gcs.links import pack_message
