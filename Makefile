@@ -22,7 +22,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy autopilot/estimation autopilot/control autopilot/guidance autopilot/params.py \
-		autopilot/modes.py autopilot/commander_api.py autopilot/hal
+		autopilot/commander autopilot/commander_api.py autopilot/failsafe.py autopilot/hal \
+		flightcore
 
 test: lint
 	$(BIN)/pytest

@@ -1,8 +1,14 @@
 """The interface between the MAVLink endpoint and the commander (modes, guidance, failsafes).
 
 The endpoint (autopilot/mavlink/) turns MAVLink into these calls and these results back into
-COMMAND_ACK, STATUSTEXT and telemetry; the commander (autopilot/commander.py) decides. Neither
-knows the other's internals. Positions are arena NED metres, times t_us of the autopilot's clock.
+COMMAND_ACK, STATUSTEXT and telemetry; the commander (autopilot/commander/) decides. Neither
+knows the other's internals: every flight input (sticks, offboard setpoints, neighbour reports,
+the flock offset, a reboot request) reaches the commander as a typed value through this API, and
+the endpoint keeps no flight state. Positions are arena NED metres, times t_us of the
+autopilot's clock.
+
+It lives beside the commander package rather than in it: the failsafes and guidance use its
+types, and a module of the package would load the whole commander with them.
 """
 
 from __future__ import annotations
@@ -13,9 +19,10 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.modes import FlightMode
+from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
 from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
+from flightcore.modes import FlightMode
 
 # MAV_RESULT values (common.xml), repeated here so the core needs no MAVLink import.
 RESULT_ACCEPTED = 0
@@ -102,6 +109,43 @@ class ManualInput:
     yaw: float
 
 
+class FlockReference(enum.IntEnum):
+    """US_FLOCK_REFERENCE values: what a flock offset is measured from."""
+
+    CENTROID = 0
+    LEADER = 1
+
+
+class FlockYawPolicy(enum.IntEnum):
+    """US_FLOCK_YAW_POLICY values: how a flocking vehicle chooses its heading."""
+
+    HOLD = 0
+    VELOCITY = 1
+    FIXED = 2
+    REFERENCE = 3
+
+
+@dataclass(frozen=True, slots=True)
+class FlockOffset:
+    """MAV_CMD_US_FLOCK_OFFSET as typed values. leader_sysid: the leader's system id for the
+    LEADER reference, 0 for the centroid; yaw_rad: the heading for the FIXED policy (NaN: not
+    given); offset_ned_m: shape (3,), arena NED, from the reference."""
+
+    reference: FlockReference
+    leader_sysid: int
+    yaw_policy: FlockYawPolicy
+    yaw_rad: float
+    offset_ned_m: np.ndarray
+
+
+class RebootRequest(enum.IntEnum):
+    """PREFLIGHT_REBOOT_SHUTDOWN param1 for the autopilot: what the process shell should do."""
+
+    NONE = 0
+    REBOOT = 1
+    SHUTDOWN = 2
+
+
 @dataclass(frozen=True, slots=True)
 class CommanderStatus:
     """Everything telemetry reports of the commander, at one instant."""
@@ -118,6 +162,8 @@ class CommanderStatus:
     setpoint: Setpoint | None = None
     terminated: bool = False
     events: tuple[Event, ...] = field(default=())
+    flock_offset: FlockOffset | None = None  # the last accepted one, None before any
+    reboot_requested: RebootRequest = RebootRequest.NONE
 
 
 class CommanderApi(Protocol):
@@ -141,6 +187,13 @@ class CommanderApi(Protocol):
     def manual_input(self, sticks: ManualInput) -> None: ...
     def offboard_setpoint(self, t_us: int, setpoint: Setpoint) -> CommandResult:
         """A SET_POSITION_TARGET_* already converted to arena NED; refused when non-finite."""
+
+    def neighbor_reports(self, frame: NeighborFrame) -> None:
+        """One US_NEIGHBOR_LIST, decoded (invalid reports are counted and skipped)."""
+
+    @property
+    def neighbors(self) -> NeighborTable:
+        """The other vehicles as last reported (read it; the commander keeps it)."""
 
     # --- commands (COMMAND_LONG / COMMAND_INT / SET_MODE)
     def arm(self, t_us: int, force: bool = False) -> CommandResult: ...
@@ -167,3 +220,10 @@ class CommanderApi(Protocol):
     def pause_continue(self, t_us: int, pause: bool) -> CommandResult: ...
     def terminate(self, t_us: int) -> CommandResult:
         """DO_FLIGHTTERMINATION: motors off now, whatever the mode."""
+
+    def set_flock_offset(self, t_us: int, offset: FlockOffset) -> CommandResult:
+        """MAV_CMD_US_FLOCK_OFFSET: kept for the flock mode (CommanderStatus.flock_offset)."""
+
+    def request_reboot(self, t_us: int, request: RebootRequest) -> CommandResult:
+        """PREFLIGHT_REBOOT_SHUTDOWN: refused while armed; the shell reads
+        CommanderStatus.reboot_requested and acts on it."""

@@ -15,13 +15,17 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from autopilot.commander_api import Severity
-from autopilot.modes import FlightMode
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamSpec
+from flightcore.modes import FlightMode
+
+if TYPE_CHECKING:
+    from autopilot.commander.registry import ModeRegistry
 
 FAILSAFE_PARAMS = ParamGroup(
     ParamSpec("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS heartbeat loss before hold"),
@@ -60,20 +64,6 @@ PRECEDENCE = (
 # An estimate older than this (s) at a step is stale: a few IMU periods of slack for an estimator
 # that runs a little behind the loop, none for one that stopped.
 NAV_STALE_S = 0.1
-
-# Modes that fly on the position estimate: the mocap and estimator failsafes watch only these.
-POSITION_MODES = frozenset(
-    {
-        FlightMode.HOLD,
-        FlightMode.TAKEOFF,
-        FlightMode.LAND,
-        FlightMode.RETURN,
-        FlightMode.MISSION,
-        FlightMode.OFFBOARD,
-        FlightMode.POSCTL,
-        FlightMode.FLOCK,
-    }
-)
 
 
 class FailsafeAction(enum.IntEnum):
@@ -230,9 +220,16 @@ _TEXTS = {
 
 
 class FailsafeMonitor:
-    """Evaluates every failsafe condition each step and reports the active ones by precedence."""
+    """Evaluates every failsafe condition each step and reports the active ones by precedence.
+    modes: whose flags say which failsafes watch a mode (default: the vehicle's registry)."""
 
-    def __init__(self) -> None:
+    def __init__(self, modes: ModeRegistry | None = None) -> None:
+        if modes is None:
+            # Here, not at the top: the commander package imports this module.
+            from autopilot.commander.registry import MODES
+
+            modes = MODES
+        self._modes = modes
         self.reset()
 
     def reset(self) -> None:
@@ -278,9 +275,10 @@ class FailsafeMonitor:
             and np.all(np.isfinite(nav.q_ned_frd))
         )
         mocap_fresh = nav.health.mocap_age_s <= cfg.mocap_loss_s
+        flags = self._modes.flags(inp.mode)
         # Only modes that fly on the position estimate depend on it: a pilot in MANUAL,
         # STABILIZED or ALTCTL keeps the vehicle (the paper's data-collection flights).
-        on_position = inp.mode in POSITION_MODES
+        on_position = flags.needs_position
         estimator_bad = on_position and (not finite or (not nav.health.healthy and mocap_fresh))
         # An estimate that stopped advancing (no IMU samples) is stale in every mode: even
         # stick flight needs the attitude.
@@ -319,14 +317,11 @@ class FailsafeMonitor:
                 start = inp.gcs_last_t_us + int(cfg.link_loss_s * 1e6)
                 found.append(("gcs_link", action, start, None))
 
-        if inp.mode is FlightMode.OFFBOARD and inp.offboard_age_s > cfg.offboard_loss_s:
+        if flags.needs_offboard and inp.offboard_age_s > cfg.offboard_loss_s:
             action = FailsafeAction.LAND if cfg.offboard_loss_land else FailsafeAction.HOLD
             found.append(("offboard", action, t, None))
 
-        if (
-            inp.mode in (FlightMode.MANUAL, FlightMode.STABILIZED)
-            and inp.manual_age_s > cfg.manual_loss_s
-        ):
+        if flags.needs_sticks and inp.manual_age_s > cfg.manual_loss_s:
             found.append(("manual", FailsafeAction.HOLD, t, None))
 
         active = [self._active(*f) for f in found]

@@ -23,12 +23,11 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from autopilot.commander_api import CommanderApi, Event
+from autopilot.commander_api import CommanderApi, Event, FlockOffset, RebootRequest
+from autopilot.guidance.neighbors import NeighborTable
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.endpoint import MavlinkEndpoint
-from autopilot.mavlink.flock_input import FlockOffset
 from autopilot.mavlink.geo import GeodeticOrigin
-from autopilot.mavlink.neighbors import NeighborTable
 from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, TelemetryView
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry, ParamSpec
@@ -169,16 +168,16 @@ class Vehicle:
 
     @property
     def neighbors(self) -> NeighborTable:
-        return self.endpoint.neighbors
+        return self.commander.neighbors
 
     @property
     def flock_offset(self) -> FlockOffset | None:
-        return self.endpoint.flock_offset
+        return self.commander.status().flock_offset
 
     @property
-    def reboot_requested(self) -> int:
+    def reboot_requested(self) -> RebootRequest:
         """PREFLIGHT_REBOOT_SHUTDOWN accepted: 1 reboot, 2 shutdown (the shell acts on it)."""
-        return self.endpoint.reboot_requested
+        return self.commander.status().reboot_requested
 
     def _params_changed(self, name: str, value: float) -> None:
         if self.config.params_path is not None:

@@ -20,11 +20,13 @@ from autopilot.commander_api import (
     RESULT_UNSUPPORTED,
     CommanderApi,
     CommandResult,
+    RebootRequest,
 )
-from autopilot.mavlink import mode_info, units
+from autopilot.mavlink import units
+from autopilot.mavlink.flock_input import flock_offset_from_params
 from autopilot.mavlink.geo import GeodeticOrigin
-from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.modes import STANDARD_MODES, FlightMode
 
 if TYPE_CHECKING:
     from collections.abc import Hashable
@@ -97,8 +99,6 @@ class CommandContext(Protocol):
     def request_message(self, msg_id: int, param2: float, peer: Hashable) -> CommandResult: ...
     def set_message_interval(self, msg_id: int, interval_us: float) -> CommandResult: ...
     def send_message_interval(self, msg_id: int, peer: Hashable) -> CommandResult: ...
-    def set_flock_offset(self, cmd: Command) -> CommandResult: ...
-    def reboot(self, cmd: Command) -> CommandResult: ...
     def takeoff_default_alt_m(self) -> float: ...
     def mission_seq_offset(self) -> int: ...
     def default_speed_mps(self) -> float: ...
@@ -182,7 +182,7 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         ctx.note_intended_mode(mode)
         return com.set_mode(t, mode)
     if c == mavlink.MAV_CMD_DO_SET_STANDARD_MODE:
-        std = mode_info.STANDARD_MODES.get(cmd.i(1, -1))
+        std = STANDARD_MODES.get(cmd.i(1, -1))
         if std is None:
             return denied(f"standard mode {cmd.p(1):g} not available")
         ctx.note_intended_mode(std)
@@ -254,9 +254,18 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
             return denied("flight termination cannot be undone")
         return com.terminate(t)
     if c == mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
-        return ctx.reboot(cmd)
+        what = cmd.p(1)  # for the autopilot; the other params name other components
+        if what == 0.0:
+            return ACCEPTED  # "do nothing for the autopilot"
+        if what not in (1.0, 2.0):
+            return UNSUPPORTED
+        return com.request_reboot(t, RebootRequest(int(what)))
     if c == mavlink.MAV_CMD_US_FLOCK_OFFSET:
-        return ctx.set_flock_offset(cmd)
+        try:
+            flock = flock_offset_from_params(cmd.params)
+        except ValueError as exc:
+            return denied(str(exc))
+        return com.set_flock_offset(t, flock)
     return UNSUPPORTED
 
 

@@ -4,6 +4,9 @@ No sockets and no clock: `receive(data, peer, t_us)` takes the bytes of one data
 read) from a peer, `publish(view, events, reached)` runs once per vehicle step with the vehicle
 clock, and `take_outgoing()` hands over [(peer or None, bytes)] for the shell to send (None: every
 unsigned link). What is said and answered follows /work/shared/MAVLINK_CONTRACT.md.
+
+It keeps link state (peers, signing, streams, the mission transfer) and no flight state: every
+flight input goes to the commander as a typed value (autopilot/commander_api.py).
 """
 
 from __future__ import annotations
@@ -27,17 +30,16 @@ from autopilot.commander_api import (
     Severity,
 )
 from autopilot.mavlink import commands, offboard, telemetry, units
-from autopilot.mavlink.flock_input import FlockOffset, flock_offset_from_params
 from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.mavlink.links import Link, SigningError, pack_next
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose_from_message
-from autopilot.mavlink.neighbors import NeighborTable
+from autopilot.mavlink.neighbors import neighbor_frame
 from autopilot.mavlink.params_protocol import ParamProtocol
 from autopilot.mavlink.streams import StreamError, StreamScheduler
-from autopilot.modes import FlightMode
 from autopilot.params import ParamRegistry
 from dialect import mavlink
+from flightcore.modes import FlightMode
 
 VERSION = (0, 1, 0)
 FIRMWARE_TYPE_OFFICIAL = 255
@@ -140,10 +142,7 @@ class MavlinkEndpoint:
         self._last_mode: FlightMode | None = None
         self._last_home: np.ndarray | None = None
         self._intended_custom_mode = 0
-        self._pending_poses: list[PoseFix] = []
-        self.neighbors = NeighborTable(sysid)
-        self.flock_offset: FlockOffset | None = None
-        self.reboot_requested = 0  # 1 reboot, 2 shutdown (PREFLIGHT_REBOOT_SHUTDOWN param1)
+        self._pending_poses: list[PoseFix] = []  # for the estimator, taken every step
         self.rejected_poses = 0
         self.telemetry_skipped = 0  # periodic reports that could not be built (non-finite state)
         self._statustext_id = 0  # id of the last chunked STATUSTEXT (1..65535)
@@ -313,24 +312,6 @@ class MavlinkEndpoint:
         self.send(self._broadcast.message_interval_encode(msg_id, interval), peer)
         return ACCEPTED
 
-    def set_flock_offset(self, cmd: commands.Command) -> CommandResult:
-        try:
-            self.flock_offset = flock_offset_from_params(cmd.params)
-        except ValueError as exc:
-            return commands.denied(str(exc))
-        return ACCEPTED
-
-    def reboot(self, cmd: commands.Command) -> CommandResult:
-        what = cmd.p(1)
-        if what == 0.0:
-            return ACCEPTED  # "do nothing for the autopilot"
-        if what not in (1.0, 2.0):
-            return CommandResult(mavlink.MAV_RESULT_UNSUPPORTED, "")
-        if self._status().armed:
-            return commands.denied("no reboot while armed")
-        self.reboot_requested = int(what)
-        return ACCEPTED
-
     # ------------------------------------------------------------------ receiving
     def _addressed(self, msg: mavlink.MAVLink_message) -> bool:
         sys_ = getattr(msg, "target_system", 0)
@@ -428,7 +409,7 @@ class MavlinkEndpoint:
         elif kind == "SET_GPS_GLOBAL_ORIGIN":
             self._set_origin(msg, peer)
         elif kind == "US_NEIGHBOR_LIST":
-            self.neighbors.add(msg)
+            self.commander.neighbor_reports(neighbor_frame(msg, self.sysid))
         elif kind == "US_FLOCK_PARAMS":
             # The flock mode and its parameters are a later issue: say so rather than ignore it.
             self.statustext(Severity.WARNING, "flock parameters not available yet", peer)

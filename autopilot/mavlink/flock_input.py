@@ -1,48 +1,43 @@
-"""What the flock mode (a later issue) needs from the link: the commanded offset
-(MAV_CMD_US_FLOCK_OFFSET), kept here validated until that mode reads it."""
+"""MAV_CMD_US_FLOCK_OFFSET's params -> the typed FlockOffset the commander validates and keeps.
+
+Decoding refuses what has no meaning on the wire (a reference or yaw policy the dialect does not
+define, a leader that is no system id); whether the offset can be flown is the commander's.
+"""
 
 from __future__ import annotations
 
+import enum
 import math
-from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
-from dialect import mavlink
+from autopilot.commander_api import FlockOffset, FlockReference, FlockYawPolicy
 
-MAX_OFFSET_M = 20.0  # beyond the 12 m arena's diameter: surely a unit mistake
+SYSID_MAX = 250
+_E = TypeVar("_E", bound=enum.IntEnum)
 
 
-@dataclass(frozen=True, slots=True)
-class FlockOffset:
-    """reference: US_FLOCK_REFERENCE; leader_sysid: 0 for the centroid; yaw_policy:
-    US_FLOCK_YAW_POLICY; yaw_rad: for the FIXED policy; offset_ned_m: shape (3,), arena NED."""
-
-    reference: int
-    leader_sysid: int
-    yaw_policy: int
-    yaw_rad: float
-    offset_ned_m: np.ndarray
+def _member(kind: type[_E], value: float, what: str) -> _E:
+    """The member of an integer enum a float param names; ValueError for anything else."""
+    if math.isfinite(value) and value == int(value):
+        try:
+            return kind(int(value))
+        except ValueError:
+            pass
+    raise ValueError(f"flock {what} {value:g} unknown")
 
 
 def flock_offset_from_params(params: tuple[float, ...]) -> FlockOffset:
-    """MAV_CMD_US_FLOCK_OFFSET param1..7 -> FlockOffset (ValueError when refused)."""
+    """param1..7 (reference, leader sysid, yaw policy, yaw deg, north, east, down m) ->
+    FlockOffset; ValueError when one cannot be decoded."""
     ref, leader, policy, yaw_deg, north, east, down = params
-    if ref not in (mavlink.US_FLOCK_REFERENCE_CENTROID, mavlink.US_FLOCK_REFERENCE_LEADER):
-        raise ValueError(f"flock reference {ref:g} unknown")
-    if ref == mavlink.US_FLOCK_REFERENCE_LEADER:
-        if not (1 <= leader <= 250 and leader == int(leader)):
+    reference = _member(FlockReference, ref, "reference")
+    leader_sysid = 0  # param2 names a leader only for the LEADER reference
+    if reference is FlockReference.LEADER:
+        if not (1 <= leader <= SYSID_MAX and leader == int(leader)):
             raise ValueError(f"flock leader {leader:g} is not a system id")
-    else:
-        leader = 0.0
-    if policy not in (0.0, 1.0, 2.0, 3.0):
-        raise ValueError(f"flock yaw policy {policy:g} unknown")
-    if policy == mavlink.US_FLOCK_YAW_POLICY_FIXED and not (
-        math.isfinite(yaw_deg) and -180.0 <= yaw_deg <= 360.0
-    ):
-        raise ValueError(f"flock yaw {yaw_deg:g} deg refused")
+        leader_sysid = int(leader)
+    yaw_policy = _member(FlockYawPolicy, policy, "yaw policy")
     offset = np.array([north, east, down], dtype=float)
-    if not np.all(np.isfinite(offset)) or np.linalg.norm(offset) > MAX_OFFSET_M:
-        raise ValueError(f"flock offset {offset} m refused (at most {MAX_OFFSET_M:g} m)")
-    yaw = math.remainder(math.radians(yaw_deg), 2 * math.pi) if math.isfinite(yaw_deg) else 0.0
-    return FlockOffset(int(ref), int(leader), int(policy), yaw, offset)
+    return FlockOffset(reference, leader_sysid, yaw_policy, math.radians(yaw_deg), offset)

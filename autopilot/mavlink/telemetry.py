@@ -16,10 +16,10 @@ from autopilot.hal.codec import SONAR_MAX_CM, SONAR_MIN_CM
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink import mode_info, offboard, units
 from autopilot.mavlink.geo import GeodeticOrigin
-from autopilot.modes import FlightMode
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamRegistry, ParamSpec
 from dialect import mavlink
+from flightcore.modes import FlightMode
 
 # The cell count is the failsafe's BAT_N_CELLS (0: not monitored, remaining unknown).
 TELEMETRY_PARAMS = ParamGroup(
@@ -428,7 +428,7 @@ def current_mode_of(mav: mavlink.MAVLink, st: CommanderStatus, intended: int = 0
     if not hasattr(mav, "current_mode_encode"):
         return None
     return mav.current_mode_encode(
-        mode_info.standard_mode(st.mode), st.mode.custom_mode, intended or st.mode.custom_mode
+        st.mode.standard_mode, st.mode.custom_mode, intended or st.mode.custom_mode
     )
 
 
@@ -454,10 +454,10 @@ def available_modes(mav: mavlink.MAVLink, index: int = 0) -> list[mavlink.MAVLin
             mav.available_modes_encode(
                 n,
                 i,
-                mode_info.standard_mode(m),
+                m.standard_mode,
                 m.custom_mode,
                 mode_info.mode_properties(m),
-                mode_info.MODE_NAMES[m].encode(),
+                m.display_name.encode(),
             )
         )
     return out

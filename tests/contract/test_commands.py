@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.modes import FlightMode
 from tests.contract.harness import ORIGIN, REST_POS_NED_M
 
 pytestmark = pytest.mark.contract

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from autopilot.mavlink.geo import GeodeticOrigin
-from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.modes import FlightMode
 from tests.contract.harness import ORIGIN, REST_POS_NED_M, Gcs, RestingWorld, make_vehicle
 
 pytestmark = pytest.mark.contract

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import dialect
-from autopilot.mavlink.neighbors import NeighborTable
+from autopilot.guidance.neighbors import NeighborTable
 from dialect import mavlink
 from tests.contract.harness import ORIGIN, REST_POS_NED_M, Gcs, RestingWorld, make_vehicle
 

@@ -25,9 +25,9 @@ from autopilot.guidance.mission import (
     NAV_TAKEOFF,
     NAV_WAYPOINT,
 )
-from autopilot.modes import FlightMode
 from autopilot.params import PARAM_NAME_MAX, ParamError, ParamRegistry
 from autopilot.setpoint import Setpoint
+from flightcore.modes import FlightMode
 from tests.unit.test_commander_sim import PointMassSim
 
 pytestmark = pytest.mark.unit

@@ -16,11 +16,11 @@ import pytest
 
 from autopilot.commander import COMMANDER_PARAMS, Commander
 from autopilot.commander_api import Event
-from autopilot.modes import FlightMode
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
 from autopilot.rotation import quat_from_euler
 from autopilot.setpoint import Setpoint
+from flightcore.modes import FlightMode
 
 pytestmark = pytest.mark.unit
 

@@ -18,10 +18,10 @@ from autopilot.failsafe import (
     tilt_rad,
 )
 from autopilot.guidance.mission import NAV_LOITER_UNLIM
-from autopilot.modes import FlightMode
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.rotation import quat_from_euler
 from autopilot.setpoint import Setpoint
+from flightcore.modes import FlightMode
 from tests.unit.test_commander_sim import DT_US, PointMassSim
 
 pytestmark = pytest.mark.unit

@@ -19,9 +19,9 @@ from autopilot.flightlog import (
 )
 from autopilot.flightlog import format as fmt
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
-from autopilot.modes import FlightMode
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.setpoint import Setpoint
+from flightcore.modes import FlightMode
 from tests.unit.test_commander_sim import PointMassSim
 
 pytestmark = pytest.mark.unit

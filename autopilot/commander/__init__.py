@@ -1,0 +1,11 @@
+"""The commander: arming, flight modes, failsafe application of one helicopter.
+
+core.py holds what every mode shares (arming and prearm, failsafe application, input freshness,
+touchdown and auto-disarm, the commands); mode.py what a mode is (the Mode protocol, its flags,
+the context it flies in); modes/ one file per flight mode; registry.py which modes the vehicle
+flies. Pure core: no sockets, threads, clocks or MAVLink dialect.
+"""
+
+from autopilot.commander.core import COMMANDER_PARAMS, Commander
+
+__all__ = ["COMMANDER_PARAMS", "Commander"]
