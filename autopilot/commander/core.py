@@ -448,8 +448,11 @@ class Commander:
         self._ground_since_t_us = t_us
         ctx.touchdown_t_us = None
         ctx.cruise_mps = None
-        if not self._home_explicit:
-            ctx.home_ned_m = np.array(ctx.estimate.pos_ned_m, dtype=float)
+        here = np.array(ctx.estimate.pos_ned_m, dtype=float)
+        if not self._home_explicit and np.all(np.isfinite(here)):
+            # (A forced arming without a position keeps the last home: a NaN home would make
+            # every leg to or above it unflyable.)
+            ctx.home_ned_m = here
         ctx.land.reset()
         self._fs.reset()
         ctx.setpoint = IDLE
