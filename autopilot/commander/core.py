@@ -16,7 +16,7 @@ guidance/manual.py (stick modes). Arming only in armable modes, after the prearm
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from typing import TypeVar
 
 import numpy as np
@@ -25,6 +25,7 @@ from autopilot.commander.mode import IDLE, Mode, ModeContext
 from autopilot.commander.modes.hold import HoldMode
 from autopilot.commander.modes.land import LandMode
 from autopilot.commander.modes.takeoff import TakeoffMode
+from autopilot.commander.params import CommanderParams
 from autopilot.commander.registry import MODES, ModeRegistry
 from autopilot.commander_api import (
     ACCEPTED,
@@ -41,7 +42,6 @@ from autopilot.commander_api import (
     Severity,
 )
 from autopilot.failsafe import (
-    FAILSAFE_PARAMS,
     NAV_STALE_S,
     ActiveFailsafe,
     FailsafeAction,
@@ -51,33 +51,16 @@ from autopilot.failsafe import (
     fence_breach,
 )
 from autopilot.guidance.flock_offset import flock_offset_problem, normalised
-from autopilot.guidance.land_detector import LAND_DETECTOR_PARAMS
 from autopilot.guidance.maneuvers import alt_above_home_m, leg_limits
 from autopilot.guidance.manual import check_sticks
 from autopilot.guidance.mission import MissionRunner, validate_mission
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
-from autopilot.guidance.offboard import OFFBOARD_PARAMS
-from autopilot.guidance.params import GUIDANCE_PARAMS, GuidanceConfig
+from autopilot.guidance.params import GuidanceConfig
 from autopilot.guidance.trajectory import YawPlanner
 from autopilot.nav_state import NavState
-from autopilot.params import ParamGroup, ParamSpec
-from autopilot.prearm import PREARM_PARAMS, prearm_failures
+from autopilot.prearm import prearm_failures
 from autopilot.setpoint import Setpoint
 from flightcore.modes import FlightMode
-
-COMMANDER_OWN_PARAMS = ParamGroup(
-    ParamSpec("COM_DISARM_LAND", 2.0, 0.0, 20.0, "s", "Disarm this long after touchdown"),
-    ParamSpec("COM_DISARM_PRFLT", 10.0, 0.0, 60.0, "s", "Disarm if no takeoff this long (0 off)"),
-)
-
-COMMANDER_PARAMS: tuple[ParamGroup, ...] = (
-    GUIDANCE_PARAMS,
-    LAND_DETECTOR_PARAMS,
-    OFFBOARD_PARAMS,
-    FAILSAFE_PARAMS,
-    PREARM_PARAMS,
-    COMMANDER_OWN_PARAMS,
-)
 
 # The failsafe actions on the modes' safety_rank scale (ModeFlags): a mode at least this safe
 # answers the failsafe.
@@ -97,40 +80,12 @@ def _denied(text: str) -> CommandResult:
     return CommandResult(RESULT_DENIED, text[:50])
 
 
-class _Params(Mapping[str, float]):
-    """The commander's view of the parameters: values from the given mapping (live, so a
-    ParamRegistry change takes effect on the next step), declared defaults for names it lacks."""
-
-    def __init__(self, source: Mapping[str, float]) -> None:
-        self._source = source
-        self._specs = {spec.name: spec for group in COMMANDER_PARAMS for spec in group}
-        for name, spec in self._specs.items():
-            if name in source:
-                spec.check(source[name])  # raises ParamError: refuse a bad value at once
-
-    def __getitem__(self, name: str) -> float:
-        if name in self._source:
-            return float(self._source[name])
-        return self._specs[name].default
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._specs)
-
-    def __len__(self) -> int:
-        return len(self._specs)
-
-    @property
-    def revision(self) -> int | None:
-        rev = getattr(self._source, "revision", None)
-        return rev if isinstance(rev, int) else None
-
-
 class Commander:
     """Modes, failsafes and arming of one vehicle (implements CommanderApi). modes: the flight
     modes it flies (registry.MODES; it needs HOLD, LAND, RETURN, TAKEOFF and MISSION)."""
 
     def __init__(self, params: Mapping[str, float], modes: ModeRegistry = MODES) -> None:
-        self._p = _Params(params)
+        self._p = CommanderParams(params)
         self._cfg_rev: int | None = None
         self._ctx = ModeContext(self._p, self._enter_mode)
         self._modes = modes.instances()

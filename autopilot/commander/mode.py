@@ -140,6 +140,10 @@ class ModeContext:
         why = self.position_problem() if self.armed else ""
         return f"{mode.name} refused: {why}" if why else ""
 
+    def refused_unless_armed(self, mode: FlightMode) -> str:
+        """The refusal of a mode that only an armed vehicle flies ("" when armed)."""
+        return "" if self.armed else f"{mode.name} refused: not armed"
+
     def manual_age_s(self, t_us: int) -> float:
         """Since the last stick input (inf: never)."""
         return math.inf if self.sticks is None else (t_us - self.sticks.t_us) * 1e-6

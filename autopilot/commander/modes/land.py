@@ -18,7 +18,7 @@ class LandMode(ManeuverMode):
     flags = ModeFlags(needs_position=True, automatic=True, safety_rank=3)
 
     def entry_problem(self, ctx: ModeContext, t_us: int) -> str:
-        return "" if ctx.armed else "LAND refused: not armed"
+        return ctx.refused_unless_armed(self.identity)
 
     def enter(self, ctx: ModeContext, t_us: int) -> bool:
         if not ctx.position_ok():

@@ -24,7 +24,7 @@ class OffboardMode(Mode):
             return why
         if not ctx.offboard.fresh_for_entry(t_us, ctx.params["COM_OF_RATE_MIN"]):
             return "OFFBOARD refused: no setpoint stream"
-        return "" if ctx.armed else "OFFBOARD refused: not armed"
+        return ctx.refused_unless_armed(self.identity)
 
     def enter(self, ctx: ModeContext, t_us: int) -> bool:
         self._yaw_rad = ctx.nav.yaw_rad

@@ -16,9 +16,8 @@ class ReturnMode(ManeuverMode):
     flags = ModeFlags(needs_position=True, automatic=True, safety_rank=2)
 
     def entry_problem(self, ctx: ModeContext, t_us: int) -> str:
-        if why := ctx.refused_without_position(self.identity):
-            return why
-        return "" if ctx.armed else "RETURN refused: not armed"
+        why = ctx.refused_without_position(self.identity)
+        return why or ctx.refused_unless_armed(self.identity)
 
     def enter(self, ctx: ModeContext, t_us: int) -> bool:
         if not ctx.position_ok():

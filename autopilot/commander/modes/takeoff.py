@@ -17,9 +17,8 @@ class TakeoffMode(ManeuverMode):
     flags = ModeFlags(needs_position=True, automatic=True, may_lift_off=True)
 
     def entry_problem(self, ctx: ModeContext, t_us: int) -> str:
-        if why := ctx.refused_without_position(self.identity):
-            return why
-        return "" if ctx.armed else "TAKEOFF refused: not armed"
+        why = ctx.refused_without_position(self.identity)
+        return why or ctx.refused_unless_armed(self.identity)
 
     def enter(self, ctx: ModeContext, t_us: int) -> bool:
         if not ctx.position_ok():
