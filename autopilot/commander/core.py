@@ -87,7 +87,8 @@ class Commander:
     def __init__(self, params: Mapping[str, float], modes: ModeRegistry = MODES) -> None:
         self._p = CommanderParams(params)
         self._cfg_rev: int | None = None
-        self._ctx = ModeContext(self._p, self._enter_mode)
+        self._fcfg = fcfg = FailsafeConfig.from_params(self._p)
+        self._ctx = ModeContext(self._p, self._enter_mode, fcfg.mocap_loss_s, fcfg.manual_loss_s)
         self._modes = modes.instances()
         for needed in (FlightMode.RETURN, FlightMode.MISSION):
             if needed not in self._modes:
@@ -130,7 +131,8 @@ class Commander:
         if rev is None or rev != self._cfg_rev:
             ctx = self._ctx
             ctx.guidance_cfg = GuidanceConfig.from_params(self._p)
-            ctx.failsafe_cfg = FailsafeConfig.from_params(self._p)
+            self._fcfg = FailsafeConfig.from_params(self._p)
+            ctx.mocap_loss_s, ctx.manual_loss_s = self._fcfg.mocap_loss_s, self._fcfg.manual_loss_s
             ctx.yaw.rate_radps = ctx.guidance_cfg.yaw_rate_auto_radps
             self._cfg_rev = rev
 
@@ -140,7 +142,7 @@ class Commander:
     def _gcs_link_back(self) -> bool:
         if self._gcs_last_t_us is None or self._t_us is None:
             return False
-        return (self._t_us - self._gcs_last_t_us) * 1e-6 <= self._ctx.failsafe_cfg.link_loss_s
+        return (self._t_us - self._gcs_last_t_us) * 1e-6 <= self._fcfg.link_loss_s
 
     def _failsafe_blocks(self, mode: FlightMode) -> str | None:
         """Why a failsafe in effect refuses the user's mode, or None."""
@@ -238,7 +240,7 @@ class Commander:
             terminate_requested=self._terminated,
             nav_age_s=self._nav_age_s,
         )
-        active = self._fs.update(inputs, ctx.failsafe_cfg)
+        active = self._fs.update(inputs, self._fcfg)
         self._fs_active = active
         names = {a.name for a in active}
         top = active[0] if active else None
@@ -313,7 +315,7 @@ class Commander:
         active = [fs.name for fs in self._fs_active if fs.name != "terminate"]
         failures = list(
             prearm_failures(
-                ctx.estimate, self._battery_v, active, self._p, self._terminated, ctx.failsafe_cfg
+                ctx.estimate, self._battery_v, active, self._p, self._terminated, self._fcfg
             )
         )
         if self._nav_age_s > NAV_STALE_S:
@@ -479,7 +481,7 @@ class Commander:
             return _denied(f"Takeoff refused: {why}")
         # The highest takeoff height keeps the vehicle below the fence's breach line.
         home_alt_m = -float(ctx.home_ned_m[2])
-        fcfg = ctx.failsafe_cfg
+        fcfg = self._fcfg
         alt_max_m = fcfg.fence_alt_m - fcfg.fence_margin_m - home_alt_m
         if not (math.isfinite(alt_m) and 0.0 < alt_m < alt_max_m):
             return _denied(f"Takeoff refused: altitude {alt_m:g} m")
@@ -557,7 +559,7 @@ class Commander:
             return _denied("Reposition refused: bad position")
         here = ctx.setpoint_pos()
         target = np.where(np.isnan(target), here, target)  # NaN: keep that coordinate
-        if fence_breach(target, ctx.failsafe_cfg):
+        if fence_breach(target, self._fcfg):
             return _denied("Reposition refused: outside arena")
         if yaw_rad is not None and not math.isfinite(yaw_rad):
             return _denied("Reposition refused: bad yaw")
@@ -604,7 +606,7 @@ class Commander:
             home = np.array(pos_ned_m, dtype=float).reshape(-1)
         if home.shape != (3,) or not np.all(np.isfinite(home)):
             return _denied("Home refused: bad position")
-        if fence_breach(home, ctx.failsafe_cfg):
+        if fence_breach(home, self._fcfg):
             return _denied("Home refused: outside arena")
         ctx.home_ned_m = home
         self._home_explicit = True

@@ -17,7 +17,6 @@ from typing import ClassVar, Protocol
 import numpy as np
 
 from autopilot.commander_api import Event, LandedState, ManualInput, Severity
-from autopilot.failsafe import FailsafeConfig
 from autopilot.guidance.land_detector import LandDetector
 from autopilot.guidance.maneuvers import Track
 from autopilot.guidance.mission import MissionRunner
@@ -67,9 +66,10 @@ class ModeContext:
     """The commander as a mode sees it: one per commander, kept current by the core.
 
     Read: estimate (None before the first step; `nav` once there is one), armed, home_ned_m,
-    params and the two configs, land (the land detector), touchdown_t_us, sticks, offboard (the
-    setpoint stream), mission (the runner of the uploaded mission, None without one),
-    cruise_mps (DO_CHANGE_SPEED, None: the configured cruise), setpoint (the last one sent).
+    params and guidance_cfg, mocap_loss_s and manual_loss_s (how old mocap and sticks may be),
+    land (the land detector), touchdown_t_us, sticks, offboard (the setpoint stream), mission
+    (the runner of the uploaded mission, None without one), cruise_mps (DO_CHANGE_SPEED, None:
+    the configured cruise), setpoint (the last one sent).
     Shared: yaw, the auto modes' heading planner (continuous across them; the core restarts it
     at every mode change). Ask: event(), switch_to() and the helpers below.
     """
@@ -78,10 +78,13 @@ class ModeContext:
         self,
         params: Mapping[str, float],
         switch_to: Callable[[int, FlightMode], Mode],
+        mocap_loss_s: float,
+        manual_loss_s: float,
     ) -> None:
         self.params = params
         self.guidance_cfg = GuidanceConfig.from_params(params)
-        self.failsafe_cfg = FailsafeConfig.from_params(params)
+        self.mocap_loss_s = mocap_loss_s
+        self.manual_loss_s = manual_loss_s
         self.estimate: NavState | None = None
         self.armed = False
         self.home_ned_m = np.zeros(3)
@@ -130,7 +133,7 @@ class ModeContext:
         """Why a mode that needs a position may not be entered now ("" when it may)."""
         if not self.position_ok():
             return "no position estimate"
-        if not self.nav.health.mocap_age_s <= self.failsafe_cfg.mocap_loss_s:
+        if not self.nav.health.mocap_age_s <= self.mocap_loss_s:
             return "mocap stale"
         return ""
 
@@ -147,6 +150,9 @@ class ModeContext:
     def manual_age_s(self, t_us: int) -> float:
         """Since the last stick input (inf: never)."""
         return math.inf if self.sticks is None else (t_us - self.sticks.t_us) * 1e-6
+
+    def sticks_stale(self, t_us: int) -> bool:
+        return self.manual_age_s(t_us) > self.manual_loss_s
 
     def sticks_or_centre(self, t_us: int) -> ManualInput:
         """The last sticks, or centred ones when none ever came."""

@@ -36,13 +36,13 @@ class StickMode(Mode):
 
     def refused_without_sticks(self, ctx: ModeContext, t_us: int) -> str:
         """The refusal of a mode flown on the sticks alone when the armed vehicle has none."""
-        if ctx.armed and ctx.manual_age_s(t_us) > ctx.failsafe_cfg.manual_loss_s:
+        if ctx.armed and ctx.sticks_stale(t_us):
             return f"{self.identity.name} refused: no manual input"
         return ""
 
     def sticks_prearm_problem(self, ctx: ModeContext, t_us: int, throttle_low: bool) -> str:
         """Arming on the sticks needs them fresh (and, throttle_low, the collective down)."""
-        if ctx.manual_age_s(t_us) > ctx.failsafe_cfg.manual_loss_s:
+        if ctx.sticks_stale(t_us):
             return "PREARM: no manual input"
         if throttle_low and ctx.sticks is not None and ctx.sticks.throttle > THROTTLE_LOW:
             return "PREARM: throttle not low"
