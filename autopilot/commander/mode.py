@@ -42,8 +42,8 @@ class ModeFlags:
         it.
     needs_sticks: it is flown on the sticks alone: losing them is the manual failsafe (hold).
     needs_offboard: it is flown on the offboard stream: losing it is the offboard failsafe.
-    automatic: it flies itself: pause/continue and CONDITION_YAW apply, and a failsafe that
-        enters it without a position gets a blind hold or landing.
+    automatic: it flies itself: pause/continue and CONDITION_YAW apply (and when a failsafe
+        enters it without a position, the mode change says "(no position)").
     may_lift_off: it may take the vehicle off the ground: entering it forgets an earlier
         touchdown and restarts the no-takeoff disarm timer.
     safety_rank: how safe it is as a failsafe answer (HOLD 1 < RETURN 2 < LAND 3, 0 none): during
