@@ -48,7 +48,6 @@ from autopilot.estimation.cores import (
     SONAR,
     FilterCore,
     ProcessNoise,
-    make_core,
 )
 from autopilot.estimation.process_model import (
     ACCEL_BIAS,
@@ -77,7 +76,9 @@ from flightcore.rotation import quat_normalize, quat_to_euler, quat_to_rotmat
 # the sensor's (it also absorbs the systematic part of the integration error; measured).
 ESTIMATION_PARAMS = (
     ParamGroup(
-        ParamSpec("EKF_FORM", 0.0, 0.0, 2.0, "", "Filter core: 0 UKF, 1 square-root UKF, 2 EKF"),
+        ParamSpec(
+            "EKF_FORM", 0.0, 0.0, 2.0, "enum", "Filter core: 0 UKF, 1 square-root UKF, 2 EKF"
+        ),
         ParamSpec("EKF_GYR_NOISE", 3.5e-4, 1e-5, 1.0, "rad/s/rtHz", "Gyro noise density (process)"),
         ParamSpec("EKF_ACC_NOISE", 4e-3, 1e-4, 10.0, "m/s2/rtHz", "Accel noise density (process)"),
         ParamSpec("EKF_GYR_B_NOISE", 4e-6, 0.0, 1.0, "rad/s2/rtHz", "Gyro bias random walk"),
@@ -125,6 +126,22 @@ _FUTURE_TOLERANCE_US = 20_000
 # Below cos(tilt) = 0.7 (45 deg) a downward sonar no longer sees the floor below the vehicle.
 _SONAR_MIN_COS_TILT = 0.7
 _NO_ARGS = np.zeros(0)
+
+
+def make_core(form: str, *, compiled: bool, reference: bool = False) -> FilterCore:
+    """The core of form ("ukf", "srukf", "ekf"): compiled (autopilot.estimation.compiled must
+    be available) or numpy; reference: filterpy's stock UKF (numpy, form "ukf" only)."""
+    if form not in FILTER_FORMS:
+        raise ValueError(f"filter form {form!r} is not one of {FILTER_FORMS}")
+    if reference and (form != "ukf" or compiled):
+        raise ValueError("reference=True is filterpy's UKF (form 'ukf', numpy)")
+    if compiled:
+        from autopilot.estimation.compiled import CompiledCore
+
+        return CompiledCore(form)
+    from autopilot.estimation.numpy_core import NumpyCore
+
+    return NumpyCore(form, reference)
 
 
 @dataclass(frozen=True)

@@ -16,11 +16,11 @@ import pytest
 
 from autopilot.commander import COMMANDER_PARAMS, Commander
 from autopilot.commander_api import Event
-from autopilot.modes import FlightMode
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamRegistry
 from autopilot.setpoint import Setpoint
 from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.modes import FlightMode
 from flightcore.rotation import quat_from_euler
 
 pytestmark = pytest.mark.unit

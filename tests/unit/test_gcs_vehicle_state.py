@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 import dialect
-from autopilot.modes import FlightMode
 from dialect import mavlink
 from flightcore.geodesy import GeodeticOrigin
+from flightcore.modes import FlightMode
 from gcs.conditions import parse_condition
 from gcs.links import pack_message
 from gcs.manual_keys import Sticks, apply_key
