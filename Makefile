@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/pip install -q --upgrade pip==26.3
 	# pymavlink from its sdist: the wheel lacks the C headers mavgen --lang=C copies.
 	$(BIN)/pip install -q -c constraints.txt --no-binary pymavlink -e '.[dev]'
-	$(BIN)/python -m autopilot.estimation
+	$(BIN)/python -m autopilot.compile_estimator
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -22,7 +22,7 @@ setup: $(STAMP)
 # The estimator's numba kernels into their on-disk cache (about a second when already there; after
 # an edit of autopilot/estimation/kernels.py, tens of seconds), so no autopilot compiles at start.
 compile: $(STAMP)
-	$(BIN)/python -m autopilot.estimation
+	$(BIN)/python -m autopilot.compile_estimator
 
 demo: $(STAMP)
 	$(BIN)/ultraswarm demo

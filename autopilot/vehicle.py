@@ -25,12 +25,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from autopilot.commander_api import CommanderApi, Event, Severity
+from autopilot.commander_api import CommanderApi, Event, FlockOffset, RebootRequest, Severity
 from autopilot.control import MIXER_PARAMS, ControlChain, Controller, make_mixer
+from autopilot.guidance.neighbors import NeighborTable
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.endpoint import MavlinkEndpoint
-from autopilot.mavlink.flock_input import FlockOffset
-from autopilot.mavlink.neighbors import NeighborTable
 from autopilot.mavlink.signing import (
     SigningKey,
     load_signing_key,
@@ -187,16 +186,16 @@ class Vehicle:
 
     @property
     def neighbors(self) -> NeighborTable:
-        return self.endpoint.neighbors
+        return self.commander.neighbors
 
     @property
     def flock_offset(self) -> FlockOffset | None:
-        return self.endpoint.flock_offset
+        return self.commander.status().flock_offset
 
     @property
-    def reboot_requested(self) -> int:
+    def reboot_requested(self) -> RebootRequest:
         """PREFLIGHT_REBOOT_SHUTDOWN accepted: 1 reboot, 2 shutdown (the shell acts on it)."""
-        return self.endpoint.reboot_requested
+        return self.commander.status().reboot_requested
 
     def _params_changed(self, name: str, value: float) -> None:
         if self.config.params_path is not None:

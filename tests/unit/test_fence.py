@@ -12,8 +12,8 @@ import pytest
 from autopilot.commander_api import MissionItem
 from autopilot.guidance.fence import ArenaFence
 from autopilot.guidance.mission import NAV_WAYPOINT
-from autopilot.modes import FlightMode
 from autopilot.setpoint import Setpoint
+from flightcore.modes import FlightMode
 from tests.unit.test_commander_sim import PointMassSim
 
 pytestmark = pytest.mark.unit

@@ -1,5 +1,5 @@
-"""`python -m autopilot.estimation`: compile (or load) the estimator's numba kernels now and say
-whether the compiled cores are available here; exit status 0 when they are, 1 when the numpy
+"""`python -m autopilot.compile_estimator`: compile (or load) the estimator's numba kernels now
+and say whether the compiled cores are available here; exit status 0 when they are, 1 when the numpy
 forms will fly. `make setup` and `make test` run it, so that no autopilot compiles at start."""
 
 from __future__ import annotations
