@@ -8,6 +8,10 @@ ground stations and to every peer that sent us something (signed, once a key is 
 The wall clock is read here only: to say "no HAL frames for N s" when the simulator or MCU is
 silent, and once at start as the floor of the signing timestamp. SIGTERM / SIGINT end the loop
 cleanly; an accepted reboot re-executes the process.
+
+The shell owns what touches the outside: the HAL link and a `VehicleShell` (the vehicle's MAVLink
+socket and its flight-log recorder, fed what the vehicle did each step, `Vehicle.last_step`),
+which the SITL world also uses for vehicles it runs in-process.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, cast
 
+from autopilot.flightlog import FlightRecorder
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.vehicle import DEFAULT_ORIGIN, Vehicle, VehicleConfig
 from dialect import signing_timestamp_10us
@@ -46,7 +51,7 @@ class HalLink(Protocol):
 class RuntimeConfig:
     """hal: 'udp:HOST:PORT' or 'serial:/dev/X[:baud]'. gcs: where all MAVLink goes (HOST, PORT).
     trusted_hosts: peers on these hosts may set signing keys. hal_silence_s: warn after this long
-    without a HAL frame (wall clock)."""
+    without a HAL frame (wall clock). params: (name, value) set at start (VehicleConfig)."""
 
     sysid: int
     hal: str
@@ -58,6 +63,7 @@ class RuntimeConfig:
     origin: GeodeticOrigin = DEFAULT_ORIGIN
     trusted_hosts: frozenset[str] = field(default_factory=lambda: frozenset({"127.0.0.1"}))
     hal_silence_s: float = 5.0
+    params: tuple[tuple[str, float], ...] = ()
 
     @property
     def port(self) -> int:
@@ -82,6 +88,136 @@ def open_hal(spec: str, sysid: int) -> HalLink:
     raise ValueError(f"--hal {spec!r}: expected udp:HOST:PORT or serial:/dev/X[:baud]")
 
 
+class MavlinkSocket:
+    """A vehicle's own MAVLink UDP socket: datagrams in go to the vehicle, what it sends goes to
+    the configured ground stations and to every peer that sent us something (signed, once a key
+    is set). `vehicle` may be replaced (an in-process reboot keeps the socket)."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        host: str,
+        port: int,
+        gcs: Sequence[tuple[str, int]],
+        trusted_hosts: frozenset[str],
+    ) -> None:
+        self.vehicle = vehicle
+        self.gcs = tuple(gcs)
+        self.trusted_hosts = trusted_hosts
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((host, port))
+        except OSError:
+            self.sock.close()
+            raise
+        self.sock.setblocking(False)
+        self._peers: dict[Hashable, None] = {}  # ordered set of peers that sent us something
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def drain(self) -> None:
+        """Hand every datagram waiting to the vehicle."""
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(RECV_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionRefusedError:
+                continue  # an ICMP error from an earlier send to a closed port
+            self.receive(data, addr)
+
+    def receive(self, data: bytes, addr: tuple[str, int]) -> None:
+        """One datagram from addr, as if it had come in on this socket."""
+        self._peers.setdefault(addr, None)
+        self.vehicle.receive_mavlink(data, addr, trusted=addr[0] in self.trusted_hosts)
+
+    def flush(self) -> None:
+        """Send what the vehicle queued."""
+        out = self.vehicle.take_outgoing()
+        if not out:
+            return
+        talkers = self.vehicle.endpoint.telemetry_peers()
+        everyone = list(dict.fromkeys([*self.gcs, *(p for p in self._peers if p in talkers)]))
+        for peer, data in out:
+            targets = everyone if peer is None else [peer]
+            for addr in targets:
+                try:
+                    self.sock.sendto(data, cast(tuple[str, int], addr))
+                except OSError as exc:
+                    # A GCS that is not there yet (ECONNREFUSED from loopback, unreachable net):
+                    # telemetry is best effort.
+                    log.debug("send to %s failed: %s", addr, exc)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def flight_recorder(log_dir: Path | None, vehicle: Vehicle) -> FlightRecorder | None:
+    """One flight log per flight (arming to disarming) under log_dir; None without a log_dir."""
+    if log_dir is None:
+        return None
+    origin = vehicle.config.origin
+    return FlightRecorder(
+        log_dir,
+        vehicle.config.sysid,
+        meta={
+            "origin": [origin.lat_deg, origin.lon_deg, origin.alt_m],
+            # EKF_FORM in the parameters says what flew
+            "estimator_at_start": vehicle.estimator.implementation,
+        },
+    )
+
+
+class VehicleShell:
+    """A vehicle and what its process holds around it: its own MAVLink socket and its flight-log
+    recorder, which every step feeds. The process shell (Runtime) holds one; so does the SITL
+    world for each vehicle it runs in-process."""
+
+    def __init__(
+        self,
+        vehicle_config: VehicleConfig,
+        *,
+        mavlink_host: str,
+        mavlink_port: int,
+        gcs: Sequence[tuple[str, int]],
+        trusted_hosts: frozenset[str],
+        log_dir: Path | None = None,
+        vehicle_factory: Callable[[VehicleConfig], Vehicle] = Vehicle,
+    ) -> None:
+        self.vehicle_config = vehicle_config
+        self.log_dir = log_dir
+        self._factory = vehicle_factory
+        self.vehicle = vehicle_factory(vehicle_config)
+        self.recorder = flight_recorder(log_dir, self.vehicle)
+        self.mavlink = MavlinkSocket(self.vehicle, mavlink_host, mavlink_port, gcs, trusted_hosts)
+
+    def step(self, frame: SensorFrame) -> ActuatorFrame:
+        """The vehicle's step, recorded."""
+        act = self.vehicle.step(frame)
+        step = self.vehicle.last_step
+        if self.recorder is not None and step is not None:
+            self.recorder.record(step, self.vehicle.params_view)
+        return act
+
+    def restart(self) -> None:
+        """A reboot in place: a fresh vehicle from the same configuration (its parameter file
+        and signing key read again), a fresh recorder; the MAVLink socket stays bound."""
+        self._close_vehicle()
+        self.vehicle = self._factory(self.vehicle_config)
+        self.recorder = flight_recorder(self.log_dir, self.vehicle)
+        self.mavlink.vehicle = self.vehicle
+
+    def _close_vehicle(self) -> None:
+        self.vehicle.close()
+        if self.recorder is not None:
+            self.recorder.close()
+
+    def close(self) -> None:
+        self._close_vehicle()
+        self.mavlink.close()
+
+
 class Runtime:
     """One autopilot process. `run()` returns the exit code."""
 
@@ -92,55 +228,32 @@ class Runtime:
         vehicle_factory: Callable[[VehicleConfig], Vehicle] = Vehicle,
     ) -> None:
         self.config = config
-        self.vehicle = vehicle_factory(
+        self.shell = VehicleShell(
             VehicleConfig(
                 config.sysid,
                 config.origin,
                 config.params_path,
-                config.log_dir,
+                params=config.params,
                 signing_floor_10us=signing_timestamp_10us(time.time()),
-            )
+            ),
+            mavlink_host=config.mavlink_host,
+            mavlink_port=config.port,
+            gcs=config.gcs,
+            trusted_hosts=config.trusted_hosts,
+            log_dir=config.log_dir,
+            vehicle_factory=vehicle_factory,
         )
-        self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
-        self.mav_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.mav_sock.bind((config.mavlink_host, config.port))
-        self.mav_sock.setblocking(False)
-        self._peers: dict[Hashable, None] = {}  # ordered set of peers that sent us something
+        self.vehicle = self.shell.vehicle
+        self.mavlink = self.shell.mavlink
+        try:
+            self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
+        except (OSError, ValueError):
+            self.shell.close()
+            raise
         self._last: ActuatorFrame | None = None
         self._stop = 0
         self._hal_rejected = 0
         self.frames = 0
-
-    # ------------------------------------------------------------------ MAVLink side
-    def _drain_mavlink(self) -> None:
-        trusted = self.config.trusted_hosts
-        while True:
-            try:
-                data, addr = self.mav_sock.recvfrom(RECV_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except ConnectionRefusedError:
-                continue  # an ICMP error from an earlier send to a closed port
-            self._peers.setdefault(addr, None)
-            self.vehicle.receive_mavlink(data, addr, trusted=addr[0] in trusted)
-
-    def _flush_mavlink(self) -> None:
-        out = self.vehicle.take_outgoing()
-        if not out:
-            return
-        talkers = self.vehicle.endpoint.telemetry_peers()
-        everyone = list(
-            dict.fromkeys([*self.config.gcs, *(p for p in self._peers if p in talkers)])
-        )
-        for peer, data in out:
-            targets = everyone if peer is None else [peer]
-            for addr in targets:
-                try:
-                    self.mav_sock.sendto(data, cast(tuple[str, int], addr))
-                except OSError as exc:
-                    # A GCS that is not there yet (ECONNREFUSED from loopback, unreachable net):
-                    # telemetry is best effort.
-                    log.debug("send to %s failed: %s", addr, exc)
 
     # ------------------------------------------------------------------ HAL side
     def _on_frame(self, frame: SensorFrame) -> None:
@@ -153,7 +266,7 @@ class Runtime:
                 "HAL frame %d at %d us is older than the last; ignored", frame.frame, frame.t_us
             )
             return
-        act = self.vehicle.step(frame)
+        act = self.shell.step(frame)
         self.hal.send(act)
         self._last = act
         self.frames += 1
@@ -185,7 +298,7 @@ class Runtime:
             ", ".join(f"{h}:{p}" for h, p in self.config.gcs),
             self.vehicle.estimator.implementation,
         )
-        hal_fd, mav_fd = self.hal.fileno(), self.mav_sock.fileno()
+        hal_fd, mav_fd = self.hal.fileno(), self.mavlink.fileno()
         last_frame_wall = time.monotonic()
         warned_at = 0.0
         try:
@@ -198,14 +311,14 @@ class Runtime:
                     frames = self.hal.read_frames()
                     self._report_hal_rejects()
                     if frames:
-                        self._drain_mavlink()
+                        self.mavlink.drain()
                         for frame in frames:
                             self._on_frame(frame)
                         last_frame_wall = time.monotonic()
                         warned_at = 0.0
                 if mav_fd in ready:
-                    self._drain_mavlink()
-                self._flush_mavlink()
+                    self.mavlink.drain()
+                self.mavlink.flush()
                 silent_s = time.monotonic() - last_frame_wall
                 if silent_s >= self.config.hal_silence_s and silent_s - warned_at >= (
                     self.config.hal_silence_s
@@ -223,9 +336,8 @@ class Runtime:
         return 0
 
     def close(self) -> None:
-        self.vehicle.close()
+        self.shell.close()
         self.hal.close()
-        self.mav_sock.close()
 
 
 def reexec(argv: Sequence[str]) -> None:

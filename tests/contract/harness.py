@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 from collections.abc import Hashable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import dialect
+from autopilot.control import ControllerBase, DemandBatch, NavBatch, SetpointBatch
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
-from autopilot.nav_state import NavState
-from autopilot.setpoint import Setpoint
 from autopilot.vehicle import Vehicle, VehicleConfig, VehicleCore
 from dialect import mavlink
 from flightcore.constants import STANDARD_GRAVITY_MPS2
@@ -31,21 +31,24 @@ RELAY_SYSID = 251
 RELAY_PEER = ("127.0.0.1", 14600)
 
 
-class HoverController:
-    """Controller double: collective from the setpoint's thrust (or 0.6 when flying), servos
-    centred. It has CascadedPid's interface and nothing of its law."""
+class HoverController(ControllerBase):
+    """Controller double: a collective of 0.6 of hover while flying, no yaw, no cyclic. It has
+    CascadedPid's interface and nothing of its law."""
 
     def __init__(self, _params: object) -> None:
+        self.n = 1
         self.resets = 0
         self.updates = 0
 
-    def reset(self) -> None:
+    def reset(self, rows: np.ndarray | None = None) -> None:
         self.resets += 1
 
-    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
+    def update_batch(
+        self, setpoints: SetpointBatch, nav: NavBatch, dt_s: float | np.ndarray
+    ) -> DemandBatch:
         self.updates += 1
-        u = 0.0 if setpoint.idle else 0.6
-        return ActuatorFrame(nav.t_us, u, u, 0.0, 0.0, True)
+        lift = np.where(setpoints.idle, 0.0, 0.6)
+        return DemandBatch(lift, np.zeros(1), np.zeros(1), np.zeros(1))
 
 
 def contract_core() -> VehicleCore:
@@ -89,7 +92,7 @@ class Gcs:
                 self.inbox.extend(self.rx.parse_buffer(data) or [])
         return self.inbox
 
-    def take(self, kind: str | None = None) -> list[mavlink.MAVLink_message]:
+    def take(self, kind: str | None = None) -> list[Any]:
         self.collect()
         if kind is None:
             out, self.inbox = self.inbox, []
@@ -115,7 +118,7 @@ class Gcs:
         p = [*params, *([0.0] * (7 - len(params)))]
         self.send(self.mav.command_long_encode(target[0], target[1], command, 0, *p))
 
-    def ack(self, command: int) -> mavlink.MAVLink_message:
+    def ack(self, command: int) -> Any:
         acks = [m for m in self.take("COMMAND_ACK") if m.command == command]
         assert len(acks) == 1, f"expected one COMMAND_ACK for {command}, got {acks}"
         return acks[0]

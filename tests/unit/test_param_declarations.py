@@ -102,7 +102,7 @@ def test_the_controller_flies_the_same_radians() -> None:
     # The angle limits moved from radians to degrees; the loops must see the values they were
     # tuned with, exactly: 25 deg tilt, 3 and 2 rad/s rate limits.
     controller = CascadedPid(ParamRegistry(CONTROL_PARAMS))
-    inside = controller._p  # the SI values its loops read
+    inside = controller._g  # the SI values its loops read
     assert inside["MPC_TILTMAX"] == math.radians(25.0)
     assert inside["MC_RP_RATE_MAX"] == 3.0
     assert inside["MC_YAWRATE_MAX"] == 2.0
