@@ -12,16 +12,26 @@ Entity layout (arena NED, metres, radians; viewed RIGHT_HAND_Z_DOWN):
     world/mission/<id>/points     Points3D of the mission's positions (MISSION_ITEM_INT)
     world/mission/<id>/path       LineStrips3D joining them
     world/uncertainty/<id>        Ellipsoids3D, 1-sigma position (ODOMETRY / ESTIMATOR_STATUS)
-    world/truth/<id>              Points3D from HIL_STATE_QUATERNION (SITL ground truth)
+    world/truth/<id>              Transform3D: HIL_STATE_QUATERNION (SITL ground truth, sent by
+                                  the simulator as the vehicle's component 158)
+    world/truth/<id>/body         green box the size of the airframe (static)
     plots/<id>/attitude           Scalars roll, pitch, yaw (rad)
-    plots/<id>/velocity           Scalars vn, ve, vd (m/s)
+    plots/<id>/rates              Scalars body rates p, q, r (rad/s, ATTITUDE)
+    plots/<id>/velocity           Scalars vn, ve, vd flown (m/s, LOCAL_POSITION_NED)
+    plots/<id>/velocity_cmd       Scalars vn, ve, vd commanded (POSITION_TARGET_LOCAL_NED)
+    plots/<id>/position_error     Scalars setpoint - estimate, n, e, d (m)
+    plots/<id>/truth_error/position  Scalars estimate - truth, n, e, d (m), same instant
+    plots/<id>/truth_error/attitude  Scalars angle between estimated and true attitude (rad)
     plots/<id>/battery            Scalars voltage (V), remaining (0..1)
-    plots/<id>/rotors             Scalars actuator outputs (SERVO_OUTPUT_RAW us, or -1..1)
+    plots/<id>/actuators          Scalars actuator outputs (SERVO_OUTPUT_RAW us, or -1..1)
     plots/<id>/estimator          Scalars innovation test ratios
     events/<id>/statustext        TextLog: STATUSTEXT at its severity
     events/<id>/mode              TextLog: mode changes (from HEARTBEAT)
     events/<id>/arming            TextLog: armed / disarmed
     events/<id>/gcs               TextLog: the logger's own remarks (e.g. a mission it cannot draw)
+
+The layout the viewer opens with is `gcs.rerun_blueprint.flight_blueprint`, sent with the data and
+again whenever a new vehicle appears (on the next flush).
 
 Timeline "sim_time": the vehicle's own clock (time_boot_ms / time_usec since boot), which is sim
 time in SITL. Messages without a time stamp use the sending vehicle's latest time.
@@ -49,6 +59,7 @@ from gcs import mavlink_units as mu
 from gcs.files.mission_item import GLOBAL_FRAMES
 from gcs.identity import GCS_SYSTEM_ID
 from gcs.modes import mode_name_from_custom_mode
+from gcs.rerun_blueprint import flight_blueprint
 
 TIMELINE = "sim_time"
 ARENA_RADIUS_M = 6.0
@@ -72,11 +83,29 @@ _ATTITUDE_NAMES = ["roll_rad", "pitch_rad", "yaw_rad"]
 _VELOCITY_NAMES = ["vn_mps", "ve_mps", "vd_mps"]
 _BATTERY_NAMES = ["voltage_v", "remaining_frac"]
 _ESTIMATOR_NAMES = ["vel_ratio", "pos_horiz_ratio", "pos_vert_ratio", "mag_ratio", "hagl_ratio"]
-_SERIES_NAMES = {
-    "attitude": _ATTITUDE_NAMES,
-    "velocity": _VELOCITY_NAMES,
-    "battery": _BATTERY_NAMES,
-    "estimator": _ESTIMATOR_NAMES,
+_NED_COLORS = [(230, 60, 60), (50, 170, 50), (60, 100, 230)]
+_CMD_COLORS = [(255, 170, 150), (150, 225, 140), (150, 180, 255)]
+# Our vehicle's SERVO_OUTPUT_RAW channels (docs/mavlink_contract.md); others are numbered.
+_ACTUATOR_NAMES = ["upper_rotor", "lower_rotor", "roll_servo", "pitch_servo"]
+_ACTUATOR_CHANNELS = 8
+# entity under plots/<id>/ -> (series names, colors or None for rerun's own)
+_SERIES_STYLE: dict[str, tuple[list[str], list[tuple[int, int, int]] | None]] = {
+    "attitude": (_ATTITUDE_NAMES, _NED_COLORS),
+    "rates": (["p_radps", "q_radps", "r_radps"], _NED_COLORS),
+    "velocity": (_VELOCITY_NAMES, _NED_COLORS),
+    "velocity_cmd": (["vn_cmd_mps", "ve_cmd_mps", "vd_cmd_mps"], _CMD_COLORS),
+    "position_error": (["n_err_m", "e_err_m", "d_err_m"], _NED_COLORS),
+    "truth_error/position": (
+        ["n_est_minus_true_m", "e_est_minus_true_m", "d_est_minus_true_m"],
+        _NED_COLORS,
+    ),
+    "truth_error/attitude": (["attitude_err_rad"], None),
+    "battery": (_BATTERY_NAMES, None),
+    "estimator": (_ESTIMATOR_NAMES, None),
+    "actuators": (
+        _ACTUATOR_NAMES + [f"ch{i}" for i in range(5, _ACTUATOR_CHANNELS + 1)],
+        None,
+    ),
 }
 _TIMED_US = (
     "ODOMETRY",
@@ -87,6 +116,7 @@ _TIMED_US = (
 )
 
 
+_PAIR_TOLERANCE_S = 0.0005  # one message's ms stamp against the other's us stamp
 _BATCH_ROWS = 256
 _BATCH_SPAN_S = 5.0
 
@@ -143,7 +173,10 @@ class _VehicleLog:
     mission_count: int | None = None
     mission: dict[int, Any] = field(default_factory=dict)
     static_done: bool = False
-    servo_channels: int = 0
+    # The latest estimate and truth (t_s, position, q_wxyz), paired when their times agree.
+    estimate: tuple[float, tuple[float, float, float], tuple[float, ...]] | None = None
+    truth: tuple[float, Any, tuple[float, ...]] | None = None
+    truth_paired_s: float = -math.inf
 
 
 def arena_outline() -> list[np.ndarray]:
@@ -168,6 +201,7 @@ class RerunTelemetry:
         self._vehicles: dict[int, _VehicleLog] = {}
         self._time_set_s: float | None = None
         self._buffers: dict[str, _ColumnBuffer] = {}
+        self._blueprint_for: tuple[int, ...] | None = None
         self.messages_logged = 0
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
         rec.log(
@@ -186,6 +220,10 @@ class RerunTelemetry:
         """Send every buffered sample (call before closing, and periodically when live)."""
         for buf in self._buffers.values():
             buf.flush(self.rec)
+        ids = tuple(sorted(self._vehicles))
+        if ids != self._blueprint_for:
+            self.rec.send_blueprint(flight_blueprint(ids))
+            self._blueprint_for = ids
 
     def _vehicle(self, sysid: int) -> _VehicleLog:
         v = self._vehicles.get(sysid)
@@ -198,18 +236,22 @@ class RerunTelemetry:
                 rr.Boxes3D(half_sizes=[_BODY_HALF_SIZE_M], labels=[f"{sysid}"]),
                 static=True,
             )
-            for group, names in _SERIES_NAMES.items():
-                self.rec.log(f"plots/{sysid}/{group}", rr.SeriesLines(names=names), static=True)
+            self.rec.log(
+                f"world/truth/{sysid}/body",
+                rr.Boxes3D(half_sizes=[_BODY_HALF_SIZE_M], colors=[(0, 200, 0)]),
+                static=True,
+            )
+            for entity, (names, colors) in _SERIES_STYLE.items():
+                self.rec.log(
+                    f"plots/{sysid}/{entity}",
+                    rr.SeriesLines(names=names, colors=colors),
+                    static=True,
+                )
             # Styles are static: per-message logs then carry only the data, which is what makes
             # thousands of messages a second affordable.
             self.rec.log(
                 f"world/setpoint/{sysid}",
                 rr.Points3D.from_fields(radii=[0.03], colors=[(255, 160, 0)]),
-                static=True,
-            )
-            self.rec.log(
-                f"world/truth/{sysid}",
-                rr.Points3D.from_fields(radii=[0.02], colors=[(0, 200, 0)]),
                 static=True,
             )
             self.rec.log(
@@ -266,6 +308,8 @@ class RerunTelemetry:
     def _on_local_position_ned(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         v.pos = (msg.x, msg.y, msg.z)
         self._log_pose(sysid, v)
+        v.estimate = (v.time_s, v.pos, (v.q_xyzw[3], *v.q_xyzw[:3]))
+        self._pair_truth(sysid, v)
         self._buffered(f"plots/{sysid}/velocity", "scalars", v.time_s, (msg.vx, msg.vy, msg.vz))
         if v.time_s - v.trail_sampled_s >= _TRAIL_SAMPLE_S:
             v.trail_sampled_s = v.time_s
@@ -284,19 +328,47 @@ class RerunTelemetry:
     def _on_attitude(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         row = (msg.roll, msg.pitch, msg.yaw)
         self._buffered(f"plots/{sysid}/attitude", "scalars", v.time_s, row)
+        rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+        self._buffered(f"plots/{sysid}/rates", "scalars", v.time_s, rates)
 
     def _on_position_target_local_ned(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
-        if msg.type_mask & 0b111 == 0b111:
+        mask = msg.type_mask
+        if mask & 0b111000 != 0b111000:  # a velocity is commanded (or fed forward)
+            row = (msg.vx, msg.vy, msg.vz)
+            self._buffered(f"plots/{sysid}/velocity_cmd", "scalars", v.time_s, row)
+        if mask & 0b111 == 0b111:
             return  # no position in this setpoint (a velocity setpoint)
         self._buffered(f"world/setpoint/{sysid}", "points", v.time_s, (msg.x, msg.y, msg.z))
+        if v.pos is not None:
+            err = (msg.x - v.pos[0], msg.y - v.pos[1], msg.z - v.pos[2])
+            self._buffered(f"plots/{sysid}/position_error", "scalars", v.time_s, err)
 
     def _on_hil_state_quaternion(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         if v.origin is None:
-            return
+            return  # lat/lon cannot be placed in the arena before the vehicle's origin is known
         ned = v.origin.to_ned(
             mu.deg_from_dege7(msg.lat), mu.deg_from_dege7(msg.lon), mu.m_from_mm(msg.alt)
         )
-        self.rec.log(f"world/truth/{sysid}", rr.Points3D.from_fields(positions=[ned]))
+        q = tuple(msg.attitude_quaternion)
+        self._buffered(f"world/truth/{sysid}", "pose", v.time_s, (*ned, q[1], q[2], q[3], q[0]))
+        v.truth = (v.time_s, ned, q)
+        self._pair_truth(sysid, v)
+
+    def _pair_truth(self, sysid: int, v: _VehicleLog) -> None:
+        """Estimate - truth of one instant, once both of that instant have arrived (the simulator
+        sends truth on the grid the vehicle streams its position on)."""
+        if v.estimate is None or v.truth is None:
+            return
+        t_s, pos, q_est = v.estimate
+        t_true_s, ned, q_true = v.truth
+        if abs(t_s - t_true_s) > _PAIR_TOLERANCE_S or t_s <= v.truth_paired_s:
+            return
+        v.truth_paired_s = t_s
+        err = (pos[0] - ned[0], pos[1] - ned[1], pos[2] - ned[2])
+        self._buffered(f"plots/{sysid}/truth_error/position", "scalars", t_s, err)
+        dot = abs(sum(a * b for a, b in zip(q_est, q_true, strict=True)))
+        angle = (2.0 * math.acos(min(dot, 1.0)),)
+        self._buffered(f"plots/{sysid}/truth_error/attitude", "scalars", t_s, angle)
 
     # ---- estimator -----------------------------------------------------------------------------
     def _on_odometry(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
@@ -332,14 +404,17 @@ class RerunTelemetry:
             msg.servo7_raw,
             msg.servo8_raw,
         )
-        used = tuple(float(x) for x in raw if x != 0)
-        if used:
-            self._buffered(f"plots/{sysid}/rotors", "scalars", v.time_s, used)
+        # Channels up to the last one in use (0: not used), so each keeps its series.
+        n = max((i + 1 for i, x in enumerate(raw) if x != 0), default=0)
+        if n:
+            row = tuple(float(x) for x in raw[:n])
+            self._buffered(f"plots/{sysid}/actuators", "scalars", v.time_s, row)
 
     def _on_actuator_output_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
-        n = min(msg.active, len(msg.actuator))
+        n = min(msg.active, len(msg.actuator), _ACTUATOR_CHANNELS)
         if n:
-            self._buffered(f"plots/{sysid}/rotors", "scalars", v.time_s, tuple(msg.actuator[:n]))
+            row = tuple(msg.actuator[:n])
+            self._buffered(f"plots/{sysid}/actuators", "scalars", v.time_s, row)
 
     def _on_sys_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         if msg.voltage_battery == 0xFFFF:

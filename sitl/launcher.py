@@ -9,8 +9,10 @@ make that vehicle's link faulty.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import socket
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -30,6 +32,7 @@ from sitl.ports import (
 )
 from sitl.runner import RunResult, run_lockstep
 from sitl.scenario import Scenario
+from sitl.truth_telemetry import TruthTelemetry
 from sitl.world import World
 
 
@@ -47,6 +50,33 @@ class SitlConfig:
 
 class AutopilotExited(RuntimeError):
     pass
+
+
+class TruthSender:
+    """The world's HIL_STATE_QUATERNION (sitl/truth_telemetry.py) to every GCS port, from its own
+    socket: ground truth for ground stations that never passes through an autopilot, nor through
+    the GCS-link fault proxy (it is the simulator's, not the vehicle's radio)."""
+
+    def __init__(self, config: SitlConfig, sysids: Sequence[int]) -> None:
+        from autopilot.cli import build_parser
+
+        origin = build_parser().parse_known_args(["--sysid", "1", *config.autopilot_args])[0].origin
+        self.telemetry = TruthTelemetry(origin, sysids)
+        self.targets = [("127.0.0.1", port) for port in config.gcs_ports]
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+
+    def send(self, world: World) -> None:
+        t_us = world.t_us
+        if t_us < self.telemetry.next_us:
+            return  # between the grid's instants: no truths to build
+        for packet in self.telemetry.packets(t_us, world.truths()):
+            for target in self.targets:
+                with contextlib.suppress(OSError):  # no GCS there yet: truth is for who listens
+                    self.sock.sendto(packet, target)
+
+    def close(self) -> None:
+        self.sock.close()
 
 
 class Sitl:
@@ -128,6 +158,7 @@ class Sitl:
     def run(self) -> RunResult:
         assert self.world is not None, "start() first"
         link = self.firmware or UdpLockstep(self.hal_ports, self.mavlink_ports)
+        truth = TruthSender(self.config, list(self.hal_ports))
         stop = {"signal": 0}
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -152,8 +183,10 @@ class Sitl:
                 until_t_us=None if until is None else int(until * 1e6),
                 speed=self.config.speed,
                 should_stop=should_stop,
+                on_frame=truth.send,
             )
         finally:
+            truth.close()
             link.close()
             for s, handler in old.items():
                 signal.signal(s, handler)

@@ -354,6 +354,25 @@ def position_target_local_ned(mav: mavlink.MAVLink, view: TelemetryView):
     )
 
 
+def servo_output_raw(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
+    """The actuator commands as pulse widths (docs/mavlink_contract.md): 1 upper rotor, 2 lower
+    rotor (1000 us stopped, so while disarmed), 3 roll servo, 4 pitch servo (1500 us centred)."""
+    act = view.actuators
+    upper, lower = (act.motor_upper, act.motor_lower) if act.armed else (0.0, 0.0)
+    return mav.servo_output_raw_encode(
+        int(view.t_us),
+        0,
+        units.pwm_us_from_fraction(upper),
+        units.pwm_us_from_fraction(lower),
+        units.pwm_us_from_signed(act.servo_roll),
+        units.pwm_us_from_signed(act.servo_pitch),
+        0,
+        0,
+        0,
+        0,
+    )
+
+
 def estimator_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
     nav, h = view.nav, view.nav.health
     flags = 0
@@ -504,6 +523,7 @@ BUILDERS: dict[int, Builder] = {
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
     mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: estimator_status,
+    mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
     mavlink.MAVLINK_MSG_ID_ODOMETRY: _when_aligned(odometry),
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
     mavlink.MAVLINK_MSG_ID_CURRENT_MODE: current_mode,

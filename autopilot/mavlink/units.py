@@ -15,6 +15,9 @@ MM_PER_M = 1000.0
 CM_PER_M = 100.0
 CDEG_PER_DEG = 100.0
 
+PWM_MIN_US = 1000  # servo-style pulse widths (SERVO_OUTPUT_RAW): 1000..2000 us, 1500 centre
+PWM_MAX_US = 2000
+
 INT16_MAX = 32767
 INT16_MIN = -32768
 INT32_MAX = 2**31 - 1
@@ -112,3 +115,14 @@ def ca_from_a(a: float) -> int:
     if not math.isfinite(a):
         return -1
     return _clamped_int(a * 100.0, 0, INT16_MAX, "current")
+
+
+def pwm_us_from_fraction(frac: float) -> int:
+    """0..1 (a motor command) -> 1000..2000 us; clamped, NaN reads as 0 (motor off)."""
+    frac = 0.0 if frac != frac else min(max(frac, 0.0), 1.0)
+    return round(PWM_MIN_US + frac * (PWM_MAX_US - PWM_MIN_US))
+
+
+def pwm_us_from_signed(x: float) -> int:
+    """-1..1 (a servo command) -> 1000..2000 us, 1500 centre; clamped, NaN reads as centre."""
+    return pwm_us_from_fraction(0.5 if x != x else 0.5 + 0.5 * x)
