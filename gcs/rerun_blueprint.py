@@ -28,6 +28,8 @@ from typing import Any
 
 import rerun.blueprint as rrb
 
+TIMELINE = "sim_time"  # the vehicles' own clock (sim time in SITL), gcs.rerun_telemetry's index
+
 # The arena's share of the window's width and of its column's height: the largest view.
 ARENA_COLUMN_SHARE = 3.0
 VEHICLE_COLUMN_SHARE = 2.0
@@ -51,7 +53,10 @@ def vehicle_tab(sysid: int) -> rrb.Grid:
     origin = f"plots/{sysid}"
     views = [
         rrb.TimeSeriesView(
-            name=name, origin=origin, contents=[f"$origin/{entity}" for entity in entities]
+            name=name,
+            origin=origin,
+            contents=[f"$origin/{entity}" for entity in entities],
+            plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop),
         )
         for name, entities in VEHICLE_PLOTS
     ]
@@ -74,7 +79,8 @@ def flight_blueprint(sysids: Iterable[int]) -> rrb.Blueprint:
         root,
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="expanded"),
+        # The timeline bar stays in view, following the newest data (live or at a file's end).
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state="following"),
         auto_layout=False,
         auto_views=False,
     )

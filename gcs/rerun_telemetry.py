@@ -59,9 +59,8 @@ from gcs import mavlink_units as mu
 from gcs.files.mission_item import GLOBAL_FRAMES
 from gcs.identity import GCS_SYSTEM_ID
 from gcs.modes import mode_name_from_custom_mode
-from gcs.rerun_blueprint import flight_blueprint
+from gcs.rerun_blueprint import TIMELINE, flight_blueprint
 
-TIMELINE = "sim_time"
 ARENA_RADIUS_M = 6.0
 ARENA_HEIGHT_M = 6.0
 _BODY_HALF_SIZE_M = (0.17, 0.17, 0.12)  # 0.342 m rotor disc, ~0.24 m tall

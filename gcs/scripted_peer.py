@@ -19,6 +19,8 @@ from typing import Any
 
 import dialect
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
+from gcs import mavlink_units as mu
 from gcs.links import pack_message
 
 COAXIAL = mavlink.MAV_TYPE_COAXIAL
@@ -126,6 +128,42 @@ def telemetry_messages(
             ),
         ]
     return msgs
+
+
+# Where the made-up estimate is off the made-up truth (estimate - truth, NED m).
+TRUTH_OFFSET_NED_M = (0.02, -0.01, 0.005)
+
+
+def truth_message(
+    mav: Any, t_s: float, sysid: int, origin: GeodeticOrigin, yaw_offset_rad: float = 0.01
+) -> Any:
+    """HIL_STATE_QUATERNION (not packed) of the circle telemetry_messages flies, as the SITL world
+    sends it (docs/mavlink_contract.md; pack with a codec of component MAV_COMP_ID_PERIPHERAL):
+    the estimate is TRUTH_OFFSET_NED_M and yaw_offset_rad off this truth."""
+    phase = 0.5 * t_s + sysid
+    est = (3.0 * math.cos(phase), 3.0 * math.sin(phase), -1.5)
+    ned = [e - o for e, o in zip(est, TRUTH_OFFSET_NED_M, strict=True)]
+    lat, lon, alt = origin.to_geodetic(ned)
+    vn, ve = -1.5 * math.sin(phase), 1.5 * math.cos(phase)
+    half = (math.atan2(ve, vn) - yaw_offset_rad) / 2
+    return mav.hil_state_quaternion_encode(
+        int(t_s * 1e6),
+        [math.cos(half), 0.0, 0.0, math.sin(half)],
+        0.0,
+        0.0,
+        0.5,
+        mu.dege7_from_deg(lat),
+        mu.dege7_from_deg(lon),
+        round(alt * 1000),
+        round(vn * 100),
+        round(ve * 100),
+        0,
+        150,
+        150,
+        0,
+        0,
+        -1000,
+    )
 
 
 class ScriptedPeer:

@@ -21,19 +21,21 @@ from gcs.convert import convert_tlog
 from gcs.fleet import Fleet
 from gcs.links import pack_message
 from gcs.modes import custom_mode_from_name
-from gcs.scripted_peer import ScriptedPeer, telemetry_messages
+from gcs.scripted_peer import TRUTH_OFFSET_NED_M, ScriptedPeer, telemetry_messages, truth_message
 from gcs.telemetry_log import SessionRecorder, tlog_record
 
 pytestmark = pytest.mark.contract
 
 T0_WALL_S = 1_765_000_000.0
 ORIGIN = (473977420, 85455940, 488000)
+ORIGIN_GEO = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
 
 
 def _flight_messages() -> list[Any]:
     """What one vehicle (sysid 1) says over 2 s of sim time from t = 10 s, plus a mission upload
     by the GCS (sysid 246), as parsed message objects."""
     veh, gcs, rx = dialect.codec(1, 1), dialect.codec(246, 191), dialect.codec(0, 0)
+    board = dialect.codec(1, mavlink.MAV_COMP_ID_PERIPHERAL)  # the SITL world's truth
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     out: list[Any] = []
 
@@ -57,6 +59,7 @@ def _flight_messages() -> list[Any]:
         t_s = 10.0 + 0.05 * tick
         for m in telemetry_messages(veh, t_s, 1, tick):
             add(veh, m)
+        add(board, truth_message(board, t_s, 1, ORIGIN_GEO))
         if tick == 20:
             armed = base | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
             add(
@@ -148,6 +151,11 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
         "/plots/1/actuators:Scalars:scalars",
         "/plots/1/rates:Scalars:scalars",
         "/plots/1/position_error:Scalars:scalars",
+        "/plots/1/velocity_cmd:Scalars:scalars",
+        "/plots/1/truth_error/position:Scalars:scalars",
+        "/plots/1/truth_error/attitude:Scalars:scalars",
+        "/world/truth/1:Transform3D:translation",
+        "/world/truth/1/body:Boxes3D:half_sizes",
         "/plots/1/estimator:Scalars:scalars",
         "/events/1/mode:TextLog:text",
         "/events/1/arming:TextLog:text",
@@ -169,7 +177,7 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
     statustext = content["/events/1/statustext:TextLog:text"]
     assert len(statustext) == 1 and "Battery low" in statustext[0][1]
     # The mission is drawn where its items are: 3 m north, then 3 m north 3 m east, 2 m up.
-    origin = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
+    origin = ORIGIN_GEO
     rows = df["/world/mission/1/points:Points3D:positions"].dropna()
     pts = rows.iloc[-1]
     want = [
@@ -178,6 +186,27 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
     ]
     for got, exp in zip(pts, want, strict=True):
         assert list(got) == pytest.approx(list(exp), abs=1e-3)
+
+
+def test_truth_beside_the_estimate_and_their_difference_per_instant(tmp_path: Path) -> None:
+    _record(_flight_messages(), tmp_path / "f.tlog", tmp_path / "f.rrd")
+    df = _read_rrd({"live": tmp_path / "f.rrd"})["live"]
+    col = "/plots/1/truth_error/position:Scalars:scalars"
+    rows = df[["sim_time", col]].dropna()
+    # Truth and estimate of the same instant are paired: one difference per 0.05 s tick.
+    times = [t.total_seconds() for t in rows["sim_time"]]
+    assert times == pytest.approx([10.0 + 0.05 * i for i in range(41)])
+    # 1e-7 deg of latitude is 1.1 cm: that is as close as HIL_STATE_QUATERNION carries truth.
+    for err in rows[col]:
+        assert list(err) == pytest.approx(list(TRUTH_OFFSET_NED_M), abs=0.008)
+    att = df["/plots/1/truth_error/attitude:Scalars:scalars"].dropna()
+    # float32 quaternions: the angle between two is good to about 1e-4 rad near zero.
+    assert [float(a[0]) for a in att] == pytest.approx([0.01] * 41, abs=1e-4)
+    truth = df["/world/truth/1:Transform3D:translation"].dropna()
+    est = df["/world/vehicle/1:Transform3D:translation"].dropna()
+    assert len(truth) == len(est) == 41
+    actuators = df["/plots/1/actuators:Scalars:scalars"].dropna()
+    assert list(actuators.iloc[0]) == [1600.0, 1620.0, 1500.0, 1500.0]
 
 
 def test_converter_output_equals_live_recording(tmp_path: Path) -> None:

@@ -396,3 +396,16 @@ def test_a_non_finite_estimate_skips_reports_instead_of_crashing(world, gcs) -> 
     kinds = {m.get_type() for m in gcs.take()}
     assert "HEARTBEAT" in kinds and "GLOBAL_POSITION_INT" not in kinds
     assert world.vehicle.endpoint.telemetry_skipped > 0
+
+
+def test_servo_output_raw_carries_the_actuator_commands(world, gcs) -> None:
+    world.run_s(2.0)
+    outs = gcs.take("SERVO_OUTPUT_RAW")
+    assert 18 <= len(outs) <= 22  # 10 Hz of sim time
+    last = outs[-1]
+    assert last.get_srcComponent() == 1 and last.time_usec - outs[-2].time_usec == 100_000
+    # Disarmed: both rotors stopped (1000 us), whatever the controller asks; servos as commanded.
+    assert (last.servo1_raw, last.servo2_raw) == (1000, 1000)
+    for us in (last.servo3_raw, last.servo4_raw):
+        assert 1000 <= us <= 2000
+    assert last.servo5_raw == last.servo8_raw == 0  # channels not used
