@@ -169,6 +169,8 @@ class Fleet:
         self._t0_s = clock()
         self.messages_received = 0
         self.link_errors: list[str] = []
+        # Parameter names per vehicle, from its last complete list (param_list).
+        self.param_names: dict[int, frozenset[str]] = {}
         # False pauses the GCS HEARTBEAT (to exercise a vehicle's GCS-loss failsafe).
         self.heartbeat_enabled = True
 
@@ -843,21 +845,38 @@ class Fleet:
         return self.for_each(target, lambda s: mission_protocol.clear(self, s, **kw))
 
     def param_list(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        return self.for_each(target, lambda s: param_protocol.fetch_all(self, s, **kw))
+        """Every parameter of each target; a complete list is kept, so that a get or set of a
+        name the vehicle does not have fails at once."""
+        results = self.for_each(target, lambda s: param_protocol.fetch_all(self, s, **kw))
+        for sysid, r in results.items():
+            if r.ok:
+                self.param_names[sysid] = frozenset(r.value)
+        return results
 
     def param_get(self, target: Target, name: str, **kw: Any) -> dict[int, VehicleResult]:
-        return self.for_each(target, lambda s: param_protocol.get(self, s, name, **kw))
+        return self.for_each(
+            target,
+            lambda s: param_protocol.get(self, s, name, known=self.param_names.get(s), **kw),
+        )
 
     def param_set(
         self, target: Target, name: str, value: float, **kw: Any
     ) -> dict[int, VehicleResult]:
-        return self.for_each(target, lambda s: param_protocol.set_value(self, s, name, value, **kw))
+        return self.for_each(
+            target,
+            lambda s: param_protocol.set_value(
+                self, s, name, value, known=self.param_names.get(s), **kw
+            ),
+        )
 
     def param_set_many(
         self, target: Target, values: dict[str, float], **kw: Any
     ) -> dict[int, VehicleResult]:
         """Set each parameter; the result's value maps name -> per-parameter VehicleResult."""
-        return self.for_each(target, lambda s: param_protocol.set_many(self, s, values, **kw))
+        return self.for_each(
+            target,
+            lambda s: param_protocol.set_many(self, s, values, known=self.param_names.get(s), **kw),
+        )
 
 
 def _seven(params: Sequence[float]) -> list[float]:

@@ -3,12 +3,17 @@
 list: PARAM_REQUEST_LIST -> PARAM_VALUE x count; gaps re-read by index
 get:  PARAM_REQUEST_READ (by name) -> PARAM_VALUE
 set:  PARAM_SET -> PARAM_VALUE echo; an echo with a different value is a refusal
+
+A name the vehicle does not have fails at once (status UNKNOWN): before anything is sent when the
+vehicle's list was fetched (`known`), else on the vehicle's answer, the STATUSTEXT "no parameter
+'NAME'" our autopilot sends instead of a PARAM_VALUE (docs/mavlink_contract.md).
 """
 
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Collection
 from typing import Any
 
 from dialect import mavlink
@@ -27,7 +32,30 @@ def check_name(name: str) -> bytes:
 
 
 def _named(name: str) -> Any:
-    return lambda m: m.param_id == name
+    return lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name
+
+
+def _no_such(name: str) -> Any:
+    said = f"no parameter {name!r}"
+    return lambda m: m.get_type() == "STATUSTEXT" and said in _text(m)
+
+
+def _text(msg: Any) -> str:
+    t = msg.text
+    return t if isinstance(t, str) else t.decode("utf-8", "replace")
+
+
+def _unknown(sysid: int, name: str, known: Collection[str] | None, elapsed_s: float) -> Any:
+    where = f"of the {len(known)} it listed" if known is not None else "the vehicle says"
+    return VehicleResult(
+        sysid, False, "UNKNOWN", 1, elapsed_s, f"vehicle {sysid} has no parameter {name} ({where})"
+    )
+
+
+def _reply(inbox: Any, name: str, timeout_s: float) -> Any:
+    """The PARAM_VALUE for name, the vehicle's 'no parameter' STATUSTEXT, or None (timeout)."""
+    named, no_such = _named(name), _no_such(name)
+    return inbox.expect(lambda m: named(m) or no_such(m), timeout_s)
 
 
 def get(
@@ -37,17 +65,23 @@ def get(
     *,
     timeout_s: float | None = None,
     retries: int | None = None,
+    known: Collection[str] | None = None,
 ) -> VehicleResult:
-    """Read one parameter by name; value is the float the vehicle holds."""
+    """Read one parameter by name; value is the float the vehicle holds. known: the vehicle's
+    parameter names when fetched (a name not among them fails without asking)."""
     pid = check_name(name)
+    if known is not None and name not in known:
+        return _unknown(sysid, name, known, 0.0)
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
     compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
-    with fleet.subscribe(sysid, ("PARAM_VALUE",)) as sub:
+    with fleet.subscribe(sysid, ("PARAM_VALUE", "STATUSTEXT")) as sub:
         for attempt in range(1, retries + 2):
             sub.send(fleet.mav.param_request_read_encode(sysid, compid, pid, -1))
-            reply = sub.expect(_named(name), timeout_s)
+            reply = _reply(sub, name, timeout_s)
+            if reply is not None and reply.get_type() == "STATUSTEXT":
+                return _unknown(sysid, name, None, fleet.clock() - start)
             if reply is not None:
                 return VehicleResult(
                     sysid,
@@ -71,25 +105,30 @@ def set_value(
     *,
     timeout_s: float | None = None,
     retries: int | None = None,
+    known: Collection[str] | None = None,
 ) -> VehicleResult:
     """Set one parameter. ok only when the vehicle echoes the value it was sent (as float32)."""
     pid = check_name(name)
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"parameter {name}: value {value} is not finite")
+    if known is not None and name not in known:
+        return _unknown(sysid, name, known, 0.0)
     want = float32(value)
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
     compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
-    with fleet.subscribe(sysid, ("PARAM_VALUE",)) as sub:
+    with fleet.subscribe(sysid, ("PARAM_VALUE", "STATUSTEXT")) as sub:
         for attempt in range(1, retries + 2):
             sub.send(
                 fleet.mav.param_set_encode(sysid, compid, pid, value, mavlink.MAV_PARAM_TYPE_REAL32)
             )
-            reply = sub.expect(_named(name), timeout_s)
+            reply = _reply(sub, name, timeout_s)
             if reply is None:
                 continue
+            if reply.get_type() == "STATUSTEXT":
+                return _unknown(sysid, name, None, fleet.clock() - start)
             elapsed = fleet.clock() - start
             if reply.param_value == want:
                 return VehicleResult(
@@ -116,6 +155,7 @@ def set_many(
     *,
     timeout_s: float | None = None,
     retries: int | None = None,
+    known: Collection[str] | None = None,
 ) -> VehicleResult:
     """Set several parameters one after another; value maps name -> VehicleResult."""
     for name, v in values.items():
@@ -124,7 +164,7 @@ def set_many(
             raise ValueError(f"parameter {name}: value {v} is not finite")
     start = fleet.clock()
     each = {
-        name: set_value(fleet, sysid, name, v, timeout_s=timeout_s, retries=retries)
+        name: set_value(fleet, sysid, name, v, timeout_s=timeout_s, retries=retries, known=known)
         for name, v in values.items()
     }
     failed = [n for n, r in each.items() if not r.ok]

@@ -347,10 +347,17 @@ class ScriptedPeer:
                 self.send(self._param_value(names[msg.param_index]))
         elif msg.param_id in self.script.params:
             self.send(self._param_value(msg.param_id))
+        else:
+            self._no_parameter(msg.param_id)
+
+    def _no_parameter(self, name: str) -> None:
+        text = f"no parameter {name!r}".encode()
+        self.send(self.mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING, text))
 
     def _on_param_set(self, msg: Any) -> None:
         name = msg.param_id
         if name not in self.script.params:
+            self._no_parameter(name)
             return
         lo, hi = self.script.param_limits.get(name, (-math.inf, math.inf))
         if lo <= msg.param_value <= hi:

@@ -218,14 +218,18 @@ def test_param_get_set_list_and_refusal(fleet: Fleet) -> None:
         assert peers[0].script.params["MPC_XY_VEL_MAX"] == pytest.approx(2.5)
         refused = fleet.param_set(2, "MPC_XY_VEL_MAX", 7.0)[2]
         assert refused.status == "REJECTED" and refused.value == pytest.approx(2.5)
-        listed = fleet.param_list("all")
+        listed = fleet.param_list(1)
         assert listed[1].ok and listed[1].value == {
             "MPC_XY_VEL_MAX": 2.5,
             "MPC_Z_VEL_MAX_UP": 1.0,
             "COM_OF_LOSS_T": 1.0,
         }
-        missing = fleet.param_get(1, "NO_SUCH")[1]
-        assert missing.status == "TIMEOUT" and missing.attempts == 3
+        missing = fleet.param_get(1, "NO_SUCH")[1]  # known from the list: nothing sent
+        assert missing.status == "UNKNOWN" and missing.elapsed_s == 0.0
+        assert missing.detail == "vehicle 1 has no parameter NO_SUCH (of the 3 it listed)"
+        # Vehicle 2 was not listed: its "no parameter" STATUSTEXT ends the wait at once.
+        missing = fleet.param_get(2, "NO_SUCH")[2]
+        assert missing.status == "UNKNOWN" and missing.attempts == 1 and missing.elapsed_s < 0.25
         many = fleet.param_set_many(1, {"COM_OF_LOSS_T": 0.5, "NO_SUCH": 1.0})[1]
         assert many.status == "PARTIAL" and many.value["COM_OF_LOSS_T"].ok
         with pytest.raises(ValueError, match="bad parameter name"):

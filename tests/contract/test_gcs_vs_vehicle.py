@@ -131,12 +131,20 @@ def test_state_from_the_real_vehicle(session) -> None:
 
 def test_params_list_set_refuse_against_the_vehicle(session) -> None:
     fleet, _, _ = session
+    # Before any list: the vehicle's own answer ends the wait (the timeout is 0.5 s x 3).
+    unknown = fleet.param_get(1, "NO_SUCH_PARAM")[1]
+    assert unknown.status == "UNKNOWN" and unknown.attempts == 1 and unknown.elapsed_s < 0.4
+    assert "no parameter NO_SUCH_PARAM" in unknown.detail
     listed = fleet.param_list(1)[1]
     assert listed.ok and len(listed.value) > 20 and "COM_DISARM_LAND" in listed.value
     assert fleet.param_set(1, "COM_DISARM_LAND", 3.5)[1].ok
     assert fleet.param_get(1, "COM_DISARM_LAND")[1].value == pytest.approx(3.5)
     refused = fleet.param_set(1, "COM_DISARM_LAND", 99.0)[1]  # range 0..20 s
     assert refused.status == "REJECTED" and refused.value == pytest.approx(3.5)
+    # After the list: refused without asking.
+    unknown = fleet.param_get(1, "NO_SUCH_PARAM")[1]
+    assert unknown.status == "UNKNOWN" and unknown.elapsed_s == 0.0
+    assert f"of the {len(listed.value)} it listed" in unknown.detail
 
 
 @pytest.mark.parametrize("name", ["square.plan", "square.waypoints"])
