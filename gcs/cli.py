@@ -3,6 +3,7 @@
     ultraswarm gcs --connect udpin:0.0.0.0:14550 --target all mission upload m.plan
     ultraswarm gcs -t 1,2 arm && ultraswarm gcs -t 1,2 wait armed --timeout 5
     ultraswarm gcs convert flight.tlog flight.rrd
+    ultraswarm gcs convert killed-session.rrd   # repair a recording whose GCS was killed
     ultraswarm gcs                      # interactive shell
 
 Every command names its targets (--target: an id, a list 1,2,3, a group from --group NAME=1,2,
@@ -14,9 +15,12 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from types import FrameType
 from typing import TextIO
 
 from gcs.command_parser import HelpExit, Parser, UsageError, add_commands
@@ -98,9 +102,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=Parser)
     add_commands(sub)
     sub.add_parser("shell", help="interactive shell (the default without a command)")
-    p = sub.add_parser("convert", help="replay a tlog into a rerun .rrd")
-    p.add_argument("tlog", type=Path)
-    p.add_argument("rrd", type=Path)
+    p = sub.add_parser(
+        "convert",
+        help="replay a tlog into a rerun .rrd; or, given an .rrd alone, repair it in place "
+        "(a recording whose writer was killed: no footer)",
+    )
+    p.add_argument("tlog", type=Path, metavar="SOURCE", help="a .tlog, or an .rrd to repair")
+    p.add_argument("rrd", type=Path, nargs="?", help="the .rrd to write from the tlog")
     return parser
 
 
@@ -126,6 +134,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     from gcs.commands import GcsSession
     from gcs.fleet import Fleet
     from gcs.links import LinkError
+    from gcs.rrd_files import repair_left_open
     from gcs.signing import key_from_passphrase
     from gcs.telemetry_log import SessionRecorder
 
@@ -136,6 +145,9 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
         return 2
     recorder = None
     if not args.no_log:
+        if not args.no_rerun and args.log_dir.is_dir():
+            for line in repair_left_open(args.log_dir):  # sessions killed before closing
+                print(f"ultraswarm gcs: {line}", file=sys.stderr)
         tlog_path, rrd_path = _session_paths(args.log_dir, datetime.datetime.now())
         recorder = SessionRecorder(
             tlog_path, None if args.no_rerun else rrd_path, gcs_sysid=args.sysid
@@ -157,6 +169,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
             recorder.close()
         return 2
     session = GcsSession(fleet, out=out, default_target=args.target)
+    restore = _exit_on_sigterm()
     try:
         fleet.start()
         if args.command in (None, "shell"):
@@ -166,9 +179,10 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
             return 0
         session.await_targets(args.target, args.vehicles, args.discover_timeout)
         return session.run(args)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # SIGINT
         return 130
     finally:
+        restore()
         fleet.close()
         if recorder is not None:
             recorder.close()
@@ -177,9 +191,34 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
             print(f"session log: {where}{drops}", file=sys.stderr)
 
 
+def _exit_on_sigterm() -> Callable[[], None]:
+    """SIGTERM ends the session as Ctrl-C does, through the `finally` that closes the logs (the
+    default action would leave the .rrd without its footer). Returns the undo."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None  # signals reach the main thread only; its caller handles them
+
+    def on_term(signum: int, _frame: FrameType | None) -> None:
+        raise SystemExit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    return lambda: signal.signal(signal.SIGTERM, old)
+
+
 def _convert(args: argparse.Namespace, out: TextIO) -> int:
     from gcs.convert import convert_tlog
+    from gcs.rrd_files import RrdError, repair
 
+    if args.rrd is None:
+        if args.tlog.suffix != ".rrd":
+            print("ultraswarm gcs convert: a tlog needs the .rrd to write", file=sys.stderr)
+            return 2
+        try:
+            said = repair(args.tlog)
+        except (FileNotFoundError, RrdError) as exc:
+            print(f"ultraswarm gcs convert: {exc}", file=sys.stderr)
+            return 1
+        print(said or f"{args.tlog}: complete, nothing to repair", file=out)
+        return 0
     try:
         n = convert_tlog(args.tlog, args.rrd)
     except (FileNotFoundError, ValueError) as exc:

@@ -31,9 +31,9 @@ import rerun.blueprint as rrb
 TIMELINE = "sim_time"  # the vehicles' own clock (sim time in SITL), gcs.rerun_telemetry's index
 
 # The arena's share of the window's width and of its column's height: the largest view.
-ARENA_COLUMN_SHARE = 3.0
-VEHICLE_COLUMN_SHARE = 2.0
-ARENA_ROW_SHARE = 4.0
+ARENA_COLUMN_SHARE = 1.0
+VEHICLE_COLUMN_SHARE = 1.0
+ARENA_ROW_SHARE = 3.0
 EVENTS_ROW_SHARE = 1.0
 
 # (view name, entities under plots/<id>/), in the order a pilot reads them.

@@ -18,6 +18,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from gcs.rrd_files import RrdError, rerun_binary
+
 DEBIAN_PACKAGES = ("xvfb", "xauth", "mesa-vulkan-drivers")
 
 
@@ -29,14 +31,11 @@ def missing_tools() -> str:
     """Why a screenshot cannot be taken here, or '' when it can."""
     if shutil.which("xvfb-run") is None:
         return f"xvfb-run not found (apt-get install {' '.join(DEBIAN_PACKAGES)})"
-    if _rerun_binary() is None:
-        return "the rerun viewer binary is not installed (rerun-sdk)"
+    try:
+        rerun_binary()
+    except RrdError as exc:
+        return str(exc)
     return ""
-
-
-def _rerun_binary() -> str | None:
-    beside = Path(sys.executable).with_name("rerun")  # the venv's own viewer first
-    return str(beside) if beside.is_file() else shutil.which("rerun")
 
 
 def screenshot(
@@ -66,7 +65,7 @@ def screenshot(
         "-a",
         "-s",
         f"-screen 0 {width_px}x{height_px}x24",
-        str(_rerun_binary()),
+        rerun_binary(),
         str(src),
         "--screenshot-to",
         str(out),

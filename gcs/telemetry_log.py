@@ -6,7 +6,9 @@ Unix epoch, the GCS's wall clock) followed by the raw MAVLink packet; `mavutil.m
 reads it. Flushed every `flush_period_s` (default 1 s), so a GCS killed mid-flight loses at most
 about that much; the rerun stream is flushed on the same beat.
 
-The rerun side is `RerunTelemetry.log_message`, the same function the tlog converter uses.
+The rerun side is `RerunTelemetry.log_message`, the same function the tlog converter uses. While
+the .rrd is written, X.rrd.open beside it holds our pid (gcs/rrd_files.py): a GCS killed before
+close leaves it, and the next GCS on that folder repairs the recording.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from gcs.identity import GCS_SYSTEM_ID
+from gcs.rrd_files import mark_open
 
 _TLOG_STAMP = struct.Struct(">Q")
 APPLICATION_ID = "ultraswarm_gcs"
@@ -146,10 +149,13 @@ class SessionRecorder:
                 queue_max,
                 monotonic_s,
             )
+        self._open_marker: Path | None = None
         if self.rrd_path is not None:
             from gcs.rerun_telemetry import RerunTelemetry
 
             self.rrd_path.parent.mkdir(parents=True, exist_ok=True)
+            # Removed when closed: a marker left behind names a recording to repair.
+            self._open_marker = mark_open(self.rrd_path)
             self._rec = open_recording(self.rrd_path, recording_id)
             self._rerun = RerunTelemetry(self._rec, gcs_sysid)
             self._rerun_writer = _Writer(
@@ -210,8 +216,11 @@ class SessionRecorder:
             self._tlog.close()
         if self._rec is not None:
             self._rec.flush(timeout_sec=timeout_s)
-            self._rec.disconnect()
+            self._rec.disconnect()  # writes the footer: the recording is complete
             self._rec = None
+        if self._open_marker is not None:
+            self._open_marker.unlink(missing_ok=True)
+            self._open_marker = None
 
     def __enter__(self) -> SessionRecorder:
         return self

@@ -2,7 +2,8 @@
 
 Each scenario file (sitl/scenarios/*.toml with a [flight] section) is flown on a fresh SITL process
 tree through the GCS library, faster than real time, then judged from the truth log. A report per
-scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out; the exit code is
+scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out, beside the GCS's
+session log of the run (flight.tlog, flight.rrd: a failed run opens in rerun); the exit code is
 non-zero when any criterion fails.
 """
 
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.fleet import Fleet
+from gcs.telemetry_log import SessionRecorder
 from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
 from sitl.truth_log import read_events, read_truth_log
 from ultraswarm.criteria import Flown, Verdict, judge
@@ -24,6 +26,7 @@ from ultraswarm.report import write_report
 from ultraswarm.sitl_process import running_sitl
 
 DISCOVERY_TIMEOUT_S = 60.0
+TLOG_NAME, RRD_NAME = "flight.tlog", "flight.rrd"
 
 
 @dataclass
@@ -61,11 +64,16 @@ def run_scenario(
     wall0 = time.monotonic()
     # The GCS binds its port before the vehicles exist, so nothing else can take it. A scenario
     # flown through a faulty GCS link may ask for more resends ([flight] gcs_retries).
+    recorder = SessionRecorder(report_dir / TLOG_NAME, report_dir / RRD_NAME)
     fleet = Fleet(
-        ["udpin:127.0.0.1:0"], heartbeat_hz=5.0, retries=int(flight.get("gcs_retries", 3))
+        ["udpin:127.0.0.1:0"],
+        heartbeat_hz=5.0,
+        retries=int(flight.get("gcs_retries", 3)),
+        recorder=recorder,
     )
     port = fleet.links[0].local_port
     with (
+        recorder,  # closed last: everything the fleet heard is written
         fleet,  # listening before the vehicles start
         running_sitl(report_dir, scenario=str(source), speed=speed, gcs_port=port) as sitl,
     ):

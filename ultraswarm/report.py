@@ -130,5 +130,9 @@ def write_report(
     ]
     lines += [f"- {v.line()}" for v in verdicts]
     lines += [""] + [f"![{p}]({p})" for p in plots]
+    logs = [p for p in ("flight.rrd", "flight.tlog") if (out / p).is_file()]
+    if logs:
+        lines += ["", "Session log: " + ", ".join(f"[{p}]({p})" for p in logs)]
+        lines += ["(`rerun flight.rrd`; the tlog for MAVProxy, QGC, `mavlogdump.py`)"]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return passed

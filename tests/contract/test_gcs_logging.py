@@ -3,8 +3,11 @@ recording equal to the live one, and at most about a second lost when the GCS is
 
 from __future__ import annotations
 
+import io
 import math
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -17,10 +20,12 @@ import pytest
 import dialect
 from dialect import mavlink, mavutil_connection
 from flightcore.geodesy import GeodeticOrigin
+from gcs.cli import main
 from gcs.convert import convert_tlog
 from gcs.fleet import Fleet
 from gcs.links import pack_message
 from gcs.modes import custom_mode_from_name
+from gcs.rrd_files import left_open, open_marker, verify
 from gcs.scripted_peer import TRUTH_OFFSET_NED_M, ScriptedPeer, telemetry_messages, truth_message
 from gcs.telemetry_log import SessionRecorder, tlog_record
 
@@ -269,7 +274,7 @@ CHILD = textwrap.dedent(
 )
 
 
-def test_killed_gcs_loses_at_most_about_a_second(tmp_path: Path) -> None:
+def test_killed_gcs_loses_at_most_about_a_second(tmp_path: Path, capsys: Any) -> None:
     child = subprocess.Popen(
         [sys.executable, "-c", CHILD, str(tmp_path)],
         stdout=subprocess.PIPE,
@@ -295,3 +300,73 @@ def test_killed_gcs_loses_at_most_about_a_second(tmp_path: Path) -> None:
     assert last_ms / 1000.0 >= killed_at_s - 1.0 - 0.2, (last_ms, killed_at_s)
     df = _read_rrd({"k": tmp_path / "k.rrd"})["k"]
     assert df["sim_time"].max().total_seconds() >= killed_at_s - 1.0 - 0.2
+    # No footer (the kill came before close), and the open marker names it.
+    rrd = tmp_path / "k.rrd"
+    assert "footer" in verify(rrd)
+    assert left_open(tmp_path) == [rrd]
+    shutil.copy(rrd, tmp_path / "copy.rrd")
+    # The next GCS started on the folder repairs it and says so.
+    assert main(
+        [
+            "-c",
+            "udpin:127.0.0.1:0",
+            "--log-dir",
+            str(tmp_path),
+            "--discover-timeout",
+            "0.1",
+            "status",
+        ]
+    ) in (0, 1)
+    err = capsys.readouterr().err
+    assert f"{rrd}: repaired" in err and "footer written" in err, err
+    assert verify(rrd) == "" and left_open(tmp_path) == [] and not open_marker(rrd).exists()
+    assert not (tmp_path / "k.backup.rrd").exists()
+    repaired = _read_rrd({"k": rrd})["k"]
+    assert repaired["sim_time"].max() == df["sim_time"].max()  # nothing lost in the repair
+    # `gcs convert FILE.rrd` repairs one in place too.
+    out = io.StringIO()
+    assert main(["convert", str(tmp_path / "copy.rrd")], out=out) == 0
+    assert "repaired" in out.getvalue() and verify(tmp_path / "copy.rrd") == ""
+    assert main(["convert", str(tmp_path / "copy.rrd")], out=out) == 0
+    assert "nothing to repair" in out.getvalue()
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_gcs_ended_by_a_signal_closes_its_recording(tmp_path: Path, sig: int) -> None:
+    port = _free_udp_port()
+    logs = tmp_path / "logs"
+    cmd = [sys.executable, "-m", "ultraswarm", "gcs", "-c", f"udpin:127.0.0.1:{port}"]
+    cmd += ["--log-dir", str(logs), "-t", "1", "wait", "armed", "--timeout", "60"]
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen(
+        cmd, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    peer = ScriptedPeer(1, ("127.0.0.1", port)).start()  # disarmed: the wait never ends
+    try:
+        # Until a second or more of telemetry is on disk (the tlog is flushed every second).
+        deadline = time.monotonic() + 30.0
+        while (
+            time.monotonic() < deadline
+            and sum(p.stat().st_size for p in logs.glob("*.tlog")) < 8000
+        ):
+            time.sleep(0.1)
+        proc.send_signal(sig)
+        _out, err = proc.communicate(timeout=30)
+    finally:
+        peer.stop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == {signal.SIGTERM: 128 + 15, signal.SIGINT: 130}[sig], err
+    (rrd,) = logs.glob("*.rrd")
+    assert "session log:" in err
+    assert verify(rrd) == "", "the recording was not closed"
+    assert not open_marker(rrd).exists() and left_open(logs) == []
+    df = _read_rrd({"s": rrd})["s"]
+    assert df["/world/vehicle/1:Transform3D:translation"].notna().sum() > 10

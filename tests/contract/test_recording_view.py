@@ -61,9 +61,9 @@ def _check_layout(rrd: Path, sysids: list[int]) -> dict[str, float]:
     assert len(arena) == 1 and arena[0].origin == "world" and arena[0].contents == ["$origin/**"]
     events = [v for v, _ in areas if v.view_class == "TextLog"]
     assert len(events) == 1 and events[0].origin == "events"
-    # The arena is the largest view, larger than the rest of its column and each plot together.
+    # The arena is the largest view by far.
     largest = max(a for v, a in areas if v.view_class != "3D")
-    assert by_name["arena"] > 3 * largest
+    assert by_name["arena"] > 2.5 * largest
     tabs = [c for c in root.children if c.kind == "tabs"]
     assert len(tabs) == 1
     assert [t.name for t in tabs[0].children] == [f"vehicle {i}" for i in sysids]
