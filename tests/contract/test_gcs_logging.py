@@ -338,7 +338,7 @@ def _free_udp_port() -> int:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_gcs_ended_by_a_signal_closes_its_recording(tmp_path: Path, sig: int) -> None:
+def test_gcs_ended_by_a_signal_closes_its_recording(tmp_path: Path, sig: signal.Signals) -> None:
     port = _free_udp_port()
     logs = tmp_path / "logs"
     cmd = [sys.executable, "-m", "ultraswarm", "gcs", "-c", f"udpin:127.0.0.1:{port}"]

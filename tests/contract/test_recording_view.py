@@ -41,7 +41,8 @@ def _flock_messages(n_vehicles: int, seconds: float) -> list[Any]:
             t_s = 10.0 + 0.05 * tick
             for m in telemetry_messages(veh, t_s, sysid, tick):
                 out += rx.parse_buffer(pack_message(veh, m)) or []
-            out += rx.parse_buffer(pack_message(board, truth_message(board, t_s, sysid, ORIGIN)))
+            truth = truth_message(board, t_s, sysid, ORIGIN)
+            out += rx.parse_buffer(pack_message(board, truth)) or []
     return out
 
 

@@ -4,6 +4,7 @@ commands (vehicle side) and the SITL world's HIL_STATE_QUATERNION."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -51,7 +52,7 @@ def test_truth_is_sent_on_the_20_hz_grid_as_the_vehicles_board() -> None:
     assert sent_at == [0, 52_000, 100_000, 152_000]  # 250 Hz frames: the first frame past 50 ms
     rx = dialect.codec(0, 0)
     tele = TruthTelemetry(DEFAULT_ORIGIN, [1, 2])
-    msgs = [rx.parse_buffer(p)[0] for p in tele.packets(50_000, truths)]
+    msgs: list[Any] = [m for p in tele.packets(50_000, truths) for m in rx.parse_buffer(p) or []]
     assert [(m.get_srcSystem(), m.get_srcComponent()) for m in msgs] == [
         (1, TRUTH_COMPONENT),
         (2, TRUTH_COMPONENT),
