@@ -3,7 +3,8 @@ receive loop, side by side in one run.
 
 A sender process plays N vehicles, each on its own UDP port sending realistic telemetry (the
 scripted peer's set: attitude, quaternion, local position, setpoint, outputs every tick; status,
-global position, landed state, estimator, odometry every 10th) to one GCS port on loopback.
+global position, landed state, estimator, odometry every 10th; and the SITL world's truth,
+HIL_STATE_QUATERNION, every tick) to one GCS port on loopback.
 
 Two loads:
   blast   every vehicle's packets as fast as the sender can go: the receiver's ceiling
@@ -22,7 +23,12 @@ Prints the median of --trials runs and the ratio to pymavlink. Not a test: it re
 --fanout N adds the request side: wall time for arm, a 6-item mission upload and a parameter
 list to N scripted vehicles at once (gcs.scripted_peer, in this process), median of --trials.
 
+--cost prints what one vehicle costs the rerun recording per minute of flight, in CPU time of the
+logging thread and in .rrd size, with the message sets the recording has grown by: the base
+telemetry, + actuator outputs (SERVO_OUTPUT_RAW), + the SITL truth (HIL_STATE_QUATERNION).
+
     .venv/bin/python bench/bench_gcs_ingest.py [--trials 3] [--vehicles 10 50] [--fanout 50]
+    .venv/bin/python bench/bench_gcs_ingest.py --cost --vehicles
 """
 
 from __future__ import annotations
@@ -41,16 +47,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import dialect
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs.links import pack_message
-from gcs.scripted_peer import telemetry_messages
+from gcs.scripted_peer import telemetry_messages, truth_message
 
 RCVBUF_BYTES = 4 * 1024 * 1024
 FAST_HZ = 20.0
+ORIGIN = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
 
 
 def _vehicle_packets(sysid: int, ticks: int) -> list[tuple[float, bytes]]:
     """(send time offset s, packet) for one vehicle over `ticks` ticks at FAST_HZ."""
     mav = dialect.codec(sysid, 1)
+    board = dialect.codec(sysid, mavlink.MAV_COMP_ID_PERIPHERAL)  # the SITL world's truth
     out = []
     for tick in range(ticks):
         t_s = tick / FAST_HZ
@@ -65,6 +74,8 @@ def _vehicle_packets(sysid: int, ticks: int) -> list[tuple[float, bytes]]:
             out.append((t_s, pack_message(mav, hb)))
         for m in telemetry_messages(mav, 10.0 + t_s, sysid, tick):
             out.append((t_s, pack_message(mav, m)))
+        truth = truth_message(board, 10.0 + t_s, sysid, ORIGIN)
+        out.append((t_s, pack_message(board, truth)))
     return out
 
 
@@ -223,10 +234,55 @@ def _fanout(n: int, trials: int) -> None:
         fleet.close()
 
 
+def _cost(trials: int, minutes: float = 1.0) -> None:
+    """CPU time (this thread) and .rrd bytes per vehicle-minute, for growing message sets."""
+    from gcs.rerun_telemetry import RerunTelemetry
+    from gcs.telemetry_log import open_recording
+
+    rx, mav = dialect.codec(0, 0), dialect.codec(1, 1)
+    ticks = int(minutes * 60 * FAST_HZ)
+    origin = mav.gps_global_origin_encode(473977420, 85455940, 488000, 0)  # places the truth
+    packets = [pack_message(mav, origin)] + [p for _, p in _vehicle_packets(1, ticks)]
+    flight = [m for p in packets for m in rx.parse_buffer(p) or []]
+    sets = {
+        "base telemetry": {"SERVO_OUTPUT_RAW", "HIL_STATE_QUATERNION"},
+        "+ actuators": {"HIL_STATE_QUATERNION"},
+        "+ actuators + truth": set(),
+    }
+    cpu: dict[str, list[float]] = {name: [] for name in sets}
+    size: dict[str, list[int]] = {name: [] for name in sets}
+    with tempfile.TemporaryDirectory(prefix="bench_cost_") as tmp:
+        for k in range(trials + 1):  # the first round warms up and is not counted
+            for n, (name, left_out) in enumerate(sets.items()):  # interleaved: drift hits all
+                msgs = [m for m in flight if m.get_type() not in left_out]
+                path = Path(tmp) / f"{n}-{k}.rrd"
+                rec = open_recording(path, "bench")
+                t0 = time.thread_time()
+                telemetry = RerunTelemetry(rec)
+                for m in msgs:
+                    telemetry.log_message(m)
+                telemetry.flush()
+                spent = time.thread_time() - t0
+                rec.flush(timeout_sec=60.0)
+                rec.disconnect()
+                if k:
+                    cpu[name].append(spent)
+                    size[name].append(path.stat().st_size)
+    print(f"\nrerun logging, one vehicle, per minute of flight (median of {trials})")
+    print(f"  {'messages':<22}{'msgs':>7}{'CPU ms':>9}{'us/msg':>8}{'rrd kB':>9}")
+    for name, left_out in sets.items():
+        n_msgs = sum(m.get_type() not in left_out for m in flight) / minutes
+        c = statistics.median(cpu[name]) / minutes
+        b = statistics.median(size[name]) / minutes
+        print(f"  {name:<22}{n_msgs:>7.0f}{c * 1e3:>9.1f}{c / n_msgs * 1e6:>8.1f}{b / 1e3:>9.0f}")
+    print("  CPU: the logging thread's own (rerun encodes and writes in its own threads besides)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=3)
-    parser.add_argument("--vehicles", type=int, nargs="+", default=[10, 50])
+    parser.add_argument("--vehicles", type=int, nargs="*", default=[10, 50])
+    parser.add_argument("--cost", action="store_true", help="rerun cost per vehicle-minute")
     parser.add_argument(
         "--blast-messages",
         type=int,
@@ -243,7 +299,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     kinds = ("pymavlink", "fleet", "fleet+log")
-    per_tick = 5.75  # fast set 5 + slow set 5 every 10th + heartbeat every 20th
+    if args.cost:
+        _cost(args.trials)
+    if not args.vehicles:
+        return 0
+    per_tick = 6.75  # fast set 5 + truth + slow set 5 every 10th + heartbeat every 20th
     with tempfile.TemporaryDirectory(prefix="bench_gcs_") as tmp:
         workdir = Path(tmp)
         print(
