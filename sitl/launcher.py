@@ -67,10 +67,9 @@ class TruthSender:
         self.sock.bind(("127.0.0.1", 0))
 
     def send(self, world: World) -> None:
-        t_us = world.t_us
-        if t_us < self.telemetry.next_us:
+        if not self.telemetry.due(world.t_us):
             return  # between the grid's instants: no truths to build
-        for packet in self.telemetry.packets(t_us, world.truths()):
+        for packet in self.telemetry.packets(world.t_us, world.truths()):
             for target in self.targets:
                 with contextlib.suppress(OSError):  # no GCS there yet: truth is for who listens
                     self.sock.sendto(packet, target)

@@ -48,9 +48,13 @@ class TruthTelemetry:
         self._codecs = {i: dialect.codec(i, TRUTH_COMPONENT) for i in sysids}
         self.next_us = 0
 
+    def due(self, t_us: int) -> bool:
+        """Whether t_us is at or past the next grid instant (truths are wanted)."""
+        return t_us >= self.next_us
+
     def packets(self, t_us: int, truths: Mapping[int, TruthState]) -> list[bytes]:
         """The packets due at t_us (none between grid instants); one per vehicle when due."""
-        if t_us < self.next_us:
+        if not self.due(t_us):
             return []
         self.next_us = (t_us // self.period_us + 1) * self.period_us
         return [
