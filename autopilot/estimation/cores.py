@@ -1,7 +1,8 @@
 """The filter cores NavigationFilter runs, behind one interface: the numpy forms (filterpy's
 reference, the batch UKF, the square-root UKF, the EKF: autopilot.estimation.numpy_core) and
-their compiled twins (autopilot.estimation.compiled), chosen by `make_core`. Each is imported
-only when made, so a compiled autopilot never imports filterpy (nor its scipy and matplotlib).
+their compiled twins (autopilot.estimation.compiled), chosen by navigation_filter.make_core.
+Each is imported only when made, so a compiled autopilot never imports filterpy (nor its scipy
+and matplotlib).
 
 A core carries x (15,) and P (15, 15) and does the two steps of the navigation filter with the
 reference attitude q_ref carried beside it (process_model's USQUE layout):
@@ -97,19 +98,3 @@ class FilterCore(Protocol):
         q_ref: np.ndarray,
         args: np.ndarray,
     ) -> tuple[bool, float, np.ndarray]: ...
-
-
-def make_core(form: str, *, compiled: bool, reference: bool = False) -> FilterCore:
-    """The core of form ("ukf", "srukf", "ekf"): compiled (autopilot.estimation.compiled must
-    be available) or numpy; reference: filterpy's stock UKF (numpy, form "ukf" only)."""
-    if form not in FILTER_FORMS:
-        raise ValueError(f"filter form {form!r} is not one of {FILTER_FORMS}")
-    if reference and (form != "ukf" or compiled):
-        raise ValueError("reference=True is filterpy's UKF (form 'ukf', numpy)")
-    if compiled:
-        from autopilot.estimation.compiled import CompiledCore
-
-        return CompiledCore(form)
-    from autopilot.estimation.numpy_core import NumpyCore
-
-    return NumpyCore(form, reference)

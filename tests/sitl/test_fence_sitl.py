@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import dialect
-from autopilot.modes import FlightMode
 from autopilot.vehicle import Vehicle, VehicleConfig
 from dialect import mavlink
+from flightcore.modes import FlightMode
 from sitl.lockstep import InProcessLockstep
 from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M, load_scenario
 from sitl.truth_log import read_events, read_truth_log

@@ -8,8 +8,8 @@ import math
 import pytest
 
 from autopilot.mavlink.commands import Command, mode_from_do_set_mode
-from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.modes import FlightMode
 
 pytestmark = pytest.mark.unit
 
