@@ -17,6 +17,7 @@ autopilot processes (in-process mode refuses it).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -44,6 +45,7 @@ from sitl.ports import (
 )
 from sitl.runner import RunResult, run_lockstep
 from sitl.scenario import Scenario
+from sitl.truth_telemetry import TruthTelemetry
 from sitl.world import World
 
 
@@ -94,6 +96,32 @@ class InProcessAutopilot:
         elif request == 2:
             raise AutopilotExited(f"autopilot {shell.vehicle_config.sysid} shut down (requested)")
         return act
+
+
+class TruthSender:
+    """The world's HIL_STATE_QUATERNION (sitl/truth_telemetry.py) to every GCS port, from its own
+    socket: ground truth for ground stations that never passes through an autopilot, nor through
+    the GCS-link fault proxy (it is the simulator's, not the vehicle's radio)."""
+
+    def __init__(self, config: SitlConfig, sysids: Sequence[int]) -> None:
+        from autopilot.cli import build_parser
+
+        origin = build_parser().parse_known_args(["--sysid", "1", *config.autopilot_args])[0].origin
+        self.telemetry = TruthTelemetry(origin, sysids)
+        self.targets = [("127.0.0.1", port) for port in config.gcs_ports]
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+
+    def send(self, world: World) -> None:
+        if not self.telemetry.due(world.t_us):
+            return  # between the grid's instants: no truths to build
+        for packet in self.telemetry.packets(world.t_us, world.truths()):
+            for target in self.targets:
+                with contextlib.suppress(OSError):  # no GCS there yet: truth is for who listens
+                    self.sock.sendto(packet, target)
+
+    def close(self) -> None:
+        self.sock.close()
 
 
 class Sitl:
@@ -248,6 +276,13 @@ class Sitl:
         it before the next frame in either mode)."""
         assert self.world is not None, "start() first"
         link = self.link()
+        truth = TruthSender(self.config, list(self.hal_ports))
+
+        def each_frame(world: World) -> None:
+            truth.send(world)
+            if on_frame is not None:
+                on_frame(world, link)
+
         stop = {"signal": 0}
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -272,9 +307,10 @@ class Sitl:
                 until_t_us=None if until is None else int(until * 1e6),
                 speed=self.config.speed,
                 should_stop=should_stop,
-                on_frame=None if on_frame is None else lambda world: on_frame(world, link),
+                on_frame=each_frame,
             )
         finally:
+            truth.close()
             link.close()
             for s, handler in old.items():
                 signal.signal(s, handler)

@@ -3,8 +3,11 @@ recording equal to the live one, and at most about a second lost when the GCS is
 
 from __future__ import annotations
 
+import io
 import math
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -17,23 +20,27 @@ import pytest
 import dialect
 from dialect import mavlink, mavutil_connection
 from flightcore.geodesy import GeodeticOrigin
+from gcs.cli import main
 from gcs.convert import convert_tlog
 from gcs.fleet import Fleet
 from gcs.links import pack_message
 from gcs.modes import custom_mode_from_name
-from gcs.scripted_peer import ScriptedPeer, telemetry_messages
+from gcs.rrd_files import left_open, open_marker, verify
+from gcs.scripted_peer import TRUTH_OFFSET_NED_M, ScriptedPeer, telemetry_messages, truth_message
 from gcs.telemetry_log import SessionRecorder, tlog_record
 
 pytestmark = pytest.mark.contract
 
 T0_WALL_S = 1_765_000_000.0
 ORIGIN = (473977420, 85455940, 488000)
+ORIGIN_GEO = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
 
 
 def _flight_messages() -> list[Any]:
     """What one vehicle (sysid 1) says over 2 s of sim time from t = 10 s, plus a mission upload
     by the GCS (sysid 246), as parsed message objects."""
     veh, gcs, rx = dialect.codec(1, 1), dialect.codec(246, 191), dialect.codec(0, 0)
+    board = dialect.codec(1, mavlink.MAV_COMP_ID_PERIPHERAL)  # the SITL world's truth
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     out: list[Any] = []
 
@@ -57,6 +64,7 @@ def _flight_messages() -> list[Any]:
         t_s = 10.0 + 0.05 * tick
         for m in telemetry_messages(veh, t_s, 1, tick):
             add(veh, m)
+        add(board, truth_message(board, t_s, 1, ORIGIN_GEO))
         if tick == 20:
             armed = base | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
             add(
@@ -145,7 +153,14 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
         "/plots/1/attitude:Scalars:scalars",
         "/plots/1/velocity:Scalars:scalars",
         "/plots/1/battery:Scalars:scalars",
-        "/plots/1/rotors:Scalars:scalars",
+        "/plots/1/actuators:Scalars:scalars",
+        "/plots/1/rates:Scalars:scalars",
+        "/plots/1/position_error:Scalars:scalars",
+        "/plots/1/velocity_cmd:Scalars:scalars",
+        "/plots/1/truth_error/position:Scalars:scalars",
+        "/plots/1/truth_error/attitude:Scalars:scalars",
+        "/world/truth/1:Transform3D:translation",
+        "/world/truth/1/body:Boxes3D:half_sizes",
         "/plots/1/estimator:Scalars:scalars",
         "/events/1/mode:TextLog:text",
         "/events/1/arming:TextLog:text",
@@ -167,7 +182,7 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
     statustext = content["/events/1/statustext:TextLog:text"]
     assert len(statustext) == 1 and "Battery low" in statustext[0][1]
     # The mission is drawn where its items are: 3 m north, then 3 m north 3 m east, 2 m up.
-    origin = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
+    origin = ORIGIN_GEO
     rows = df["/world/mission/1/points:Points3D:positions"].dropna()
     pts = rows.iloc[-1]
     want = [
@@ -176,6 +191,27 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
     ]
     for got, exp in zip(pts, want, strict=True):
         assert list(got) == pytest.approx(list(exp), abs=1e-3)
+
+
+def test_truth_beside_the_estimate_and_their_difference_per_instant(tmp_path: Path) -> None:
+    _record(_flight_messages(), tmp_path / "f.tlog", tmp_path / "f.rrd")
+    df = _read_rrd({"live": tmp_path / "f.rrd"})["live"]
+    col = "/plots/1/truth_error/position:Scalars:scalars"
+    rows = df[["sim_time", col]].dropna()
+    # Truth and estimate of the same instant are paired: one difference per 0.05 s tick.
+    times = [t.total_seconds() for t in rows["sim_time"]]
+    assert times == pytest.approx([10.0 + 0.05 * i for i in range(41)])
+    # 1e-7 deg of latitude is 1.1 cm: that is as close as HIL_STATE_QUATERNION carries truth.
+    for err in rows[col]:
+        assert list(err) == pytest.approx(list(TRUTH_OFFSET_NED_M), abs=0.008)
+    att = df["/plots/1/truth_error/attitude:Scalars:scalars"].dropna()
+    # float32 quaternions: the angle between two is good to about 1e-4 rad near zero.
+    assert [float(a[0]) for a in att] == pytest.approx([0.01] * 41, abs=1e-4)
+    truth = df["/world/truth/1:Transform3D:translation"].dropna()
+    est = df["/world/vehicle/1:Transform3D:translation"].dropna()
+    assert len(truth) == len(est) == 41
+    actuators = df["/plots/1/actuators:Scalars:scalars"].dropna()
+    assert list(actuators.iloc[0]) == [1600.0, 1620.0, 1500.0, 1500.0]
 
 
 def test_converter_output_equals_live_recording(tmp_path: Path) -> None:
@@ -238,7 +274,7 @@ CHILD = textwrap.dedent(
 )
 
 
-def test_killed_gcs_loses_at_most_about_a_second(tmp_path: Path) -> None:
+def test_killed_gcs_loses_at_most_about_a_second(tmp_path: Path, capsys: Any) -> None:
     child = subprocess.Popen(
         [sys.executable, "-c", CHILD, str(tmp_path)],
         stdout=subprocess.PIPE,
@@ -264,3 +300,73 @@ def test_killed_gcs_loses_at_most_about_a_second(tmp_path: Path) -> None:
     assert last_ms / 1000.0 >= killed_at_s - 1.0 - 0.2, (last_ms, killed_at_s)
     df = _read_rrd({"k": tmp_path / "k.rrd"})["k"]
     assert df["sim_time"].max().total_seconds() >= killed_at_s - 1.0 - 0.2
+    # No footer (the kill came before close), and the open marker names it.
+    rrd = tmp_path / "k.rrd"
+    assert "footer" in verify(rrd)
+    assert left_open(tmp_path) == [rrd]
+    shutil.copy(rrd, tmp_path / "copy.rrd")
+    # The next GCS started on the folder repairs it and says so.
+    assert main(
+        [
+            "-c",
+            "udpin:127.0.0.1:0",
+            "--log-dir",
+            str(tmp_path),
+            "--discover-timeout",
+            "0.1",
+            "status",
+        ]
+    ) in (0, 1)
+    err = capsys.readouterr().err
+    assert f"{rrd}: repaired" in err and "footer written" in err, err
+    assert verify(rrd) == "" and left_open(tmp_path) == [] and not open_marker(rrd).exists()
+    assert not (tmp_path / "k.backup.rrd").exists()
+    repaired = _read_rrd({"k": rrd})["k"]
+    assert repaired["sim_time"].max() == df["sim_time"].max()  # nothing lost in the repair
+    # `gcs convert FILE.rrd` repairs one in place too.
+    out = io.StringIO()
+    assert main(["convert", str(tmp_path / "copy.rrd")], out=out) == 0
+    assert "repaired" in out.getvalue() and verify(tmp_path / "copy.rrd") == ""
+    assert main(["convert", str(tmp_path / "copy.rrd")], out=out) == 0
+    assert "nothing to repair" in out.getvalue()
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_gcs_ended_by_a_signal_closes_its_recording(tmp_path: Path, sig: signal.Signals) -> None:
+    port = _free_udp_port()
+    logs = tmp_path / "logs"
+    cmd = [sys.executable, "-m", "ultraswarm", "gcs", "-c", f"udpin:127.0.0.1:{port}"]
+    cmd += ["--log-dir", str(logs), "-t", "1", "wait", "armed", "--timeout", "60"]
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen(
+        cmd, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    peer = ScriptedPeer(1, ("127.0.0.1", port)).start()  # disarmed: the wait never ends
+    try:
+        # Until a second or more of telemetry is on disk (the tlog is flushed every second).
+        deadline = time.monotonic() + 30.0
+        while (
+            time.monotonic() < deadline
+            and sum(p.stat().st_size for p in logs.glob("*.tlog")) < 8000
+        ):
+            time.sleep(0.1)
+        proc.send_signal(sig)
+        _out, err = proc.communicate(timeout=30)
+    finally:
+        peer.stop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == {signal.SIGTERM: 128 + 15, signal.SIGINT: 130}[sig], err
+    (rrd,) = logs.glob("*.rrd")
+    assert "session log:" in err
+    assert verify(rrd) == "", "the recording was not closed"
+    assert not open_marker(rrd).exists() and left_open(logs) == []
+    df = _read_rrd({"s": rrd})["s"]
+    assert df["/world/vehicle/1:Transform3D:translation"].notna().sum() > 10
