@@ -219,10 +219,12 @@ def _in_the_way(
     """The neighbour of this face stands on the way from pos to the target: within its
     required distance (plus a little room) of that segment, the target included."""
     other = next(n for n in neighbors if n.sysid == face.sysid).pos_ned_m
-    step = target - pos
-    length2 = float(step @ step)
-    s = 0.0 if length2 < 1e-12 else min(max(float(step @ (other - pos)) / length2, 0.0), 1.0)
-    return float(np.linalg.norm(pos + s * step - other)) < face.required_m + _YIELD_CLEAR_M
+    sx, sy, sz = (float(v) for v in target - pos)
+    ox, oy, oz = (float(v) for v in other - pos)
+    length2 = sx * sx + sy * sy + sz * sz
+    s = 0.0 if length2 < 1e-12 else min(max((sx * ox + sy * oy + sz * oz) / length2, 0.0), 1.0)
+    gap = math.sqrt((s * sx - ox) ** 2 + (s * sy - oy) ** 2 + (s * sz - oz) ** 2)
+    return gap < face.required_m + _YIELD_CLEAR_M
 
 
 def _holds(target: np.ndarray, face: Clearance, neighbors: Sequence[NeighborBelief]) -> bool:

@@ -348,10 +348,9 @@ def nav(v: Kinematic, t_us: int) -> NavState:
     )
 
 
-def encounter(starts, goals, sim_s=40.0, cfg=None, age_s=0.05):
+def encounter(starts, goals, sim_s=40.0, cfg=None, age_s=0.06, dt=0.02):
     """Vehicles fly GoTo legs to their goals; each sees the others as fixes age_s old."""
     cfg = cfg or SeparationConfig()
-    dt = 0.01
     fleet = [Kinematic(i + 1, p) for i, p in enumerate(starts)]
     lim = LegLimits(speed_xy_mps=0.6, speed_up_mps=0.5, speed_down_mps=0.5, accel_mps2=1.0)
     legs = [
@@ -362,10 +361,10 @@ def encounter(starts, goals, sim_s=40.0, cfg=None, age_s=0.05):
     dmin = math.inf
     texts: list[tuple[int, str]] = []
     for k in range(round(sim_s / dt)):
-        t_us = k * 10_000
+        t_us = round(k * dt * 1e6)
         history.append(np.array([v.pos for v in fleet]))
         seen = history[max(0, len(history) - 1 - lag)]
-        seen_t = max(0, k - lag) * 10_000
+        seen_t = round(max(0, k - lag) * dt * 1e6)
         for i, v in enumerate(fleet):
             fixes = [
                 fix(o.sysid, seen[j], (0.0, 0.0, 0.0), seen_t)
@@ -386,7 +385,7 @@ def encounter(starts, goals, sim_s=40.0, cfg=None, age_s=0.05):
 
 
 def test_two_sent_to_one_point_keep_the_keep_out_and_the_higher_id_yields() -> None:
-    fleet, dmin, texts = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(0.0, 0, Z), (0.0, 0, Z)])
+    fleet, dmin, texts = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(0.0, 0, Z), (0.0, 0, Z)], 20.0)
     assert dmin >= 0.95 * SeparationConfig().keep_out_m, dmin
     assert (2, "Deadlock with 1: yielding") in texts
     assert (1, "Deadlock with 2: holding") in texts
@@ -395,7 +394,7 @@ def test_two_sent_to_one_point_keep_the_keep_out_and_the_higher_id_yields() -> N
 
 
 def test_a_swap_passes_by_the_right_and_both_arrive() -> None:
-    fleet, dmin, _ = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(2.0, 0, Z), (-2.0, 0, Z)], 40.0)
+    fleet, dmin, _ = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(2.0, 0, Z), (-2.0, 0, Z)], 20.0)
     assert dmin >= 0.95 * SeparationConfig().keep_out_m, dmin
     assert np.linalg.norm(fleet[0].pos - [2.0, 0, Z]) < 0.1
     assert np.linalg.norm(fleet[1].pos - [-2.0, 0, Z]) < 0.1
@@ -404,7 +403,7 @@ def test_a_swap_passes_by_the_right_and_both_arrive() -> None:
 def test_four_crossing_at_the_centre_stay_apart() -> None:
     starts = [(-2.5, 0, Z), (2.5, 0, Z), (0, -2.5, Z), (0, 2.5, Z)]
     goals = [(2.5, 0, Z), (-2.5, 0, Z), (0, 2.5, Z), (0, -2.5, Z)]
-    fleet, dmin, _ = encounter(starts, goals, 60.0, age_s=0.25)
+    fleet, dmin, _ = encounter(starts, goals, 40.0, age_s=0.26)
     assert dmin >= 0.9 * SeparationConfig().keep_out_m, dmin
     for v, g in zip(fleet, goals, strict=True):
         assert np.linalg.norm(v.pos - g) < 0.3
