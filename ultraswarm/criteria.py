@@ -10,7 +10,17 @@ pilot asked for (FlightRecord), in SI units on simulated time.
 Kinds: hold_error, waypoints_passed (max_m per waypoint), velocity_rms (max_mps, settle_s),
 landed_disarmed, no_crash, inside_arena (margin_m), min_separation (min_m), statustext (window or
 at_s, contains, within_s), mode_reached (window or at_s, mode, within_s), motors_off (window or
-at_s, within_s). The timed kinds report the reaction time from the window's start (or at_s).
+at_s, within_s), offset_error (window, max_m, settle_s: distance from the flock reference plus
+the offset the pilot commanded), mission_time (max_s: mission start to last item reached). The
+timed kinds report the reaction time from the window's start (or at_s).
+
+Flock kinds judge the whole flock at once (reported as vehicle 0), with gcs.flock_metrics on the
+truth of every vehicle: polarisation (window, min, speed_min_mps: the mean order parameter while
+the flock moves), nearest_neighbor (window, min_m, max_m: the mean nearest-neighbour distance,
+the lattice's spacing), connected (window, radius_m, max: connected components), collisions
+(rotor discs touching, centre distance under two disc radii of sitl/crash.py), time_outside
+(margin_m, max_s: time any vehicle was outside the arena), flock_separation (window or the whole
+run, min_m: the least distance between any two).
 """
 
 from __future__ import annotations
@@ -21,7 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from sitl.scenario import ARENA_RADIUS_M
+from gcs import flock_metrics as fm
+from sitl.crash import ROTOR_RADIUS_M
+from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M
 from ultraswarm.pilot import FlightRecord
 
 Truth = dict[str, np.ndarray]
@@ -85,10 +97,53 @@ class Flown:
 
 def judge(crit: dict[str, Any], flown: Flown) -> Verdict:
     kind = str(crit["kind"])
-    fn = _JUDGES.get(kind)
+    fn = _JUDGES.get(kind) or _FLOCK_JUDGES.get(kind)
     if fn is None:
-        raise ValueError(f"unknown criterion kind {kind!r}; known: {', '.join(_JUDGES)}")
+        known = ", ".join([*_JUDGES, *_FLOCK_JUDGES])
+        raise ValueError(f"unknown criterion kind {kind!r}; known: {known}")
     return fn(crit, flown)
+
+
+def is_flock_kind(crit: dict[str, Any]) -> bool:
+    """A criterion on the whole flock: judged once, as vehicle 0."""
+    return str(crit["kind"]) in _FLOCK_JUDGES
+
+
+@dataclass(frozen=True)
+class Stacked:
+    """Every vehicle's truth on the instants they share: t_s (T,), ids (N,), pos and vel
+    (T, N, 3)."""
+
+    t_s: np.ndarray
+    ids: list[int]
+    pos: np.ndarray
+    vel: np.ndarray
+
+    def during(self, start_s: float, end_s: float) -> Stacked:
+        k = (self.t_s >= start_s) & (self.t_s <= end_s)
+        return Stacked(self.t_s[k], self.ids, self.pos[k], self.vel[k])
+
+
+def stack(runs: dict[int, Truth]) -> Stacked:
+    ids = sorted(runs)
+    if not ids:
+        return Stacked(np.zeros(0), [], np.zeros((0, 0, 3)), np.zeros((0, 0, 3)))
+    common = runs[ids[0]]["t_us"]
+    for i in ids[1:]:
+        common = np.intersect1d(common, runs[i]["t_us"])
+    rows = [np.searchsorted(runs[i]["t_us"], common) for i in ids]
+    pos = np.stack([_pos(runs[i])[r] for i, r in zip(ids, rows, strict=True)], axis=1)
+    vel = np.stack([_vel(runs[i])[r] for i, r in zip(ids, rows, strict=True)], axis=1)
+    return Stacked(common / 1e6, ids, pos, vel)
+
+
+def _flock_window(crit: dict[str, Any], f: Flown) -> Stacked:
+    """The flock's truth in the criterion's window (the first vehicle's marks), or all of it."""
+    st = stack(f.runs)
+    if "window" not in crit:
+        return st
+    w = f.record.window(min(f.runs), crit["window"])
+    return st.during(w.start_s, w.end_s)
 
 
 def _hold_error(crit: dict[str, Any], f: Flown) -> Verdict:
@@ -245,6 +300,147 @@ def _motors_off(crit: dict[str, Any], f: Flown) -> Verdict:
     return _reaction(crit, f, "motors_off", [float(x) for x in t[off]], "both motors off")
 
 
+def _offset_error(crit: dict[str, Any], f: Flown) -> Verdict:
+    w = f.record.window(f.sysid, crit["window"])
+    start = w.start_s + float(crit.get("settle_s", 0.0))
+    commanded = [o for o in f.record.offsets.get(f.sysid, []) if o.t_s <= start]
+    bound = float(crit["max_m"])
+    if not commanded:
+        return Verdict(f.sysid, "offset_error", False, math.nan, bound, "m", "no offset commanded")
+    cmd = commanded[-1]
+    st = stack(f.runs).during(start, w.end_s)
+    offsets = []
+    for i in st.ids:
+        mine = [o for o in f.record.offsets.get(i, []) if o.t_s <= start]
+        offsets.append(mine[-1].offset_ned_m if mine else (0.0, 0.0, 0.0))
+    leader = st.ids.index(cmd.leader_sysid) if cmd.leader_sysid in st.ids else None
+    err = fm.offset_errors(st.pos, np.array(offsets), leader)[:, st.ids.index(f.sysid)]
+    figure = float(err.max()) if err.size else math.nan
+    rms = float(np.sqrt((err**2).mean())) if err.size else math.nan
+    ref = f"leader {cmd.leader_sysid}" if leader is not None else "centroid"
+    return Verdict(
+        f.sysid,
+        "offset_error",
+        err.size > 0 and figure <= bound,
+        figure,
+        bound,
+        "m",
+        f"rms {rms:.3f} m from the {ref} + {tuple(round(v, 2) for v in cmd.offset_ned_m)}",
+    )
+
+
+def _mission_time(crit: dict[str, Any], f: Flown) -> Verdict:
+    w = f.record.window(f.sysid, crit.get("window", "mission"))
+    last = max((t for t, _seq in f.record.reached.get(f.sysid, []) if t >= w.start_s), default=None)
+    figure = math.nan if last is None else last - w.start_s
+    bound = float(crit.get("max_s", math.inf))
+    return Verdict(
+        f.sysid, "mission_time", figure <= bound, figure, bound, "s", "start to last item reached"
+    )
+
+
+def _polarisation(crit: dict[str, Any], f: Flown) -> Verdict:
+    st = _flock_window(crit, f)
+    pol = fm.polarisation(st.vel, float(crit.get("speed_min_mps", 0.15)))
+    defined = pol[np.isfinite(pol)]
+    bound = float(crit["min"])
+    figure = float(defined.mean()) if defined.size else math.nan
+    low = float(np.percentile(defined, 5)) if defined.size else math.nan
+    share = defined.size / max(len(pol), 1)
+    return Verdict(
+        0,
+        "polarisation",
+        defined.size > 0 and figure >= bound,
+        figure,
+        bound,
+        "",
+        f"mean while moving ({share:.0%} of the window); 5th percentile {low:.3f}",
+    )
+
+
+def _nearest_neighbor(crit: dict[str, Any], f: Flown) -> Verdict:
+    st = _flock_window(crit, f)
+    nn = fm.nearest_neighbor_distances(st.pos)
+    figure = float(nn.mean()) if nn.size else math.nan
+    lo, hi = float(crit.get("min_m", 0.0)), float(crit.get("max_m", math.inf))
+    return Verdict(
+        0,
+        "nearest_neighbor",
+        nn.size > 0 and lo <= figure <= hi,
+        figure,
+        lo,
+        "m",
+        f"mean nearest-neighbour distance, allowed {lo:g}..{hi:g} m; min {float(nn.min()):.3f}"
+        if nn.size
+        else "no samples",
+    )
+
+
+def _connected(crit: dict[str, Any], f: Flown) -> Verdict:
+    st = _flock_window(crit, f)
+    comps = fm.components_over_time(st.pos, float(crit.get("radius_m", 3.0)))
+    bound = float(crit.get("max", 1))
+    figure = float(comps.max()) if comps.size else math.nan
+    share = float((comps > bound).mean()) if comps.size else math.nan
+    return Verdict(
+        0,
+        "connected",
+        comps.size > 0 and figure <= bound,
+        figure,
+        bound,
+        "components",
+        f"within {crit.get('radius_m', 3.0)} m; {share:.0%} of the time above the bound",
+    )
+
+
+def _collisions(crit: dict[str, Any], f: Flown) -> Verdict:
+    st = stack(f.runs)
+    pairs = fm.collision_pairs(st.pos, ROTOR_RADIUS_M) if st.pos.size else []
+    names = ", ".join(f"{st.ids[i]}-{st.ids[j]}" for i, j in pairs)
+    return Verdict(
+        0,
+        "collisions",
+        not pairs,
+        float(len(pairs)),
+        0.0,
+        "pairs",
+        f"rotor discs touching ({2 * ROTOR_RADIUS_M:.3f} m): {names or 'none'}",
+    )
+
+
+def _time_outside(crit: dict[str, Any], f: Flown) -> Verdict:
+    st = stack(f.runs)
+    margin = float(crit.get("margin_m", 0.0))
+    out = fm.outside_arena(st.pos, ARENA_RADIUS_M - margin, ARENA_HEIGHT_M - margin)
+    dt = float(np.median(np.diff(st.t_s))) if len(st.t_s) > 1 else 0.0
+    figure = float(out.any(axis=1).sum()) * dt
+    bound = float(crit.get("max_s", 0.0))
+    return Verdict(0, "time_outside", figure <= bound, figure, bound, "s", f"margin {margin:g} m")
+
+
+def _flock_separation(crit: dict[str, Any], f: Flown) -> Verdict:
+    st = _flock_window(crit, f)
+    dmin = fm.min_pairwise_distance(st.pos) if st.pos.size else np.array([])
+    figure = float(dmin.min()) if dmin.size else math.nan
+    bound = float(crit["min_m"])
+    where = ""
+    if dmin.size:
+        k = int(np.argmin(dmin))
+        d = fm.pairwise_distances(st.pos[k])
+        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        where = f"vehicles {st.ids[i]}-{st.ids[j]} at {st.t_s[k]:.2f} s"
+    return Verdict(0, "flock_separation", figure >= bound, figure, bound, "m", where)
+
+
+_FLOCK_JUDGES = {
+    "polarisation": _polarisation,
+    "nearest_neighbor": _nearest_neighbor,
+    "connected": _connected,
+    "collisions": _collisions,
+    "time_outside": _time_outside,
+    "flock_separation": _flock_separation,
+}
+
 _JUDGES = {
     "hold_error": _hold_error,
     "waypoints_passed": _waypoints_passed,
@@ -256,4 +452,6 @@ _JUDGES = {
     "statustext": _statustext,
     "mode_reached": _mode_reached,
     "motors_off": _motors_off,
+    "offset_error": _offset_error,
+    "mission_time": _mission_time,
 }

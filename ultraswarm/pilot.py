@@ -48,6 +48,16 @@ class Window:
     end_s: float = math.nan
 
 
+@dataclass(frozen=True)
+class OffsetCommand:
+    """A flock offset the pilot commanded (vehicle sim time s, MAV_CMD_US_FLOCK_OFFSET)."""
+
+    t_s: float
+    reference: int
+    leader_sysid: int
+    offset_ned_m: tuple[float, float, float]
+
+
 @dataclass
 class FlightRecord:
     """What the pilot did, on each vehicle's clock (sim seconds since the world started)."""
@@ -60,6 +70,7 @@ class FlightRecord:
     statustexts: dict[int, list[tuple[float, str]]] = field(default_factory=dict)
     mode_changes: dict[int, list[tuple[float, str]]] = field(default_factory=dict)
     reached: dict[int, list[tuple[float, int]]] = field(default_factory=dict)
+    offsets: dict[int, list[OffsetCommand]] = field(default_factory=dict)
     log: list[str] = field(default_factory=list)
 
     def window(self, sysid: int, name: str) -> Window:
@@ -85,6 +96,7 @@ class Pilot:
                 self.record.statustexts,
                 self.record.mode_changes,
                 self.record.reached,
+                self.record.offsets,
             ):
                 d.setdefault(i, [])
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from gcs.fleet import Fleet
 from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
 from sitl.truth_log import read_events, read_truth_log
-from ultraswarm.criteria import Flown, Verdict, judge
+from ultraswarm.criteria import Flown, Verdict, is_flock_kind, judge
 from ultraswarm.pilot import Pilot, PilotError
 from ultraswarm.report import write_report
 from ultraswarm.sitl_process import running_sitl
@@ -77,9 +77,10 @@ def run_scenario(
     record = pilot.record
     verdicts: list[Verdict] = []
     for crit in scenario.criteria:
-        for sysid in ids:
+        for sysid in [0] if is_flock_kind(crit) else ids:
             try:
-                verdicts.append(judge(crit, Flown(sysid, runs[sysid], runs, record, events)))
+                run = runs[sysid] if sysid else {}
+                verdicts.append(judge(crit, Flown(sysid, run, runs, record, events)))
             except KeyError as exc:  # a window the aborted flight never reached
                 verdicts.append(
                     Verdict(

@@ -1,5 +1,7 @@
 """Regression reports: report.md and report.json per scenario, with plots of the trajectory
-against the plan and of commanded against flown velocity (the paper's figures 3 and 4)."""
+against the plan and of commanded against flown velocity (the paper's figures 3 and 4); a run of
+several vehicles adds the flock summary (gcs/flock_metrics.py on the truth) and distance.png
+(separation, spacing, polarisation and connectedness over time)."""
 
 from __future__ import annotations
 
@@ -10,8 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ultraswarm.criteria import Truth, Verdict
+from gcs import flock_metrics as fm
+from sitl.crash import ROTOR_RADIUS_M
+from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M
+from ultraswarm.criteria import Stacked, Truth, Verdict, stack
 from ultraswarm.pilot import FlightRecord
+
+FLOCK_RADIUS_M = 3.0  # neighbours within this count as connected (FLK_NB_RAD's default)
+KEEP_OUT_M = 1.0  # SEP_KEEPOUT's default, drawn for reference
 
 
 def plot_trajectory(path: Path, runs: dict[int, Truth], record: FlightRecord) -> None:
@@ -87,6 +95,61 @@ def plot_velocity(path: Path, runs: dict[int, Truth], record: FlightRecord) -> N
     plt.close(fig)
 
 
+def flock_summary(st: Stacked) -> dict[str, float]:
+    """The flock's figures over the whole run (several vehicles)."""
+    dmin = fm.min_pairwise_distance(st.pos)
+    k = int(np.argmin(dmin))
+    pol = fm.polarisation(st.vel, 0.15)
+    comps = fm.components_over_time(st.pos[::10], FLOCK_RADIUS_M)
+    outside = fm.outside_arena(st.pos, ARENA_RADIUS_M, ARENA_HEIGHT_M).any(axis=1)
+    dt = float(np.median(np.diff(st.t_s))) if len(st.t_s) > 1 else 0.0
+    return {
+        "min_separation_m": float(dmin[k]),
+        "min_separation_t_s": float(st.t_s[k]),
+        "mean_nearest_neighbor_m": float(fm.nearest_neighbor_distances(st.pos).mean()),
+        "polarisation_while_moving": float(np.nanmean(pol)) if np.isfinite(pol).any() else math.nan,
+        "max_components": float(comps.max()),
+        "collisions": float(len(fm.collision_pairs(st.pos, ROTOR_RADIUS_M))),
+        "time_outside_arena_s": float(outside.sum()) * dt,
+    }
+
+
+def plot_distance(path: Path, st: Stacked) -> None:
+    """Separation and spacing over time, and the flock's order: polarisation, components."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (dist, order) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    dist.plot(st.t_s, fm.min_pairwise_distance(st.pos), lw=1.2, label="closest pair")
+    dist.plot(
+        st.t_s, fm.nearest_neighbor_distances(st.pos).mean(axis=1), lw=1.0, label="mean nearest"
+    )
+    dist.axhline(KEEP_OUT_M, color="tab:orange", ls="--", lw=1, label="keep-out (default)")
+    dist.axhline(2 * ROTOR_RADIUS_M, color="tab:red", ls=":", lw=1, label="rotor discs touch")
+    dist.set_ylabel("distance [m]")
+    dist.set_ylim(bottom=0.0)
+    dist.legend(fontsize=7)
+    dist.grid(alpha=0.3)
+    dist.set_title("distance between vehicles (centre to centre, truth)")
+    order.plot(st.t_s, fm.polarisation(st.vel, 0.15), lw=1.0, label="polarisation (moving)")
+    step = 10
+    order.step(
+        st.t_s[::step],
+        fm.components_over_time(st.pos[::step], FLOCK_RADIUS_M),
+        where="post",
+        lw=1.0,
+        label=f"components ({FLOCK_RADIUS_M:g} m)",
+    )
+    order.set_xlabel("sim time [s]")
+    order.legend(fontsize=7)
+    order.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write_report(
     out: Path,
     name: str,
@@ -106,6 +169,13 @@ def write_report(
         if any(record.velocity_cmds.get(i) for i in runs):
             plot_velocity(out / "velocity.png", runs, record)
             plots.append("velocity.png")
+    flock: dict[str, float] = {}
+    if len(runs) > 1:
+        st = stack(runs)
+        if len(st.t_s) > 1:
+            flock = flock_summary(st)
+            plot_distance(out / "distance.png", st)
+            plots.append("distance.png")
     doc = {
         "scenario": name,
         "passed": passed,
@@ -114,6 +184,7 @@ def write_report(
         "sim_s": sim_s,
         "real_time_factor": sim_s / wall_s if wall_s > 0 else math.nan,
         "criteria": [asdict(v) for v in verdicts],
+        "flock": flock,
         "plots": plots,
         "pilot_log": record.log,
         # Per vehicle: (sim time s, mission seq) of each MISSION_ITEM_REACHED the GCS saw.
@@ -129,6 +200,9 @@ def write_report(
         "",
     ]
     lines += [f"- {v.line()}" for v in verdicts]
+    if flock:
+        lines += ["", "| flock (whole run) | value |", "|---|---|"]
+        lines += [f"| {name} | {value:.3f} |" for name, value in flock.items()]
     lines += [""] + [f"![{p}]({p})" for p in plots]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return passed
