@@ -53,6 +53,18 @@
         <description>Face the flock reference (centroid or leader).</description>
       </entry>
     </enum>
+    <enum name="US_FLOCK_STATE">
+      <description>What a vehicle in flock mode is doing.</description>
+      <entry value="0" name="US_FLOCK_STATE_FLOCKING">
+        <description>Flying the flocking rules on fresh neighbour data.</description>
+      </entry>
+      <entry value="1" name="US_FLOCK_STATE_HOLD_STALE">
+        <description>Neighbour data stale: holding at this vehicle's altitude layer.</description>
+      </entry>
+      <entry value="2" name="US_FLOCK_STATE_HOLD_NO_LEADER">
+        <description>The leader is not heard: holding at this vehicle's altitude layer.</description>
+      </entry>
+    </enum>
     <enum name="US_HAL_SENSORS" bitmask="true">
       <description>Which sensor readings a HAL frame carries (the rest were not sampled this frame).</description>
       <entry value="1" name="US_HAL_SENSORS_IMU">
@@ -121,6 +133,10 @@
       <field type="uint8_t" name="neighbors_stale">Neighbours dropped as older than the staleness limit.</field>
       <field type="uint8_t" name="reference" enum="US_FLOCK_REFERENCE">What the offset is measured from.</field>
       <field type="uint8_t" name="leader_sysid">Leader system id, 0 for the centroid.</field>
+      <extensions/>
+      <field type="uint8_t" name="state" enum="US_FLOCK_STATE">What the flock mode is doing.</field>
+      <field type="float" name="data_age" units="s">Age of the oldest fresh neighbour's data; NaN when there is none.</field>
+      <field type="float" name="offset_error" units="m">Distance from reference + offset; NaN in free flocking.</field>
     </message>
     <message id="43102" name="US_FLOCK_PARAMS">
       <description>The flocking rule parameters, all at once. GCS to vehicle (target_system 0: every vehicle) sets them, through the same parameter registry that PARAM_SET writes; a vehicle answers with its values in the same message, and sends it when asked with MAV_CMD_REQUEST_MESSAGE. A message with any value out of range or NaN changes nothing and is answered with STATUSTEXT.</description>

@@ -396,6 +396,18 @@ enums["US_FLOCK_YAW_POLICY"][3] = EnumEntry("US_FLOCK_YAW_POLICY_REFERENCE", """
 US_FLOCK_YAW_POLICY_ENUM_END = 4
 enums["US_FLOCK_YAW_POLICY"][4] = EnumEntry("US_FLOCK_YAW_POLICY_ENUM_END", """""")
 
+# US_FLOCK_STATE
+enums["US_FLOCK_STATE"] = Enum()
+enums["US_FLOCK_STATE"].bitmask = False
+US_FLOCK_STATE_FLOCKING = 0
+enums["US_FLOCK_STATE"][0] = EnumEntry("US_FLOCK_STATE_FLOCKING", """Flying the flocking rules on fresh neighbour data.""")
+US_FLOCK_STATE_HOLD_STALE = 1
+enums["US_FLOCK_STATE"][1] = EnumEntry("US_FLOCK_STATE_HOLD_STALE", """Neighbour data stale: holding at this vehicle's altitude layer.""")
+US_FLOCK_STATE_HOLD_NO_LEADER = 2
+enums["US_FLOCK_STATE"][2] = EnumEntry("US_FLOCK_STATE_HOLD_NO_LEADER", """The leader is not heard: holding at this vehicle's altitude layer.""")
+US_FLOCK_STATE_ENUM_END = 3
+enums["US_FLOCK_STATE"][3] = EnumEntry("US_FLOCK_STATE_ENUM_END", """""")
+
 # US_HAL_SENSORS
 enums["US_HAL_SENSORS"] = Enum()
 enums["US_HAL_SENSORS"].bitmask = True
@@ -6893,22 +6905,22 @@ class MAVLink_us_flock_status_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_US_FLOCK_STATUS
     msgname = "US_FLOCK_STATUS"
-    fieldnames = ["time_usec", "nearest_distance", "ref_x", "ref_y", "ref_z", "offset_x", "offset_y", "offset_z", "vx_cmd", "vy_cmd", "vz_cmd", "lost_frames", "neighbors_seen", "neighbors_stale", "reference", "leader_sysid"]
-    ordered_fieldnames = ["time_usec", "nearest_distance", "ref_x", "ref_y", "ref_z", "offset_x", "offset_y", "offset_z", "vx_cmd", "vy_cmd", "vz_cmd", "lost_frames", "neighbors_seen", "neighbors_stale", "reference", "leader_sysid"]
-    fieldtypes = ["uint64_t", "float", "float", "float", "float", "float", "float", "float", "float", "float", "float", "uint16_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t"]
+    fieldnames = ["time_usec", "nearest_distance", "ref_x", "ref_y", "ref_z", "offset_x", "offset_y", "offset_z", "vx_cmd", "vy_cmd", "vz_cmd", "lost_frames", "neighbors_seen", "neighbors_stale", "reference", "leader_sysid", "state", "data_age", "offset_error"]
+    ordered_fieldnames = ["time_usec", "nearest_distance", "ref_x", "ref_y", "ref_z", "offset_x", "offset_y", "offset_z", "vx_cmd", "vy_cmd", "vz_cmd", "lost_frames", "neighbors_seen", "neighbors_stale", "reference", "leader_sysid", "state", "data_age", "offset_error"]
+    fieldtypes = ["uint64_t", "float", "float", "float", "float", "float", "float", "float", "float", "float", "float", "uint16_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "float", "float"]
     fielddisplays_by_name: Dict[str, str] = {}
-    fieldenums_by_name: Dict[str, str] = {"reference": "US_FLOCK_REFERENCE"}
-    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "nearest_distance": "m", "ref_x": "m", "ref_y": "m", "ref_z": "m", "offset_x": "m", "offset_y": "m", "offset_z": "m", "vx_cmd": "m/s", "vy_cmd": "m/s", "vz_cmd": "m/s"}
-    native_format = bytearray(b"<QffffffffffHBBBB")
-    orders = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    fieldenums_by_name: Dict[str, str] = {"reference": "US_FLOCK_REFERENCE", "state": "US_FLOCK_STATE"}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "nearest_distance": "m", "ref_x": "m", "ref_y": "m", "ref_z": "m", "offset_x": "m", "offset_y": "m", "offset_z": "m", "vx_cmd": "m/s", "vy_cmd": "m/s", "vz_cmd": "m/s", "data_age": "s", "offset_error": "m"}
+    native_format = bytearray(b"<QffffffffffHBBBBBff")
+    orders = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
     crc_extra = 105
-    unpacker = struct.Struct("<QffffffffffHBBBB")
+    unpacker = struct.Struct("<QffffffffffHBBBBBff")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_usec: int, nearest_distance: float, ref_x: float, ref_y: float, ref_z: float, offset_x: float, offset_y: float, offset_z: float, vx_cmd: float, vy_cmd: float, vz_cmd: float, lost_frames: int, neighbors_seen: int, neighbors_stale: int, reference: int, leader_sysid: int):
+    def __init__(self, time_usec: int, nearest_distance: float, ref_x: float, ref_y: float, ref_z: float, offset_x: float, offset_y: float, offset_z: float, vx_cmd: float, vy_cmd: float, vz_cmd: float, lost_frames: int, neighbors_seen: int, neighbors_stale: int, reference: int, leader_sysid: int, state: int = 0, data_age: float = 0, offset_error: float = 0):
         MAVLink_message.__init__(self, MAVLink_us_flock_status_message.id, MAVLink_us_flock_status_message.msgname)
         self._fieldnames = MAVLink_us_flock_status_message.fieldnames
         self._instance_field = MAVLink_us_flock_status_message.instance_field
@@ -6929,9 +6941,12 @@ class MAVLink_us_flock_status_message(MAVLink_message):
         self.neighbors_stale = neighbors_stale
         self.reference = reference
         self.leader_sysid = leader_sysid
+        self.state = state
+        self.data_age = data_age
+        self.offset_error = offset_error
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.nearest_distance, self.ref_x, self.ref_y, self.ref_z, self.offset_x, self.offset_y, self.offset_z, self.vx_cmd, self.vy_cmd, self.vz_cmd, self.lost_frames, self.neighbors_seen, self.neighbors_stale, self.reference, self.leader_sysid), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.nearest_distance, self.ref_x, self.ref_y, self.ref_z, self.offset_x, self.offset_y, self.offset_z, self.vx_cmd, self.vy_cmd, self.vz_cmd, self.lost_frames, self.neighbors_seen, self.neighbors_stale, self.reference, self.leader_sysid, self.state, self.data_age, self.offset_error), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -18158,7 +18173,7 @@ class MAVLink(object):
         """
         self.send(self.us_neighbor_list_encode(time_usec, seq, part_index, part_count, count, sysid, x, y, z, vx, vy, vz, yaw, age, flags), force_mavlink1=force_mavlink1)
 
-    def us_flock_status_encode(self, time_usec: int, nearest_distance: float, ref_x: float, ref_y: float, ref_z: float, offset_x: float, offset_y: float, offset_z: float, vx_cmd: float, vy_cmd: float, vz_cmd: float, lost_frames: int, neighbors_seen: int, neighbors_stale: int, reference: int, leader_sysid: int) -> MAVLink_us_flock_status_message:
+    def us_flock_status_encode(self, time_usec: int, nearest_distance: float, ref_x: float, ref_y: float, ref_z: float, offset_x: float, offset_y: float, offset_z: float, vx_cmd: float, vy_cmd: float, vz_cmd: float, lost_frames: int, neighbors_seen: int, neighbors_stale: int, reference: int, leader_sysid: int, state: int = 0, data_age: float = 0, offset_error: float = 0) -> MAVLink_us_flock_status_message:
         """
         Vehicle to GCS, a few Hz while in flock mode: what the flocking
         controller sees and wants.
@@ -18179,11 +18194,14 @@ class MAVLink(object):
         neighbors_stale           : Neighbours dropped as older than the staleness limit. (type:uint8_t)
         reference                 : What the offset is measured from. (type:uint8_t, values:US_FLOCK_REFERENCE)
         leader_sysid              : Leader system id, 0 for the centroid. (type:uint8_t)
+        state                     : What the flock mode is doing. (type:uint8_t, values:US_FLOCK_STATE)
+        data_age                  : Age of the oldest fresh neighbour's data; NaN when there is none. [s] (type:float)
+        offset_error              : Distance from reference + offset; NaN in free flocking. [m] (type:float)
 
         """
-        return MAVLink_us_flock_status_message(time_usec, nearest_distance, ref_x, ref_y, ref_z, offset_x, offset_y, offset_z, vx_cmd, vy_cmd, vz_cmd, lost_frames, neighbors_seen, neighbors_stale, reference, leader_sysid)
+        return MAVLink_us_flock_status_message(time_usec, nearest_distance, ref_x, ref_y, ref_z, offset_x, offset_y, offset_z, vx_cmd, vy_cmd, vz_cmd, lost_frames, neighbors_seen, neighbors_stale, reference, leader_sysid, state, data_age, offset_error)
 
-    def us_flock_status_send(self, time_usec: int, nearest_distance: float, ref_x: float, ref_y: float, ref_z: float, offset_x: float, offset_y: float, offset_z: float, vx_cmd: float, vy_cmd: float, vz_cmd: float, lost_frames: int, neighbors_seen: int, neighbors_stale: int, reference: int, leader_sysid: int, force_mavlink1: bool = False) -> None:
+    def us_flock_status_send(self, time_usec: int, nearest_distance: float, ref_x: float, ref_y: float, ref_z: float, offset_x: float, offset_y: float, offset_z: float, vx_cmd: float, vy_cmd: float, vz_cmd: float, lost_frames: int, neighbors_seen: int, neighbors_stale: int, reference: int, leader_sysid: int, state: int = 0, data_age: float = 0, offset_error: float = 0, force_mavlink1: bool = False) -> None:
         """
         Vehicle to GCS, a few Hz while in flock mode: what the flocking
         controller sees and wants.
@@ -18204,9 +18222,12 @@ class MAVLink(object):
         neighbors_stale           : Neighbours dropped as older than the staleness limit. (type:uint8_t)
         reference                 : What the offset is measured from. (type:uint8_t, values:US_FLOCK_REFERENCE)
         leader_sysid              : Leader system id, 0 for the centroid. (type:uint8_t)
+        state                     : What the flock mode is doing. (type:uint8_t, values:US_FLOCK_STATE)
+        data_age                  : Age of the oldest fresh neighbour's data; NaN when there is none. [s] (type:float)
+        offset_error              : Distance from reference + offset; NaN in free flocking. [m] (type:float)
 
         """
-        self.send(self.us_flock_status_encode(time_usec, nearest_distance, ref_x, ref_y, ref_z, offset_x, offset_y, offset_z, vx_cmd, vy_cmd, vz_cmd, lost_frames, neighbors_seen, neighbors_stale, reference, leader_sysid), force_mavlink1=force_mavlink1)
+        self.send(self.us_flock_status_encode(time_usec, nearest_distance, ref_x, ref_y, ref_z, offset_x, offset_y, offset_z, vx_cmd, vy_cmd, vz_cmd, lost_frames, neighbors_seen, neighbors_stale, reference, leader_sysid, state, data_age, offset_error), force_mavlink1=force_mavlink1)
 
     def us_flock_params_encode(self, separation_weight: float, alignment_weight: float, cohesion_weight: float, offset_weight: float, separation_radius: float, neighbor_radius: float, max_speed: float, stale_timeout: float, target_system: int, target_component: int) -> MAVLink_us_flock_params_message:
         """
