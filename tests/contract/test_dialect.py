@@ -65,6 +65,7 @@ def test_every_field_with_a_unit_says_so() -> None:
         "neighbors_stale",
         "reference",
         "leader_sysid",
+        "state",
         "lost_frames",
         "separation_weight",
         "alignment_weight",
