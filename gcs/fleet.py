@@ -30,6 +30,14 @@ from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.links import Link, open_link, pack_message
 from gcs.modes import main_sub_from_name
 from gcs.results import VehicleResult
+from gcs.spread import (
+    KEEP_OUT_M,
+    SPACING_M,
+    conflict_text,
+    conflicts,
+    mission_points,
+    spread_points,
+)
 from gcs.vehicle_state import VehicleState
 
 Target = int | str | Sequence[int] | None
@@ -149,6 +157,9 @@ class Fleet:
         self.stream_period_s = 1.0 / stream_hz
         self.groups: dict[str, list[int]] = {k: list(v) for k, v in (groups or {}).items()}
         self.recorder = recorder
+        # Several vehicles sent to points closer than this are refused (unless forced): the
+        # vehicles' SEP_KEEPOUT.
+        self.keep_out_m = KEEP_OUT_M
         self.links: list[Link] = []
         try:
             for spec in connections:
@@ -578,51 +589,77 @@ class Fleet:
         target: Target,
         pos_ned_m: Sequence[float],
         yaw_rad: float | None = None,
+        *,
+        spread: str | None = None,
+        spacing_m: float = SPACING_M,
+        force: bool = False,
         **kw: Any,
     ) -> dict[int, VehicleResult]:
-        """Fly to an arena NED point (metres).
+        """Fly to an arena NED point (metres); several vehicles with `spread` go to the points of
+        that pattern about it (gcs.spread), in system id order.
 
-        With the vehicle's GPS_GLOBAL_ORIGIN known this is DO_REPOSITION (COMMAND_INT, ACKed);
-        without it, a SET_POSITION_TARGET_LOCAL_NED confirmed by the vehicle's
+        Several vehicles sent to points closer than keep_out_m are refused, every one of them,
+        with nothing sent (force: send anyway; each vehicle's separation then keeps them
+        apart). With the vehicle's GPS_GLOBAL_ORIGIN known this is DO_REPOSITION (COMMAND_INT,
+        ACKed); without it, a SET_POSITION_TARGET_LOCAL_NED confirmed by the vehicle's
         POSITION_TARGET_LOCAL_NED echo.
         """
         north, east, down = (float(v) for v in pos_ned_m)
         if not all(math.isfinite(v) for v in (north, east, down)):
             raise ValueError(f"goto position {pos_ned_m} must be finite")
+        ids = self.resolve_targets(target)
+        if spread is not None:
+            points = spread_points((north, east, down), ids, spread, spacing_m)
+        else:
+            points = {i: (north, east, down) for i in ids}
+        refused = self._refuse_conflicts({i: [p] for i, p in points.items()}, force, "goto")
+        if refused:
+            return refused
         yaw = math.nan if yaw_rad is None else float(yaw_rad)
+        return self.for_each(ids, lambda s: self._goto_one(s, points[s], yaw, **kw))
 
-        def one(sysid: int) -> VehicleResult:
-            origin = self.request_origin(sysid)
-            if origin is not None:
-                lat, lon, alt = origin.geodetic_from_ned(north, east, down)
+    def _refuse_conflicts(
+        self, points: dict[int, list[tuple[float, float, float]]], force: bool, what: str
+    ) -> dict[int, VehicleResult]:
+        """REFUSED for every targeted vehicle when two of them would be sent closer than the
+        keep-out (nothing is sent then); {} when the points are clear or force is set."""
+        if force or len(points) < 2:
+            return {}
+        found = conflicts(points, self.keep_out_m)
+        if not found:
+            return {}
+        text = f"{what} refused: {conflict_text(found, self.keep_out_m)}; spread or force"
+        return {i: VehicleResult(i, False, "REFUSED", 0, 0.0, text) for i in sorted(points)}
 
-                def build(s: int, _c: int) -> Any:
-                    return self._packer.command_int_encode(
-                        s,
-                        self._autopilot_compid(s),
-                        mavlink.MAV_FRAME_GLOBAL,
-                        mavlink.MAV_CMD_DO_REPOSITION,
-                        0,
-                        0,
-                        -1,
-                        mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
-                        0,
-                        yaw,
-                        mu.dege7_from_deg(lat),
-                        mu.dege7_from_deg(lon),
-                        alt,
-                    )
+    def _goto_one(
+        self, sysid: int, point: tuple[float, float, float], yaw: float, **kw: Any
+    ) -> VehicleResult:
+        north, east, down = point
+        origin = self.request_origin(sysid)
+        if origin is None:
+            return self._position_target(sysid, point, yaw, **kw)
+        lat, lon, alt = origin.geodetic_from_ned(north, east, down)
 
-                return self._command(
-                    sysid,
-                    mavlink.MAV_CMD_DO_REPOSITION,
-                    build,
-                    kw.get("timeout_s"),
-                    kw.get("retries"),
-                )
-            return self._position_target(sysid, (north, east, down), yaw, **kw)
+        def build(s: int, _c: int) -> Any:
+            return self._packer.command_int_encode(
+                s,
+                self._autopilot_compid(s),
+                mavlink.MAV_FRAME_GLOBAL,
+                mavlink.MAV_CMD_DO_REPOSITION,
+                0,
+                0,
+                -1,
+                mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
+                0,
+                yaw,
+                mu.dege7_from_deg(lat),
+                mu.dege7_from_deg(lon),
+                alt,
+            )
 
-        return self.for_each(target, one)
+        return self._command(
+            sysid, mavlink.MAV_CMD_DO_REPOSITION, build, kw.get("timeout_s"), kw.get("retries")
+        )
 
     def request_origin(self, sysid: int, timeout_s: float | None = None) -> Any:
         """The vehicle's GeodeticOrigin, asked for with REQUEST_MESSAGE(GPS_GLOBAL_ORIGIN) when
@@ -792,18 +829,38 @@ class Fleet:
 
     # ---- missions and parameters (protocols in their own modules) ------------------------------
     def mission_upload(
-        self, target: Target, items: Sequence[Any], **kw: Any
+        self, target: Target, items: Sequence[Any], *, force: bool = False, **kw: Any
     ) -> dict[int, VehicleResult]:
-        from gcs.files.mission_item import MissionItem
+        """Upload one mission to every target. Several vehicles flying the same positions are
+        refused unless forced (see goto)."""
+        return self.mission_upload_each(
+            {i: items for i in self.resolve_targets(target)}, force=force, **kw
+        )
+
+    def mission_upload_each(
+        self, missions: dict[int, Sequence[Any]], *, force: bool = False, **kw: Any
+    ) -> dict[int, VehicleResult]:
+        """Upload each vehicle its own mission; refused (nothing sent) when two of them would
+        send vehicles to points closer than the keep-out, unless forced."""
+        from gcs.files.mission_item import GLOBAL_FRAMES, MissionItem
         from gcs.mission_protocol import upload
 
         # Checked before anything is sent: a bad list must not start an upload it cannot finish.
-        bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
-        if bad:
-            raise ValueError(f"mission items {bad} are not MissionItem")
-        if len(items) > 0xFFFF:
-            raise ValueError(f"{len(items)} items: MISSION_COUNT holds at most 65535")
-        return self.for_each(target, lambda s: upload(self, s, items, **kw))
+        for items in missions.values():
+            bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
+            if bad:
+                raise ValueError(f"mission items {bad} are not MissionItem")
+            if len(items) > 0xFFFF:
+                raise ValueError(f"{len(items)} items: MISSION_COUNT holds at most 65535")
+        global_items = any(it.frame in GLOBAL_FRAMES for items in missions.values() for it in items)
+        points = {
+            i: mission_points(items, self.request_origin(i) if global_items else None)
+            for i, items in missions.items()
+        }
+        refused = self._refuse_conflicts(points, force, "mission upload")
+        if refused:
+            return refused
+        return self.for_each(list(missions), lambda s: upload(self, s, missions[s], **kw))
 
     def mission_download(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
         from gcs.mission_protocol import download
@@ -839,6 +896,44 @@ class Fleet:
         from gcs.param_protocol import set_many
 
         return self.for_each(target, lambda s: set_many(self, s, values, **kw))
+
+    # ---- the flock (its protocol in gcs.flock_protocol) -----------------------------------------
+    def flock_start(
+        self, target: Target, goal_ned_m: Sequence[float] | None = None
+    ) -> dict[int, VehicleResult]:
+        from gcs.flock_protocol import start
+
+        return start(self, target, goal_ned_m)
+
+    def flock_stop(self, target: Target) -> dict[int, VehicleResult]:
+        from gcs.flock_protocol import stop
+
+        return stop(self, target)
+
+    def flock_goal(self, target: Target, goal_ned_m: Sequence[float]) -> dict[int, VehicleResult]:
+        from gcs.flock_protocol import goal
+
+        return goal(self, target, goal_ned_m)
+
+    def flock_offset(
+        self, offsets_ned_m: dict[int, Sequence[float]], **kw: Any
+    ) -> dict[int, VehicleResult]:
+        """Each vehicle its own offset; kw: reference, leader_sysid, yaw_policy, yaw_deg."""
+        from gcs.flock_protocol import offset
+
+        return offset(self, offsets_ned_m, **kw)
+
+    def flock_params_get(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
+        from gcs.flock_protocol import get_params
+
+        return self.for_each(target, lambda s: get_params(self, s, **kw))
+
+    def flock_params_set(
+        self, target: Target, values: dict[str, float], **kw: Any
+    ) -> dict[int, VehicleResult]:
+        from gcs.flock_protocol import set_params
+
+        return self.for_each(target, lambda s: set_params(self, s, values, **kw))
 
 
 def _seven(params: Sequence[float]) -> list[float]:

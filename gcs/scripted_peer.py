@@ -29,7 +29,8 @@ class PeerScript:
     """What the peer does. command_results: MAV_CMD -> MAV_RESULT (default ACCEPTED).
     drop_first: MAV_CMD -> how many of its first COMMAND_LONGs to ignore. silent: commands never
     answered. param_limits: name -> (min, max); out-of-range sets are refused by echoing the old
-    value. drop_mission_items: how many MISSION_ITEM_INT to ignore (the first ones)."""
+    value. drop_mission_items: how many MISSION_ITEM_INT to ignore (the first ones). flock_params:
+    the US_FLOCK_PARAMS values; a message with a negative or non-finite value changes none."""
 
     command_results: dict[int, int] = field(default_factory=dict)
     drop_first: dict[int, int] = field(default_factory=dict)
@@ -43,6 +44,9 @@ class PeerScript:
     )
     param_limits: dict[str, tuple[float, float]] = field(default_factory=dict)
     drop_mission_items: int = 0
+    flock_params: list[float] = field(
+        default_factory=lambda: [1.0, 0.3, 0.3, 0.8, 1.8, 3.0, 0.6, 1.0]
+    )
     announce_origin: bool = True  # False: GPS_GLOBAL_ORIGIN only on request
     telemetry_hz: float = 20.0
     heartbeat_hz: float = 1.0
@@ -266,6 +270,11 @@ class ScriptedPeer:
         result = self.script.command_results.get(cmd, mavlink.MAV_RESULT_ACCEPTED)
         if cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             wanted = int(p[0])
+            if wanted == mavlink.MAVLINK_MSG_ID_US_FLOCK_PARAMS:
+                self._ack(msg, result)
+                if result == mavlink.MAV_RESULT_ACCEPTED:
+                    self._send_flock_params(msg)
+                return
             if wanted != mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN or not self.origin_dege7:
                 result = mavlink.MAV_RESULT_UNSUPPORTED
             self._ack(msg, result)
@@ -287,6 +296,22 @@ class ScriptedPeer:
             self.target_ned_m = (msg.x, msg.y, msg.z)
         if msg.type_mask & 0b111000 == 0:
             self.target_vel_ned_mps = (msg.vx, msg.vy, msg.vz)
+
+    def _send_flock_params(self, msg: Any) -> None:
+        self.send(
+            self.mav.us_flock_params_encode(
+                *self.script.flock_params, msg.get_srcSystem(), msg.get_srcComponent()
+            )
+        )
+
+    def _on_us_flock_params(self, msg: Any) -> None:
+        values = [
+            msg.separation_weight, msg.alignment_weight, msg.cohesion_weight, msg.offset_weight,
+            msg.separation_radius, msg.neighbor_radius, msg.max_speed, msg.stale_timeout,
+        ]  # fmt: skip
+        if all(math.isfinite(v) and v >= 0.0 for v in values):
+            self.script.flock_params = values
+        self._send_flock_params(msg)
 
     def _param_value(self, name: str) -> Any:
         names = list(self.script.params)

@@ -167,7 +167,12 @@ def test_mission_upload_follows_the_protocol(fleet: Fleet) -> None:
     peers = _peers(fleet, [1, 2])
     items = load_mission(DATA_PLAN).items
     try:
-        results = fleet.mission_upload("all", items)
+        # One mission for two vehicles sends both to the same points: refused, nothing sent.
+        refused = fleet.mission_upload("all", items)
+        assert [r.status for r in refused.values()] == ["REFUSED", "REFUSED"]
+        assert "vehicles 1 and 2 (0.00 m)" in refused[1].detail
+        assert all(not p.messages("MISSION_COUNT") for p in peers)
+        results = fleet.mission_upload("all", items, force=True)
         assert all(r.ok and r.status == "ACCEPTED" for r in results.values())
         for p in peers:
             counts = [m for _, m in p.messages("MISSION_COUNT")]
@@ -198,7 +203,7 @@ def test_mission_upload_resends_lost_items_and_times_out_honestly(fleet: Fleet) 
         fleet, [1, 2], v1=PeerScript(drop_mission_items=2), v2=PeerScript(drop_mission_items=99)
     )
     try:
-        results = fleet.mission_upload("all", items)
+        results = fleet.mission_upload("all", items, force=True)
         assert results[1].ok and results[1].attempts == 3  # two items lost, resent on timeout
         assert [m.x for m in peers[0].mission] == [0, 10000, 20000, 30000]
         assert results[2].status == "TIMEOUT" and not results[2].ok

@@ -1,0 +1,121 @@
+"""Where several vehicles are sent: patterns that spread a group about a point, and the check
+that refuses points closer together than the keep-out distance (issue 16: the GCS warns first).
+
+Patterns (offsets from the centre, arena NED, metres, their mean zero so that a formation about
+the flock's centroid is consistent):
+
+    circle   evenly on a circle whose chord between neighbours is `spacing_m`
+    line     along east, `spacing_m` apart
+    grid     a square grid, rows north to south, `spacing_m` apart
+
+The same offsets serve `goto --spread` (points about a target) and `flock offset --pattern`
+(a formation about the flock's reference).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from dialect import mavlink
+from gcs.files.mission_item import GLOBAL_FRAMES, MissionItem
+
+KEEP_OUT_M = 1.0  # the vehicles' SEP_KEEPOUT default: two points closer than this conflict
+SPACING_M = 1.6  # the patterns' default spacing: the keep-out and room to move
+PATTERNS = ("circle", "line", "grid")
+
+Point = tuple[float, float, float]
+
+
+def pattern_offsets(pattern: str, count: int, spacing_m: float = SPACING_M) -> list[Point]:
+    """count offsets of a pattern, zero mean. ValueError for an unknown pattern, a count below 1
+    or a spacing that is not positive."""
+    if pattern not in PATTERNS:
+        raise ValueError(f"pattern {pattern!r}: use one of {', '.join(PATTERNS)}")
+    if count < 1:
+        raise ValueError(f"a pattern needs at least one vehicle, got {count}")
+    if not (math.isfinite(spacing_m) and spacing_m > 0.0):
+        raise ValueError(f"spacing {spacing_m} m must be positive")
+    if count == 1:
+        return [(0.0, 0.0, 0.0)]
+    if pattern == "circle":
+        radius = spacing_m / (2.0 * math.sin(math.pi / count))
+        return [
+            (
+                radius * math.cos(2 * math.pi * k / count),
+                radius * math.sin(2 * math.pi * k / count),
+                0.0,
+            )
+            for k in range(count)
+        ]
+    if pattern == "line":
+        return [((0.0, (k - (count - 1) / 2) * spacing_m, 0.0)) for k in range(count)]
+    side = math.ceil(math.sqrt(count))
+    cells = [(-(k // side) * spacing_m, (k % side) * spacing_m) for k in range(count)]
+    mean_n = sum(c[0] for c in cells) / count
+    mean_e = sum(c[1] for c in cells) / count
+    return [(n - mean_n, e - mean_e, 0.0) for n, e in cells]
+
+
+def spread_points(
+    center_ned_m: Sequence[float], ids: Sequence[int], pattern: str, spacing_m: float = SPACING_M
+) -> dict[int, Point]:
+    """Each vehicle's point of the pattern about center, in the order of ids."""
+    c = tuple(float(v) for v in center_ned_m)
+    offsets = pattern_offsets(pattern, len(ids), spacing_m)
+    return {i: (c[0] + o[0], c[1] + o[1], c[2] + o[2]) for i, o in zip(ids, offsets, strict=True)}
+
+
+def conflicts(
+    points: Mapping[int, Sequence[Sequence[float]]], keep_out_m: float = KEEP_OUT_M
+) -> list[tuple[int, int, float]]:
+    """Pairs of different vehicles sent to points closer than keep_out_m: (a, b, distance) with
+    a < b, the closest pair of their points; points: per vehicle, every point it is sent to."""
+    out = []
+    for a, b in itertools.combinations(sorted(points), 2):
+        dists = [math.dist(p, q) for p in points[a] for q in points[b]]
+        if dists and min(dists) < keep_out_m:
+            out.append((a, b, min(dists)))
+    return out
+
+
+_POSITIONAL = frozenset(
+    {
+        mavlink.MAV_CMD_NAV_WAYPOINT,
+        mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+        mavlink.MAV_CMD_NAV_LOITER_TURNS,
+        mavlink.MAV_CMD_NAV_LOITER_TIME,
+        mavlink.MAV_CMD_NAV_LAND,
+    }
+)
+_RELATIVE = frozenset(
+    {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+)
+
+
+def mission_points(items: Sequence[MissionItem], origin: Any | None) -> list[Point]:
+    """The arena NED points a mission sends a vehicle to: positional items in the local NED
+    frame, and in global frames when the vehicle's origin (gcs.geo.GeodeticOrigin) is known.
+    Items at lat/lon 0 ("here") and NaN coordinates go nowhere in particular and are left out."""
+    out: list[Point] = []
+    for it in items:
+        if it.command not in _POSITIONAL:
+            continue
+        x, y, z = it.params[4], it.params[5], it.params[6]
+        if not all(math.isfinite(v) for v in (x, y, z)):
+            continue
+        if it.frame == mavlink.MAV_FRAME_LOCAL_NED:
+            out.append((x, y, z))
+        elif it.frame in GLOBAL_FRAMES and origin is not None and (x or y):
+            n, e, _ = origin.ned_from_geodetic(x, y, 0.0)
+            down = -z if it.frame in _RELATIVE else origin.alt_m - z
+            out.append((n, e, down))
+    return out
+
+
+def conflict_text(found: list[tuple[int, int, float]], keep_out_m: float = KEEP_OUT_M) -> str:
+    """One line naming the vehicles: 'vehicles 1 and 2 would be 0.00 m apart, ...'."""
+    pairs = ", ".join(f"{a} and {b} ({d:.2f} m)" for a, b, d in found)
+    return f"vehicles {pairs} would be closer than the keep-out {keep_out_m:g} m"
