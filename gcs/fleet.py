@@ -19,7 +19,7 @@ import queue
 import struct
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Protocol
 
@@ -838,7 +838,7 @@ class Fleet:
         )
 
     def mission_upload_each(
-        self, missions: dict[int, Sequence[Any]], *, force: bool = False, **kw: Any
+        self, missions: Mapping[int, Sequence[Any]], *, force: bool = False, **kw: Any
     ) -> dict[int, VehicleResult]:
         """Upload each vehicle its own mission; refused (nothing sent) when two of them would
         send vehicles to points closer than the keep-out, unless forced."""
@@ -916,7 +916,7 @@ class Fleet:
         return goal(self, target, goal_ned_m)
 
     def flock_offset(
-        self, offsets_ned_m: dict[int, Sequence[float]], **kw: Any
+        self, offsets_ned_m: Mapping[int, Sequence[float]], **kw: Any
     ) -> dict[int, VehicleResult]:
         """Each vehicle its own offset; kw: reference, leader_sysid, yaw_policy, yaw_deg."""
         from gcs.flock_protocol import offset

@@ -298,11 +298,13 @@ class ScriptedPeer:
             self.target_vel_ned_mps = (msg.vx, msg.vy, msg.vz)
 
     def _send_flock_params(self, msg: Any) -> None:
+        sep_w, ali_w, coh_w, off_w, sep_r, nb_r, speed, stale = self.script.flock_params
         self.send(
             self.mav.us_flock_params_encode(
-                *self.script.flock_params, msg.get_srcSystem(), msg.get_srcComponent()
+                sep_w, ali_w, coh_w, off_w, sep_r, nb_r, speed, stale,
+                msg.get_srcSystem(), msg.get_srcComponent(),
             )
-        )
+        )  # fmt: skip
 
     def _on_us_flock_params(self, msg: Any) -> None:
         values = [
