@@ -88,6 +88,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("east_m", type=float)
     p.add_argument("down_m", type=float, help="negative is up: -1.5 is 1.5 m above the floor")
     p.add_argument("--yaw-deg", type=float, default=None)
+    _spread_args(p, "--spread", "spread several vehicles about the point in this pattern")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="send even when vehicles would be closer than the keep-out (their avoidance acts)",
+    )
 
     p = sub.add_parser("velocity", help="stream a velocity setpoint at >= 10 Hz ('velocity stop')")
     p.add_argument("values", nargs="+", help="VN VE VD in m/s (body: forward right down), or stop")
@@ -111,6 +117,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     msub = p.add_subparsers(dest="action", required=True, parser_class=_Parser)
     m = msub.add_parser("upload", help="upload a .plan or .waypoints file")
     m.add_argument("file", type=Path)
+    m.add_argument(
+        "--force", action="store_true", help="upload one mission to several vehicles anyway"
+    )
     m = msub.add_parser("download", help="download into a .plan or .waypoints file")
     m.add_argument("file", type=Path, help="with several vehicles: NAME-<id>.ext per vehicle")
     msub.add_parser("start", help="MISSION_START")
@@ -132,6 +141,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--format", choices=("mavproxy", "qgc"), default=None)
     q = psub.add_parser("diff", help="compare the vehicle's parameters with a file")
     q.add_argument("file", type=Path)
+
+    _flock_commands(sub)
 
     p = sub.add_parser("manual", help="fly with the keyboard (MANUAL_CONTROL at the stream rate)")
     p.add_argument(
@@ -155,6 +166,43 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "heartbeat | mode NAME | altitude ALT_M | position N E D [R]",
     )
     p.add_argument("--timeout", dest="wait_timeout_s", type=float, default=30.0, help="seconds")
+
+
+def _spread_args(p: argparse.ArgumentParser, flag: str, text: str) -> None:
+    from gcs.spread import PATTERNS, SPACING_M
+
+    p.add_argument(flag, dest="pattern", choices=PATTERNS, default=None, help=text)
+    p.add_argument(
+        "--spacing", type=float, default=SPACING_M, help=f"pattern spacing, m (default {SPACING_M})"
+    )
+
+
+def _flock_commands(sub: argparse._SubParsersAction) -> None:
+    from gcs.flock_protocol import PARAM_FIELDS, REFERENCES, YAW_POLICIES
+
+    p = sub.add_parser("flock", help="flock start/stop/goal/offset/params/status")
+    fsub = p.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    q = fsub.add_parser("start", help="enter FLOCK (and move the flock's goal)")
+    q.add_argument("--goal", nargs=3, type=float, metavar=("N", "E", "D"), default=None)
+    fsub.add_parser("stop", help="leave FLOCK: hold where each vehicle is")
+    q = fsub.add_parser("goal", help="the flock's reference migrates to this arena NED point")
+    q.add_argument("goal", nargs=3, type=float, metavar=("N", "E", "D"))
+    q = fsub.add_parser(
+        "offset", help="each vehicle's offset from the reference: N E D, or --pattern"
+    )
+    q.add_argument("offset", nargs="*", type=float, metavar="N E D")
+    _spread_args(q, "--pattern", "a formation of the targets (zero-mean offsets, by system id)")
+    q.add_argument("--reference", choices=tuple(REFERENCES), default="centroid")
+    q.add_argument("--leader", type=int, default=0, help="leader system id (--reference leader)")
+    q.add_argument("--yaw", choices=tuple(YAW_POLICIES), default="hold", help="yaw policy")
+    q.add_argument("--yaw-deg", type=float, default=0.0, help="heading for --yaw fixed")
+    q.add_argument("--force", action="store_true", help="allow offsets closer than the keep-out")
+    q = fsub.add_parser("params", help="read (no arguments) or set NAME=VALUE flock parameters")
+    q.add_argument("values", nargs="*", metavar="NAME=VALUE", help=", ".join(PARAM_FIELDS))
+    q = fsub.add_parser("status", help="the live flock table (US_FLOCK_STATUS, flock measures)")
+    q.add_argument("--watch", action="store_true", help="refresh until Ctrl-C (or --count)")
+    q.add_argument("--period", type=float, default=1.0, help="refresh period, s")
+    q.add_argument("--count", type=int, default=None, help="number of refreshes with --watch")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -27,9 +27,11 @@ from gcs.files import (
 )
 from gcs.files.params_file import diff_params, save_params
 from gcs.fleet import Fleet
+from gcs.flock_table import format_flock_table
 from gcs.manual_keys import HELP as MANUAL_HELP
 from gcs.manual_keys import Sticks, apply_key
 from gcs.results import VehicleResult, all_ok
+from gcs.spread import pattern_offsets
 from gcs.status_table import format_table
 
 HEARTBEAT_PERIOD_S = 1.1  # a vehicle's 1 Hz HEARTBEAT period, plus margin
@@ -114,6 +116,10 @@ class GcsSession:
 
     # ---- simple commands -----------------------------------------------------------------------
     def cmd_status(self, args: argparse.Namespace, target: str) -> int:
+        return self._table(args, target, format_table)
+
+    def _table(self, args: argparse.Namespace, target: str, fmt: Any) -> int:
+        """A table of the targets, once or refreshed (--watch)."""
         ids = set(self.fleet.resolve_targets(target))
         n = 0
         while True:
@@ -122,7 +128,7 @@ class GcsSession:
                 tty = getattr(self.out, "isatty", lambda: False)()
                 # On a terminal the table redraws in place; in a log, tables follow each other.
                 self.say("\x1b[H\x1b[2J" if tty else "")
-            self.say(format_table(states, time.monotonic()))
+            self.say(fmt(states, self.fleet.clock()))
             n += 1
             if not args.watch or (args.count is not None and n >= args.count):
                 return 0 if states else 1
@@ -149,7 +155,52 @@ class GcsSession:
     def cmd_goto(self, args: argparse.Namespace, target: str) -> int:
         yaw = None if args.yaw_deg is None else math.radians(args.yaw_deg)
         pos = (args.north_m, args.east_m, args.down_m)
-        return self.report(self.fleet.goto(target, pos, yaw), "goto")
+        results = self.fleet.goto(
+            target, pos, yaw, spread=args.pattern, spacing_m=args.spacing, force=args.force
+        )
+        return self.report(results, "goto")
+
+    # ---- the flock -----------------------------------------------------------------------------
+    def cmd_flock(self, args: argparse.Namespace, target: str) -> int:
+        action = args.action
+        if action == "start":
+            return self.report(self.fleet.flock_start(target, args.goal), "flock start")
+        if action == "stop":
+            return self.report(self.fleet.flock_stop(target), "flock stop")
+        if action == "goal":
+            return self.report(self.fleet.flock_goal(target, args.goal), "flock goal")
+        if action == "offset":
+            ids = self.fleet.resolve_targets(target)
+            if args.pattern is not None:
+                if args.offset:
+                    raise ValueError("flock offset: give N E D or --pattern, not both")
+                offsets = dict(
+                    zip(ids, pattern_offsets(args.pattern, len(ids), args.spacing), strict=True)
+                )
+            elif len(args.offset) == 3:
+                offsets = {i: tuple(args.offset) for i in ids}
+            else:
+                raise ValueError("flock offset needs N E D (m) or --pattern")
+            results = self.fleet.flock_offset(
+                offsets,
+                reference=args.reference,
+                leader_sysid=args.leader,
+                yaw_policy=args.yaw,
+                yaw_deg=args.yaw_deg,
+                force=args.force,
+            )
+            return self.report(results, "flock offset")
+        if action == "params":
+            if not args.values:
+                return self.report(self.fleet.flock_params_get(target), "flock params")
+            values = {}
+            for item in args.values:
+                name, sep, value = item.partition("=")
+                if not sep:
+                    raise ValueError(f"flock params: {item!r} is not NAME=VALUE")
+                values[name.strip()] = float(value)
+            return self.report(self.fleet.flock_params_set(target, values), "flock params")
+        return self._table(args, target, format_flock_table)
 
     # ---- streams -------------------------------------------------------------------------------
     def cmd_velocity(self, args: argparse.Namespace, target: str) -> int:
@@ -261,7 +312,8 @@ class GcsSession:
         if args.action == "upload":
             mission = load_mission(args.file)  # raises before anything is sent
             self.say(f"{args.file}: {len(mission.items)} items")
-            return self.report(self.fleet.mission_upload(target, mission.items), "upload")
+            results = self.fleet.mission_upload(target, mission.items, force=args.force)
+            return self.report(results, "upload")
         if args.action == "download":
             results = self.fleet.mission_download(target)
             many = len(results) > 1

@@ -619,7 +619,7 @@ class Fleet:
         return self.for_each(ids, lambda s: self._goto_one(s, points[s], yaw, **kw))
 
     def _refuse_conflicts(
-        self, points: dict[int, list[tuple[float, float, float]]], force: bool, what: str
+        self, points: Mapping[int, Sequence[Sequence[float]]], force: bool, what: str
     ) -> dict[int, VehicleResult]:
         """REFUSED for every targeted vehicle when two of them would be sent closer than the
         keep-out (nothing is sent then); {} when the points are clear or force is set."""
@@ -916,12 +916,15 @@ class Fleet:
         return goal(self, target, goal_ned_m)
 
     def flock_offset(
-        self, offsets_ned_m: Mapping[int, Sequence[float]], **kw: Any
+        self, offsets_ned_m: Mapping[int, Sequence[float]], *, force: bool = False, **kw: Any
     ) -> dict[int, VehicleResult]:
-        """Each vehicle its own offset; kw: reference, leader_sysid, yaw_policy, yaw_deg."""
+        """Each vehicle its own offset; kw: reference, leader_sysid, yaw_policy, yaw_deg.
+        Offsets from one reference closer than the keep-out are refused unless forced."""
         from gcs.flock_protocol import offset
 
-        return offset(self, offsets_ned_m, **kw)
+        points = {i: [tuple(float(v) for v in o)] for i, o in offsets_ned_m.items()}
+        refused = self._refuse_conflicts(points, force, "flock offset")
+        return refused or offset(self, offsets_ned_m, **kw)
 
     def flock_params_get(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
         from gcs.flock_protocol import get_params

@@ -118,6 +118,7 @@ class VehicleState:
     link: dict[int, SequenceTracker] = field(default_factory=dict)  # per component id
     msg_counts: dict[str, int] = field(default_factory=dict)
     last_messages: dict[str, Any] = field(default_factory=dict)
+    flock_status_s: float | None = None  # when the last US_FLOCK_STATUS came (GCS clock)
     mode_changes: list[tuple[float, str]] = field(default_factory=list)
     _statustext_id: int = 0
 
@@ -192,6 +193,9 @@ class VehicleState:
         if msg.custom_mode != self.custom_mode:
             self.custom_mode = msg.custom_mode
             self.mode_changes.append((rx_time_s, self.mode_name))
+
+    def _flock_status(self, _msg: Any, rx_time_s: float) -> None:
+        self.flock_status_s = rx_time_s
 
     def _local_position(self, msg: Any, _rx: float) -> None:
         self.pos_ned_m = (msg.x, msg.y, msg.z)
@@ -295,6 +299,7 @@ class VehicleState:
 
 _HANDLERS = {
     "HEARTBEAT": VehicleState._heartbeat,
+    "US_FLOCK_STATUS": VehicleState._flock_status,
     "LOCAL_POSITION_NED": VehicleState._local_position,
     "GLOBAL_POSITION_INT": VehicleState._global_position,
     "ATTITUDE": VehicleState._attitude,

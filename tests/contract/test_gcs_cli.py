@@ -77,7 +77,11 @@ def test_usage_errors_exit_2_without_touching_the_network() -> None:
 
 def test_mission_upload_prints_each_vehicles_ack(port_and_peers, tmp_path: Path) -> None:
     port, peers = port_and_peers
+    # One mission for three vehicles would fly them through the same points: refused first.
     rc, text = _run(port, tmp_path, "mission", "upload", str(DATA / "square.plan"))
+    assert rc == 1 and text.count("REFUSED") == 3 and "vehicles 1 and 2 (0.00 m)" in text
+    assert all(p.messages("MISSION_COUNT") == [] for p in peers)
+    rc, text = _run(port, tmp_path, "mission", "upload", str(DATA / "square.plan"), "--force")
     assert rc == 0, text
     lines = [line for line in text.splitlines() if line.startswith("upload vehicle")]
     assert [line.split(":")[0] for line in lines] == [f"upload vehicle {i}" for i in (1, 2, 3)]
@@ -97,6 +101,41 @@ def test_malformed_mission_names_the_line_and_sends_nothing(port_and_peers, tmp_
     rc, text = _run(port, tmp_path, "mission", "upload", str(bad))
     assert rc == 1 and "line 4" in text and "nothing was sent" in text
     assert all(p.messages("MISSION_COUNT") == [] for p in peers)
+
+
+def test_goto_refuses_one_point_for_a_group_and_spreads_it(
+    port_and_peers, tmp_path: Path
+) -> None:
+    port, peers = port_and_peers
+    rc, text = _run(port, tmp_path, "goto", "2", "1", "-1.5")
+    assert rc == 1 and text.count("REFUSED") == 3
+    assert "goto refused: vehicles 1 and 2 (0.00 m)" in text and "keep-out 1 m" in text
+    rc, text = _run(port, tmp_path, "goto", "2", "1", "-1.5", "--spread", "line")
+    assert rc == 0 and text.count("ACCEPTED") == 3, text
+    rc, text = _run(port, tmp_path, "-t", "1,2", "goto", "2", "1", "-1.5", "--force")
+    assert rc == 0 and text.count("ACCEPTED") == 2
+
+
+def test_flock_offset_pattern_params_and_table(port_and_peers, tmp_path: Path) -> None:
+    port, peers = port_and_peers
+    rc, text = _run(port, tmp_path, "flock", "offset", "--pattern", "line", "--spacing", "2")
+    assert rc == 0 and text.count("ACCEPTED") == 3, text
+    east = [
+        m.param6
+        for p in peers
+        for _, m in p.messages("COMMAND_LONG")
+        if m.command == 43100  # MAV_CMD_US_FLOCK_OFFSET
+    ]
+    assert east == pytest.approx([-2.0, 0.0, 2.0])
+    rc, text = _run(port, tmp_path, "flock", "offset", "0", "0", "0")
+    assert rc == 1 and text.count("REFUSED") == 3  # three vehicles on one spot
+    rc, text = _run(port, tmp_path, "-t", "2", "flock", "params", "separation_radius=2.5")
+    assert rc == 0 and peers[1].script.flock_params[4] == pytest.approx(2.5)
+    rc, text = _run(port, tmp_path, "-t", "2", "flock", "params")
+    assert rc == 0 and "separation_radius=2.5" in text
+    rc, text = _run(port, tmp_path, "flock", "status")
+    assert rc == 0 and text.splitlines()[0].split()[:3] == ["id", "mode", "flock"]
+    assert "flock: 3 vehicles, closest" in text
 
 
 def test_target_list_arm_and_wait(port_and_peers, tmp_path: Path) -> None:
