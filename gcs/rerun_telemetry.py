@@ -13,6 +13,10 @@ Entity layout (arena NED, metres, radians; viewed RIGHT_HAND_Z_DOWN):
     world/mission/<id>/path       LineStrips3D joining them
     world/uncertainty/<id>        Ellipsoids3D, 1-sigma position (ODOMETRY / ESTIMATOR_STATUS)
     world/truth/<id>              Points3D from HIL_STATE_QUATERNION (SITL ground truth)
+    world/separation/<id>         Ellipsoids3D: a sphere of half the keep-out about the vehicle (two
+                                  spheres touch when two vehicles are at the keep-out distance)
+    world/flock/graph             LineStrips3D joining vehicles within the neighbour radius
+    world/flock/reference/<id>    Points3D: the reference the vehicle flocks by (US_FLOCK_STATUS)
     plots/<id>/attitude           Scalars roll, pitch, yaw (rad)
     plots/<id>/velocity           Scalars vn, ve, vd (m/s)
     plots/<id>/battery            Scalars voltage (V), remaining (0..1)
@@ -49,6 +53,7 @@ from gcs.files.mission_item import GLOBAL_FRAMES
 from gcs.geo import GeodeticOrigin
 from gcs.identity import GCS_SYSTEM_ID
 from gcs.modes import mode_name_from_custom_mode
+from gcs.spread import KEEP_OUT_M
 
 TIMELINE = "sim_time"
 ARENA_RADIUS_M = 6.0
@@ -57,6 +62,7 @@ _BODY_HALF_SIZE_M = (0.17, 0.17, 0.12)  # 0.342 m rotor disc, ~0.24 m tall
 _TRAIL_POINTS = 200  # sampled at 10 Hz: the last 20 s of flight
 _TRAIL_SAMPLE_S = 0.1
 _TRAIL_PERIOD_S = 0.5
+_NEIGHBOR_RADIUS_M = 3.0  # FLK_NB_RAD's default: the flock graph's edges
 _MAX_BOOT_TIME_US = 10**13
 _SEVERITY_LEVEL = {
     0: rr.TextLogLevel.CRITICAL,
@@ -275,6 +281,7 @@ class RerunTelemetry:
             self.rec.log(
                 f"world/trail/{sysid}", rr.LineStrips3D.from_fields(strips=[list(v.trail)])
             )
+            self._log_flock_geometry(sysid, v)
 
     def _on_attitude_quaternion(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         # Kept for the next LOCAL_POSITION_NED: one pose per position sample (they stream at
@@ -297,6 +304,43 @@ class RerunTelemetry:
             mu.deg_from_dege7(msg.lat), mu.deg_from_dege7(msg.lon), mu.m_from_mm(msg.alt)
         )
         self.rec.log(f"world/truth/{sysid}", rr.Points3D.from_fields(positions=[ned]))
+
+    # ---- the flock -----------------------------------------------------------------------------
+    def _log_flock_geometry(self, sysid: int, v: _VehicleLog) -> None:
+        """The vehicle's separation sphere, and the neighbour graph of every vehicle's latest
+        position (at the trail's rate: each vehicle's update redraws the graph)."""
+        if v.pos is None:
+            return
+        self.rec.log(
+            f"world/separation/{sysid}",
+            rr.Ellipsoids3D(
+                centers=[v.pos],
+                half_sizes=[[KEEP_OUT_M / 2] * 3],
+                colors=[(255, 80, 80, 40)],
+                fill_mode="MajorWireframe",
+            ),
+        )
+        where = [(i, w.pos) for i, w in sorted(self._vehicles.items()) if w.pos is not None]
+        edges = [
+            [a, b]
+            for k, (_i, a) in enumerate(where)
+            for _j, b in where[k + 1 :]
+            if math.dist(a, b) <= _NEIGHBOR_RADIUS_M
+        ]
+        self.rec.log(
+            "world/flock/graph",
+            rr.LineStrips3D(edges, colors=[(200, 200, 60)], radii=0.008)
+            if edges
+            else rr.Clear(recursive=False),
+        )
+
+    def _on_us_flock_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
+        ref = (msg.ref_x, msg.ref_y, msg.ref_z)
+        if all(math.isfinite(c) for c in ref):
+            self.rec.log(
+                f"world/flock/reference/{sysid}",
+                rr.Points3D([ref], radii=0.05, colors=[(60, 200, 255)], labels=[f"ref {sysid}"]),
+            )
 
     # ---- estimator -----------------------------------------------------------------------------
     def _on_odometry(self, sysid: int, v: _VehicleLog, msg: Any) -> None:

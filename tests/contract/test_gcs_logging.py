@@ -178,6 +178,30 @@ def test_rrd_loads_back_with_entities_and_sim_time_range(tmp_path: Path) -> None
         assert list(got) == pytest.approx(list(exp), abs=1e-3)
 
 
+def test_rrd_shows_the_flock_graph_separation_spheres_and_reference(tmp_path: Path) -> None:
+    rx = dialect.codec(0, 0)
+    out: list[Any] = []
+    for sysid, east in ((1, 0.0), (2, 1.5), (3, 6.0)):
+        veh = dialect.codec(sysid, 1)
+        for tick in range(30):
+            t_ms = 10_000 + 50 * tick
+            for m in (
+                veh.local_position_ned_encode(t_ms, 0.0, east, -1.5, 0.0, 0.0, 0.0),
+                veh.us_flock_status_encode(
+                    t_ms * 1000, 1.5, 0.2, 2.5, -1.5, 0, 0, 0, 0.1, 0, 0, 0, 2, 0, 0, 0, 0, 0.02,
+                    0.1,
+                ),
+            ):  # fmt: skip
+                out.extend(rx.parse_buffer(pack_message(veh, m)) or [])
+    _record(out, tmp_path / "f.tlog", tmp_path / "f.rrd")
+    content = _content(_read_rrd({"live": tmp_path / "f.rrd"})["live"])
+    assert "/world/separation/2:Ellipsoids3D:half_sizes" in content
+    assert "/world/flock/reference/1:Points3D:positions" in content
+    strips = content["/world/flock/graph:LineStrips3D:strips"]
+    assert strips and "1.5" in strips[-1][1]  # vehicles 1 and 2 joined (1.5 m apart)
+    assert "6.0" not in strips[-1][1]  # vehicle 3 is 4.5 m from the nearest: no edge
+
+
 def test_converter_output_equals_live_recording(tmp_path: Path) -> None:
     _record(_flight_messages(), tmp_path / "f.tlog", tmp_path / "live.rrd")
     n = convert_tlog(tmp_path / "f.tlog", tmp_path / "conv.rrd", recording_id="r")
