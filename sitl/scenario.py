@@ -13,6 +13,8 @@
     [link]                    # tracking-relay radio link
     loss = 0.0                # probability a relay packet is lost
     delay_ms = 0.0
+    neighbor_loss = 0.3       # the neighbour lists alone (default: as loss / delay_ms)
+    neighbor_delay_ms = 200.0
 
     [[vehicle]]               # one table per helicopter; sysid 1..N when omitted
     airframe = "coax"
@@ -21,6 +23,8 @@
 
     [[event]]                 # things the world does to a vehicle at a sim time
     kind = "mocap_blackout"   # the relay's radio link to `sysid` is silent from start_s to end_s
+                              # ("mocap_occlusion": the cameras do not see `sysid`: no own pose,
+                              # and its neighbours lose it too)
     sysid = 1
     start_s = 20.0
     end_s = 30.0
@@ -59,7 +63,7 @@ class VehicleSpec:
     nominal: bool = False  # True: the base model without per-airframe variation
 
 
-WORLD_EVENT_KINDS = ("mocap_blackout",)
+WORLD_EVENT_KINDS = ("mocap_blackout", "mocap_occlusion")
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,6 +86,8 @@ class Scenario:
     battery_soc: float = 1.0  # state of charge at power-on
     link_loss: float = 0.0
     link_delay_ms: float = 0.0
+    neighbor_loss: float | None = None  # None: as link_loss
+    neighbor_delay_ms: float | None = None  # None: as link_delay_ms
     vehicles: tuple[VehicleSpec, ...] = field(default_factory=lambda: (VehicleSpec(1),))
     events: tuple[WorldEvent, ...] = ()
     flight: dict[str, Any] = field(default_factory=dict)  # for the regression runner
@@ -152,6 +158,10 @@ def _checked(s: Scenario, source: str) -> Scenario:
         fail(f"link.loss {s.link_loss:g} is not in [0, 1)")
     if s.link_delay_ms < 0:
         fail(f"link.delay_ms {s.link_delay_ms:g} is negative")
+    if s.neighbor_loss is not None and not 0.0 <= s.neighbor_loss < 1.0:
+        fail(f"link.neighbor_loss {s.neighbor_loss:g} is not in [0, 1)")
+    if s.neighbor_delay_ms is not None and s.neighbor_delay_ms < 0:
+        fail(f"link.neighbor_delay_ms {s.neighbor_delay_ms:g} is negative")
     if not 0.0 < s.battery_soc <= 1.0:
         fail(f"sensors.battery_soc {s.battery_soc:g} is not in (0, 1]")
     if not s.vehicles:
@@ -204,6 +214,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         kw["link_loss"] = _number(link["loss"], f"{source}: link.loss")
     if "delay_ms" in link:
         kw["link_delay_ms"] = _number(link["delay_ms"], f"{source}: link.delay_ms")
+    for key in ("neighbor_loss", "neighbor_delay_ms"):
+        if key in link:
+            kw[key] = _number(link[key], f"{source}: link.{key}")
     vehicles = []
     for i, v in enumerate(doc.get("vehicle", [])):
         where = f"{source}: vehicle[{i}]"

@@ -87,7 +87,12 @@ class World:
         self.mocap = SimulatedMocap(MocapConfig(), seed=scenario.seed + 7)
         self.relay = TrackingRelay(
             self.mocap,
-            RelayConfig(link_loss=scenario.link_loss, link_delay_ms=scenario.link_delay_ms),
+            RelayConfig(
+                link_loss=scenario.link_loss,
+                link_delay_ms=scenario.link_delay_ms,
+                neighbor_loss=scenario.neighbor_loss,
+                neighbor_delay_ms=scenario.neighbor_delay_ms,
+            ),
             seed=scenario.seed + 11,
         )
         self.crashes = CrashDetector()
@@ -142,14 +147,16 @@ class World:
         """(sysid, MAVLink bytes) the tracking relay sends now; send them before the HAL frames
         of this instant so that a vehicle sees them first (deterministic runs)."""
         t_us = self.t_us
-        t_s = t_us / 1e6
-        silent = {
-            e.sysid
-            for e in self.scenario.events
-            if e.kind == "mocap_blackout" and e.start_s <= t_s < e.end_s
-        }
+        silent = self._events_now("mocap_blackout", t_us)
         packets = self.relay.tick(t_us)
         return [p for p in packets if p[0] not in silent] if silent else packets
+
+    def _events_now(self, kind: str, t_us: int) -> frozenset[int]:
+        """The vehicles a scenario event of this kind acts on at t_us."""
+        t_s = t_us / 1e6
+        return frozenset(
+            e.sysid for e in self.scenario.events if e.kind == kind and e.start_s <= t_s < e.end_s
+        )
 
     def advance(self, actuators: Mapping[int, ActuatorFrame]) -> list[CrashEvent]:
         """Apply one actuator frame per vehicle and step physics to the next HAL frame."""
@@ -183,6 +190,7 @@ class World:
                 poses[c, j] = a.pose_row()
             a.step(steps - done)
         for c, k in enumerate(captures):
+            self.mocap.occluded = self._events_now("mocap_occlusion", t0_us + k * dt_us)
             self.mocap.observe_poses(
                 t0_us + k * dt_us, self._sorted_ids, poses[c, :, 0:3], poses[c, :, 3:7]
             )

@@ -55,6 +55,9 @@ class RelayConfig:
     link_loss: probability that one MAVLink message is lost on the radio link.
     link_delay_ms, link_jitter_ms: extra link delay, plus a uniform random part; packets stay in
         order per vehicle and leave at the first tick() at or after their due time.
+    neighbor_loss, neighbor_delay_ms: the same for the neighbour lists alone (None: the link's),
+        so a lossy, late neighbour feed can be flown with a good own pose; each kind keeps its
+        own order.
     destinations: the vehicles served; None serves every vehicle the feed has seen.
     fresh_age_s: a track whose last capture is older is coasting (flag COASTING, position
         extrapolated); coast_max_s: older still, it is left out of neighbour lists.
@@ -68,6 +71,8 @@ class RelayConfig:
     link_loss: float = 0.0
     link_delay_ms: float = 0.0
     link_jitter_ms: float = 0.0
+    neighbor_loss: float | None = None
+    neighbor_delay_ms: float | None = None
     destinations: tuple[int, ...] | None = None
     fresh_age_s: float = 0.04
     coast_max_s: float = 0.5
@@ -82,6 +87,10 @@ class RelayConfig:
         validate.probability("RelayConfig.link_loss", self.link_loss)
         validate.non_negative("RelayConfig.link_delay_ms", self.link_delay_ms)
         validate.non_negative("RelayConfig.link_jitter_ms", self.link_jitter_ms)
+        if self.neighbor_loss is not None:
+            validate.probability("RelayConfig.neighbor_loss", self.neighbor_loss)
+        if self.neighbor_delay_ms is not None:
+            validate.non_negative("RelayConfig.neighbor_delay_ms", self.neighbor_delay_ms)
         if self.destinations is not None:
             for d in self.destinations:
                 if not isinstance(d, int) or not 1 <= d <= MAX_VEHICLE_SYSID:
@@ -152,7 +161,7 @@ class TrackingRelay:
         self._queue: list[tuple[int, int, int, bytes]] = []  # (due_t_us, order, dest, bytes)
         self._ready: list[tuple[int, bytes]] = []  # made in this tick, due in it
         self._order = 0
-        self._last_due_us: dict[int, int] = {}
+        self._last_due_us: dict[tuple[int, bool], int] = {}  # (dest, neighbour list)
         self._covariance = self._pose_covariance()
         self._counts = {"poses": 0, "neighbor_messages": 0, "neighbor_frames": 0, "lost": 0,
                         "delivered": 0}  # fmt: skip
@@ -235,17 +244,22 @@ class TrackingRelay:
         self._link_seq[dest] = (seq + 1) % 256
         return seq
 
-    def _link(self, t_us: int, dest: int, data: bytes) -> None:
-        """The radio: lose the message or queue it for its due time, in order per vehicle."""
+    def _link(self, t_us: int, dest: int, data: bytes, neighbors: bool = False) -> None:
+        """The radio: lose the message or queue it for its due time, in order per vehicle (and
+        per kind: poses, neighbour lists)."""
         cfg = self.config
-        lost = self._link_draws.next() < cfg.link_loss
+        loss, delay_ms = cfg.link_loss, cfg.link_delay_ms
+        if neighbors:
+            loss = loss if cfg.neighbor_loss is None else cfg.neighbor_loss
+            delay_ms = delay_ms if cfg.neighbor_delay_ms is None else cfg.neighbor_delay_ms
+        lost = self._link_draws.next() < loss
         jitter_ms = self._link_draws.next() * cfg.link_jitter_ms
         if lost:
             self._counts["lost"] += 1
             return
-        due = t_us + round((cfg.link_delay_ms + jitter_ms) * 1000.0)
-        due = max(due, self._last_due_us.get(dest, 0))
-        self._last_due_us[dest] = due
+        due = t_us + round((delay_ms + jitter_ms) * 1000.0)
+        due = max(due, self._last_due_us.get((dest, neighbors), 0))
+        self._last_due_us[(dest, neighbors)] = due
         if due == t_us:
             # Due now (no link delay): it leaves in this tick after everything queued before it,
             # the order the queue would give, without the round trip through the heap.
@@ -303,7 +317,7 @@ class TrackingRelay:
             chunk = others[part * NEIGHBORS_PER_MESSAGE : (part + 1) * NEIGHBORS_PER_MESSAGE]
             data = self._neighbor_message(dest, t_us, seq, part, parts, chunk)
             self._counts["neighbor_messages"] += 1
-            self._link(t_us, dest, data)
+            self._link(t_us, dest, data, neighbors=True)
 
     def _neighbor_message(
         self, dest: int, t_us: int, seq: int, part: int, parts: int, chunk: list[_Entry]

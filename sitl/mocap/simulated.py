@@ -103,6 +103,8 @@ class SimulatedMocap:
         self._checked_ids: tuple[int, ...] = ()
         self._int_ids: tuple[int, ...] = ()
         self._rows: np.ndarray | None = np.zeros(0, dtype=np.intp)
+        # Vehicles whose markers nobody sees now (a scenario's occlusion): set by the world.
+        self.occluded: frozenset[int] = frozenset()
 
     @property
     def period_us(self) -> int:
@@ -185,6 +187,8 @@ class SimulatedMocap:
         self._lost[every] = lost
         horizontal = np.einsum("ij,ij->i", pos_ned_m[:, :2], pos_ned_m[:, :2])
         inside = (horizontal <= cfg.volume_radius_m**2) & (pos_ned_m[:, 2] >= -cfg.volume_height_m)
+        if self.occluded:
+            lost = lost | np.array([i in self.occluded for i in ids])
         seen = np.flatnonzero(inside & ~lost)
         if seen.size == 0:
             return True

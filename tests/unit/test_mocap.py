@@ -131,6 +131,16 @@ def test_vehicle_outside_the_tracked_volume_is_not_seen():
     assert [s.sysid for s in mocap.poll(10_000)] == [1]
 
 
+def test_an_occluded_vehicle_is_not_seen_and_the_others_keep_their_noise():
+    plain = run_capture(SimulatedMocap(NO_DROPOUTS, seed=9), [1, 2], 0.2)
+    mocap = SimulatedMocap(NO_DROPOUTS, seed=9)
+    mocap.occluded = frozenset({2})
+    hidden = run_capture(mocap, [1, 2], 0.2)
+    assert {s.sysid for _, s in hidden} == {1}
+    ones = [s.pos_ned_m for _, s in plain if s.sysid == 1]
+    assert all(np.array_equal(a, s.pos_ned_m) for a, (_, s) in zip(ones, hidden, strict=True))
+
+
 def test_each_vehicle_keeps_its_noise_when_another_joins():
     a = run_capture(SimulatedMocap(MocapConfig(), seed=6), [1], 0.3)
     b = run_capture(SimulatedMocap(MocapConfig(), seed=6), [1, 2], 0.3)

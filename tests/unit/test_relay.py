@@ -236,6 +236,22 @@ def test_link_delay_queues_packets_in_time_and_order():
     assert relay.stats.delivered < relay.stats.poses + relay.stats.neighbor_messages  # in flight
 
 
+def test_neighbour_lists_alone_lossy_and_late():
+    cfg = RelayConfig(neighbor_loss=0.3, neighbor_delay_ms=200.0)
+    _, rx = fly([1, 2, 3], 10.0, cfg, tick_us=2500)
+    poses = rx.of(1, "ATT_POS_MOCAP")
+    assert max(t - m.time_usec for t, m in poses) <= 6500 + 8334 + 2500  # own pose on time
+    assert len(poses) >= 0.98 * 10 * 100  # and none lost
+    lists = rx.of(1, "US_NEIGHBOR_LIST")
+    lags = [t - m.time_usec for t, m in lists]
+    assert min(lags) >= 200_000 and max(lags) <= 200_000 + 2500
+    seqs = [m.seq for _, m in lists]
+    assert 1 - len(seqs) / (seqs[-1] + 1) == pytest.approx(0.3, abs=0.06)
+    assert seqs == sorted(seqs)
+    with pytest.raises(ValueError, match="neighbor_loss"):
+        RelayConfig(neighbor_loss=1.5)
+
+
 def test_coasting_then_dropped_when_markers_are_lost():
     samples = []
     for k in range(60):  # vehicle 2 seen for 0.5 s at 120 Hz, vehicle 1 all along

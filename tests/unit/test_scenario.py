@@ -37,6 +37,9 @@ def test_defaults_and_vehicle_count() -> None:
         ("[world]\nframe_hz = 300\n", "divide"),
         ("[world]\nphysics_hz = 'fast'\n", "world.physics_hz"),
         ("[link]\nloss = 1.5\n", "link.loss"),
+        ("[link]\nneighbor_loss = -0.1\n", "link.neighbor_loss"),
+        ("[link]\nneighbor_delay_ms = -5\n", "link.neighbor_delay_ms"),
+        ("[[event]]\nkind = 'eclipse'\nstart_s = 1\nend_s = 2\n", "event kind"),
         ("[[vehicle]]\nstart_ned_m = [9.0, 0.0, 0.0]\n", "outside the arena"),
         ("[[vehicle]]\nsysid = 2\n[[vehicle]]\nsysid = 2\n", "twice"),
         ("[[vehicle]]\nstart_ned_m = [0.0, 0.0]\n", "three numbers"),
@@ -47,6 +50,16 @@ def test_defaults_and_vehicle_count() -> None:
 def test_bad_scenarios_name_the_field(text: str, words: str) -> None:
     with pytest.raises(ScenarioError, match=words):
         parse_scenario(text, "scenario.toml")
+
+
+def test_neighbour_link_faults_and_occlusion_events_parse() -> None:
+    s = parse_scenario(
+        "[link]\nneighbor_loss = 0.3\nneighbor_delay_ms = 200\n"
+        "[[event]]\nkind = 'mocap_occlusion'\nsysid = 2\nstart_s = 5\nend_s = 9\n"
+    )
+    assert (s.link_loss, s.neighbor_loss, s.neighbor_delay_ms) == (0.0, 0.3, 200.0)
+    assert s.events[0].kind == "mocap_occlusion" and s.events[0].sysid == 2
+    assert parse_scenario("").neighbor_loss is None  # as the link's
 
 
 def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
