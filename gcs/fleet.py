@@ -14,6 +14,7 @@ Targets: an int system id, a list of them, "all", a comma list "1,2,3", or a gro
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import queue
 import struct
@@ -596,7 +597,8 @@ class Fleet:
         **kw: Any,
     ) -> dict[int, VehicleResult]:
         """Fly to an arena NED point (metres); several vehicles with `spread` go to the points of
-        that pattern about it (gcs.spread), in system id order.
+        that pattern about it (gcs.spread), in system id order. Each result's value: the point
+        its vehicle was sent to.
 
         Several vehicles sent to points closer than keep_out_m are refused, every one of them,
         with nothing sent (force: send anyway; each vehicle's separation then keeps them
@@ -616,7 +618,9 @@ class Fleet:
         if refused:
             return refused
         yaw = math.nan if yaw_rad is None else float(yaw_rad)
-        return self.for_each(ids, lambda s: self._goto_one(s, points[s], yaw, **kw))
+        results = self.for_each(ids, lambda s: self._goto_one(s, points[s], yaw, **kw))
+        # Each result carries the point its vehicle was sent to.
+        return {i: dataclasses.replace(r, value=points[i]) for i, r in results.items()}
 
     def _refuse_conflicts(
         self, points: Mapping[int, Sequence[Sequence[float]]], force: bool, what: str

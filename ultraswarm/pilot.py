@@ -13,11 +13,15 @@ person at the ground station would, and records what it asked for and when (vehi
     sim_s = 10
     mark = "hold"                # names the sim-time window for the criteria
 
-Steps: arm, disarm, takeoff (alt_m), hold (sim_s), goto (ned_m), mission (waypoints_ned_m,
-hold_s, plan), velocity (segments: [[vn, ve, vd, sim_s], ...], frame "ned" or "body"),
-stop_velocity, land, return, mode (name), terminate, mute_heartbeat (sim_s), wait (until:
-"disarmed", "landed", "mode:NAME", "in_air", "reached:SEQ"; timeout_s of sim time).
-Every step fails loudly (PilotError with the vehicle's answer) rather than flying on.
+Steps: arm, disarm, takeoff (alt_m), hold (sim_s), goto (ned_m; spread, spacing_m, force,
+wait), mission (waypoints_ned_m, or missions: one list per vehicle id; hold_s, force), velocity
+(segments: [[vn, ve, vd, sim_s], ...], frame "ned" or "body"), stop_velocity, land, return, mode
+(name), terminate, mute_heartbeat (sim_s), param (values: {NAME = value}), flock_offset (pattern
+and spacing_m, or offsets: one [n, e, d] per vehicle id; reference, leader, yaw), flock_start
+(goal_ned_m), flock_goal (goal_ned_m; waits until the flock's centroid is within tolerance_m),
+flock_stop, wait (until: "disarmed", "landed", "mode:NAME", "in_air", "reached:SEQ"; timeout_s
+of sim time). A step may name its vehicles (vehicles = [1, 2]; default: all). Every step fails
+loudly (PilotError with the vehicle's answer) rather than flying on.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from dialect import mavlink
 from gcs.files.mission_item import MissionItem
 from gcs.fleet import Fleet
 from gcs.results import VehicleResult
+from gcs.spread import pattern_offsets
 from gcs.vehicle_state import VehicleState
 
 WALL_GUARD_S = 300.0  # no step may take longer than this on the wall clock, whatever sim time does
@@ -181,6 +186,7 @@ class Pilot:
             if handler is None:
                 raise PilotError(f"step {k}: unknown action {do!r}")
             mark = step.get("mark")
+            self.vehicles = [int(i) for i in step.get("vehicles", self.all_vehicles)]
             t0 = {i: self.sim_s(i) for i in self.vehicles}
             self.say(
                 f"step {k}: {do} "
@@ -191,6 +197,7 @@ class Pilot:
             if mark:
                 for i in self.vehicles:
                     self.record.windows[i].append(Window(mark, t0[i], self.sim_s(i)))
+        self.vehicles = list(self.all_vehicles)
         return self.record
 
     def _do_arm(self, step: dict[str, Any]) -> None:
@@ -231,16 +238,29 @@ class Pilot:
 
     def _do_goto(self, step: dict[str, Any]) -> None:
         target = tuple(float(v) for v in step["ned_m"])
-        results = self.fleet.goto(self.vehicles, target)
+        results = self.fleet.goto(
+            self.vehicles,
+            target,
+            spread=step.get("spread"),
+            spacing_m=float(step.get("spacing_m", 1.6)),
+            force=bool(step.get("force", False)),
+        )
         if step.get("expect") == "refused":
-            self.record.log.append(
-                "goto (refusal expected): " + "; ".join(r.line() for r in results.values())
-            )
+            lines = "; ".join(r.line() for r in results.values())
+            self.record.log.append(f"goto (refusal expected): {lines}")
+            if any(r.ok for r in results.values()):
+                raise PilotError(f"goto was expected to be refused: {lines}")
             return
         self.check("goto", results)
+        if not step.get("wait", True):
+            return
         tol = float(step.get("tolerance_m", 0.3))
+        points = {i: r.value for i, r in results.items()}
         self.wait_sim(
-            lambda st: st.pos_ned_m is not None and math.dist(st.pos_ned_m, target) < tol,
+            lambda st: (
+                st.pos_ned_m is not None
+                and math.dist(st.pos_ned_m, points.get(st.sysid) or target) < tol
+            ),
             float(step.get("timeout_s", 30.0)),
             f"goto {target}",
         )
@@ -248,22 +268,28 @@ class Pilot:
     def _do_mission(self, step: dict[str, Any]) -> None:
         hold_s = float(step.get("hold_s", 0.0))
         acc_m = float(step.get("acceptance_m", 0.0))
-        points = [tuple(float(v) for v in p) for p in step["waypoints_ned_m"]]
-        items = [
-            MissionItem(
-                mavlink.MAV_CMD_NAV_WAYPOINT,
-                mavlink.MAV_FRAME_LOCAL_NED,
-                (hold_s, acc_m, 0.0, math.nan, *p),
-            )
-            for p in points
-        ]
-        for i in self.vehicles:
-            self.record.waypoints[i] = [(p[0], p[1], p[2]) for p in points]
-        self.check("mission upload", self.fleet.mission_upload(self.vehicles, items))
+        if "missions" in step:
+            plans = {int(k): v for k, v in step["missions"].items()}
+        else:
+            plans = {i: step["waypoints_ned_m"] for i in self.vehicles}
+        missions: dict[int, list[MissionItem]] = {}
+        for i, plan in plans.items():
+            points = [(float(p[0]), float(p[1]), float(p[2])) for p in plan]
+            self.record.waypoints[i] = points
+            missions[i] = [
+                MissionItem(
+                    mavlink.MAV_CMD_NAV_WAYPOINT,
+                    mavlink.MAV_FRAME_LOCAL_NED,
+                    (hold_s, acc_m, 0.0, math.nan, p[0], p[1], p[2]),
+                )
+                for p in points
+            ]
+        self.vehicles = sorted(missions)
+        force = bool(step.get("force", False))
+        self.check("mission upload", self.fleet.mission_upload_each(missions, force=force))
         self.check("mission start", self.fleet.mission_start(self.vehicles))
-        last = len(items) - 1
         self.wait_sim(
-            lambda st: st.mission_reached_seq == last,
+            lambda st: st.mission_reached_seq == len(missions[st.sysid]) - 1,
             float(step.get("timeout_s", 120.0)),
             "mission complete",
         )
@@ -314,6 +340,69 @@ class Pilot:
             self.sleep_sim(float(step["sim_s"]))
         finally:
             self.fleet.heartbeat_enabled = True
+
+    def _do_param(self, step: dict[str, Any]) -> None:
+        values = {str(k): float(v) for k, v in step["values"].items()}
+        results = self.fleet.param_set_many(self.vehicles, values)
+        self.check("param", results)
+        for r in results.values():
+            bad = [f"{n}: {e.status}" for n, e in (r.value or {}).items() if not e.ok]
+            if bad:
+                raise PilotError(f"param on vehicle {r.sysid}: " + ", ".join(bad))
+
+    def _do_flock_offset(self, step: dict[str, Any]) -> None:
+        if "offsets" in step:
+            offsets = {int(k): tuple(float(x) for x in v) for k, v in step["offsets"].items()}
+        else:
+            pattern = pattern_offsets(
+                str(step["pattern"]), len(self.vehicles), float(step.get("spacing_m", 1.6))
+            )
+            offsets = dict(zip(sorted(self.vehicles), pattern, strict=True))
+        reference = str(step.get("reference", "centroid"))
+        leader = int(step.get("leader", 0))
+        results = self.fleet.flock_offset(
+            offsets,
+            reference=reference,
+            leader_sysid=leader,
+            yaw_policy=str(step.get("yaw", "hold")),
+            yaw_deg=float(step.get("yaw_deg", 0.0)),
+            force=bool(step.get("force", False)),
+        )
+        self.check("flock offset", results)
+        ref = 1 if reference == "leader" else 0
+        for i, off in offsets.items():
+            n, e, d = off
+            self.record.offsets[i].append(
+                OffsetCommand(self.sim_s(i), ref, leader if ref else 0, (n, e, d))
+            )
+
+    def _do_flock_start(self, step: dict[str, Any]) -> None:
+        goal = step.get("goal_ned_m")
+        self.check("flock start", self.fleet.flock_start(self.vehicles, goal))
+        if goal is not None:
+            self._wait_flock_at(step, goal)
+
+    def _do_flock_goal(self, step: dict[str, Any]) -> None:
+        goal = step["goal_ned_m"]
+        self.check("flock goal", self.fleet.flock_goal(self.vehicles, goal))
+        self._wait_flock_at(step, goal)
+
+    def _wait_flock_at(self, step: dict[str, Any], goal: list[float]) -> None:
+        """Until the centroid of the step's vehicles is within tolerance_m of the goal."""
+        tol = float(step.get("tolerance_m", 0.3))
+        goal_t = tuple(float(v) for v in goal)
+
+        def arrived(_st: VehicleState) -> bool:
+            pos = [self.fleet.state(i).pos_ned_m for i in self.vehicles]
+            if any(p is None for p in pos):
+                return False
+            centroid = [sum(c) / len(pos) for c in zip(*pos, strict=True)]
+            return math.dist(centroid, goal_t) < tol
+
+        self.wait_sim(arrived, float(step.get("timeout_s", 60.0)), f"flock at {goal_t}")
+
+    def _do_flock_stop(self, step: dict[str, Any]) -> None:
+        self.check("flock stop", self.fleet.flock_stop(self.vehicles))
 
     def _do_wait(self, step: dict[str, Any]) -> None:
         until = str(step["until"])
