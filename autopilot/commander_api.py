@@ -15,11 +15,15 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
+
+if TYPE_CHECKING:  # guidance modules use this module's types: no import cycle at run time
+    from autopilot.guidance.flocking import FlockOutput
+    from autopilot.guidance.separation import SeparationStatus
 from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
 from flightcore.modes import FlightMode
@@ -164,6 +168,9 @@ class CommanderStatus:
     events: tuple[Event, ...] = field(default=())
     flock_offset: FlockOffset | None = None  # the last accepted one, None before any
     reboot_requested: RebootRequest = RebootRequest.NONE
+    separation: SeparationStatus | None = None  # what the separation core did in the last step
+    flock: FlockOutput | None = None  # FLOCK's last step, None in other modes
+    flock_lost_frames: int = 0  # relay neighbour frames missed (since FLOCK was entered, in it)
 
 
 class CommanderApi(Protocol):

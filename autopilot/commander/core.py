@@ -22,8 +22,10 @@ from typing import TypeVar
 import numpy as np
 
 from autopilot.commander.mode import IDLE, Mode, ModeContext
+from autopilot.commander.modes.flock import FlockMode
 from autopilot.commander.modes.hold import HoldMode
 from autopilot.commander.modes.land import LandMode
+from autopilot.commander.modes.sticks import StickMode
 from autopilot.commander.modes.takeoff import TakeoffMode
 from autopilot.commander.registry import MODES, ModeRegistry
 from autopilot.commander_api import (
@@ -51,13 +53,22 @@ from autopilot.failsafe import (
     fence_breach,
 )
 from autopilot.guidance.flock_offset import flock_offset_problem, normalised
+from autopilot.guidance.flocking import FLOCK_PARAMS, FlockConfig
 from autopilot.guidance.land_detector import LAND_DETECTOR_PARAMS
 from autopilot.guidance.maneuvers import alt_above_home_m, leg_limits
 from autopilot.guidance.manual import check_sticks
 from autopilot.guidance.mission import MissionRunner, validate_mission
+from autopilot.guidance.neighbor_belief import beliefs
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
 from autopilot.guidance.offboard import OFFBOARD_PARAMS
 from autopilot.guidance.params import GUIDANCE_PARAMS, GuidanceConfig
+from autopilot.guidance.separation import (
+    SEPARATION_PARAMS,
+    SeparationConfig,
+    SeparationFilter,
+    overrides_pilot,
+    stale_obstruction,
+)
 from autopilot.guidance.trajectory import YawPlanner
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamSpec
@@ -76,6 +87,8 @@ COMMANDER_PARAMS: tuple[ParamGroup, ...] = (
     OFFBOARD_PARAMS,
     FAILSAFE_PARAMS,
     PREARM_PARAMS,
+    SEPARATION_PARAMS,
+    FLOCK_PARAMS,
     COMMANDER_OWN_PARAMS,
 )
 
@@ -140,6 +153,8 @@ class Commander:
         self._hold = self._typed(FlightMode.HOLD, HoldMode)
         self._landing = self._typed(FlightMode.LAND, LandMode)
         self._takeoff = self._typed(FlightMode.TAKEOFF, TakeoffMode)
+        flock = self._modes.get(FlightMode.FLOCK)
+        self._flock = flock if isinstance(flock, FlockMode) else None
         self._active: Mode = self._hold
 
         self._terminated = False
@@ -159,7 +174,8 @@ class Commander:
         self._paused_mode: FlightMode | None = None
         self._mission_items: list[MissionItem] = []
         self._neighbors = NeighborTable()
-        self._flock_offset: FlockOffset | None = None
+        self._neighbor_frame_t_us: int | None = None  # vehicle clock when the last frame came
+        self._separation = SeparationFilter(0)
         self._reboot = RebootRequest.NONE
         self._prearm: tuple[str, ...] = ("PREARM: no estimate",)
 
@@ -176,6 +192,8 @@ class Commander:
             ctx = self._ctx
             ctx.guidance_cfg = GuidanceConfig.from_params(self._p)
             ctx.failsafe_cfg = FailsafeConfig.from_params(self._p)
+            ctx.separation_cfg = SeparationConfig.from_params(self._p)
+            ctx.flock_cfg = FlockConfig.from_params(self._p)
             ctx.yaw.rate_radps = ctx.guidance_cfg.yaw_rate_auto_radps
             self._cfg_rev = rev
 
@@ -209,6 +227,7 @@ class Commander:
         new = self._modes[mode]
         changed = new is not self._active
         self._active.exit(ctx)
+        self._separation.reset()
         if mode is not FlightMode.HOLD:
             self._paused_mode = None
         if new.flags.may_lift_off:
@@ -257,6 +276,7 @@ class Commander:
             ctx.event(t_us, Severity.INFO, "Touchdown")
             self._active.touchdown(ctx)
 
+        self._update_neighbors(t_us)
         self._run_failsafes(t_us, nav)
 
         flying = ctx.armed and not self._terminated
@@ -264,10 +284,60 @@ class Commander:
         self._auto_disarm(t_us)
         if not ctx.armed:
             setpoint = IDLE
-        # Every mode's setpoint leaves the commander here, and only here.
+        # Every mode's setpoint leaves the commander here, and only here: shaped so that no
+        # neighbour comes closer than the keep-out, whatever the mode asked.
+        setpoint = self._separated(t_us, dt_s, setpoint)
         ctx.setpoint = setpoint
         self._prearm = self._prearm_checks()
         return setpoint
+
+    def _update_neighbors(self, t_us: int) -> None:
+        """This step's beliefs about the other vehicles (guidance/neighbor_belief.py)."""
+        ctx = self._ctx
+        cfg = ctx.separation_cfg
+        self._neighbors.prune(t_us, cfg.forget_s)
+        ctx.neighbors = beliefs(self._neighbors.fresh(t_us, cfg.forget_s), t_us, cfg.belief)
+        last = self._neighbor_frame_t_us
+        ctx.neighbor_feed_age_s = math.inf if last is None else max(t_us - last, 0) * 1e-6
+        ctx.lost_frames = self._neighbors.lost_frames
+
+    def _separated(self, t_us: int, dt_s: float, setpoint: Setpoint) -> Setpoint:
+        """The separation core's shaping of the active mode's setpoint (guidance/separation.py);
+        its events join the commander's."""
+        ctx = self._ctx
+        nav = ctx.estimate
+        if nav is None:
+            return setpoint
+        cfg = ctx.separation_cfg
+        pilot: bool | None = None
+        if isinstance(self._active, StickMode):
+            # MANUAL and STABILIZED fly attitude on the sticks alone; POSCTL, ALTCTL assist.
+            pilot = overrides_pilot(cfg.stick_policy, self._active.flags.needs_sticks)
+        shaped = self._separation.shape(
+            t_us,
+            dt_s,
+            nav.pos_ned_m,
+            nav.vel_ned_mps,
+            setpoint,
+            ctx.neighbors,
+            cfg,
+            pilot,
+            self._active.target_ned_m(ctx),
+        )
+        ctx.events.extend(self._separation.take_events())
+        return shaped
+
+    def _stale_refusal(self, what: str, target_ned_m: np.ndarray) -> CommandResult | None:
+        """A move refused because it heads towards a neighbour whose data is stale."""
+        ctx = self._ctx
+        here = np.asarray(ctx.nav.pos_ned_m, dtype=float)
+        target = np.asarray(target_ned_m, dtype=float)
+        if not np.all(np.isfinite(target)):
+            return None  # nowhere in particular ("here" items): no move to judge
+        nb = stale_obstruction(here, target, ctx.neighbors, ctx.separation_cfg)
+        if nb is None:
+            return None
+        return _denied(f"{what} refused: {nb.sysid} stale {nb.age_s:.1f} s")
 
     def _run_failsafes(self, t_us: int, nav: NavState) -> None:
         ctx = self._ctx
@@ -377,6 +447,7 @@ class Commander:
         if phase is LandedState.TAKEOFF or (phase is LandedState.LANDING and not ctx.landed):
             landed = phase
         top = self._fs_active[0].name if self._fs_active else self._fs_shown
+        flock = self._flock if self._flock is not None and self._active is self._flock else None
         return CommanderStatus(
             mode=self._active.identity,
             armed=ctx.armed,
@@ -391,8 +462,11 @@ class Commander:
             setpoint=ctx.setpoint,
             terminated=self._terminated,
             events=tuple(ctx.events),
-            flock_offset=self._flock_offset,
+            flock_offset=ctx.flock_offset,
             reboot_requested=self._reboot,
+            separation=self._separation.status,
+            flock=None if flock is None else flock.output,
+            flock_lost_frames=ctx.lost_frames - (0 if flock is None else flock.lost_at_entry),
         )
 
     def take_events(self) -> list[Event]:
@@ -426,6 +500,9 @@ class Commander:
 
     def neighbor_reports(self, frame: NeighborFrame) -> None:
         self._neighbors.add(frame)
+        # The vehicle learns its own system id from the relay (the separation's priority).
+        self._ctx.own_sysid = self._separation.own_sysid = frame.for_sysid
+        self._neighbor_frame_t_us = self._t_us
 
     # ------------------------------------------------------------------ commands
     def arm(self, t_us: int, force: bool = False) -> CommandResult:
@@ -531,6 +608,10 @@ class Commander:
         blocked = self._failsafe_blocks(FlightMode.TAKEOFF)
         if blocked:
             return _denied(blocked)
+        top = np.array(ctx.nav.pos_ned_m, dtype=float)
+        top[2] = ctx.home_ned_m[2] - alt_m
+        if refused := self._stale_refusal("Takeoff", top):
+            return refused
         self._fs_shown = ""
         self._enter_mode(t_us, FlightMode.TAKEOFF)
         self._takeoff.climb_to(ctx, float(alt_m))
@@ -562,6 +643,9 @@ class Commander:
         blocked = self._failsafe_blocks(FlightMode.MISSION)
         if blocked:
             return _denied(blocked)
+        first_pos = self._mission_items[first].pos_ned_m
+        if first_pos is not None and (refused := self._stale_refusal("Mission", first_pos)):
+            return refused
         ctx.mission = MissionRunner(self._mission_items)
         ctx.mission.current_seq = first
         self._fs_shown = ""
@@ -606,9 +690,16 @@ class Commander:
             return _denied("Reposition refused: outside arena")
         if yaw_rad is not None and not math.isfinite(yaw_rad):
             return _denied("Reposition refused: bad yaw")
+        if self._active.identity is FlightMode.FLOCK:
+            # In FLOCK a reposition moves the flock's goal: the reference migrates there.
+            ctx.flock_goal_ned_m = target
+            ctx.event(t_us, Severity.INFO, "Flock goal set")
+            return ACCEPTED
         blocked = self._failsafe_blocks(FlightMode.HOLD)
         if blocked:
             return _denied(blocked)
+        if refused := self._stale_refusal("Reposition", target):
+            return refused
         self._fs_shown = ""
         self._enter_mode(t_us, FlightMode.HOLD)
         gcfg = ctx.guidance_cfg
@@ -700,7 +791,7 @@ class Commander:
         if why is not None:
             # Not cut to one STATUSTEXT: the vector can be long, and the endpoint chunks it.
             return CommandResult(RESULT_DENIED, why)
-        self._flock_offset = normalised(offset)
+        self._ctx.flock_offset = normalised(offset)
         return ACCEPTED
 
     def request_reboot(self, t_us: int, request: RebootRequest) -> CommandResult:

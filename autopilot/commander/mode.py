@@ -16,13 +16,16 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from autopilot.commander_api import Event, LandedState, ManualInput, Severity
+from autopilot.commander_api import Event, FlockOffset, LandedState, ManualInput, Severity
 from autopilot.failsafe import FailsafeConfig
+from autopilot.guidance.flocking import FlockConfig
 from autopilot.guidance.land_detector import LandDetector
 from autopilot.guidance.maneuvers import Track
 from autopilot.guidance.mission import MissionRunner
+from autopilot.guidance.neighbor_belief import NeighborBelief
 from autopilot.guidance.offboard import OffboardStream
 from autopilot.guidance.params import GuidanceConfig
+from autopilot.guidance.separation import SeparationConfig
 from autopilot.guidance.trajectory import YawPlanner
 from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
@@ -70,6 +73,10 @@ class ModeContext:
     params and the two configs, land (the land detector), touchdown_t_us, sticks, offboard (the
     setpoint stream), mission (the runner of the uploaded mission, None without one),
     cruise_mps (DO_CHANGE_SPEED, None: the configured cruise), setpoint (the last one sent).
+    The flock: own_sysid (learnt from the relay's frames, 0 before any), neighbors (this step's
+    beliefs about the other vehicles), neighbor_feed_age_s (since the last relay frame, inf
+    before any), lost_frames (relay frames missed), flock_offset (the last accepted one),
+    flock_goal_ned_m (where FLOCK's reference migrates, None: stay), separation_cfg, flock_cfg.
     Shared: yaw, the auto modes' heading planner (continuous across them; the core restarts it
     at every mode change). Ask: event(), switch_to() and the helpers below.
     """
@@ -93,6 +100,14 @@ class ModeContext:
         self.cruise_mps: float | None = None
         self.yaw = YawPlanner(0.0, self.guidance_cfg.yaw_rate_auto_radps)
         self.setpoint: Setpoint = IDLE
+        self.own_sysid = 0
+        self.neighbors: list[NeighborBelief] = []
+        self.neighbor_feed_age_s = math.inf
+        self.lost_frames = 0
+        self.flock_offset: FlockOffset | None = None
+        self.flock_goal_ned_m: np.ndarray | None = None
+        self.separation_cfg = SeparationConfig.from_params(params)
+        self.flock_cfg = FlockConfig.from_params(params)
         self.events: list[Event] = []
         self.reached: list[int] = []
         self._switch_to = switch_to
@@ -207,4 +222,9 @@ class Mode(Protocol):
     def landed_state(self, ctx: ModeContext) -> LandedState | None:
         """TAKEOFF while it climbs away from the ground, LANDING while it descends to touch
         down, None otherwise (the core reports on the ground or in the air)."""
+        return None
+
+    def target_ned_m(self, ctx: ModeContext) -> np.ndarray | None:
+        """Where it is going in the end (a go-to's point, a waypoint, home), None when nowhere
+        in particular: separation's deadlock rules ask it (guidance/separation.py)."""
         return None

@@ -3,8 +3,7 @@
 Everything that lists modes or asks about one reads a registry: the commander (which modes may
 be entered, and one instance of each to fly), the failsafes (a mode's flags) and telemetry's
 AVAILABLE_MODES (autopilot/mavlink/mode_info.py). A mode identity (flightcore.modes) without an
-entry is known on the wire but not available: FLOCK, until the flock issue adds modes/flock.py
-and its line below. Adding a mode is its file and one entry in MODES.
+entry is known on the wire but not available. Adding a mode is its file and one entry in MODES.
 """
 
 from __future__ import annotations
@@ -13,6 +12,7 @@ from collections.abc import Iterable, Iterator
 
 from autopilot.commander.mode import Mode, ModeFlags
 from autopilot.commander.modes.altctl import AltctlMode
+from autopilot.commander.modes.flock import FlockMode
 from autopilot.commander.modes.hold import HoldMode
 from autopilot.commander.modes.land import LandMode
 from autopilot.commander.modes.manual import ManualMode
@@ -72,5 +72,6 @@ MODES = ModeRegistry(
         ReturnMode,
         LandMode,
         OffboardMode,
+        FlockMode,
     )
 )

@@ -44,19 +44,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.commander_api import FlockOffset, FlockReference, FlockYawPolicy
 from autopilot.guidance.neighbor_belief import NeighborBelief
 from autopilot.params import ParamGroup, ParamSpec
 
 EPSILON = 0.1  # sigma-norm parameter (Olfati-Saber's value)
 H_ALPHA = 0.2  # bump plateau of the neighbour interactions
 H_BETA = 0.9  # bump plateau of the obstacle interactions
-
-REFERENCE_CENTROID = 0  # US_FLOCK_REFERENCE
-REFERENCE_LEADER = 1
-YAW_HOLD = 0  # US_FLOCK_YAW_POLICY
-YAW_VELOCITY = 1
-YAW_FIXED = 2
-YAW_REFERENCE = 3
 
 FLOCKING = "flocking"
 HOLD_STALE = "hold: neighbours stale"
@@ -84,6 +78,19 @@ FLOCK_PARAMS = ParamGroup(
 _STILL_MPS = 0.15  # slower than this the flock has no direction to face
 
 
+def flock_params_problem(p: Mapping[str, float]) -> str | None:
+    """Why a set of flock parameters does not hold together (each already in its range), or
+    None: the flock's spacing below the hard keep-out could never be flown, and neighbours must
+    count beyond the spacing for the lattice to form."""
+    if p["FLK_SEP_RAD"] < p.get("SEP_KEEPOUT", 0.0):
+        return f"separation radius {p['FLK_SEP_RAD']:g} m below the keep-out {p['SEP_KEEPOUT']:g} m"
+    if p["FLK_NB_RAD"] <= p["FLK_SEP_RAD"]:
+        return f"neighbor radius {p['FLK_NB_RAD']:g} m not beyond the separation radius"
+    if p["FLK_ALT_MAX"] < p["FLK_ALT_MIN"]:
+        return "altitude band top below its bottom"
+    return None
+
+
 # ------------------------------------------------------------------ Olfati-Saber's functions
 def sigma_norm(z: np.ndarray) -> np.ndarray:
     """|z|_s = (sqrt(1 + e |z|^2) - 1) / e along the last axis (differentiable everywhere)."""
@@ -94,12 +101,6 @@ def sigma_norm(z: np.ndarray) -> np.ndarray:
 def sigma_norm_of(length_m: float) -> float:
     """The sigma-norm of a distance."""
     return (math.sqrt(1.0 + EPSILON * length_m * length_m) - 1.0) / EPSILON
-
-
-def sigma_gradient(z: np.ndarray) -> np.ndarray:
-    """n = z / sqrt(1 + e |z|^2): the gradient of the sigma-norm, per row."""
-    z = np.asarray(z, dtype=float)
-    return z / np.sqrt(1.0 + EPSILON * np.einsum("...i,...i->...", z, z))[..., None]
 
 
 def bump(s: np.ndarray, h: float) -> np.ndarray:
@@ -180,25 +181,13 @@ class FlockConfig:
 
 
 @dataclass(frozen=True, slots=True)
-class Formation:
-    """What MAV_CMD_US_FLOCK_OFFSET commands: the reference (REFERENCE_CENTROID or _LEADER), the
-    leader's system id, the yaw policy (YAW_*) and its heading, and the offset from the reference
-    (arena NED, shape (3,)); offset None: free flocking."""
-
-    reference: int = REFERENCE_CENTROID
-    leader_sysid: int = 0
-    yaw_policy: int = YAW_HOLD
-    yaw_rad: float = 0.0
-    offset_ned_m: np.ndarray | None = None
-
-
-@dataclass(frozen=True, slots=True)
 class FlockOutput:
     """One step of the rules. state: FLOCKING or a HOLD_*; vel_ned_mps: the command (zero while
     holding); hold_ned_m: where to hold (degraded states only); yaw_rad: the heading wanted;
     reference_ned_m / target_ned_m: the reference and reference + offset (NaN: none);
     offset_error_m: distance to the target (NaN without an offset); members: fresh neighbours;
-    obstacles: stale ones; nearest_m: the nearest neighbour (NaN: none)."""
+    obstacles: stale ones; nearest_m: the nearest neighbour (NaN: none); data_age_s: the age of
+    the oldest fresh neighbour's data (NaN: none)."""
 
     state: str
     vel_ned_mps: np.ndarray
@@ -210,6 +199,7 @@ class FlockOutput:
     members: int
     obstacles: int
     nearest_m: float
+    data_age_s: float
 
 
 # ------------------------------------------------------------------ the terms
@@ -319,11 +309,12 @@ def reference_of(
     pos_ned_m: np.ndarray,
     vel_ned_mps: np.ndarray,
     members: Sequence[NeighborBelief],
-    formation: Formation,
+    formation: FlockOffset | None,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """(position, velocity) of the reference; None when it is a leader we cannot see."""
+    """(position, velocity) of the reference (free flocking, formation None: the centroid);
+    None when it is a leader we cannot see."""
     own_vel = np.where(np.isfinite(vel_ned_mps), vel_ned_mps, 0.0)
-    if formation.reference == REFERENCE_LEADER:
+    if formation is not None and formation.reference is FlockReference.LEADER:
         if formation.leader_sysid == own_sysid:
             return np.asarray(pos_ned_m, dtype=float), own_vel
         leader = next((m for m in members if m.sysid == formation.leader_sysid), None)
@@ -390,12 +381,13 @@ class FlockRules:
         vel_ned_mps: np.ndarray,
         neighbors: Sequence[NeighborBelief],
         feed_fresh: bool,
-        formation: Formation,
+        formation: FlockOffset | None,
         goal_ned_m: np.ndarray | None,
         cfg: FlockConfig,
     ) -> FlockOutput:
         """One step. feed_fresh: the relay's neighbour frames still arrive (the last one is not
-        stale); without them every neighbour is of unknown whereabouts."""
+        stale); without them every neighbour is of unknown whereabouts. formation: the commanded
+        offset, None for free flocking (the centroid as reference, the heading held)."""
         pos = np.asarray(pos_ned_m, dtype=float)
         vel = np.where(np.isfinite(vel_ned_mps), vel_ned_mps, 0.0)
         members = [n for n in neighbors if not n.stale]
@@ -403,6 +395,7 @@ class FlockRules:
         nearest = min(
             (float(np.linalg.norm(n.pos_ned_m - pos)) for n in neighbors), default=math.nan
         )
+        age = max((n.age_s for n in members), default=math.nan)
         nan3 = np.full(3, math.nan)
         ref = reference_of(self.own_sysid, pos, vel, members, formation) if feed_fresh else None
         if ref is None:
@@ -413,16 +406,18 @@ class FlockRules:
             self._cmd = np.zeros(3)
             return FlockOutput(
                 state, np.zeros(3), self._hold.copy(), self._yaw, nan3, nan3, math.nan,
-                len(members), len(obstacles), nearest,
+                len(members), len(obstacles), nearest, age,
             )  # fmt: skip
         self._hold = None
         ref_pos, ref_vel = ref
-        follower = formation.reference == REFERENCE_LEADER and (
-            formation.leader_sysid != self.own_sysid
+        follower = (
+            formation is not None
+            and formation.reference is FlockReference.LEADER
+            and formation.leader_sysid != self.own_sysid
         )
         v_ref = ref_vel if follower else migration_velocity(ref_pos, goal_ned_m, cfg)
         sep, coh, ali = reynolds_terms(pos, vel, members, cfg)
-        if formation.offset_ned_m is not None:
+        if formation is not None:
             target = clamp_to_band(ref_pos + formation.offset_ned_m, cfg)
             nav = cfg.w_off * (target - pos)
             coh = np.zeros(3)  # the formation holds the flock together
@@ -446,7 +441,7 @@ class FlockRules:
         self._yaw = self._heading(formation, pos, ref_pos, vel, members)
         return FlockOutput(
             FLOCKING, self._cmd.copy(), None, self._yaw, np.array(ref_pos, dtype=float),
-            target, offset_error, len(members), len(obstacles), nearest,
+            target, offset_error, len(members), len(obstacles), nearest, age,
         )  # fmt: skip
 
     @staticmethod
@@ -463,21 +458,21 @@ class FlockRules:
 
     def _heading(
         self,
-        formation: Formation,
+        formation: FlockOffset | None,
         pos: np.ndarray,
         ref_pos: np.ndarray,
         vel: np.ndarray,
         members: Sequence[NeighborBelief],
     ) -> float:
-        policy = formation.yaw_policy
-        if policy == YAW_FIXED:
+        policy = FlockYawPolicy.HOLD if formation is None else formation.yaw_policy
+        if formation is not None and policy is FlockYawPolicy.FIXED:
             return formation.yaw_rad
-        if policy == YAW_VELOCITY:
+        if policy is FlockYawPolicy.VELOCITY:
             mean = np.mean([vel, *[m.vel_ned_mps for m in members]], axis=0)
             if math.hypot(mean[0], mean[1]) >= _STILL_MPS:
                 return math.atan2(mean[1], mean[0])
             return self._yaw
-        if policy == YAW_REFERENCE:
+        if policy is FlockYawPolicy.REFERENCE:
             d = ref_pos - pos
             if math.hypot(d[0], d[1]) >= 0.5:
                 return math.atan2(d[1], d[0])

@@ -60,6 +60,12 @@ class Maneuver:
     def arrived(self, nav: NavState) -> bool:
         return False
 
+    @property
+    def target_ned_m(self) -> np.ndarray | None:
+        """Where it is going in the end (separation: a neighbour there holds our place); None
+        when it goes nowhere in particular."""
+        return None
+
 
 class Hold(Maneuver):
     """Hold a fixed point."""
@@ -74,6 +80,10 @@ class Hold(Maneuver):
 
     def arrived(self, nav: NavState) -> bool:
         return True
+
+    @property
+    def target_ned_m(self) -> np.ndarray | None:
+        return self.pos_ned_m if np.all(np.isfinite(self.pos_ned_m)) else None
 
 
 def braking_point(nav: NavState, accel_mps2: float) -> np.ndarray:
@@ -98,6 +108,10 @@ class GoTo(Maneuver):
 
     @property
     def end_ned_m(self) -> np.ndarray:
+        return self.leg.end_ned_m
+
+    @property
+    def target_ned_m(self) -> np.ndarray | None:
         return self.leg.end_ned_m
 
     def step(self, dt_s: float, nav: NavState) -> Track:
@@ -131,6 +145,13 @@ class Land(Maneuver):
         # never stops by itself: only a land detector with an estimate can say "on the floor".
         self._z_blind = not math.isfinite(self._z_m)
         self._vz_mps = 0.0
+
+    @property
+    def target_ned_m(self) -> np.ndarray | None:
+        """The touchdown point (None on a blind descent)."""
+        if self.xy_ned_m is None or self._z_blind:
+            return None
+        return np.array([*self.xy_ned_m, self.home_ned_m[2]])
 
     def step(self, dt_s: float, nav: NavState) -> Track:
         cfg = self.cfg
@@ -214,6 +235,10 @@ class Return(Maneuver):
         self.limits = leg_limits(self.cfg, cruise_mps)
         if isinstance(self._current, GoTo):
             self._current.leg.set_limits(self.limits)
+
+    @property
+    def target_ned_m(self) -> np.ndarray | None:
+        return self._current.target_ned_m
 
     def step(self, dt_s: float, nav: NavState) -> Track:
         if isinstance(self._current, GoTo) and self._current.arrived(nav):

@@ -110,6 +110,11 @@ class MissionRunner:
         return len(self.items)
 
     @property
+    def target_ned_m(self) -> np.ndarray | None:
+        """Where the current item goes (Maneuver.target_ned_m)."""
+        return None if self._maneuver is None else self._maneuver.target_ned_m
+
+    @property
     def phase(self) -> str:
         return "" if self._maneuver is None else self._maneuver.name
 

@@ -30,6 +30,7 @@ from autopilot.commander_api import (
     Severity,
 )
 from autopilot.mavlink import commands, offboard, telemetry, units
+from autopilot.mavlink.flock_params import apply_flock_params, flock_params_message
 from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.mavlink.links import Link, SigningError, pack_next
 from autopilot.mavlink.mission_protocol import MissionProtocol
@@ -37,7 +38,7 @@ from autopilot.mavlink.mocap import MOCAP_RELAY_SYSID, MocapError, PoseFix, pose
 from autopilot.mavlink.neighbors import neighbor_frame
 from autopilot.mavlink.params_protocol import ParamProtocol
 from autopilot.mavlink.streams import StreamError, StreamScheduler
-from autopilot.params import ParamRegistry
+from autopilot.params import ParamError, ParamRegistry
 from dialect import mavlink
 from flightcore.modes import FlightMode
 
@@ -411,8 +412,7 @@ class MavlinkEndpoint:
         elif kind == "US_NEIGHBOR_LIST":
             self.commander.neighbor_reports(neighbor_frame(msg, self.sysid))
         elif kind == "US_FLOCK_PARAMS":
-            # The flock mode and its parameters are a later issue: say so rather than ignore it.
-            self.statustext(Severity.WARNING, "flock parameters not available yet", peer)
+            self._flock_params(msg, peer)
         elif kind == "MANUAL_CONTROL":
             if msg.target in (0, self.sysid):
                 self.commander.manual_input(self._sticks(msg, t))
@@ -456,6 +456,20 @@ class MavlinkEndpoint:
         )
         if result.text and not result.accepted:
             self.statustext(Severity.WARNING, result.text, peer)
+
+    def _flock_params(self, msg: mavlink.MAVLink_message, peer: Hashable) -> None:
+        """Set the flock parameters (all or none) and answer every GCS with the values held."""
+        try:
+            changed = apply_flock_params(self.params, msg)
+        except ParamError as exc:
+            self.statustext(Severity.WARNING, f"US_FLOCK_PARAMS refused: {exc}", peer)
+        else:
+            for name, value in changed.items():
+                self._param_changed(name, value)
+        reply = flock_params_message(
+            self._broadcast, self.params, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+        self.send(reply)
 
     def _sticks(self, msg, t: int) -> ManualInput:
         def axis(v: int, lo: float) -> float:

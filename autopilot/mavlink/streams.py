@@ -33,6 +33,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     mavlink.MAVLINK_MSG_ID_CURRENT_MODE: 0.5,
     mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR: 0.3,
+    mavlink.MAVLINK_MSG_ID_US_FLOCK_STATUS: 4.0,  # sent in FLOCK only
 }
 
 # Messages whose rate must not change: MAVSDK drops a system after 3 s without a heartbeat.

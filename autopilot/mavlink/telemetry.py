@@ -12,9 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.commander_api import CommanderStatus
+from autopilot.guidance.flocking import FLOCKING, HOLD_NO_LEADER, HOLD_STALE
 from autopilot.hal.codec import SONAR_MAX_CM, SONAR_MIN_CM
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink import mode_info, offboard, units
+from autopilot.mavlink.flock_params import flock_params_message
 from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamRegistry, ParamSpec
@@ -463,6 +465,38 @@ def available_modes(mav: mavlink.MAVLink, index: int = 0) -> list[mavlink.MAVLin
     return out
 
 
+_FLOCK_STATES = {
+    FLOCKING: mavlink.US_FLOCK_STATE_FLOCKING,
+    HOLD_STALE: mavlink.US_FLOCK_STATE_HOLD_STALE,
+    HOLD_NO_LEADER: mavlink.US_FLOCK_STATE_HOLD_NO_LEADER,
+}
+
+
+def us_flock_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message | None:
+    """What FLOCK sees and wants (None in the other modes: it is a FLOCK stream)."""
+    st = view.status
+    out = st.flock
+    if out is None:
+        return None
+    offset = st.flock_offset
+    off = (math.nan,) * 3 if offset is None else tuple(float(v) for v in offset.offset_ned_m)
+    reference = 0 if offset is None else int(offset.reference)
+    leader = 0 if offset is None else offset.leader_sysid
+    ref = out.reference_ned_m
+    v = out.vel_ned_mps
+    return mav.us_flock_status_encode(
+        view.t_us, out.nearest_m, float(ref[0]), float(ref[1]), float(ref[2]),
+        off[0], off[1], off[2], float(v[0]), float(v[1]), float(v[2]),
+        min(st.flock_lost_frames, 0xFFFF), min(out.members, 255), min(out.obstacles, 255),
+        reference, leader, _FLOCK_STATES[out.state], out.data_age_s, out.offset_error_m,
+    )  # fmt: skip
+
+
+def us_flock_params(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
+    """The flock parameters (REQUEST_MESSAGE; the endpoint answers a US_FLOCK_PARAMS set)."""
+    return flock_params_message(mav, view.params)
+
+
 Builder = Callable[[mavlink.MAVLink, TelemetryView], "mavlink.MAVLink_message | None"]
 
 
@@ -497,4 +531,6 @@ BUILDERS: dict[int, Builder] = {
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
     mavlink.MAVLINK_MSG_ID_CURRENT_MODE: current_mode,
     mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR: available_modes_monitor,
+    mavlink.MAVLINK_MSG_ID_US_FLOCK_STATUS: us_flock_status,
+    mavlink.MAVLINK_MSG_ID_US_FLOCK_PARAMS: us_flock_params,
 }

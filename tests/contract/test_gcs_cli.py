@@ -103,10 +103,8 @@ def test_malformed_mission_names_the_line_and_sends_nothing(port_and_peers, tmp_
     assert all(p.messages("MISSION_COUNT") == [] for p in peers)
 
 
-def test_goto_refuses_one_point_for_a_group_and_spreads_it(
-    port_and_peers, tmp_path: Path
-) -> None:
-    port, peers = port_and_peers
+def test_goto_refuses_one_point_for_a_group_and_spreads_it(port_and_peers, tmp_path: Path) -> None:
+    port, _ = port_and_peers
     rc, text = _run(port, tmp_path, "goto", "2", "1", "-1.5")
     assert rc == 1 and text.count("REFUSED") == 3
     assert "goto refused: vehicles 1 and 2 (0.00 m)" in text and "keep-out 1 m" in text

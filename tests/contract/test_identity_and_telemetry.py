@@ -308,7 +308,8 @@ def test_available_and_current_modes(world, gcs) -> None:
     (cur,) = gcs.take("CURRENT_MODE")
     assert cur.custom_mode == cur.intended_custom_mode == FlightMode.ALTCTL.custom_mode
     assert cur.standard_mode == mavlink.MAV_STANDARD_MODE_ALTITUDE_HOLD
-    # Refused (flock mode is a later issue): flown and intended differ, and CURRENT_MODE says so.
+    # Refused (FLOCK needs the vehicle armed and flying): flown and intended differ, and
+    # CURRENT_MODE says so.
     gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, 1, FlightMode.FLOCK.custom_mode)
     assert gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result == mavlink.MAV_RESULT_DENIED
     world.run_s(0.01)

@@ -146,7 +146,7 @@ def test_arming_only_in_armable_modes_and_takeoff_needs_armed() -> None:
     assert sim.cmd.disarm(sim.t_us).accepted
     with pytest.raises(ValueError, match="throttle"):
         sim.cmd.manual_input(ManualInput(sim.t_us, 0.0, 0.0, 1.5, 0.0))
-    assert sim.cmd.set_mode(sim.t_us, FlightMode.FLOCK).text == "flock mode not available"
+    assert sim.cmd.set_mode(sim.t_us, FlightMode.FLOCK).text == "FLOCK refused: not armed"
 
 
 def test_disarm_refused_in_air_unless_forced() -> None:

@@ -12,20 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from autopilot.commander_api import FlockOffset, FlockReference, FlockYawPolicy
 from autopilot.guidance.flocking import (
     FLOCK_PARAMS,
     FLOCKING,
     HOLD_NO_LEADER,
     HOLD_STALE,
-    REFERENCE_LEADER,
-    YAW_FIXED,
-    YAW_HOLD,
-    YAW_REFERENCE,
-    YAW_VELOCITY,
     FlockConfig,
     FlockOutput,
     FlockRules,
-    Formation,
     action_alpha,
     bump,
     clamp_to_band,
@@ -33,7 +28,6 @@ from autopilot.guidance.flocking import (
     migration_velocity,
     reference_of,
     reynolds_terms,
-    sigma_gradient,
     sigma_norm,
     sigmoid,
     virtual_agents,
@@ -50,6 +44,16 @@ Z = -2.0
 ORIGIN = np.array([0.0, 0.0, Z])
 
 
+def formation(
+    offset=(0.0, 0.0, 0.0),
+    reference=FlockReference.CENTROID,
+    leader=0,
+    yaw=FlockYawPolicy.HOLD,
+    yaw_rad=0.0,
+) -> FlockOffset:
+    return FlockOffset(reference, leader, yaw, yaw_rad, np.array(offset, dtype=float))
+
+
 def nb(sysid, pos, vel=(0.0, 0.0, 0.0), stale=False, unc=0.0) -> NeighborBelief:
     return NeighborBelief(
         sysid, np.array(pos, float), np.array(vel, float), 2.0 if stale else 0.02, unc, stale, True
@@ -61,11 +65,8 @@ def sn(d: float) -> float:
     return (math.sqrt(1.0 + 0.1 * d * d) - 1.0) / 0.1
 
 
-def test_sigma_norm_gradient_bump_sigmoid_by_hand() -> None:
+def test_sigma_norm_bump_sigmoid_by_hand() -> None:
     assert float(sigma_norm(np.array([3.0, 4.0, 0.0]))) == pytest.approx((math.sqrt(3.5) - 1) / 0.1)
-    np.testing.assert_allclose(
-        sigma_gradient(np.array([[3.0, 4.0, 0.0]])), [[3, 4, 0]] / np.sqrt(3.5)
-    )
     assert float(bump(np.array(0.1), 0.2)) == 1.0
     assert float(bump(np.array(0.6), 0.2)) == pytest.approx(0.5)  # (1 + cos(pi/2)) / 2
     assert float(bump(np.array(1.0), 0.2)) == pytest.approx(0.0)
@@ -140,12 +141,12 @@ def test_stale_neighbour_is_a_sphere_obstacle_by_hand() -> None:
 
 def test_reference_centroid_and_leader() -> None:
     members = [nb(2, (2.0, 0, Z), (0.4, 0, 0)), nb(3, (0, 3.0, Z), (0.2, 0, 0))]
-    ref = reference_of(1, ORIGIN, np.zeros(3), members, Formation())
+    ref = reference_of(1, ORIGIN, np.zeros(3), members, None)
     assert ref is not None
     pos, vel = ref
     np.testing.assert_allclose(pos, [2 / 3, 1.0, Z])
     np.testing.assert_allclose(vel, [0.2, 0, 0])
-    lead = Formation(reference=REFERENCE_LEADER, leader_sysid=3)
+    lead = formation(reference=FlockReference.LEADER, leader=3)
     ref = reference_of(1, ORIGIN, np.zeros(3), members, lead)
     assert ref is not None
     pos, vel = ref
@@ -168,11 +169,11 @@ def test_layers_by_system_id_within_the_band() -> None:
 
 def test_stale_feed_holds_at_the_layer_and_a_lost_leader_holds_too() -> None:
     rules = FlockRules(2)
-    out = rules.step(0.01, np.array([1.0, 1.0, Z]), np.zeros(3), [], False, Formation(), None, CFG)
+    out = rules.step(0.01, np.array([1.0, 1.0, Z]), np.zeros(3), [], False, None, None, CFG)
     assert out.state == HOLD_STALE and out.hold_ned_m is not None
     np.testing.assert_allclose(out.hold_ned_m, np.array([1.0, 1.0, -2.0]))  # sysid 2: layer 2.0 m
     np.testing.assert_array_equal(out.vel_ned_mps, np.zeros(3))
-    lead = Formation(reference=REFERENCE_LEADER, leader_sysid=9, offset_ned_m=np.zeros(3))
+    lead = formation(reference=FlockReference.LEADER, leader=9)
     out = FlockRules(1).step(0.01, ORIGIN, np.zeros(3), [], True, lead, None, CFG)
     assert out.state == HOLD_NO_LEADER and out.hold_ned_m is not None
 
@@ -181,16 +182,13 @@ def test_command_is_speed_and_acceleration_limited_and_kept_in_the_band() -> Non
     rules = FlockRules(1)
     far_goal = np.array([50.0, 0, Z])
     cfg = FlockConfig(migrate_mps=3.0, goal_gain=5.0)
-    outs = [
-        rules.step(0.1, ORIGIN, np.zeros(3), [], True, Formation(), far_goal, cfg)
-        for _ in range(20)
-    ]
+    outs = [rules.step(0.1, ORIGIN, np.zeros(3), [], True, None, far_goal, cfg) for _ in range(20)]
     speeds = [float(np.linalg.norm(o.vel_ned_mps)) for o in outs]
     assert speeds[0] == pytest.approx(0.1)  # 1 m/s^2 for 0.1 s
     assert np.all(np.diff(speeds) <= 0.1 + 1e-9)
     assert max(speeds) == pytest.approx(cfg.speed_max_mps)
     low = FlockRules(1)
-    out = low.step(10.0, np.array([0, 0, -0.8]), np.zeros(3), [], True, Formation(), None, CFG)
+    out = low.step(10.0, np.array([0, 0, -0.8]), np.zeros(3), [], True, None, None, CFG)
     assert out.vel_ned_mps[2] <= -CFG.goal_gain * 0.2 + 1e-9  # 0.2 m below the band: climbs
 
 
@@ -198,19 +196,21 @@ def test_yaw_policies() -> None:
     members = [nb(2, (1.5, 0, Z), (0.0, 0.5, 0))]
     vel = np.array([0.0, 0.5, 0])
 
-    def yaw(formation: Formation) -> float:
+    def yaw(form: FlockOffset | None) -> float:
         rules = FlockRules(1)
         rules.reset(vel, 0.3)
-        return rules.step(0.01, ORIGIN, vel, members, True, formation, None, CFG).yaw_rad
+        return rules.step(0.01, ORIGIN, vel, members, True, form, None, CFG).yaw_rad
 
-    assert yaw(Formation(yaw_policy=YAW_HOLD)) == 0.3
-    assert yaw(Formation(yaw_policy=YAW_FIXED, yaw_rad=-1.0)) == -1.0
-    assert yaw(Formation(yaw_policy=YAW_VELOCITY)) == pytest.approx(math.pi / 2)  # east
+    assert yaw(None) == 0.3  # free flocking holds the heading
+    assert yaw(formation(yaw=FlockYawPolicy.HOLD)) == 0.3
+    assert yaw(formation(yaw=FlockYawPolicy.FIXED, yaw_rad=-1.0)) == -1.0
+    assert yaw(formation(yaw=FlockYawPolicy.VELOCITY)) == pytest.approx(math.pi / 2)  # east
     # The centroid is 0.75 m north (more than 0.5 m away): face it.
-    assert yaw(Formation(yaw_policy=YAW_REFERENCE)) == pytest.approx(0.0)
+    assert yaw(formation(yaw=FlockYawPolicy.REFERENCE)) == pytest.approx(0.0)
     alone = FlockRules(1)
     alone.reset(vel, 0.3)  # alone, the reference is where I am: keep the heading
-    out = alone.step(0.01, ORIGIN, vel, [], True, Formation(yaw_policy=YAW_REFERENCE), None, CFG)
+    ref_yaw = formation(yaw=FlockYawPolicy.REFERENCE)
+    out = alone.step(0.01, ORIGIN, vel, [], True, ref_yaw, None, CFG)
     assert out.yaw_rad == 0.3
 
 
@@ -249,7 +249,7 @@ def fly_flock(
         Agent(i + 1, np.array(p, float), np.zeros(3), FlockRules(i + 1), SeparationFilter(i + 1))
         for i, p in enumerate(starts)
     ]
-    formations = formations or [Formation()] * len(agents)
+    formations = formations or [None] * len(agents)
 
     @dataclass(frozen=True)
     class Fix:
@@ -296,7 +296,7 @@ def test_free_flock_settles_near_its_spacing_and_stays_clear() -> None:
 def test_formation_migrates_polarised_and_holds_its_offsets() -> None:
     offsets = [(-1.0, -1.0, 0), (-1.0, 1.0, 0), (1.0, -1.0, 0), (1.0, 1.0, 0)]  # a 2 m square
     starts = [(x - 3.0, y, Z) for x, y, _ in offsets]
-    forms = [Formation(offset_ned_m=np.array(o, float)) for o in offsets]
+    forms = [formation(o) for o in offsets]
     goal = np.array([3.0, 0.0, Z])
     polar, dmin = [], math.inf
     for k, agents in enumerate(fly_flock(starts, 28.0, forms, goal, dt=0.05)):
@@ -325,9 +325,7 @@ def test_separation_weight_zero_packs_the_flock_but_the_keep_out_holds() -> None
 
 
 def test_flocking_state_and_outputs() -> None:
-    out = FlockRules(1).step(
-        0.01, ORIGIN, np.zeros(3), [nb(2, (1.0, 0, Z))], True, Formation(), None, CFG
-    )
+    out = FlockRules(1).step(0.01, ORIGIN, np.zeros(3), [nb(2, (1.0, 0, Z))], True, None, None, CFG)
     assert out.state == FLOCKING and out.members == 1 and out.obstacles == 0
     assert out.nearest_m == pytest.approx(1.0) and math.isnan(out.offset_error_m)
     np.testing.assert_allclose(out.reference_ned_m, [0.5, 0, Z])

@@ -1,6 +1,6 @@
 """The mode registry: every registered mode is offered to ground stations and named by the GCS,
 and a new mode is one class plus one registry entry (admitted, flown, listed, watched by the
-failsafes), shown with a stand-in under FLOCK's identity, the one without a file."""
+failsafes), shown with a stand-in flown under FLOCK's identity in a registry without FLOCK."""
 
 from __future__ import annotations
 
@@ -23,20 +23,29 @@ pytestmark = pytest.mark.unit
 
 
 def test_every_registered_mode_is_available_and_named_by_the_gcs() -> None:
-    assert len(MODES) == 10
+    assert len(MODES) == 11 and set(MODES) == set(FlightMode)  # FLOCK included
     for mode in MODES:
         assert mode in AVAILABLE_MODES
         assert mode.name in MODE_NAMES
         selectable = MODES.flags(mode).user_selectable
         not_selectable = mode_properties(mode) & mavlink.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
         assert bool(not_selectable) is not selectable
-    # FLOCK is an identity without a file: listed, not selectable, refused.
-    assert FlightMode.FLOCK not in MODES and FlightMode.FLOCK in AVAILABLE_MODES
-    assert mode_properties(FlightMode.FLOCK) == mavlink.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
+    assert mode_properties(FlightMode.FLOCK) == 0  # a GCS reading standard modes may select it
+    without = _without_flock()
+    assert FlightMode.FLOCK not in without
+    assert (
+        mode_properties(FlightMode.FLOCK, without) == mavlink.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
+    )
     with pytest.raises(KeyError, match="FLOCK has no mode file"):
-        MODES.flags(FlightMode.FLOCK)
+        without.flags(FlightMode.FLOCK)
     with pytest.raises(ValueError, match="HOLD registered twice"):
         MODES.with_mode(HoldMode)
+
+
+def _without_flock() -> ModeRegistry:
+    """The vehicle's registry less its FLOCK file: an identity the stand-in below can take."""
+    instances = MODES.instances()
+    return ModeRegistry(type(m) for mode, m in instances.items() if mode is not FlightMode.FLOCK)
 
 
 class DriftNorth(Mode):
@@ -68,7 +77,7 @@ class DriftNorth(Mode):
 
 
 def test_a_new_mode_is_one_class_and_one_registry_entry() -> None:
-    modes: ModeRegistry = MODES.with_mode(DriftNorth)
+    modes: ModeRegistry = _without_flock().with_mode(DriftNorth)
     sim = PointMassSim()
     sim.cmd = Commander(sim.registry, modes=modes)
     sim.settle()
@@ -89,5 +98,7 @@ def test_a_new_mode_is_one_class_and_one_registry_entry() -> None:
     sim.run(1.0, until=lambda: sim.cmd.mode is FlightMode.HOLD)
     assert sim.cmd.mode is FlightMode.HOLD
     assert "Failsafe: mocap lost, holding" in sim.event_texts()
-    # The vehicle's own registry still refuses it.
-    assert PointMassSim().cmd.set_mode(0, FlightMode.FLOCK).text == "flock mode not available"
+    # A registry without the mode refuses it.
+    bare = PointMassSim()
+    bare.cmd = Commander(bare.registry, modes=_without_flock())
+    assert bare.cmd.set_mode(0, FlightMode.FLOCK).text == "flock mode not available"

@@ -3,6 +3,8 @@ manoeuvre, its setpoint with the planned heading, and a DO_CHANGE_SPEED applied 
 
 from __future__ import annotations
 
+import numpy as np
+
 from autopilot.commander.mode import Mode, ModeContext
 from autopilot.guidance.maneuvers import GoTo, Maneuver, Return, leg_limits
 from autopilot.setpoint import Setpoint
@@ -21,6 +23,9 @@ class ManeuverMode(Mode):
         """The manoeuvre's next track as the setpoint."""
         assert self.maneuver is not None, "entered modes have a manoeuvre"
         return ctx.track_setpoint(dt_s, self.maneuver.step(dt_s, ctx.nav))
+
+    def target_ned_m(self, ctx: ModeContext) -> np.ndarray | None:
+        return None if self.maneuver is None else self.maneuver.target_ned_m
 
     def speed_changed(self, ctx: ModeContext) -> None:
         if ctx.cruise_mps is None:

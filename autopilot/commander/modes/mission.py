@@ -5,6 +5,8 @@ MISSION_CURRENT use it whatever the mode."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from autopilot.commander.mode import IDLE, Mode, ModeContext, ModeFlags
 from autopilot.commander_api import LandedState, Severity
 from autopilot.guidance.mission import NAV_LAND, NAV_RETURN_TO_LAUNCH, MissionRunner
@@ -68,6 +70,9 @@ class MissionMode(Mode):
 
     def landed_state(self, ctx: ModeContext) -> LandedState | None:
         return LandedState.LANDING if ctx.mission is not None and ctx.mission.landing else None
+
+    def target_ned_m(self, ctx: ModeContext) -> np.ndarray | None:
+        return None if ctx.mission is None else ctx.mission.target_ned_m
 
 
 def _runner(ctx: ModeContext) -> MissionRunner:
