@@ -18,7 +18,8 @@ wait), mission (waypoints_ned_m, or missions: one list per vehicle id; hold_s, f
 (segments: [[vn, ve, vd, sim_s], ...], frame "ned" or "body"), stop_velocity, land, return, mode
 (name), terminate, mute_heartbeat (sim_s), param (values: {NAME = value}), flock_offset (pattern
 and spacing_m, or offsets: one [n, e, d] per vehicle id; reference, leader, yaw), flock_start
-(goal_ned_m), flock_goal (goal_ned_m; waits until the flock's centroid is within tolerance_m),
+(goal_ned_m), flock_goal (goal_ned_m; waits, unless wait = false, until the centroid of the
+step's vehicles is within tolerance_m),
 flock_stop, wait (until: "disarmed", "landed", "mode:NAME", "in_air", "reached:SEQ"; timeout_s
 of sim time). A step may name its vehicles (vehicles = [1, 2]; default: all). Every step fails
 loudly (PilotError with the vehicle's answer) rather than flying on.
@@ -385,7 +386,8 @@ class Pilot:
     def _do_flock_goal(self, step: dict[str, Any]) -> None:
         goal = step["goal_ned_m"]
         self.check("flock goal", self.fleet.flock_goal(self.vehicles, goal))
-        self._wait_flock_at(step, goal)
+        if step.get("wait", True):
+            self._wait_flock_at(step, goal)
 
     def _wait_flock_at(self, step: dict[str, Any], goal: list[float]) -> None:
         """Until the centroid of the step's vehicles is within tolerance_m of the goal."""

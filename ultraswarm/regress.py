@@ -2,8 +2,9 @@
 
 Each scenario file (sitl/scenarios/*.toml with a [flight] section) is flown on a fresh SITL process
 tree through the GCS library, faster than real time, then judged from the truth log. A report per
-scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out; the exit code is
-non-zero when any criterion fails.
+scenario (report.md, report.json, trajectory.png, velocity.png, distance.png for flocks) goes
+under --out; the exit code is non-zero when any scenario does not end as expected: a criterion
+fails, or a negative control (`expect = "fail"` in [flight]) passes.
 """
 
 from __future__ import annotations
@@ -34,11 +35,24 @@ class ScenarioOutcome:
     report_dir: Path
     sim_s: float
     wall_s: float
+    expect_fail: bool = False  # a negative control: its criteria must fail
+
+    @property
+    def as_expected(self) -> bool:
+        """Passed, or (a negative control) flown to the end and failed."""
+        return (not self.passed and not self.error) if self.expect_fail else self.passed
 
 
 def regression_scenarios() -> list[str]:
     """Shipped scenarios that have a flight to fly."""
     return [n for n in shipped_scenarios() if load_scenario(n).flight.get("step")]
+
+
+def suite_scenarios() -> list[str]:
+    """The regression scenarios the test suite flies: all but those marked `suite = false` in
+    [flight] (long flocks whose wall time the suite cannot afford; `ultraswarm regress` flies
+    them)."""
+    return [n for n in regression_scenarios() if load_scenario(n).flight.get("suite", True)]
 
 
 def run_scenario(
@@ -94,7 +108,10 @@ def run_scenario(
                     )
                 )
     passed = write_report(report_dir, scenario.name, verdicts, record, runs, error, wall_s, sim_s)
-    return ScenarioOutcome(scenario.name, passed, verdicts, error, report_dir, sim_s, wall_s)
+    expect_fail = flight.get("expect") == "fail"
+    return ScenarioOutcome(
+        scenario.name, passed, verdicts, error, report_dir, sim_s, wall_s, expect_fail
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -140,12 +157,13 @@ def main(argv: list[str] | None = None) -> int:
         outcomes.append(outcome)
         for v in outcome.verdicts:
             print(f"  {v.line()}")
+        control = " (negative control: must fail)" if outcome.expect_fail else ""
         print(
-            f"  -> {'PASS' if outcome.passed else 'FAIL'} "
+            f"  -> {'PASS' if outcome.passed else 'FAIL'}{control} "
             f"({outcome.sim_s:.1f} s sim in {outcome.wall_s:.1f} s); "
             f"report {outcome.report_dir / 'report.md'}",
             flush=True,
         )
-    failed = [o.name for o in outcomes if not o.passed]
-    print(f"{len(outcomes) - len(failed)} passed, {len(failed)} failed")
+    failed = [o.name for o in outcomes if not o.as_expected]
+    print(f"{len(outcomes) - len(failed)} as expected, {len(failed)} not")
     return 1 if failed else 0

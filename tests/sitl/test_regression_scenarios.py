@@ -1,5 +1,7 @@
-"""Every shipped regression scenario, flown on a real SITL process tree through the GCS library,
-faster than real time, judged from the truth log (the same runs as `ultraswarm regress`)."""
+"""Every shipped regression scenario the suite can afford (all but `suite = false`), flown on a
+real SITL process tree through the GCS library, faster than real time, judged from the truth log
+(the same runs as `ultraswarm regress`). A negative control (`expect = "fail"` in [flight]) must
+fail its criteria: it shows they can."""
 
 from __future__ import annotations
 
@@ -7,13 +9,17 @@ from pathlib import Path
 
 import pytest
 
-from ultraswarm.regress import regression_scenarios, run_scenario
+from ultraswarm.regress import run_scenario, suite_scenarios
 
 pytestmark = pytest.mark.sitl
 
 
-@pytest.mark.parametrize("name", regression_scenarios())
+@pytest.mark.parametrize("name", suite_scenarios())
 def test_scenario(name: str, tmp_path: Path) -> None:
     outcome = run_scenario(name, tmp_path, say=lambda _s: None)
     lines = "\n".join(v.line() for v in outcome.verdicts)
-    assert outcome.passed, f"{name}: {outcome.error}\n{lines}\nreport: {outcome.report_dir}"
+    where = f"{name}: {outcome.error}\n{lines}\nreport: {outcome.report_dir}"
+    if outcome.expect_fail:
+        assert not outcome.error and not outcome.passed, where  # flown to the end and failed
+    else:
+        assert outcome.passed, where
