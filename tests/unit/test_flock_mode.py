@@ -21,6 +21,13 @@ pytestmark = pytest.mark.unit
 FRAME_EVERY = 3  # steps: about 33 Hz, the relay's 30
 
 
+def flock_of(sim: PointMassSim):
+    """The FLOCK output of a vehicle that flies FLOCK."""
+    out = sim.cmd.status().flock
+    assert out is not None, f"vehicle in {sim.cmd.mode.name}, not FLOCK"
+    return out
+
+
 class Fleet:
     """Point-mass vehicles 1..n; every FRAME_EVERY steps each hears the others' true positions
     and velocities as one relay frame (unless `deaf` holds its sysid)."""
@@ -106,7 +113,7 @@ def test_a_formation_holds_its_offsets_and_migrates_to_the_goal_without_leaving_
         assert sim.cmd.set_flock_offset(fleet.t_us, offset(0.0, 2.2 * (i - 2))).accepted
     assert all(r.accepted for r in fleet.all("set_mode", FlightMode.FLOCK))
     fleet.run(8.0)
-    errors = [s.cmd.status().flock.offset_error_m for s in fleet.sims.values()]
+    errors = [flock_of(s).offset_error_m for s in fleet.sims.values()]
     assert max(errors) < 0.2, errors
     goal = np.array([2.5, 0.0, -1.5])
     assert all(r.accepted for r in fleet.all("reposition", goal, None))
@@ -120,7 +127,7 @@ def test_a_formation_holds_its_offsets_and_migrates_to_the_goal_without_leaving_
     for (n, e), sim in zip(tri, fleet.sims.values(), strict=True):
         assert sim.cmd.set_flock_offset(fleet.t_us, offset(n, e)).accepted
     fleet.run(10.0)
-    errors = [s.cmd.status().flock.offset_error_m for s in fleet.sims.values()]
+    errors = [flock_of(s).offset_error_m for s in fleet.sims.values()]
     assert max(errors) < 0.2, errors
     assert fleet.dmin >= 0.95
 
@@ -134,7 +141,7 @@ def test_a_stale_feed_holds_at_the_layer_and_flocking_resumes() -> None:
     fleet.run(4.0)
     two = fleet.sims[2]
     assert "Flock: hold: neighbours stale" in two.event_texts()
-    assert two.cmd.status().flock.state == "hold: neighbours stale"
+    assert flock_of(two).state == "hold: neighbours stale"
     assert two.alt_m() == pytest.approx(2.0, abs=0.1)  # sysid 2: the second layer (FLK_ALT_MIN 1)
     assert two.cmd.mode is FlightMode.FLOCK
     fleet.deaf = set()
