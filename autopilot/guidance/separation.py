@@ -213,6 +213,38 @@ def right_of(direction: np.ndarray) -> np.ndarray:
     return np.zeros(3) if h < 1e-9 else np.array([-e / h, n / h, 0.0])
 
 
+def _all_far(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    goal_rel: np.ndarray,
+    sp: Setpoint,
+    neighbors: Sequence[NeighborBelief],
+    cfg: SeparationConfig,
+) -> tuple[int, float] | None:
+    """(sysid, distance) of the nearest neighbour when every face of the cell is surely out of
+    the goal's reach (None otherwise): a face is at least (d - D) / 2 from me, and D is at most
+    the keep-out plus the uncertainty plus both speeds times (age + reaction)."""
+    others = np.array([nb.pos_ned_m for nb in neighbors])
+    rel = others - pos
+    dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+    speeds = np.array([math.sqrt(float(nb.vel_ned_mps @ nb.vel_ned_mps)) for nb in neighbors])
+    age = np.array([nb.age_s for nb in neighbors])
+    unc = np.array([nb.uncertainty_m for nb in neighbors])
+    own_speed = math.sqrt(float(vel @ vel))
+    need = cfg.keep_out_m + (own_speed + speeds) * (age + cfg.reaction_s) + unc
+    ff = sp.vel_ned_mps if sp.vel_ned_mps is not None else np.zeros(3)
+    ff = np.where(np.isfinite(ff), ff, 0.0)
+    reach = (
+        math.sqrt(float(goal_rel @ goal_rel))
+        + math.sqrt(float(ff @ ff)) * cfg.horizon_s
+        + cfg.sidestep_m
+    )
+    if np.all(0.5 * (dist - need) > reach):
+        k = int(np.argmin(dist))
+        return neighbors[k].sysid, float(dist[k])
+    return None
+
+
 def _in_the_way(
     pos: np.ndarray, target: np.ndarray, face: Clearance, neighbors: Sequence[NeighborBelief]
 ) -> bool:
@@ -379,9 +411,6 @@ class SeparationFilter:
             self._status = SeparationStatus(shaped_s=self._shaped_s)
             self._stuck_s, self._hold_ned_m = 0.0, None
             return setpoint
-        faces = clearances(self.own_sysid, pos, vel, neighbors, cfg)
-        nearest = min(faces, key=lambda f: f.distance_m)
-        by_id = {f.sysid: f for f in faces}
         horizon = cfg.horizon_s
         kinds = _axis_kinds(setpoint)
         v_now = np.where(np.isfinite(vel), vel, 0.0)
@@ -395,6 +424,18 @@ class SeparationFilter:
                 goal_rel[i] = float(setpoint.vel_ned_mps[i]) * horizon
             else:
                 goal_rel[i] = v_now[i] * horizon
+        if not (self._yield_to or self._boxed or self._stuck_with or self._warned):
+            far = _all_far(pos, v_now, goal_rel, setpoint, neighbors, cfg)
+            if far is not None:
+                # No face within reach of the goal: nothing to shape (the usual case, cheap).
+                self._status = SeparationStatus(
+                    nearest_sysid=far[0], nearest_m=far[1], shaped_s=self._shaped_s
+                )
+                self._hold_ned_m = None
+                return setpoint
+        faces = clearances(self.own_sysid, pos, vel, neighbors, cfg)
+        nearest = min(faces, key=lambda f: f.distance_m)
+        by_id = {f.sysid: f for f in faces}
         own_goal = pos + goal_rel
         target = own_goal if target_ned_m is None else np.asarray(target_ned_m, dtype=float)
         taken = {f.sysid for f in faces if _holds(target, f, neighbors)}
