@@ -43,4 +43,9 @@ def mavutil_connection(
     )
     conn.mav = mavlink.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
     conn.mav.robust_parsing = True
+    # mavutil switches to its own default dialect on the first MAVLink 2 byte it sees (its
+    # "auto version"), which would turn every message of ours into UNKNOWN_<id>: this codec is
+    # MAVLink 2 already.
+    conn.WIRE_PROTOCOL_VERSION = "2.0"
+    conn.first_byte = False
     return conn

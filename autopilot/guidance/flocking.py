@@ -19,11 +19,11 @@ the velocity level (the output is a velocity setpoint for whatever velocity cont
   it (FLK_W_OFF; cohesion is then the formation's, the alpha cohesion is off). A group goal moves
   the reference: v_ref = the migration velocity towards it (FLK_GOAL_GAIN, at most FLK_MIG_SPD).
 - beta agents (Olfati-Saber's obstacles): the arena wall (a cylinder at the fence line), the
-  floor and the ceiling, and every stale neighbour as a sphere of SEP_KEEPOUT plus its
-  uncertainty about its last predicted position (a vehicle that lost its mocap is avoided from
-  its last data): repulsion phi_b(s) = rho_h(s / d_b)(sigma1(s - d_b) - 1) away from the nearest
-  point q_hat (unit direction, as above), plus velocity matching with the tangential projection
-  p_hat (sliding along, not into).
+  floor and the ceiling, and every stale neighbour (or one on the floor: no flock member) as a
+  sphere of SEP_KEEPOUT plus its uncertainty about its last predicted position (a vehicle that
+  lost its mocap is avoided from its last data): repulsion phi_b(s) = rho_h(s / d_b)
+  (sigma1(s - d_b) - 1) away from the nearest point q_hat (unit direction, as above), plus
+  velocity matching with the tangential projection p_hat (sliding along, not into).
 - limits: horizontal speed FLK_SPEED_MAX, acceleration FLK_ACC_MAX (the command is slewed), the
   altitude band FLK_ALT_MIN..FLK_ALT_MAX (targets clamped into it, no climbing above it or
   sinking below it); heading by the yaw policy (hold, face the flock's velocity, fixed, face the
@@ -76,6 +76,9 @@ FLOCK_PARAMS = ParamGroup(
 )
 
 _STILL_MPS = 0.15  # slower than this the flock has no direction to face
+# A neighbour lower than this is on the floor (landed, or not yet up): an obstacle, no member
+# whose centroid or cohesion would pull the flock down to it.
+ON_FLOOR_ALT_M = 0.3
 
 
 def flock_params_problem(p: Mapping[str, float]) -> str | None:
@@ -185,9 +188,9 @@ class FlockOutput:
     """One step of the rules. state: FLOCKING or a HOLD_*; vel_ned_mps: the command (zero while
     holding); hold_ned_m: where to hold (degraded states only); yaw_rad: the heading wanted;
     reference_ned_m / target_ned_m: the reference and reference + offset (NaN: none);
-    offset_error_m: distance to the target (NaN without an offset); members: fresh neighbours;
-    obstacles: stale ones; nearest_m: the nearest neighbour (NaN: none); data_age_s: the age of
-    the oldest fresh neighbour's data (NaN: none)."""
+    offset_error_m: distance to the target (NaN without an offset); heard: neighbours with fresh
+    data; stale: those without; nearest_m: the nearest neighbour (NaN: none); data_age_s: the age
+    of the oldest fresh neighbour's data (NaN: none)."""
 
     state: str
     vel_ned_mps: np.ndarray
@@ -196,8 +199,8 @@ class FlockOutput:
     reference_ned_m: np.ndarray
     target_ned_m: np.ndarray
     offset_error_m: float
-    members: int
-    obstacles: int
+    heard: int
+    stale: int
     nearest_m: float
     data_age_s: float
 
@@ -390,12 +393,14 @@ class FlockRules:
         offset, None for free flocking (the centroid as reference, the heading held)."""
         pos = np.asarray(pos_ned_m, dtype=float)
         vel = np.where(np.isfinite(vel_ned_mps), vel_ned_mps, 0.0)
-        members = [n for n in neighbors if not n.stale]
-        obstacles = [n for n in neighbors if n.stale]
+        members = [n for n in neighbors if not n.stale and -n.pos_ned_m[2] >= ON_FLOOR_ALT_M]
+        obstacles = [n for n in neighbors if n.stale or -n.pos_ned_m[2] < ON_FLOOR_ALT_M]
         nearest = min(
             (float(np.linalg.norm(n.pos_ned_m - pos)) for n in neighbors), default=math.nan
         )
-        age = max((n.age_s for n in members), default=math.nan)
+        age = max((n.age_s for n in neighbors if not n.stale), default=math.nan)
+        heard = sum(1 for n in neighbors if not n.stale)
+        stale = len(neighbors) - heard
         nan3 = np.full(3, math.nan)
         ref = reference_of(self.own_sysid, pos, vel, members, formation) if feed_fresh else None
         if ref is None:
@@ -406,7 +411,7 @@ class FlockRules:
             self._cmd = np.zeros(3)
             return FlockOutput(
                 state, np.zeros(3), self._hold.copy(), self._yaw, nan3, nan3, math.nan,
-                len(members), len(obstacles), nearest, age,
+                heard, stale, nearest, age,
             )  # fmt: skip
         self._hold = None
         ref_pos, ref_vel = ref
@@ -441,7 +446,7 @@ class FlockRules:
         self._yaw = self._heading(formation, pos, ref_pos, vel, members)
         return FlockOutput(
             FLOCKING, self._cmd.copy(), None, self._yaw, np.array(ref_pos, dtype=float),
-            target, offset_error, len(members), len(obstacles), nearest, age,
+            target, offset_error, heard, stale, nearest, age,
         )  # fmt: skip
 
     @staticmethod

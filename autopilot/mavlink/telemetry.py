@@ -487,7 +487,7 @@ def us_flock_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLin
     return mav.us_flock_status_encode(
         view.t_us, out.nearest_m, float(ref[0]), float(ref[1]), float(ref[2]),
         off[0], off[1], off[2], float(v[0]), float(v[1]), float(v[2]),
-        min(st.flock_lost_frames, 0xFFFF), min(out.members, 255), min(out.obstacles, 255),
+        min(st.flock_lost_frames, 0xFFFF), min(out.heard, 255), min(out.stale, 255),
         reference, leader, _FLOCK_STATES[out.state], out.data_age_s, out.offset_error_m,
     )  # fmt: skip
 

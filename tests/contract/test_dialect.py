@@ -168,6 +168,28 @@ def test_flock_status_round_trips_with_nan_nearest() -> None:
     _assert_same_fields(msg, _round_trip(msg))
 
 
+def test_flock_status_extensions_round_trip_and_mavutil_reads_our_messages(
+    tmp_path: Path,
+) -> None:
+    mav = dialect.codec(3, 1)
+    msg = mav.us_flock_status_encode(
+        5_000_000, 1.2, 0.5, -0.5, -1.5, 0.0, 2.0, 0.0, 0.4, 0.0, 0.0, 2, 4, 1,
+        mavlink.US_FLOCK_REFERENCE_CENTROID, 0, mavlink.US_FLOCK_STATE_HOLD_STALE, 0.25, 0.07,
+    )  # fmt: skip
+    back = _round_trip(msg)
+    assert (back.state, back.data_age, back.offset_error) == pytest.approx(
+        (mavlink.US_FLOCK_STATE_HOLD_STALE, 0.25, 0.07)
+    )
+    # Through pymavlink's mavutil (tlog replay, interop observers): its MAVLink 2 "auto version"
+    # must not swap our dialect for its default, which knows none of our messages.
+    tlog = tmp_path / "flock.tlog"
+    tlog.write_bytes(b"\x00" * 8 + msg.pack(mav))
+    conn = dialect.mavutil_connection(str(tlog), 246, 191)
+    read = conn.recv_match(blocking=False)
+    assert read is not None and read.get_type() == "US_FLOCK_STATUS", read
+    assert read.state == mavlink.US_FLOCK_STATE_HOLD_STALE
+
+
 def test_flock_params_and_hal_frame_round_trip() -> None:
     params = mavlink.MAVLink_us_flock_params_message(1.5, 1.0, 0.5, 1.0, 1.2, 4.0, 1.0, 0.5, 0, 0)
     _assert_same_fields(params, _round_trip(params))

@@ -42,6 +42,7 @@ RECORDED = frozenset(
         "POSITION_TARGET_LOCAL_NED",
         "SYS_STATUS",
         "PARAM_VALUE",
+        "US_FLOCK_STATUS",
     }
 )
 

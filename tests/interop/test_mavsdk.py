@@ -9,6 +9,7 @@ on the vehicle's clock) and, at the end, by the SITL truth log (what really flew
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 from collections.abc import Awaitable
 from pathlib import Path
@@ -16,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mavsdk.asyncio import MavsdkError
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
 from mavsdk.asyncio.plugins.mission import MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
@@ -26,7 +28,7 @@ from autopilot.guidance.offboard import OFFBOARD_PARAMS
 from sitl.truth_log import read_truth_log
 from tests.interop.local_geodesy import offset_deg, offset_m
 from tests.interop.mavsdk_session import MavsdkSession, first_where, mavsdk_session
-from tests.interop.observer import VehicleObserver
+from tests.interop.observer import VehicleObserver, px4_custom_mode
 from tests.interop.truth import track_of, visited_within
 from tests.sitl_harness import running_sitl
 
@@ -171,6 +173,66 @@ def test_mavsdk_discovers_every_vehicle_of_a_flock(tmp_path: Path) -> None:
                 assert ids == [1, 2], ids
                 for x in systems:
                     assert await x.has_autopilot()
+
+    asyncio.run(run())
+
+
+def test_mavsdk_starts_flock_by_custom_mode(tmp_path: Path) -> None:
+    """FLOCK is ours, not a PX4 mode: MAVSDK starts it by its custom mode, DO_SET_MODE through
+    MavlinkDirect (COMMAND_LONG as JSON). The other vehicle, on the ground, is the neighbour whose
+    fresh data FLOCK needs; the vehicle answers ACCEPTED, flies FLOCK (HEARTBEAT custom_mode,
+    US_FLOCK_STATUS) and leaves it for hold."""
+    flock_mode = px4_custom_mode(12)  # US_MAIN_FLOCK, flightcore.modes
+
+    async def run() -> None:
+        with running_sitl(tmp_path, vehicles=2, speed="1") as sitl:
+            async with mavsdk_session(sitl.mavsdk_port) as s:
+                sysid = await s.system.get_system_id()
+                with VehicleObserver(sitl.gcs_port, sysid) as obs:
+                    await _wait_healthy_and_armable(s)
+                    await _arm_and_take_off(s, obs)
+                    direct = MavlinkDirectAsync(s.system)
+                    try:
+                        fields = {
+                            "target_system": sysid,
+                            "target_component": 1,
+                            "command": 176,  # MAV_CMD_DO_SET_MODE
+                            "confirmation": 0,
+                            "param1": 1.0,  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                            "param2": 12.0,  # main mode FLOCK (PX4 layout)
+                            "param3": 0.0,
+                            "param4": 0.0,
+                            "param5": 0.0,
+                            "param6": 0.0,
+                            "param7": 0.0,
+                        }
+                        ack = await direct.send_command(
+                            MavlinkMessage("COMMAND_LONG", 0, 0, sysid, 1, json.dumps(fields))
+                        )
+                    finally:
+                        direct.destroy()
+                    assert json.loads(ack.fields_json)["result"] == 0, ack  # ACCEPTED
+                    obs.wait_for(
+                        "HEARTBEAT custom_mode FLOCK",
+                        lambda o: o.custom_mode() == flock_mode,
+                        WALL_GUARD_S,
+                    )
+                    obs.wait_for(
+                        "US_FLOCK_STATUS flocking with one neighbour heard",
+                        lambda o: (
+                            (m := o.latest("US_FLOCK_STATUS")) is not None
+                            and m.state == 0
+                            and m.neighbors_seen == 1
+                        ),
+                        WALL_GUARD_S,
+                    )
+                    await _act("action.hold()", s.action.hold(), obs)
+                    obs.wait_for(
+                        "HEARTBEAT left FLOCK",
+                        lambda o: o.custom_mode() != flock_mode,
+                        WALL_GUARD_S,
+                    )
+                    await _land_and_disarm(s, obs)
 
     asyncio.run(run())
 

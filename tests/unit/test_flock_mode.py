@@ -159,7 +159,7 @@ def test_status_says_what_flock_does_and_nothing_outside_it() -> None:
     fleet.all("set_mode", FlightMode.FLOCK)
     fleet.run(1.0)
     out = fleet.sims[2].cmd.status().flock
-    assert out is not None and out.members == 2 and out.obstacles == 0
+    assert out is not None and out.heard == 2 and out.stale == 0
     assert math.isnan(out.offset_error_m)  # free flocking
     assert 0.0 <= out.data_age_s < 0.1
 

@@ -326,6 +326,14 @@ def test_separation_weight_zero_packs_the_flock_but_the_keep_out_holds() -> None
 
 def test_flocking_state_and_outputs() -> None:
     out = FlockRules(1).step(0.01, ORIGIN, np.zeros(3), [nb(2, (1.0, 0, Z))], True, None, None, CFG)
-    assert out.state == FLOCKING and out.members == 1 and out.obstacles == 0
+    assert out.state == FLOCKING and out.heard == 1 and out.stale == 0
     assert out.nearest_m == pytest.approx(1.0) and math.isnan(out.offset_error_m)
     np.testing.assert_allclose(out.reference_ned_m, [0.5, 0, Z])
+
+
+def test_a_neighbour_on_the_floor_is_an_obstacle_not_a_member() -> None:
+    landed = [nb(2, (1.0, 0.0, -0.1))]
+    out = FlockRules(1).step(0.01, ORIGIN, np.zeros(3), landed, True, None, None, CFG)
+    assert out.heard == 1 and out.stale == 0  # heard, fresh,
+    np.testing.assert_allclose(out.reference_ned_m, ORIGIN)  # but no member: no centroid on it
+    assert virtual_agents(ORIGIN, np.zeros(3), landed, CFG)[0] < 0.0  # an obstacle: pushed off
