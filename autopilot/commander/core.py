@@ -36,6 +36,7 @@ from autopilot.commander_api import (
     CommandResult,
     Event,
     FlockOffset,
+    FlockReference,
     LandedState,
     ManualInput,
     MissionItem,
@@ -791,6 +792,11 @@ class Commander:
         if why is not None:
             # Not cut to one STATUSTEXT: the vector can be long, and the endpoint chunks it.
             return CommandResult(RESULT_DENIED, why)
+        leader = offset.leader_sysid
+        if offset.reference is FlockReference.LEADER and leader != self._ctx.own_sysid:
+            heard = self._neighbors.fresh(self._now(t_us), self._ctx.separation_cfg.forget_s)
+            if all(n.sysid != leader for n in heard):
+                return _denied(f"flock leader {leader} not heard")
         self._ctx.flock_offset = normalised(offset)
         return ACCEPTED
 

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+import dialect
 from dialect import mavlink
 from flightcore.modes import FlightMode
 from tests.contract.harness import ORIGIN, REST_POS_NED_M
@@ -285,7 +286,26 @@ def test_reboot_only_when_disarmed(world, gcs) -> None:
     assert world.vehicle.reboot_requested == 1
 
 
+def _neighbour_list(gcs, t_us: int, *sysids: int) -> None:
+    """One relay frame naming these vehicles, measured at t_us (as the tracking relay, system
+    251, sends it)."""
+    relay = dialect.codec(251, 197)
+    n = len(sysids)
+    pad = [0] * (8 - n)
+    msg = relay.us_neighbor_list_encode(
+        t_us, 1, 0, 1, n, [*sysids, *pad], [1.0] * n + pad, [0.0] * n + pad, [-1.0] * n + pad,
+        [0.0] * 8, [0.0] * 8, [0.0] * 8, [0] * 8, [0] * 8,
+        [mavlink.US_NEIGHBOR_FLAGS_POSITION_VALID] * n + pad,
+    )  # fmt: skip
+    gcs.send_raw(msg.pack(relay))
+
+
 def test_flock_offset_kept_for_the_flock_mode(world, gcs) -> None:
+    # A leader must be a vehicle this one hears: before vehicle 3 is in the relay's list, no.
+    gcs.command_long(mavlink.MAV_CMD_US_FLOCK_OFFSET, 1, 3, 0, 0, 1.0, 0, 0)
+    assert gcs.ack(mavlink.MAV_CMD_US_FLOCK_OFFSET).result == DENIED
+    assert "flock leader 3 not heard" in gcs.texts()
+    _neighbour_list(gcs, world.vehicle.endpoint.now_us(), 3)
     gcs.command_long(
         mavlink.MAV_CMD_US_FLOCK_OFFSET,
         mavlink.US_FLOCK_REFERENCE_LEADER,

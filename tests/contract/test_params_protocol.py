@@ -96,3 +96,48 @@ def test_battery_thresholds_that_cross_give_unknown_not_a_crash(world, gcs) -> N
     world.run_s(1.0)
     # 11.8 V over 3 cells = 3.93 V per cell, between 3.5 V empty and 3.9 V full: full.
     assert gcs.take("SYS_STATUS")[-1].battery_remaining == 100
+
+
+def _flock_params(gcs, **changes: float):
+    """A US_FLOCK_PARAMS with the defaults but `changes`, to vehicle 1."""
+    values = {
+        "separation_weight": 1.0,
+        "alignment_weight": 0.3,
+        "cohesion_weight": 0.3,
+        "offset_weight": 0.8,
+        "separation_radius": 1.8,
+        "neighbor_radius": 3.0,
+        "max_speed": 0.6,
+        "stale_timeout": 1.0,
+        **changes,
+    }
+    return gcs.mav.us_flock_params_encode(*values.values(), 1, 1)
+
+
+def test_flock_params_message_is_the_registry_written_all_or_none(world, gcs) -> None:
+    reg = world.vehicle.params
+    gcs.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_US_FLOCK_PARAMS)
+    assert gcs.ack(mavlink.MAV_CMD_REQUEST_MESSAGE).result == mavlink.MAV_RESULT_ACCEPTED
+    (now,) = gcs.take("US_FLOCK_PARAMS")
+    assert (now.separation_radius, now.stale_timeout) == pytest.approx((1.8, 1.0))
+    gcs.send(_flock_params(gcs, separation_radius=2.2, max_speed=0.5, stale_timeout=1.5))
+    (ans,) = gcs.take("US_FLOCK_PARAMS")
+    assert (ans.separation_radius, ans.max_speed) == pytest.approx((2.2, 0.5))
+    assert (reg["FLK_SEP_RAD"], reg["FLK_SPEED_MAX"]) == pytest.approx((2.2, 0.5))
+    assert reg["SEP_STALE_T"] == pytest.approx(1.5)  # stale_timeout is separation's
+    before = {n: reg[n] for n in reg}
+    refusals = [
+        (_flock_params(gcs, cohesion_weight=-1.0), "FLK_W_COH=-1 refused"),
+        (_flock_params(gcs, alignment_weight=math.nan), "alignment_weight NaN refused"),
+        (_flock_params(gcs, separation_radius=0.7), "below the keep-out"),
+        (_flock_params(gcs, neighbor_radius=1.5), "not beyond the separation radius"),
+    ]
+    for msg, words in refusals:
+        gcs.send(msg)
+        (ans,) = gcs.take("US_FLOCK_PARAMS")  # the values it holds, unchanged
+        assert ans.separation_radius == pytest.approx(2.2)
+        assert any(words in t for t in gcs.texts()), words
+        assert {n: reg[n] for n in reg} == before  # nothing changed
+    other = gcs.mav.us_flock_params_encode(9, 9, 9, 9, 9, 9, 2, 9, 2, 1)
+    gcs.send(other)  # for vehicle 2: not ours
+    assert gcs.take("US_FLOCK_PARAMS") == [] and reg["FLK_W_SEP"] == pytest.approx(1.0)
