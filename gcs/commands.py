@@ -31,7 +31,6 @@ from gcs.flock_table import format_flock_table
 from gcs.manual_keys import HELP as MANUAL_HELP
 from gcs.manual_keys import Sticks, apply_key
 from gcs.results import VehicleResult, all_ok
-from gcs.spread import pattern_offsets
 from gcs.status_table import format_table
 
 HEARTBEAT_PERIOD_S = 1.1  # a vehicle's 1 Hz HEARTBEAT period, plus margin
@@ -174,9 +173,7 @@ class GcsSession:
             if args.pattern is not None:
                 if args.offset:
                     raise ValueError("flock offset: give N E D or --pattern, not both")
-                offsets = dict(
-                    zip(ids, pattern_offsets(args.pattern, len(ids), args.spacing), strict=True)
-                )
+                offsets = self.fleet.formation_offsets(ids, args.pattern, args.spacing)
             elif len(args.offset) == 3:
                 offsets = {i: tuple(args.offset) for i in ids}
             else:

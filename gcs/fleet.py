@@ -36,6 +36,7 @@ from gcs.spread import (
     SPACING_M,
     conflict_text,
     conflicts,
+    formation_offsets,
     mission_points,
     spread_points,
 )
@@ -611,7 +612,8 @@ class Fleet:
             raise ValueError(f"goto position {pos_ned_m} must be finite")
         ids = self.resolve_targets(target)
         if spread is not None:
-            points = spread_points((north, east, down), ids, spread, spacing_m)
+            here = {i: self._known_position(i) for i in ids}
+            points = spread_points((north, east, down), ids, spread, spacing_m, here)
         else:
             points = {i: (north, east, down) for i in ids}
         refused = self._refuse_conflicts({i: [p] for i, p in points.items()}, force, "goto")
@@ -621,6 +623,18 @@ class Fleet:
         results = self.for_each(ids, lambda s: self._goto_one(s, points[s], yaw, **kw))
         # Each result carries the point its vehicle was sent to.
         return {i: dataclasses.replace(r, value=points[i]) for i, r in results.items()}
+
+    def _known_position(self, sysid: int) -> tuple[float, float, float] | None:
+        with self._state_lock:
+            st = self._states.get(sysid)
+            return None if st is None else st.pos_ned_m
+
+    def formation_offsets(
+        self, target: Target, pattern: str, spacing_m: float = SPACING_M
+    ) -> dict[int, tuple[float, float, float]]:
+        """A pattern's offsets for the targets, each the slot nearest to where it flies now."""
+        ids = self.resolve_targets(target)
+        return formation_offsets({i: self._known_position(i) for i in ids}, pattern, spacing_m)
 
     def _refuse_conflicts(
         self, points: Mapping[int, Sequence[Sequence[float]]], force: bool, what: str

@@ -9,7 +9,8 @@ the flock's centroid is consistent):
     grid     a square grid, rows north to south, `spacing_m` apart
 
 The same offsets serve `goto --spread` (points about a target) and `flock offset --pattern`
-(a formation about the flock's reference).
+(a formation about the flock's reference). Which vehicle takes which point: `assign_slots`, the
+nearest first, so that a group (or a formation changing shape) does not cross itself.
 """
 
 from __future__ import annotations
@@ -59,13 +60,60 @@ def pattern_offsets(pattern: str, count: int, spacing_m: float = SPACING_M) -> l
     return [(n - mean_n, e - mean_e, 0.0) for n, e in cells]
 
 
-def spread_points(
-    center_ned_m: Sequence[float], ids: Sequence[int], pattern: str, spacing_m: float = SPACING_M
+def assign_slots(
+    positions: Mapping[int, Sequence[float] | None], slots: Sequence[Point]
 ) -> dict[int, Point]:
-    """Each vehicle's point of the pattern about center, in the order of ids."""
+    """Each vehicle its slot: the closest vehicle-slot pair first, then the closest of those left
+    (a greedy matching: short moves, few crossings). Vehicles without a position take the slots
+    left over, by system id. As many slots as vehicles."""
+    ids = sorted(positions)
+    if len(slots) != len(ids):
+        raise ValueError(f"{len(slots)} slots for {len(ids)} vehicles")
+    pairs = sorted(
+        (math.dist(p, slot), i, k)
+        for i in ids
+        if (p := positions[i]) is not None
+        for k, slot in enumerate(slots)
+    )
+    out: dict[int, Point] = {}
+    taken: set[int] = set()
+    for _d, i, k in pairs:
+        if i not in out and k not in taken:
+            out[i] = slots[k]
+            taken.add(k)
+    free = [slots[k] for k in range(len(slots)) if k not in taken]
+    for i, slot in zip([i for i in ids if i not in out], free, strict=True):
+        out[i] = slot
+    return dict(sorted(out.items()))
+
+
+def spread_points(
+    center_ned_m: Sequence[float],
+    ids: Sequence[int],
+    pattern: str,
+    spacing_m: float = SPACING_M,
+    positions: Mapping[int, Sequence[float] | None] | None = None,
+) -> dict[int, Point]:
+    """Each vehicle's point of the pattern about center: the nearest to where it is
+    (assign_slots), or by system id without positions."""
     c = tuple(float(v) for v in center_ned_m)
     offsets = pattern_offsets(pattern, len(ids), spacing_m)
-    return {i: (c[0] + o[0], c[1] + o[1], c[2] + o[2]) for i, o in zip(ids, offsets, strict=True)}
+    points = [(c[0] + o[0], c[1] + o[1], c[2] + o[2]) for o in offsets]
+    return assign_slots({i: (positions or {}).get(i) for i in ids}, points)
+
+
+def formation_offsets(
+    positions: Mapping[int, Sequence[float] | None], pattern: str, spacing_m: float = SPACING_M
+) -> dict[int, Point]:
+    """A formation's zero-mean offsets, each vehicle the slot nearest to its place about the
+    centroid of those whose position is known."""
+    known = [p for p in positions.values() if p is not None]
+    centre = [sum(c) / len(known) for c in zip(*known, strict=True)] if known else [0.0] * 3
+    rel: dict[int, Sequence[float] | None] = {
+        i: None if p is None else [a - b for a, b in zip(p, centre, strict=True)]
+        for i, p in positions.items()
+    }
+    return assign_slots(rel, pattern_offsets(pattern, len(positions), spacing_m))
 
 
 def conflicts(

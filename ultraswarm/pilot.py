@@ -37,7 +37,6 @@ from dialect import mavlink
 from gcs.files.mission_item import MissionItem
 from gcs.fleet import Fleet
 from gcs.results import VehicleResult
-from gcs.spread import pattern_offsets
 from gcs.vehicle_state import VehicleState
 
 WALL_GUARD_S = 300.0  # no step may take longer than this on the wall clock, whatever sim time does
@@ -352,13 +351,14 @@ class Pilot:
                 raise PilotError(f"param on vehicle {r.sysid}: " + ", ".join(bad))
 
     def _do_flock_offset(self, step: dict[str, Any]) -> None:
+        offsets: dict[int, tuple[float, float, float]]
         if "offsets" in step:
-            offsets = {int(k): tuple(float(x) for x in v) for k, v in step["offsets"].items()}
+            offsets = {
+                int(k): (float(v[0]), float(v[1]), float(v[2])) for k, v in step["offsets"].items()
+            }
         else:
-            pattern = pattern_offsets(
-                str(step["pattern"]), len(self.vehicles), float(step.get("spacing_m", 1.6))
-            )
-            offsets = dict(zip(sorted(self.vehicles), pattern, strict=True))
+            pattern, spacing = str(step["pattern"]), float(step.get("spacing_m", 1.6))
+            offsets = self.fleet.formation_offsets(self.vehicles, pattern, spacing)
         reference = str(step.get("reference", "centroid"))
         leader = int(step.get("leader", 0))
         results = self.fleet.flock_offset(

@@ -124,7 +124,7 @@ def test_flock_offset_pattern_params_and_table(port_and_peers, tmp_path: Path) -
         for _, m in p.messages("COMMAND_LONG")
         if m.command == 43100  # MAV_CMD_US_FLOCK_OFFSET
     ]
-    assert east == pytest.approx([-2.0, 0.0, 2.0])
+    assert sorted(east) == pytest.approx([-2.0, 0.0, 2.0])  # each its own slot of the line
     rc, text = _run(port, tmp_path, "flock", "offset", "0", "0", "0")
     assert rc == 1 and text.count("REFUSED") == 3  # three vehicles on one spot
     rc, text = _run(port, tmp_path, "-t", "2", "flock", "params", "separation_radius=2.5")

@@ -41,9 +41,12 @@ def test_patterns_by_hand() -> None:
         pattern_offsets("line", 2, 0.0)
 
 
-def test_spread_points_follow_the_ids_about_the_centre() -> None:
+def test_spread_points_about_the_centre_by_id_or_by_where_they_are() -> None:
     pts = spread_points((1.0, 2.0, -1.5), [7, 3], "line", 2.0)
-    assert pts == {7: (1.0, 1.0, -1.5), 3: (1.0, 3.0, -1.5)}
+    assert pts == {3: (1.0, 1.0, -1.5), 7: (1.0, 3.0, -1.5)}  # no positions: by id
+    here = {3: (0.0, 4.0, 0.0), 7: (0.0, 0.0, 0.0)}
+    pts = spread_points((1.0, 2.0, -1.5), [7, 3], "line", 2.0, here)
+    assert pts == {3: (1.0, 3.0, -1.5), 7: (1.0, 1.0, -1.5)}  # each the nearer point
 
 
 def test_conflicts_name_the_closest_pairs() -> None:
@@ -76,3 +79,24 @@ def test_mission_points_in_local_and_global_frames() -> None:
     assert pts[2] == pytest.approx((3.0, -2.0, 0.0), abs=1e-6)
     assert len(pts) == 3
     assert mission_points(items, None) == [(1.0, 2.0, -1.5)]  # global items need the origin
+
+
+def test_slots_go_to_the_nearest_vehicles_so_a_group_does_not_cross_itself() -> None:
+    from gcs.spread import assign_slots, formation_offsets
+
+    slots = [(0.0, -2.0, 0.0), (0.0, 0.0, 0.0), (0.0, 2.0, 0.0)]
+    # Vehicles standing east to west in id order take the slots east to west.
+    here = {1: (0.0, 2.1, 0.0), 2: (0.0, 0.2, 0.0), 3: (0.0, -1.8, 0.0)}
+    assert assign_slots(here, slots) == {1: slots[2], 2: slots[1], 3: slots[0]}
+    # Without a position: the slots left over, by id.
+    assert assign_slots({1: None, 2: (0.0, -2.0, 0.0), 3: None}, slots) == {
+        1: slots[1],
+        2: slots[0],
+        3: slots[2],
+    }
+    with pytest.raises(ValueError, match="2 slots for 3 vehicles"):
+        assign_slots(here, slots[:2])
+    # A line seen from its centroid: the nearest line slots, wherever the line stands.
+    far = {i: (10.0 + p[0], 5.0 + p[1], -1.5) for i, p in here.items()}
+    offsets = formation_offsets(far, "line", 2.0)
+    assert offsets == {1: (0.0, 2.0, 0.0), 2: (0.0, 0.0, 0.0), 3: (0.0, -2.0, 0.0)}
