@@ -2,8 +2,8 @@
 helicopters sent across each other's way, every one flown on JSBSim with the real autopilots
 (sitl.world.World + sitl.lockstep.InProcessLockstep), judged on the truth, seeded.
 
-    .venv/bin/python bench/bench_encounters.py crossings --count 200 [--seed 1] [--faults]
-    .venv/bin/python bench/bench_encounters.py encounters5 --count 200 [--seed 2] [--faults]
+    .venv/bin/python bench/bench_encounters.py crossings --count 200 [--seed S] [--faults]
+    .venv/bin/python bench/bench_encounters.py encounters5 --count 200 [--workers N]
     .venv/bin/python bench/bench_encounters.py time-lost sep_crossing sep_crossing_faults
 
 crossings: two vehicles whose straight legs (2-3.5 m each way, at one height) cross near the
@@ -25,6 +25,7 @@ import argparse
 import dataclasses
 import json
 import math
+import multiprocessing
 import statistics
 import sys
 import time
@@ -207,18 +208,27 @@ def _plot(path: Path, d: np.ndarray, name: str) -> None:
     plt.close(fig)
 
 
-def batch(kind: str, count: int, seed: int, faults: bool, out: Path) -> dict[str, object]:
+def _fly_one(job: tuple[Encounter, int, bool]) -> Flown:
+    enc, seed, faults = job
+    return fly(enc, seed, faults)
+
+
+def batch(
+    kind: str, count: int, seed: int, faults: bool, out: Path, workers: int = 1
+) -> dict[str, object]:
+    """count encounters of a kind, drawn from one seeded stream before any is flown (so the
+    figures do not depend on the number of worker processes)."""
     make = {"crossings": crossing, "encounters5": encounter5}[kind]
     rng = np.random.default_rng(seed)
+    jobs = [(make(rng), seed * 10_000 + k, faults) for k in range(1, count + 1)]
     flown: list[Flown] = []
     encounters: list[dict[str, object]] = []
     t0 = time.monotonic()
-    for k in range(1, count + 1):
-        enc = make(rng)
-        f = fly(enc, seed * 10_000 + k, faults)
-        flown.append(f)
-        encounters.append({**dataclasses.asdict(enc), **dataclasses.asdict(f)})
-        _progress(k, count, t0, f)
+    with multiprocessing.Pool(workers) as pool:
+        for k, f in enumerate(pool.imap(_fly_one, jobs), 1):
+            flown.append(f)
+            encounters.append({**dataclasses.asdict(jobs[k - 1][0]), **dataclasses.asdict(f)})
+            _progress(k, count, t0, f)
     name = kind + ("_faults" if faults else "")
     summary = summarise(name, flown, out)
     (out / f"{name}.json").write_text(
@@ -260,6 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--faults", action="store_true", help="30 %% neighbour loss, 200 ms delay")
     p.add_argument("--out", type=Path, default=Path("bench-out"))
+    p.add_argument("--workers", type=int, default=1, help="processes flying encounters at once")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     if args.kind == "time-lost":
@@ -268,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(r, default=float))
         (args.out / "time_lost.json").write_text(json.dumps(results, indent=1, default=float))
         return 0
-    summary = batch(args.kind, args.count, args.seed, args.faults, args.out)
+    summary = batch(args.kind, args.count, args.seed, args.faults, args.out, args.workers)
     print(json.dumps(summary, indent=1))
     return 0
 

@@ -204,7 +204,9 @@ def _fanout(n: int, trials: int) -> None:
         items = load_mission(Path(__file__).resolve().parents[1] / "tests/data/gcs/square.plan")
         requests = {
             "arm": lambda: fleet.arm("all"),
-            "mission upload (6 items)": lambda: fleet.mission_upload("all", items.items, force=True),
+            "mission upload (6 items)": lambda: fleet.mission_upload(
+                "all", items.items, force=True
+            ),
             "param list (3 params)": lambda: fleet.param_list("all"),
         }
         print(f"\nrequest fan-out to {len(heard)} scripted vehicles (median of {trials})")
