@@ -14,10 +14,11 @@ at_s, within_s), offset_error (window, max_m, settle_s: distance from the flock 
 the offset the pilot commanded), mission_time (max_s: mission start to last item reached). The
 timed kinds report the reaction time from the window's start (or at_s).
 
-Flock kinds judge the whole flock at once (reported as vehicle 0), with gcs.flock_metrics on the
-truth of every vehicle: polarisation (window, min, speed_min_mps: the mean order parameter while
-the flock moves), nearest_neighbor (window, min_m, max_m: the mean nearest-neighbour distance,
-the lattice's spacing), connected (window, radius_m, max: connected components), collisions
+A criterion may name its vehicles (vehicles = [3]; default: all). Flock kinds judge the whole
+flock at once (reported as vehicle 0), with gcs.flock_metrics on the truth of every vehicle:
+polarisation (window, min, speed_min_mps: the mean order parameter while the flock's centroid
+moves at least that fast, default 0.2 m/s), nearest_neighbor (window, min_m, max_m: the mean
+nearest-neighbour distance, the lattice's spacing), connected (window, radius_m, max: connected components), collisions
 (rotor discs touching, centre distance under two disc radii of sitl/crash.py), time_outside
 (margin_m, max_s: time any vehicle was outside the arena), flock_separation (window or the whole
 run, min_m: the least distance between any two).
@@ -341,12 +342,15 @@ def _mission_time(crit: dict[str, Any], f: Flown) -> Verdict:
 
 def _polarisation(crit: dict[str, Any], f: Flown) -> Verdict:
     st = _flock_window(crit, f)
-    pol = fm.polarisation(st.vel, float(crit.get("speed_min_mps", 0.15)))
+    # While migrating: the instants the flock as a whole moves (its centroid's speed); every
+    # vehicle not hovering counts then.
+    moving = np.linalg.norm(st.vel.mean(axis=1), axis=1) >= float(crit.get("speed_min_mps", 0.2))
+    pol = fm.polarisation(st.vel[moving], 0.05)
     defined = pol[np.isfinite(pol)]
     bound = float(crit["min"])
     figure = float(defined.mean()) if defined.size else math.nan
     low = float(np.percentile(defined, 5)) if defined.size else math.nan
-    share = defined.size / max(len(pol), 1)
+    share = defined.size / max(len(st.t_s), 1)
     return Verdict(
         0,
         "polarisation",

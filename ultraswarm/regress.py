@@ -91,7 +91,7 @@ def run_scenario(
     record = pilot.record
     verdicts: list[Verdict] = []
     for crit in scenario.criteria:
-        for sysid in [0] if is_flock_kind(crit) else ids:
+        for sysid in [0] if is_flock_kind(crit) else [int(i) for i in crit.get("vehicles", ids)]:
             try:
                 run = runs[sysid] if sysid else {}
                 verdicts.append(judge(crit, Flown(sysid, run, runs, record, events)))
