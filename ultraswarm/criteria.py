@@ -18,9 +18,10 @@ A criterion may name its vehicles (vehicles = [3]; default: all). Flock kinds ju
 flock at once (reported as vehicle 0), with gcs.flock_metrics on the truth of every vehicle:
 polarisation (window, min, speed_min_mps: the mean order parameter while the flock's centroid
 moves at least that fast, default 0.2 m/s), nearest_neighbor (window, min_m, max_m: the mean
-nearest-neighbour distance, the lattice's spacing), connected (window, radius_m, max: connected components), collisions
-(rotor discs touching, centre distance under two disc radii of sitl/crash.py), time_outside
-(margin_m, max_s: time any vehicle was outside the arena), flock_separation (window or the whole
+nearest-neighbour distance, the lattice's spacing), connected (window, radius_m, max: connected
+components), collisions (rotor discs touching, centre distance under two disc radii of
+sitl/crash.py), time_outside (margin_m, max_s: time any vehicle was outside the arena),
+flock_separation (window or the whole
 run, min_m: the least distance between any two).
 """
 
