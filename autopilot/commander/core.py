@@ -16,7 +16,7 @@ guidance/manual.py (stick modes). Arming only in armable modes, after the prearm
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from typing import TypeVar
 
 import numpy as np
@@ -27,6 +27,7 @@ from autopilot.commander.modes.hold import HoldMode
 from autopilot.commander.modes.land import LandMode
 from autopilot.commander.modes.sticks import StickMode
 from autopilot.commander.modes.takeoff import TakeoffMode
+from autopilot.commander.params import CommanderParams
 from autopilot.commander.registry import MODES, ModeRegistry
 from autopilot.commander_api import (
     ACCEPTED,
@@ -44,7 +45,6 @@ from autopilot.commander_api import (
     Severity,
 )
 from autopilot.failsafe import (
-    FAILSAFE_PARAMS,
     NAV_STALE_S,
     ActiveFailsafe,
     FailsafeAction,
@@ -54,17 +54,14 @@ from autopilot.failsafe import (
     fence_breach,
 )
 from autopilot.guidance.flock_offset import flock_offset_problem, normalised
-from autopilot.guidance.flocking import FLOCK_PARAMS, FlockConfig
-from autopilot.guidance.land_detector import LAND_DETECTOR_PARAMS
+from autopilot.guidance.flocking import FlockConfig
 from autopilot.guidance.maneuvers import alt_above_home_m, leg_limits
 from autopilot.guidance.manual import check_sticks
 from autopilot.guidance.mission import MissionRunner, validate_mission
 from autopilot.guidance.neighbor_belief import beliefs
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
-from autopilot.guidance.offboard import OFFBOARD_PARAMS
-from autopilot.guidance.params import GUIDANCE_PARAMS, GuidanceConfig
+from autopilot.guidance.params import GuidanceConfig
 from autopilot.guidance.separation import (
-    SEPARATION_PARAMS,
     SeparationConfig,
     SeparationFilter,
     overrides_pilot,
@@ -72,26 +69,9 @@ from autopilot.guidance.separation import (
 )
 from autopilot.guidance.trajectory import YawPlanner
 from autopilot.nav_state import NavState
-from autopilot.params import ParamGroup, ParamSpec
-from autopilot.prearm import PREARM_PARAMS, prearm_failures
+from autopilot.prearm import prearm_failures
 from autopilot.setpoint import Setpoint
 from flightcore.modes import FlightMode
-
-COMMANDER_OWN_PARAMS = ParamGroup(
-    ParamSpec("COM_DISARM_LAND", 2.0, 0.0, 20.0, "s", "Disarm this long after touchdown"),
-    ParamSpec("COM_DISARM_PRFLT", 10.0, 0.0, 60.0, "s", "Disarm if no takeoff this long (0 off)"),
-)
-
-COMMANDER_PARAMS: tuple[ParamGroup, ...] = (
-    GUIDANCE_PARAMS,
-    LAND_DETECTOR_PARAMS,
-    OFFBOARD_PARAMS,
-    FAILSAFE_PARAMS,
-    PREARM_PARAMS,
-    SEPARATION_PARAMS,
-    FLOCK_PARAMS,
-    COMMANDER_OWN_PARAMS,
-)
 
 # The failsafe actions on the modes' safety_rank scale (ModeFlags): a mode at least this safe
 # answers the failsafe.
@@ -111,42 +91,15 @@ def _denied(text: str) -> CommandResult:
     return CommandResult(RESULT_DENIED, text[:50])
 
 
-class _Params(Mapping[str, float]):
-    """The commander's view of the parameters: values from the given mapping (live, so a
-    ParamRegistry change takes effect on the next step), declared defaults for names it lacks."""
-
-    def __init__(self, source: Mapping[str, float]) -> None:
-        self._source = source
-        self._specs = {spec.name: spec for group in COMMANDER_PARAMS for spec in group}
-        for name, spec in self._specs.items():
-            if name in source:
-                spec.check(source[name])  # raises ParamError: refuse a bad value at once
-
-    def __getitem__(self, name: str) -> float:
-        if name in self._source:
-            return float(self._source[name])
-        return self._specs[name].default
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._specs)
-
-    def __len__(self) -> int:
-        return len(self._specs)
-
-    @property
-    def revision(self) -> int | None:
-        rev = getattr(self._source, "revision", None)
-        return rev if isinstance(rev, int) else None
-
-
 class Commander:
     """Modes, failsafes and arming of one vehicle (implements CommanderApi). modes: the flight
     modes it flies (registry.MODES; it needs HOLD, LAND, RETURN, TAKEOFF and MISSION)."""
 
     def __init__(self, params: Mapping[str, float], modes: ModeRegistry = MODES) -> None:
-        self._p = _Params(params)
+        self._p = CommanderParams(params)
         self._cfg_rev: int | None = None
-        self._ctx = ModeContext(self._p, self._enter_mode)
+        self._fcfg = fcfg = FailsafeConfig.from_params(self._p)
+        self._ctx = ModeContext(self._p, self._enter_mode, fcfg.mocap_loss_s, fcfg.manual_loss_s)
         self._modes = modes.instances()
         for needed in (FlightMode.RETURN, FlightMode.MISSION):
             if needed not in self._modes:
@@ -192,7 +145,8 @@ class Commander:
         if rev is None or rev != self._cfg_rev:
             ctx = self._ctx
             ctx.guidance_cfg = GuidanceConfig.from_params(self._p)
-            ctx.failsafe_cfg = FailsafeConfig.from_params(self._p)
+            self._fcfg = FailsafeConfig.from_params(self._p)
+            ctx.mocap_loss_s, ctx.manual_loss_s = self._fcfg.mocap_loss_s, self._fcfg.manual_loss_s
             ctx.separation_cfg = SeparationConfig.from_params(self._p)
             ctx.flock_cfg = FlockConfig.from_params(self._p)
             ctx.yaw.rate_radps = ctx.guidance_cfg.yaw_rate_auto_radps
@@ -204,7 +158,7 @@ class Commander:
     def _gcs_link_back(self) -> bool:
         if self._gcs_last_t_us is None or self._t_us is None:
             return False
-        return (self._t_us - self._gcs_last_t_us) * 1e-6 <= self._ctx.failsafe_cfg.link_loss_s
+        return (self._t_us - self._gcs_last_t_us) * 1e-6 <= self._fcfg.link_loss_s
 
     def _failsafe_blocks(self, mode: FlightMode) -> str | None:
         """Why a failsafe in effect refuses the user's mode, or None."""
@@ -354,7 +308,7 @@ class Commander:
             terminate_requested=self._terminated,
             nav_age_s=self._nav_age_s,
         )
-        active = self._fs.update(inputs, ctx.failsafe_cfg)
+        active = self._fs.update(inputs, self._fcfg)
         self._fs_active = active
         names = {a.name for a in active}
         top = active[0] if active else None
@@ -429,7 +383,7 @@ class Commander:
         active = [fs.name for fs in self._fs_active if fs.name != "terminate"]
         failures = list(
             prearm_failures(
-                ctx.estimate, self._battery_v, active, self._p, self._terminated, ctx.failsafe_cfg
+                ctx.estimate, self._battery_v, active, self._p, self._terminated, self._fcfg
             )
         )
         if self._nav_age_s > NAV_STALE_S:
@@ -602,7 +556,7 @@ class Commander:
             return _denied(f"Takeoff refused: {why}")
         # The highest takeoff height keeps the vehicle below the fence's breach line.
         home_alt_m = -float(ctx.home_ned_m[2])
-        fcfg = ctx.failsafe_cfg
+        fcfg = self._fcfg
         alt_max_m = fcfg.fence_alt_m - fcfg.fence_margin_m - home_alt_m
         if not (math.isfinite(alt_m) and 0.0 < alt_m < alt_max_m):
             return _denied(f"Takeoff refused: altitude {alt_m:g} m")
@@ -687,7 +641,7 @@ class Commander:
             return _denied("Reposition refused: bad position")
         here = ctx.setpoint_pos()
         target = np.where(np.isnan(target), here, target)  # NaN: keep that coordinate
-        if fence_breach(target, ctx.failsafe_cfg):
+        if fence_breach(target, self._fcfg):
             return _denied("Reposition refused: outside arena")
         if yaw_rad is not None and not math.isfinite(yaw_rad):
             return _denied("Reposition refused: bad yaw")
@@ -741,7 +695,7 @@ class Commander:
             home = np.array(pos_ned_m, dtype=float).reshape(-1)
         if home.shape != (3,) or not np.all(np.isfinite(home)):
             return _denied("Home refused: bad position")
-        if fence_breach(home, ctx.failsafe_cfg):
+        if fence_breach(home, self._fcfg):
             return _denied("Home refused: outside arena")
         ctx.home_ned_m = home
         self._home_explicit = True

@@ -17,7 +17,6 @@ from typing import ClassVar, Protocol
 import numpy as np
 
 from autopilot.commander_api import Event, FlockOffset, LandedState, ManualInput, Severity
-from autopilot.failsafe import FailsafeConfig
 from autopilot.guidance.flocking import FlockConfig
 from autopilot.guidance.land_detector import LandDetector
 from autopilot.guidance.maneuvers import Track
@@ -70,9 +69,10 @@ class ModeContext:
     """The commander as a mode sees it: one per commander, kept current by the core.
 
     Read: estimate (None before the first step; `nav` once there is one), armed, home_ned_m,
-    params and the two configs, land (the land detector), touchdown_t_us, sticks, offboard (the
-    setpoint stream), mission (the runner of the uploaded mission, None without one),
-    cruise_mps (DO_CHANGE_SPEED, None: the configured cruise), setpoint (the last one sent).
+    params and guidance_cfg, mocap_loss_s and manual_loss_s (how old mocap and sticks may be),
+    land (the land detector), touchdown_t_us, sticks, offboard (the setpoint stream), mission
+    (the runner of the uploaded mission, None without one), cruise_mps (DO_CHANGE_SPEED, None:
+    the configured cruise), setpoint (the last one sent).
     The flock: own_sysid (learnt from the relay's frames, 0 before any), neighbors (this step's
     beliefs about the other vehicles), neighbor_feed_age_s (since the last relay frame, inf
     before any), lost_frames (relay frames missed), flock_offset (the last accepted one),
@@ -85,10 +85,13 @@ class ModeContext:
         self,
         params: Mapping[str, float],
         switch_to: Callable[[int, FlightMode], Mode],
+        mocap_loss_s: float,
+        manual_loss_s: float,
     ) -> None:
         self.params = params
         self.guidance_cfg = GuidanceConfig.from_params(params)
-        self.failsafe_cfg = FailsafeConfig.from_params(params)
+        self.mocap_loss_s = mocap_loss_s
+        self.manual_loss_s = manual_loss_s
         self.estimate: NavState | None = None
         self.armed = False
         self.home_ned_m = np.zeros(3)
@@ -145,7 +148,7 @@ class ModeContext:
         """Why a mode that needs a position may not be entered now ("" when it may)."""
         if not self.position_ok():
             return "no position estimate"
-        if not self.nav.health.mocap_age_s <= self.failsafe_cfg.mocap_loss_s:
+        if not self.nav.health.mocap_age_s <= self.mocap_loss_s:
             return "mocap stale"
         return ""
 
@@ -155,9 +158,16 @@ class ModeContext:
         why = self.position_problem() if self.armed else ""
         return f"{mode.name} refused: {why}" if why else ""
 
+    def refused_unless_armed(self, mode: FlightMode) -> str:
+        """The refusal of a mode that only an armed vehicle flies ("" when armed)."""
+        return "" if self.armed else f"{mode.name} refused: not armed"
+
     def manual_age_s(self, t_us: int) -> float:
         """Since the last stick input (inf: never)."""
         return math.inf if self.sticks is None else (t_us - self.sticks.t_us) * 1e-6
+
+    def sticks_stale(self, t_us: int) -> bool:
+        return self.manual_age_s(t_us) > self.manual_loss_s
 
     def sticks_or_centre(self, t_us: int) -> ManualInput:
         """The last sticks, or centred ones when none ever came."""

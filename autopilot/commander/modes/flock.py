@@ -33,8 +33,8 @@ class FlockMode(Mode):
         self._state = FLOCKING
 
     def entry_problem(self, ctx: ModeContext, t_us: int) -> str:
-        if not ctx.armed:
-            return "FLOCK refused: not armed"
+        if why := ctx.refused_unless_armed(self.identity):
+            return why
         if ctx.landed:
             return "FLOCK refused: on the ground"
         if why := ctx.refused_without_position(self.identity):
