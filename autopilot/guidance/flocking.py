@@ -18,6 +18,12 @@ the velocity level (the output is a velocity setpoint for whatever velocity cont
   (FLK_W_NAV, Olfati's c1: what keeps the flock in one piece); a formation holds its offset from
   it (FLK_W_OFF; cohesion is then the formation's, the alpha cohesion is off). A group goal moves
   the reference: v_ref = the migration velocity towards it (FLK_GOAL_GAIN, at most FLK_MIG_SPD).
+  A formation about the centroid keeps its reference continuous when a member leaves or joins
+  (stale, lost, landed): the offsets have zero mean over the whole flock, not over the members
+  left, so the bare centroid of the members would jump by the missing offsets' mean and the
+  formation would then chase it for ever (all of them drifting at FLK_W_OFF times that mean).
+  At each change the centroid of the old members (the departed at their last belief) minus that
+  of the new is added to a bias the reference carries until the formation is commanded anew.
 - beta agents (Olfati-Saber's obstacles): the arena wall (a cylinder at the fence line), the
   floor and the ceiling, and every stale neighbour (or one on the floor: no flock member) as a
   sphere of SEP_KEEPOUT plus its uncertainty about its last predicted position (a vehicle that
@@ -369,6 +375,11 @@ class FlockRules:
         self._yaw_entry = yaw_rad
         self._yaw = yaw_rad
         self._hold: np.ndarray | None = None
+        # The centroid reference's continuity (module doc): the formation and the members it
+        # was last computed over, and the bias carried since.
+        self._formation: FlockOffset | None = None
+        self._members: frozenset[int] | None = None
+        self._bias = np.zeros(3)
 
     def reset(self, vel_ned_mps: np.ndarray, yaw_rad: float) -> None:
         """Entering FLOCK: the command starts from the vehicle's velocity, the held heading from
@@ -376,6 +387,38 @@ class FlockRules:
         self._cmd = np.where(np.isfinite(vel_ned_mps), vel_ned_mps, 0.0).astype(float)
         self._yaw_entry = self._yaw = yaw_rad
         self._hold = None
+        self._formation = None
+        self._members = None
+        self._bias = np.zeros(3)
+
+    @property
+    def reference_bias_ned_m(self) -> np.ndarray:
+        """What the centroid reference carries for members that left or joined (module doc)."""
+        return self._bias.copy()
+
+    def _continuous_reference(
+        self,
+        pos: np.ndarray,
+        members: Sequence[NeighborBelief],
+        neighbors: Sequence[NeighborBelief],
+        formation: FlockOffset | None,
+    ) -> np.ndarray:
+        """The bias for a formation about the centroid, updated for a change of members."""
+        if formation is None or formation.reference is FlockReference.LEADER:
+            self._formation, self._members, self._bias = formation, None, np.zeros(3)
+            return self._bias
+        ids = frozenset(m.sysid for m in members)
+        if formation is not self._formation:
+            # A new formation (each accepted command is a new object): its offsets are zero-mean
+            # over the vehicles it is sent to now.
+            self._formation, self._members, self._bias = formation, ids, np.zeros(3)
+        elif self._members is not None and ids != self._members:
+            old = [n for n in neighbors if n.sysid in self._members]
+            before = np.mean([pos, *[n.pos_ned_m for n in old]], axis=0)
+            after = np.mean([pos, *[m.pos_ned_m for m in members]], axis=0)
+            self._bias = self._bias + (before - after)
+            self._members = ids
+        return self._bias
 
     def step(
         self,
@@ -415,6 +458,7 @@ class FlockRules:
             )  # fmt: skip
         self._hold = None
         ref_pos, ref_vel = ref
+        ref_pos = ref_pos + self._continuous_reference(pos, members, neighbors, formation)
         follower = (
             formation is not None
             and formation.reference is FlockReference.LEADER

@@ -240,9 +240,13 @@ def fly_flock(
     cfg: FlockConfig = CFG,
     sep_cfg: SeparationConfig | None = None,
     dt: float = 0.02,
+    lost: dict[int, float] | None = None,
 ):
     """Kinematic vehicles (first-order velocity lag 0.3 s) flying FLOCK's command through the
-    separation core; every vehicle sees the others as fresh fixes. Yields each step's agents."""
+    separation core; every vehicle sees the others as fresh fixes. lost: sysid -> the time its
+    mocap is lost: from then on it brakes to a stop and the others keep only its last fix (which
+    goes stale). Yields each step's agents."""
+    lost = lost or {}
     sep_cfg = sep_cfg or SeparationConfig()
     bcfg = BeliefConfig()
     agents = [
@@ -258,11 +262,17 @@ def fly_flock(
         pos_ned_m: np.ndarray
         vel_ned_mps: np.ndarray
 
+    last: dict[int, Fix] = {}
     for k in range(round(sim_s / dt)):
         t_us = round(k * dt * 1e6)
-        fixes = [Fix(a.sysid, t_us, a.pos.copy(), a.vel.copy()) for a in agents]
+        for a in agents:
+            if a.sysid not in lost or t_us < lost[a.sysid] * 1e6:
+                last[a.sysid] = Fix(a.sysid, t_us, a.pos.copy(), a.vel.copy())
         for a, form in zip(agents, formations, strict=True):
-            nbs = [belief(f, t_us, bcfg) for f in fixes if f.sysid != a.sysid]
+            if a.sysid in lost and t_us >= lost[a.sysid] * 1e6:
+                a.cmd = np.zeros(3)  # its failsafe holds it where it is
+                continue
+            nbs = [belief(f, t_us, bcfg) for f in last.values() if f.sysid != a.sysid]
             a.out = a.rules.step(dt, a.pos, a.vel, nbs, True, form, goal, cfg)
             sp = a.sep.shape(
                 t_us, dt, a.pos, a.vel, Setpoint(vel_ned_mps=a.out.vel_ned_mps), nbs, sep_cfg
@@ -337,3 +347,50 @@ def test_a_neighbour_on_the_floor_is_an_obstacle_not_a_member() -> None:
     assert out.heard == 1 and out.stale == 0  # heard, fresh,
     np.testing.assert_allclose(out.reference_ned_m, ORIGIN)  # but no member: no centroid on it
     assert virtual_agents(ORIGIN, np.zeros(3), landed, CFG)[0] < 0.0  # an obstacle: pushed off
+
+
+def test_a_member_lost_from_a_centroid_formation_leaves_the_reference_where_it_was() -> None:
+    """Three in formation about the centroid; when 3 goes stale the centroid of the members left
+    would jump by 3's offset / 3: the bias takes it up, so the reference (and every target)
+    stays put, and the targets are again where the formation had them."""
+    offsets = {1: (1.0, 0.0, 0.0), 2: (-0.5, 1.0, 0.0), 3: (-0.5, -1.0, 0.0)}
+    ref = np.array([2.0, 1.0, Z])
+    rules = FlockRules(1)
+    form = formation(offsets[1])
+    fresh = [nb(i, ref + np.array(offsets[i])) for i in (2, 3)]
+    out = rules.step(0.01, ref + np.array(offsets[1]), np.zeros(3), fresh, True, form, None, CFG)
+    np.testing.assert_allclose(out.reference_ned_m, ref, atol=1e-12)
+    gone = [fresh[0], nb(3, ref + np.array(offsets[3]), stale=True, unc=0.3)]
+    out = rules.step(0.01, ref + np.array(offsets[1]), np.zeros(3), gone, True, form, None, CFG)
+    np.testing.assert_allclose(out.reference_ned_m, ref, atol=1e-12)
+    # By hand: the centroid of 1 and 2 is ref + (0.25, 0.5, 0); the bias is its opposite.
+    np.testing.assert_allclose(rules.reference_bias_ned_m, [-0.25, -0.5, 0.0], atol=1e-12)
+    assert out.offset_error_m == pytest.approx(0.0, abs=1e-12)
+    # 3 comes back at its slot: the bias returns to zero.
+    out = rules.step(0.01, ref + np.array(offsets[1]), np.zeros(3), fresh, True, form, None, CFG)
+    np.testing.assert_allclose(rules.reference_bias_ned_m, 0.0, atol=1e-12)
+    # A new formation command starts without a bias; so does a leader reference.
+    rules.step(0.01, ref, np.zeros(3), gone, True, formation(offsets[1]), None, CFG)
+    np.testing.assert_allclose(rules.reference_bias_ned_m, 0.0, atol=1e-12)
+    lead = formation((0, 1, 0), reference=FlockReference.LEADER, leader=2)
+    rules.step(0.01, ref, np.zeros(3), gone, True, lead, None, CFG)
+    np.testing.assert_allclose(rules.reference_bias_ned_m, 0.0, atol=1e-12)
+
+
+def test_a_formation_that_loses_a_member_flies_on_to_its_goal() -> None:
+    """A 2 m square migrates; at 4 s vehicle 1 (rear left) loses its mocap and stops. The other
+    three fly on to the goal in their slots, and keep clear of where 1 was last seen."""
+    offsets = [(-1.0, -1.0, 0), (-1.0, 1.0, 0), (1.0, -1.0, 0), (1.0, 1.0, 0)]
+    starts = [(x - 3.0, y, Z) for x, y, _ in offsets]
+    forms = [formation(o) for o in offsets]
+    goal = np.array([3.0, 0.0, Z])
+    ghost_min = math.inf
+    for agents in fly_flock(starts, 40.0, forms, goal, dt=0.05, lost={1: 4.0}):
+        ghost_min = min(ghost_min, *(np.linalg.norm(a.pos - agents[0].pos) for a in agents[1:]))
+    flying = agents[1:]
+    errors = [a.out.offset_error_m for a in flying if a.out is not None]
+    assert max(errors) < 0.2, errors
+    for a, off in zip(flying, offsets[1:], strict=True):
+        # The reference stayed the whole flock's: each ends at the goal plus its own offset.
+        assert np.linalg.norm(a.pos - (goal + np.array(off))) < 0.3, (a.sysid, a.pos)
+    assert ghost_min >= SeparationConfig().keep_out_m
