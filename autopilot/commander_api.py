@@ -15,15 +15,12 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
+from autopilot.guidance.avoidance_status import FlockOutput, SeparationStatus
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
-
-if TYPE_CHECKING:  # guidance modules use this module's types: no import cycle at run time
-    from autopilot.guidance.flocking import FlockOutput
-    from autopilot.guidance.separation import SeparationStatus
 from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
 from flightcore.modes import FlightMode

@@ -3,7 +3,7 @@
 What every side needs to name a mode: the vehicle (which modes it flies is
 autopilot/commander/registry.py), the ground station and the tools. custom_mode uses PX4's layout
 (main_mode << 16 | sub_mode << 24), which MAVSDK decodes for a generic autopilot
-(MAVLINK_CONTRACT.md). FLOCK is ours: main mode 6 (OFFBOARD family) would confuse MAVSDK's
+(docs/mavlink_contract.md). FLOCK is ours: main mode 6 (OFFBOARD family) would confuse MAVSDK's
 offboard plugin, so it takes a main mode PX4 does not use.
 """
 

@@ -17,7 +17,6 @@ import contextlib
 import dataclasses
 import math
 import queue
-import struct
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -26,11 +25,14 @@ from typing import Any, Protocol
 
 import dialect
 from dialect import mavlink
+from gcs import flock_protocol, mission_protocol, param_protocol
 from gcs import mavlink_units as mu
+from gcs.files.mission_item import GLOBAL_FRAMES, MissionItem
 from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.links import Link, open_link, pack_message
-from gcs.modes import main_sub_from_name
-from gcs.results import VehicleResult
+from gcs.modes import custom_mode_from_name
+from gcs.results import VehicleResult, result_name
+from gcs.signing import keep_up_with_clock, sign_with
 from gcs.spread import (
     KEEP_OUT_M,
     SPACING_M,
@@ -59,18 +61,6 @@ class Recorder(Protocol):
     """Where the fleet hands every message it receives or sends (see gcs.telemetry_log)."""
 
     def record(self, msg: Any, outgoing: bool) -> None: ...
-
-
-def result_name(value: int, enum: str = "MAV_RESULT") -> str:
-    entry = mavlink.enums[enum].get(value)
-    if entry is None:
-        return str(value)
-    return entry.name.removeprefix(enum + "_").removeprefix("MAV_MISSION_")
-
-
-def float32(value: float) -> float:
-    """value as a MAVLink REAL32 holds it."""
-    return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
 class Subscription:
@@ -144,6 +134,8 @@ class Fleet:
         timeout_s: float = 1.0,
         retries: int = 3,
         ask_origin: bool = True,
+        signing_key: bytes | None = None,
+        wall_clock: Callable[[], float] = time.time,
     ) -> None:
         if not connections:
             raise ValueError("at least one connection string is needed")
@@ -171,6 +163,12 @@ class Fleet:
                 link.close()
             raise
         self._packer = dialect.codec(sysid, compid)
+        # With a key, everything we send is signed (MAVLink 2); what vehicles send is read
+        # whether signed or not, so a fleet may mix signed and unsigned vehicles.
+        self.signing_key = signing_key
+        self.wall_clock = wall_clock
+        if signing_key is not None:
+            sign_with(self._packer, signing_key, wall_clock())
         self._pack_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._states: dict[int, VehicleState] = {}
@@ -250,7 +248,7 @@ class Fleet:
             if sub.wants(msg):
                 sub.offer(msg)
         if discovered and self.ask_origin and state.origin is None:
-            # The vehicle sends its origin on change and on request (MAVLINK_CONTRACT.md); ask
+            # The vehicle sends its origin on change and on request (docs/mavlink_contract.md); ask
             # once, as MAVSDK does, so positions in lat/lon (missions, truth) can be placed.
             self._spawn(self._ask_origin, f"gcs-origin-{src}", src)
 
@@ -409,6 +407,8 @@ class Fleet:
 
     def _heartbeat_loop(self) -> None:
         while not self._stop.is_set():
+            with self._pack_lock:
+                keep_up_with_clock(self._packer, self.wall_clock())
             if self.heartbeat_enabled:
                 hb = self._packer.heartbeat_encode(
                     mavlink.MAV_TYPE_GCS,
@@ -461,7 +461,7 @@ class Fleet:
         p = _seven(params)
 
         def build(sysid: int, confirmation: int) -> Any:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
             return self._packer.command_long_encode(sysid, compid, command, confirmation, *p)
 
         return self.for_each(target, lambda s: self._command(s, command, build, timeout_s, retries))
@@ -485,14 +485,15 @@ class Fleet:
         p = [float(v) for v in params] + [math.nan] * (4 - len(params))
 
         def build(sysid: int, _confirmation: int) -> Any:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
             return self._packer.command_int_encode(
                 sysid, compid, frame, command, 0, 0, p[0], p[1], p[2], p[3], x, y, z
             )
 
         return self.for_each(target, lambda s: self._command(s, command, build, timeout_s, retries))
 
-    def _autopilot_compid(self, sysid: int) -> int:
+    def autopilot_compid(self, sysid: int) -> int:
+        """The component id the vehicle's autopilot was heard from (1 until heard)."""
         with self._state_lock:
             st = self._states.get(sysid)
             return st.compid if st is not None else 1
@@ -552,12 +553,13 @@ class Fleet:
         )
 
     def set_mode(self, target: Target, name: str, **kw: Any) -> dict[int, VehicleResult]:
-        """DO_SET_MODE with a PX4-style (main, sub) mode; ValueError for unknown names."""
-        main, sub = main_sub_from_name(name)
+        """DO_SET_MODE with the whole custom_mode in param2, as QGC sends it: a number no vehicle
+        can read in another layout (a small one is PX4's main mode to MAVSDK and ArduCopter's
+        mode to MAVProxy, docs/interop.md). ValueError for unknown names."""
         return self.command_long(
             target,
             mavlink.MAV_CMD_DO_SET_MODE,
-            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub),
+            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode_from_name(name)),
             **kw,
         )
 
@@ -585,6 +587,38 @@ class Fleet:
 
     def mission_start(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
         return self.command_long(target, mavlink.MAV_CMD_MISSION_START, (0, 0), **kw)
+
+    def setup_signing(self, target: Target, enable: bool = True) -> dict[int, VehicleResult]:
+        """SETUP_SIGNING with our key (enable) or all zeros (turn signing off) to each target.
+        MAVLink gives SETUP_SIGNING no ACK; our vehicles answer with a STATUSTEXT ("signing on
+        for system N", or "signing: <why not>"), which is the result here. The vehicle takes a
+        key only over a link it trusts and never while armed."""
+        if enable and self.signing_key is None:
+            raise ValueError("no signing key: start the GCS with --signing-key")
+        key = list(self.signing_key or b"") if enable else [0] * 32
+        want = "signing on" if enable else "signing off"
+
+        def one(sysid: int) -> VehicleResult:
+            start = self.clock()
+            with self._pack_lock:
+                stamp = self._packer.signing.timestamp if enable else 0
+            msg = self._packer.setup_signing_encode(sysid, self.autopilot_compid(sysid), key, stamp)
+            with self.subscribe(sysid, ("STATUSTEXT",)) as sub:
+                for attempt in range(1, self.retries + 2):
+                    sub.send(msg)
+                    text = sub.expect(lambda m: m.text.startswith("signing"), self.timeout_s)
+                    if text is not None:
+                        ok = text.text.startswith(want)
+                        status = "ACCEPTED" if ok else "DENIED"
+                        detail = "" if ok else text.text
+                        return VehicleResult(
+                            sysid, ok, status, attempt, self.clock() - start, detail
+                        )
+            return VehicleResult(
+                sysid, False, "TIMEOUT", self.retries + 1, self.clock() - start, "no answer"
+            )
+
+        return self.for_each(target, one)
 
     def goto(
         self,
@@ -652,16 +686,15 @@ class Fleet:
     def _goto_one(
         self, sysid: int, point: tuple[float, float, float], yaw: float, **kw: Any
     ) -> VehicleResult:
-        north, east, down = point
         origin = self.request_origin(sysid)
         if origin is None:
             return self._position_target(sysid, point, yaw, **kw)
-        lat, lon, alt = origin.geodetic_from_ned(north, east, down)
+        lat, lon, alt = origin.to_geodetic(point)
 
         def build(s: int, _c: int) -> Any:
             return self._packer.command_int_encode(
                 s,
-                self._autopilot_compid(s),
+                self.autopilot_compid(s),
                 mavlink.MAV_FRAME_GLOBAL,
                 mavlink.MAV_CMD_DO_REPOSITION,
                 0,
@@ -721,7 +754,7 @@ class Fleet:
                     self._packer.set_position_target_local_ned_encode(
                         self.time_boot_ms(),
                         sysid,
-                        self._autopilot_compid(sysid),
+                        self.autopilot_compid(sysid),
                         mavlink.MAV_FRAME_LOCAL_NED,
                         mask,
                         *pos,
@@ -771,7 +804,7 @@ class Fleet:
         rate = 0.0 if yaw_rate_radps is None else float(yaw_rate_radps)
         ids = [i for i in self.resolve_targets(target) if i in self._link_of]
         for sysid in ids:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
 
             def build(s: int = sysid, c: int = compid) -> Any:
                 return self._packer.set_position_target_local_ned_encode(
@@ -860,9 +893,6 @@ class Fleet:
     ) -> dict[int, VehicleResult]:
         """Upload each vehicle its own mission; refused (nothing sent) when two of them would
         send vehicles to points closer than the keep-out, unless forced."""
-        from gcs.files.mission_item import GLOBAL_FRAMES, MissionItem
-        from gcs.mission_protocol import upload
-
         # Checked before anything is sent: a bad list must not start an upload it cannot finish.
         for items in missions.values():
             bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
@@ -878,83 +908,121 @@ class Fleet:
         refused = self._refuse_conflicts(points, force, "mission upload")
         if refused:
             return refused
-        return self.for_each(list(missions), lambda s: upload(self, s, missions[s], **kw))
+        return self.for_each(
+            list(missions), lambda s: mission_protocol.upload(self, s, missions[s], **kw)
+        )
 
     def mission_download(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.mission_protocol import download
-
-        return self.for_each(target, lambda s: download(self, s, **kw))
+        return self.for_each(target, lambda s: mission_protocol.download(self, s, **kw))
 
     def mission_clear(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.mission_protocol import clear
-
-        return self.for_each(target, lambda s: clear(self, s, **kw))
+        return self.for_each(target, lambda s: mission_protocol.clear(self, s, **kw))
 
     def param_list(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import fetch_all
-
-        return self.for_each(target, lambda s: fetch_all(self, s, **kw))
+        return self.for_each(target, lambda s: param_protocol.fetch_all(self, s, **kw))
 
     def param_get(self, target: Target, name: str, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import get
-
-        return self.for_each(target, lambda s: get(self, s, name, **kw))
+        return self.for_each(target, lambda s: param_protocol.get(self, s, name, **kw))
 
     def param_set(
         self, target: Target, name: str, value: float, **kw: Any
     ) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import set_value
-
-        return self.for_each(target, lambda s: set_value(self, s, name, value, **kw))
+        return self.for_each(target, lambda s: param_protocol.set_value(self, s, name, value, **kw))
 
     def param_set_many(
         self, target: Target, values: dict[str, float], **kw: Any
     ) -> dict[int, VehicleResult]:
         """Set each parameter; the result's value maps name -> per-parameter VehicleResult."""
-        from gcs.param_protocol import set_many
+        return self.for_each(target, lambda s: param_protocol.set_many(self, s, values, **kw))
 
-        return self.for_each(target, lambda s: set_many(self, s, values, **kw))
-
-    # ---- the flock (its protocol in gcs.flock_protocol) -----------------------------------------
+    # ---- the flock (US_FLOCK_PARAMS and the wire names in gcs.flock_protocol) ----------------
     def flock_start(
         self, target: Target, goal_ned_m: Sequence[float] | None = None
     ) -> dict[int, VehicleResult]:
-        from gcs.flock_protocol import start
-
-        return start(self, target, goal_ned_m)
+        """FLOCK on every target (each vehicle checks it may: armed, airborne, position, fresh
+        neighbour data); with a goal, then the goal for those that entered it."""
+        results = self.set_mode(target, "FLOCK")
+        if goal_ned_m is None:
+            return results
+        flocking = [i for i, r in results.items() if r.ok]
+        if not flocking:
+            return results
+        return {**results, **self.flock_goal(flocking, goal_ned_m, wait_mode_s=self.timeout_s * 3)}
 
     def flock_stop(self, target: Target) -> dict[int, VehicleResult]:
-        from gcs.flock_protocol import stop
+        """Leave FLOCK: every target holds where it is."""
+        return self.set_mode(target, "HOLD")
 
-        return stop(self, target)
-
-    def flock_goal(self, target: Target, goal_ned_m: Sequence[float]) -> dict[int, VehicleResult]:
-        from gcs.flock_protocol import goal
-
-        return goal(self, target, goal_ned_m)
+    def flock_goal(
+        self, target: Target, goal_ned_m: Sequence[float], wait_mode_s: float = 0.0
+    ) -> dict[int, VehicleResult]:
+        """Move the flock's goal (DO_REPOSITION) on every target that flies FLOCK: one point for
+        all, a reference rather than a place each flies to, so no keep-out check. A target not in
+        FLOCK (waited for up to wait_mode_s) is refused: it would fly there itself."""
+        ids = self.resolve_targets(target)
+        if wait_mode_s > 0.0:
+            self.wait_until(ids, lambda st: st.mode_name == "FLOCK", wait_mode_s)
+        states = self.states()
+        not_flocking = {
+            i: VehicleResult(i, False, "REFUSED", 0, 0.0, "not in FLOCK: it would fly there itself")
+            for i in ids
+            if i not in states or states[i].mode_name != "FLOCK"
+        }
+        ready = [i for i in ids if i not in not_flocking]
+        moved = self.goto(ready, goal_ned_m, force=True) if ready else {}
+        return dict(sorted({**not_flocking, **moved}.items()))
 
     def flock_offset(
-        self, offsets_ned_m: Mapping[int, Sequence[float]], *, force: bool = False, **kw: Any
+        self,
+        offsets_ned_m: Mapping[int, Sequence[float]],
+        *,
+        reference: str = "centroid",
+        leader_sysid: int = 0,
+        yaw_policy: str = "hold",
+        yaw_deg: float = 0.0,
+        force: bool = False,
+        **kw: Any,
     ) -> dict[int, VehicleResult]:
-        """Each vehicle its own offset; kw: reference, leader_sysid, yaw_policy, yaw_deg.
-        Offsets from one reference closer than the keep-out are refused unless forced."""
-        from gcs.flock_protocol import offset
-
+        """MAV_CMD_US_FLOCK_OFFSET, each vehicle its own offset from the reference (arena NED, m;
+        reference, yaw_policy: names in gcs.flock_protocol). Offsets closer to each other than the
+        keep-out are refused unless forced (nothing is sent then)."""
+        if reference not in flock_protocol.REFERENCES:
+            names = " or ".join(flock_protocol.REFERENCES)
+            raise ValueError(f"reference {reference!r}: use {names}")
+        if yaw_policy not in flock_protocol.YAW_POLICIES:
+            names = ", ".join(flock_protocol.YAW_POLICIES)
+            raise ValueError(f"yaw policy {yaw_policy!r}: use one of {names}")
+        for sysid, off in offsets_ned_m.items():
+            if len(off) != 3 or not all(math.isfinite(float(v)) for v in off):
+                raise ValueError(f"offset {tuple(off)} for vehicle {sysid} must be three numbers")
         points = {i: [tuple(float(v) for v in o)] for i, o in offsets_ned_m.items()}
         refused = self._refuse_conflicts(points, force, "flock offset")
-        return refused or offset(self, offsets_ned_m, **kw)
+        if refused:
+            return refused
+        ref = flock_protocol.REFERENCES[reference]
+        leader = float(leader_sysid) if ref == mavlink.US_FLOCK_REFERENCE_LEADER else 0.0
+        policy = float(flock_protocol.YAW_POLICIES[yaw_policy])
+        command = mavlink.MAV_CMD_US_FLOCK_OFFSET
+
+        def one(sysid: int) -> VehicleResult:
+            n, e, d = (float(v) for v in offsets_ned_m[sysid])
+            params = (float(ref), leader, policy, float(yaw_deg), n, e, d)
+
+            def build(s: int, confirmation: int) -> Any:
+                compid = self.autopilot_compid(s)
+                return self._packer.command_long_encode(s, compid, command, confirmation, *params)
+
+            return self._command(sysid, command, build, kw.get("timeout_s"), kw.get("retries"))
+
+        return self.for_each(sorted(offsets_ned_m), one)
 
     def flock_params_get(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.flock_protocol import get_params
-
-        return self.for_each(target, lambda s: get_params(self, s, **kw))
+        return self.for_each(target, lambda s: flock_protocol.get_params(self, s, **kw))
 
     def flock_params_set(
         self, target: Target, values: dict[str, float], **kw: Any
     ) -> dict[int, VehicleResult]:
-        from gcs.flock_protocol import set_params
-
-        return self.for_each(target, lambda s: set_params(self, s, values, **kw))
+        return self.for_each(target, lambda s: flock_protocol.set_params(self, s, values, **kw))
 
 
 def _seven(params: Sequence[float]) -> list[float]:

@@ -2,7 +2,7 @@
 regression criteria (positions from the SITL truth log).
 
 Arrays: positions and velocities have shape (..., N, 3) (any leading time axes), arena NED,
-metres and m/s. The measures are the common ones (REFERENCE.md, Vasarhelyi et al. 2018):
+metres and m/s. The measures are the common ones (docs/reference.md, Vasarhelyi et al. 2018):
 
 - polarisation: the order parameter |mean of v_i / |v_i|| over the vehicles that move (1: all
   fly the same way, about 1/sqrt(N) for random headings);

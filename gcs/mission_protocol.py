@@ -7,27 +7,27 @@ answered too).
     clear:    MISSION_CLEAR_ALL -> MISSION_ACK
 
 Each step waits `timeout_s` and resends its last message up to `retries` times, as the protocol
-says; the vehicle drives the upload, so a re-request of an item is simply answered again.
+says. The vehicle drives the upload: a lost item is recovered on its own, by the vehicle asking
+for it again (or by our resend of it), never by starting the transfer over; MISSION_COUNT is sent
+again only while no item has been asked for yet. The result says how many items were asked for
+again, beside the attempts (our own resends) and the time.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from dialect import mavlink
+from gcs.exchange import Exchange
 from gcs.files.mission_item import MissionItem
-from gcs.fleet import result_name
-from gcs.results import VehicleResult
-
-if TYPE_CHECKING:
-    from gcs.fleet import Fleet
+from gcs.results import VehicleResult, result_name
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
 
-def _for_us(fleet: Fleet, mission_type: int):
+def _for_us(fleet: Exchange, mission_type: int):
     def check(m: Any) -> bool:
         return (
             getattr(m, "target_system", 0) in (0, fleet.sysid)
@@ -37,7 +37,9 @@ def _for_us(fleet: Fleet, mission_type: int):
     return check
 
 
-def _item_int(fleet: Fleet, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int) -> Any:
+def _item_int(
+    fleet: Exchange, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int
+) -> Any:
     x, y, z = it.to_int_fields()
     p1, p2, p3, p4 = it.params[:4]
     return fleet.mav.mission_item_int_encode(
@@ -60,7 +62,7 @@ def _item_int(fleet: Fleet, sysid: int, compid: int, seq: int, it: MissionItem, 
 
 
 def _item_float(
-    fleet: Fleet, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int
+    fleet: Exchange, sysid: int, compid: int, seq: int, it: MissionItem, mtype: int
 ) -> Any:
     p = [0.0 if math.isnan(v) and i in (4, 5) else v for i, v in enumerate(it.params)]
     return fleet.mav.mission_item_encode(
@@ -69,7 +71,7 @@ def _item_float(
 
 
 def upload(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     items: Sequence[MissionItem],
     *,
@@ -81,11 +83,12 @@ def upload(
     requesting every item."""
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     n = len(items)
     start = fleet.clock()
     sends = 1  # attempts: the first try plus every resend after a timeout
     requested: set[int] = set()
+    requests = 0  # MISSION_REQUEST(_INT)s answered, re-requests of lost items included
     mine = _for_us(fleet, mission_type)
     with fleet.subscribe(sysid, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")) as sub:
         last = fleet.mav.mission_count_encode(sysid, compid, n, mission_type)
@@ -122,7 +125,9 @@ def upload(
                         f"ACCEPTED after only {len(requested)}/{n} items were requested",
                     )
                 name = result_name(msg.type, "MAV_MISSION_RESULT")
-                return VehicleResult(sysid, ok, name, sends, elapsed, f"{n} items", n)
+                again = requests - len(requested)
+                detail = f"{n} items" + (f", {again} asked for again" if again else "")
+                return VehicleResult(sysid, ok, name, sends, elapsed, detail, n)
             seq = msg.seq
             if not 0 <= seq < n:
                 return VehicleResult(
@@ -131,12 +136,13 @@ def upload(
             build = _item_int if msg.get_type() == "MISSION_REQUEST_INT" else _item_float
             last = build(fleet, sysid, compid, seq, items[seq], mission_type)
             requested.add(seq)
+            requests += 1
             waiting_for = f"the request after item {seq}"
             sub.send(last)
 
 
 def download(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     *,
     mission_type: int = MISSION,
@@ -146,7 +152,7 @@ def download(
     """Download one vehicle's mission; value is the list of MissionItem."""
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
     sends = 1  # attempts: the first try plus every resend after a timeout
     mine = _for_us(fleet, mission_type)
@@ -220,7 +226,7 @@ def download(
 
 
 def clear(
-    fleet: Fleet,
+    fleet: Exchange,
     sysid: int,
     *,
     mission_type: int = MISSION,
@@ -229,7 +235,7 @@ def clear(
 ) -> VehicleResult:
     timeout_s = fleet.timeout_s if timeout_s is None else timeout_s
     retries = fleet.retries if retries is None else retries
-    compid = fleet._autopilot_compid(sysid)
+    compid = fleet.autopilot_compid(sysid)
     start = fleet.clock()
     mine = _for_us(fleet, mission_type)
     with fleet.subscribe(sysid, ("MISSION_ACK",)) as sub:

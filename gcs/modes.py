@@ -16,12 +16,6 @@ def custom_mode_from_name(name: str) -> int:
     return FlightMode.from_name(name).custom_mode
 
 
-def main_sub_from_name(name: str) -> tuple[int, int]:
-    """(main_mode, sub_mode) for a mode name (case-insensitive). Raises ValueError if unknown."""
-    main, sub = FlightMode.from_name(name).value
-    return main, sub
-
-
 def mode_name_from_custom_mode(custom_mode: int) -> str:
     """Mode name for a custom_mode number; ``UNKNOWN(main,sub)`` when no mode has it.
 

@@ -145,8 +145,9 @@ _RELATIVE = frozenset(
 
 def mission_points(items: Sequence[MissionItem], origin: Any | None) -> list[Point]:
     """The arena NED points a mission sends a vehicle to: positional items in the local NED
-    frame, and in global frames when the vehicle's origin (gcs.geo.GeodeticOrigin) is known.
-    Items at lat/lon 0 ("here") and NaN coordinates go nowhere in particular and are left out."""
+    frame, and in global frames when the vehicle's origin (flightcore.geodesy.GeodeticOrigin) is
+    known. Items at lat/lon 0 ("here") and NaN coordinates go nowhere in particular and are left
+    out."""
     out: list[Point] = []
     for it in items:
         if it.command not in _POSITIONAL:
@@ -157,7 +158,7 @@ def mission_points(items: Sequence[MissionItem], origin: Any | None) -> list[Poi
         if it.frame == mavlink.MAV_FRAME_LOCAL_NED:
             out.append((x, y, z))
         elif it.frame in GLOBAL_FRAMES and origin is not None and (x or y):
-            n, e, _ = origin.ned_from_geodetic(x, y, 0.0)
+            n, e, _ = (float(v) for v in origin.to_ned(x, y, origin.alt_m))
             down = -z if it.frame in _RELATIVE else origin.alt_m - z
             out.append((n, e, down))
     return out

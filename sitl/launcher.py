@@ -2,7 +2,9 @@
 
 Ports (per vehicle with system id i): HAL on UDP 4560+i (the world sends sensor frames there, as
 PX4's simulator port), the vehicle's MAVLink socket on 18570+i. Every vehicle sends its MAVLink to
-the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK).
+the ground-station ports (default 14550 for QGC / MAVProxy / our GCS, 14540 for MAVSDK), through
+the GCS-link fault proxy (sitl/gcs_link.py) when the scenario's [gcs_link] or gcs_outage events
+make that vehicle's link faulty.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 
-from sitl.lockstep import UdpLockstep
+from sitl.gcs_link import GcsLinkProxy
+from sitl.lockstep import Lockstep, UdpLockstep
+from sitl.mocap.client import natnet_feed
 from sitl.ports import (
     DEFAULT_GCS_PORTS,
     GCS_PORT,
@@ -55,6 +59,8 @@ class Sitl:
         self.mavlink_ports = {i: config.mavlink_port_base + i for i in ids}
         self.processes: dict[int, subprocess.Popen[bytes]] = {}
         self.world: World | None = None
+        self.gcs_proxy: GcsLinkProxy | None = None
+        self.firmware: Lockstep | None = None  # the serial path: scenario hal.link "firmware"
         self._stop_reason = ""
 
     def describe(self) -> str:
@@ -76,6 +82,23 @@ class Sitl:
 
     def start(self) -> None:
         log_dir = self.config.log_dir
+        faults = self.config.scenario.gcs_link_faults()
+        if faults:
+            self.gcs_proxy = GcsLinkProxy(
+                faults,
+                self.config.gcs_ports,
+                {i: self.mavlink_ports[i] for i in faults},
+                self.config.scenario.seed,
+                lambda: self.world.t_us * 1e-6 if self.world is not None else 0.0,
+            ).start()
+        scenario = self.config.scenario
+        hal = {i: f"udp:127.0.0.1:{p}" for i, p in self.hal_ports.items()}
+        if scenario.hal_link == "firmware":
+            from sitl.firmware_link import FirmwareLockstep
+
+            firmware = FirmwareLockstep(self.mavlink_ports)
+            hal = {i: f"serial:{path}" for i, path in firmware.uart_paths.items()}
+            self.firmware = firmware
         for sysid in self.hal_ports:
             cmd = [
                 sys.executable,
@@ -84,24 +107,27 @@ class Sitl:
                 "--sysid",
                 str(sysid),
                 "--hal",
-                f"udp:127.0.0.1:{self.hal_ports[sysid]}",
+                hal[sysid],
                 "--mavlink-port",
                 str(self.mavlink_ports[sysid]),
             ]
-            for port in self.config.gcs_ports:
-                cmd += ["--gcs", f"127.0.0.1:{port}"]
+            gcs = [("127.0.0.1", port) for port in self.config.gcs_ports]
+            if self.gcs_proxy is not None and sysid in faults:
+                gcs = self.gcs_proxy.gcs_targets(sysid)
+            for host, port in gcs:
+                cmd += ["--gcs", f"{host}:{port}"]
             if log_dir is not None:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
             cmd += list(self.config.autopilot_args)
             self.processes[sysid] = subprocess.Popen(cmd, start_new_session=True)
-        self.world = World(self.config.scenario, log_dir)
+        self.world = World(scenario, log_dir, mocap_feed=natnet_feed(scenario))
 
     def _dead(self) -> list[int]:
         return [i for i, p in self.processes.items() if p.poll() is not None]
 
     def run(self) -> RunResult:
         assert self.world is not None, "start() first"
-        link = UdpLockstep(self.hal_ports, self.mavlink_ports)
+        link = self.firmware or UdpLockstep(self.hal_ports, self.mavlink_ports)
         stop = {"signal": 0}
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -142,8 +168,13 @@ class Sitl:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+        if self.gcs_proxy is not None:
+            self.gcs_proxy.close()
         if self.world is not None:
             self.world.close(reason or self._stop_reason or "stopped")
+            close_feed = getattr(self.world.relay.source, "close", None)
+            if close_feed is not None:
+                close_feed()
 
     def __enter__(self) -> Sitl:
         self.start()

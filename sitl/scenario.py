@@ -16,6 +16,14 @@
     neighbor_loss = 0.3       # the neighbour lists alone (default: as loss / delay_ms)
     neighbor_delay_ms = 200.0
 
+    [gcs_link]                # the vehicle <-> GCS links, both directions (sitl/gcs_link.py)
+    loss = 0.0
+    delay_ms = 0.0
+    jitter_ms = 0.0
+    [[gcs_link.vehicle]]      # overrides for one vehicle
+    sysid = 1
+    loss = 0.3
+
     [[vehicle]]               # one table per helicopter; sysid 1..N when omitted
     airframe = "coax"
     start_ned_m = [0.0, 0.0, 0.0]
@@ -24,10 +32,20 @@
     [[event]]                 # things the world does to a vehicle at a sim time
     kind = "mocap_blackout"   # the relay's radio link to `sysid` is silent from start_s to end_s
                               # ("mocap_occlusion": the cameras do not see `sysid`: no own pose,
-                              # and its neighbours lose it too)
+                              # and its neighbours lose it too; "gcs_outage": its GCS link is
+                              # down both ways)
     sysid = 1
     start_s = 20.0
     end_s = 30.0
+
+    [hal]                     # how the world reaches the autopilots
+    link = "udp"              # or "firmware": through the MCU firmware's host build and a
+                              # pty, the autopilot on its serial HAL (sitl/firmware_link.py)
+
+    [mocap]                   # where the relay's poses come from
+    feed = "simulated"        # or "natnet": the simulated captures through an emulated
+    bodies = "bodies.toml"    # NatNet server and libmotioncapture (sitl/mocap/client.py);
+                              # the bodies file, relative to this file
 
 `[flight]` and `[[criterion]]` belong to the regression runner (ultraswarm/regress.py): the world
 keeps them as they are.
@@ -43,6 +61,8 @@ from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+from sitl.gcs_link import LinkFaults
 
 ARENA_RADIUS_M = 6.0
 ARENA_HEIGHT_M = 6.0
@@ -63,7 +83,9 @@ class VehicleSpec:
     nominal: bool = False  # True: the base model without per-airframe variation
 
 
-WORLD_EVENT_KINDS = ("mocap_blackout", "mocap_occlusion")
+WORLD_EVENT_KINDS = ("mocap_blackout", "mocap_occlusion", "gcs_outage")
+HAL_LINKS = ("udp", "firmware")
+MOCAP_FEEDS = ("simulated", "natnet")
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,14 +110,35 @@ class Scenario:
     link_delay_ms: float = 0.0
     neighbor_loss: float | None = None  # None: as link_loss
     neighbor_delay_ms: float | None = None  # None: as link_delay_ms
+    gcs_link: LinkFaults = field(default_factory=LinkFaults)  # every vehicle's GCS link
+    gcs_link_overrides: tuple[tuple[int, LinkFaults], ...] = ()  # (sysid, faults)
     vehicles: tuple[VehicleSpec, ...] = field(default_factory=lambda: (VehicleSpec(1),))
     events: tuple[WorldEvent, ...] = ()
+    hal_link: str = "udp"
+    mocap_feed: str = "simulated"
+    mocap_bodies: str = ""  # the bodies file of a natnet feed (a path)
     flight: dict[str, Any] = field(default_factory=dict)  # for the regression runner
     criteria: tuple[dict[str, Any], ...] = ()  # for the regression runner
 
     @property
     def physics_per_frame(self) -> int:
         return round(self.physics_hz / self.frame_hz)
+
+    def gcs_link_faults(self) -> dict[int, LinkFaults]:
+        """Each vehicle's GCS link faults (its override or the default, with its outages);
+        only vehicles whose link is faulty at all."""
+        overrides = dict(self.gcs_link_overrides)
+        out = {}
+        for v in self.vehicles:
+            outages = tuple(
+                (e.start_s, e.end_s)
+                for e in self.events
+                if e.kind == "gcs_outage" and e.sysid == v.sysid
+            )
+            f = replace(overrides.get(v.sysid, self.gcs_link), outages=outages)
+            if f.faulty:
+                out[v.sysid] = f
+        return out
 
     def with_vehicles(self, count: int, spacing_m: float = 1.5) -> Scenario:
         """The same world with `count` helicopters on a square grid about the arena centre,
@@ -166,6 +209,12 @@ def _checked(s: Scenario, source: str) -> Scenario:
         fail(f"sensors.battery_soc {s.battery_soc:g} is not in (0, 1]")
     if not s.vehicles:
         fail("no [[vehicle]]")
+    if s.hal_link not in HAL_LINKS:
+        fail(f"hal.link {s.hal_link!r} is not one of {HAL_LINKS}")
+    if s.mocap_feed not in MOCAP_FEEDS:
+        fail(f"mocap.feed {s.mocap_feed!r} is not one of {MOCAP_FEEDS}")
+    if s.mocap_feed == "natnet" and not s.mocap_bodies:
+        fail("mocap.feed natnet needs mocap.bodies")
     for ev in s.events:
         if ev.kind not in WORLD_EVENT_KINDS:
             fail(f"event kind {ev.kind!r} is not one of {WORLD_EVENT_KINDS}")
@@ -189,7 +238,8 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
-    known = {"name", "world", "sensors", "link", "vehicle", "event", "flight", "criterion"}
+    known = {"name", "world", "sensors", "link", "gcs_link", "vehicle", "event", "flight",
+             "criterion", "hal", "mocap"}  # fmt: skip
     if unknown := set(doc) - known:
         raise ScenarioError(f"{source}: unknown section(s) {sorted(unknown)}")
     world = doc.get("world", {})
@@ -217,6 +267,14 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     for key in ("neighbor_loss", "neighbor_delay_ms"):
         if key in link:
             kw[key] = _number(link[key], f"{source}: link.{key}")
+    kw.update(_gcs_link(doc.get("gcs_link", {}), source))
+    if "link" in doc.get("hal", {}):
+        kw["hal_link"] = str(doc["hal"]["link"])
+    mocap = doc.get("mocap", {})
+    if "feed" in mocap:
+        kw["mocap_feed"] = str(mocap["feed"])
+    if "bodies" in mocap:
+        kw["mocap_bodies"] = str(Path(source).parent / str(mocap["bodies"]))
     vehicles = []
     for i, v in enumerate(doc.get("vehicle", [])):
         where = f"{source}: vehicle[{i}]"
@@ -247,6 +305,33 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     kw["flight"] = dict(doc.get("flight", {}))
     kw["criteria"] = tuple(doc.get("criterion", []))
     return _checked(replace(base, **kw), source)
+
+
+_GCS_LINK_KEYS = ("loss", "delay_ms", "jitter_ms")
+
+
+def _link_faults(table: dict[str, Any], where: str, base: LinkFaults) -> LinkFaults:
+    if unknown := set(table) - {*_GCS_LINK_KEYS, "sysid", "vehicle"}:
+        raise ScenarioError(f"{where}: unknown key(s) {sorted(unknown)}")
+    values = {
+        k: _number(table[k], f"{where}.{k}") if k in table else getattr(base, k)
+        for k in _GCS_LINK_KEYS
+    }
+    try:
+        return LinkFaults(values["loss"], values["delay_ms"], values["jitter_ms"])
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def _gcs_link(table: dict[str, Any], source: str) -> dict[str, Any]:
+    default = _link_faults(table, f"{source}: gcs_link", LinkFaults())
+    overrides = []
+    for i, v in enumerate(table.get("vehicle", [])):
+        where = f"{source}: gcs_link.vehicle[{i}]"
+        if not isinstance(v.get("sysid"), int):
+            raise ScenarioError(f"{where}: needs an integer sysid")
+        overrides.append((v["sysid"], _link_faults(v, where, default)))
+    return {"gcs_link": default, "gcs_link_overrides": tuple(overrides)}
 
 
 def load_scenario(path: str | Path) -> Scenario:

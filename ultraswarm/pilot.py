@@ -16,10 +16,10 @@ person at the ground station would, and records what it asked for and when (vehi
 Steps: arm, disarm, takeoff (alt_m), hold (sim_s), goto (ned_m; spread, spacing_m, force,
 wait), mission (waypoints_ned_m, or missions: one list per vehicle id; hold_s, force), velocity
 (segments: [[vn, ve, vd, sim_s], ...], frame "ned" or "body"), stop_velocity, land, return, mode
-(name), terminate, mute_heartbeat (sim_s), param (values: {NAME = value}), flock_offset (pattern
-and spacing_m, or offsets: one [n, e, d] per vehicle id; reference, leader, yaw), flock_start
-(goal_ned_m), flock_goal (goal_ned_m; waits, unless wait = false, until the centroid of the
-step's vehicles is within tolerance_m),
+(name), terminate, mute_heartbeat (sim_s), param (name, value; or values: {NAME = value}: PARAM_SET,
+answered with the value), flock_offset (pattern and spacing_m, or offsets: one [n, e, d] per
+vehicle id; reference, leader, yaw), flock_start (goal_ned_m), flock_goal (goal_ned_m; waits,
+unless wait = false, until the centroid of the step's vehicles is within tolerance_m),
 flock_stop, wait (until: "disarmed", "landed", "mode:NAME", "in_air", "reached:SEQ"; timeout_s
 of sim time). A step may name its vehicles (vehicles = [1, 2]; default: all). Every step fails
 loudly (PilotError with the vehicle's answer) rather than flying on.
@@ -274,13 +274,19 @@ class Pilot:
             plans = {i: step["waypoints_ned_m"] for i in self.vehicles}
         missions: dict[int, list[MissionItem]] = {}
         for i, plan in plans.items():
-            points = [(float(p[0]), float(p[1]), float(p[2])) for p in plan]
+            points: list[tuple[float, float, float]] = []
+            for p in plan:
+                if len(p) != 3:
+                    raise PilotError(
+                        f"mission waypoint {p!r}: expected north, east, down in metres"
+                    )
+                points.append((float(p[0]), float(p[1]), float(p[2])))
             self.record.waypoints[i] = points
             missions[i] = [
                 MissionItem(
                     mavlink.MAV_CMD_NAV_WAYPOINT,
                     mavlink.MAV_FRAME_LOCAL_NED,
-                    (hold_s, acc_m, 0.0, math.nan, p[0], p[1], p[2]),
+                    (hold_s, acc_m, 0.0, math.nan, *p),
                 )
                 for p in points
             ]
@@ -288,11 +294,18 @@ class Pilot:
         force = bool(step.get("force", False))
         self.check("mission upload", self.fleet.mission_upload_each(missions, force=force))
         self.check("mission start", self.fleet.mission_start(self.vehicles))
-        self.wait_sim(
-            lambda st: st.mission_reached_seq == len(missions[st.sysid]) - 1,
-            float(step.get("timeout_s", 120.0)),
-            "mission complete",
-        )
+        active: set[int] = set()
+
+        def complete(st: VehicleState) -> bool:
+            # The last MISSION_ITEM_REACHED, or (should that one be lost on a faulty link) the
+            # 1 Hz MISSION_CURRENT saying COMPLETE after it said ACTIVE for this mission.
+            if st.mission_state == mavlink.MISSION_STATE_ACTIVE:
+                active.add(st.sysid)
+            return st.mission_reached_seq == len(missions[st.sysid]) - 1 or (
+                st.sysid in active and st.mission_state == mavlink.MISSION_STATE_COMPLETE
+            )
+
+        self.wait_sim(complete, float(step.get("timeout_s", 120.0)), "mission complete")
 
     def _do_velocity(self, step: dict[str, Any]) -> None:
         frame = step.get("frame", "ned")
@@ -342,7 +355,10 @@ class Pilot:
             self.fleet.heartbeat_enabled = True
 
     def _do_param(self, step: dict[str, Any]) -> None:
-        values = {str(k): float(v) for k, v in step["values"].items()}
+        if "values" in step:
+            values = {str(k): float(v) for k, v in step["values"].items()}
+        else:
+            values = {str(step["name"]): float(step["value"])}
         results = self.fleet.param_set_many(self.vehicles, values)
         self.check("param", results)
         for r in results.values():

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import TypeVar
 
 import numpy as np
@@ -52,6 +53,7 @@ from autopilot.failsafe import (
     FailsafeInputs,
     FailsafeMonitor,
     fence_breach,
+    fence_of,
 )
 from autopilot.guidance.flock_offset import flock_offset_problem, normalised
 from autopilot.guidance.flocking import FlockConfig
@@ -132,6 +134,7 @@ class Commander:
         self._separation = SeparationFilter(0)
         self._reboot = RebootRequest.NONE
         self._prearm: tuple[str, ...] = ("PREARM: no estimate",)
+        self._offboard_clamped = False  # the last OFFBOARD position was beyond the fence
 
     def _typed(self, mode: FlightMode, kind: type[_M]) -> _M:
         impl = self._modes.get(mode)
@@ -239,9 +242,11 @@ class Commander:
         self._auto_disarm(t_us)
         if not ctx.armed:
             setpoint = IDLE
-        # Every mode's setpoint leaves the commander here, and only here: shaped so that no
-        # neighbour comes closer than the keep-out, whatever the mode asked.
-        setpoint = self._separated(t_us, dt_s, setpoint)
+        # Every mode's setpoint leaves the commander here, and only here, whatever the mode
+        # asked: shaped so that no neighbour comes closer than the keep-out, then cut so that the
+        # vehicle stops before the arena's wall (the fence has the last word: a sidestep must not
+        # carry a vehicle through the net).
+        setpoint = self._fenced(self._separated(t_us, dt_s, setpoint), nav)
         ctx.setpoint = setpoint
         self._prearm = self._prearm_checks()
         return setpoint
@@ -293,6 +298,19 @@ class Commander:
         if nb is None:
             return None
         return _denied(f"{what} refused: {nb.sysid} stale {nb.age_s:.1f} s")
+
+    def _fenced(self, sp: Setpoint, nav: NavState) -> Setpoint:
+        """A velocity toward the arena wall is cut so the vehicle can stop before the breach
+        line (guidance/fence.py), whichever mode asked for it."""
+        if sp.vel_ned_mps is None or sp.idle:
+            return sp
+        gcfg = self._ctx.guidance_cfg
+        vel = fence_of(self._fcfg).limit_velocity(
+            nav.pos_ned_m, sp.vel_ned_mps, gcfg.accel_xy_mps2, gcfg.accel_z_mps2
+        )
+        if np.array_equal(vel, sp.vel_ned_mps, equal_nan=True):
+            return sp
+        return replace(sp, vel_ned_mps=vel)
 
     def _run_failsafes(self, t_us: int, nav: NavState) -> None:
         ctx = self._ctx
@@ -356,9 +374,12 @@ class Commander:
             self._enter_mode(t_us, FlightMode.LAND)
             self._landing.descend_blind(ctx)
         elif fs.target_ned_m is not None:
+            # From where the vehicle is, never from its last setpoint: that may be the very
+            # target beyond the wall that took it out (issue 13).
+            assert ctx.estimate is not None
+            here = np.array(ctx.estimate.pos_ned_m, dtype=float)
             self._enter_mode(t_us, FlightMode.HOLD)
-            limits = leg_limits(ctx.guidance_cfg)
-            self._hold.go_to(ctx.setpoint_pos(), fs.target_ned_m, limits, 0.0)
+            self._hold.go_to(here, fs.target_ned_m, leg_limits(ctx.guidance_cfg), 0.0)
         elif mode is not self._active.identity:
             self._enter_mode(t_us, mode)
 
@@ -450,6 +471,20 @@ class Commander:
         self._ctx.sticks = sticks
 
     def offboard_setpoint(self, t_us: int, setpoint: Setpoint) -> CommandResult:
+        """A position beyond the fence's breach line is clamped to the nearest point inside
+        (a stream is not refused item by item); the first of a run of them says so."""
+        if setpoint.pos_ned_m is not None:
+            pos = np.asarray(setpoint.pos_ned_m, dtype=float)
+            fence = fence_of(self._fcfg)
+            clamped = fence.clamped(pos) if fence.refusal(pos) else pos
+            outside = not np.array_equal(clamped, pos, equal_nan=True)
+            if outside and not self._offboard_clamped:
+                self._ctx.event(
+                    int(t_us), Severity.WARNING, "OFFBOARD target outside arena, clamped"
+                )
+            self._offboard_clamped = outside
+            if outside:
+                setpoint = replace(setpoint, pos_ned_m=clamped)
         why = self._ctx.offboard.push(int(t_us), setpoint)
         return ACCEPTED if why is None else _denied(why)
 
@@ -609,6 +644,10 @@ class Commander:
 
     def set_mission(self, items: list[MissionItem]) -> CommandResult:
         why = validate_mission(items)
+        fence = fence_of(self._fcfg)
+        for item in items:
+            if why is None and item.pos_ned_m is not None:
+                why = fence.refusal(item.pos_ned_m, f"item {item.seq}") or None
         if why is not None:
             return _denied(f"Mission refused: {why}")
         ctx = self._ctx

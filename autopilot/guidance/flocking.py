@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.commander_api import FlockOffset, FlockReference, FlockYawPolicy
+from autopilot.guidance.avoidance_status import FlockOutput
 from autopilot.guidance.neighbor_belief import NeighborBelief
 from autopilot.params import ParamGroup, ParamSpec
 
@@ -64,14 +65,14 @@ HOLD_NO_LEADER = "hold: leader lost"
 
 FLOCK_PARAMS = ParamGroup(
     ParamSpec("FLK_W_SEP", 1.0, 0.0, 10.0, "1/s", "Separation weight (US_FLOCK_PARAMS)"),
-    ParamSpec("FLK_W_ALI", 0.3, 0.0, 1.0, "", "Alignment weight (velocity matching)"),
+    ParamSpec("FLK_W_ALI", 0.3, 0.0, 1.0, "1", "Alignment weight (velocity matching)"),
     ParamSpec("FLK_W_COH", 0.3, 0.0, 10.0, "1/s", "Cohesion weight"),
     ParamSpec("FLK_W_OFF", 0.8, 0.0, 5.0, "1/s", "Formation: feedback to reference + offset"),
     ParamSpec("FLK_W_NAV", 0.1, 0.0, 5.0, "1/s", "Free flocking: pull to the reference"),
     ParamSpec("FLK_SEP_RAD", 1.8, 0.5, 10.0, "m", "Separation radius: the flock's spacing"),
     ParamSpec("FLK_NB_RAD", 3.0, 1.0, 20.0, "m", "Neighbours farther than this are ignored"),
     ParamSpec("FLK_SPEED_MAX", 0.6, 0.05, 3.0, "m/s", "Speed limit of the flocking command"),
-    ParamSpec("FLK_ACC_MAX", 1.0, 0.1, 5.0, "m/s^2", "Acceleration limit of the command"),
+    ParamSpec("FLK_ACC_MAX", 1.0, 0.1, 5.0, "m/s2", "Acceleration limit of the command"),
     ParamSpec("FLK_MIG_SPD", 0.4, 0.05, 3.0, "m/s", "Migration speed towards the group goal"),
     ParamSpec("FLK_GOAL_GAIN", 0.5, 0.05, 5.0, "1/s", "Migration speed per m to the goal"),
     ParamSpec("FLK_W_WALL", 1.0, 0.0, 10.0, "1/s", "Weight of walls, floor, ceiling, obstacles"),
@@ -140,32 +141,31 @@ def action_beta(s: np.ndarray, d_beta: float) -> np.ndarray:
 class FlockConfig:
     """FLOCK_PARAMS in SI units, with the keep-out (obstacle size) and the arena (fence)."""
 
-    w_sep: float = 1.0
-    w_ali: float = 0.3
-    w_coh: float = 0.3
-    w_off: float = 0.8
-    w_nav: float = 0.1
-    sep_radius_m: float = 1.8
-    nb_radius_m: float = 3.0
-    speed_max_mps: float = 0.6
-    accel_max_mps2: float = 1.0
-    migrate_mps: float = 0.4
-    goal_gain: float = 0.5
-    w_wall: float = 1.0
-    wall_dist_m: float = 1.5
-    alt_min_m: float = 1.0
-    alt_max_m: float = 3.0
-    layer_dz_m: float = 1.0
-    keep_out_m: float = 1.0
-    arena_radius_m: float = 5.5  # the fence line: GF_RADIUS - GF_MARGIN
-    arena_height_m: float = 5.5  # GF_MAX_ALT - GF_MARGIN
+    w_sep: float
+    w_ali: float
+    w_coh: float
+    w_off: float
+    w_nav: float
+    sep_radius_m: float
+    nb_radius_m: float
+    speed_max_mps: float
+    accel_max_mps2: float
+    migrate_mps: float
+    goal_gain: float
+    w_wall: float
+    wall_dist_m: float
+    alt_min_m: float
+    alt_max_m: float
+    layer_dz_m: float
+    keep_out_m: float
+    arena_radius_m: float  # the fence line: GF_RADIUS - GF_MARGIN
+    arena_height_m: float  # GF_MAX_ALT - GF_MARGIN
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> FlockConfig:
-        def get(name: str, default: float) -> float:
-            return float(p[name]) if name in p else default
-
-        margin = get("GF_MARGIN", 0.5)
+        """p: FLOCK_PARAMS with the keep-out (SEP_KEEPOUT) and the fence (GF_*) beside them, as
+        the commander's parameters hold them."""
+        margin = p["GF_MARGIN"]
         return cls(
             w_sep=p["FLK_W_SEP"],
             w_ali=p["FLK_W_ALI"],
@@ -183,32 +183,10 @@ class FlockConfig:
             alt_min_m=p["FLK_ALT_MIN"],
             alt_max_m=max(p["FLK_ALT_MAX"], p["FLK_ALT_MIN"]),
             layer_dz_m=p["FLK_LAYER_DZ"],
-            keep_out_m=get("SEP_KEEPOUT", 1.0),
-            arena_radius_m=get("GF_RADIUS", 6.0) - margin,
-            arena_height_m=get("GF_MAX_ALT", 6.0) - margin,
+            keep_out_m=p["SEP_KEEPOUT"],
+            arena_radius_m=p["GF_RADIUS"] - margin,
+            arena_height_m=p["GF_MAX_ALT"] - margin,
         )
-
-
-@dataclass(frozen=True, slots=True)
-class FlockOutput:
-    """One step of the rules. state: FLOCKING or a HOLD_*; vel_ned_mps: the command (zero while
-    holding); hold_ned_m: where to hold (degraded states only); yaw_rad: the heading wanted;
-    reference_ned_m / target_ned_m: the reference and reference + offset (NaN: none);
-    offset_error_m: distance to the target (NaN without an offset); heard: neighbours with fresh
-    data; stale: those without; nearest_m: the nearest neighbour (NaN: none); data_age_s: the age
-    of the oldest fresh neighbour's data (NaN: none)."""
-
-    state: str
-    vel_ned_mps: np.ndarray
-    hold_ned_m: np.ndarray | None
-    yaw_rad: float
-    reference_ned_m: np.ndarray
-    target_ned_m: np.ndarray
-    offset_error_m: float
-    heard: int
-    stale: int
-    nearest_m: float
-    data_age_s: float
 
 
 # ------------------------------------------------------------------ the terms

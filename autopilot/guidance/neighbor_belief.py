@@ -46,9 +46,9 @@ class BeliefConfig:
     """stale_s: a fix older than this is stale (and no longer carried on its velocity).
     accel_bound_mps2, uncertainty_max_m: the uncertainty growth (module doc)."""
 
-    stale_s: float = 1.0
-    accel_bound_mps2: float = 2.0
-    uncertainty_max_m: float = 1.0
+    stale_s: float
+    accel_bound_mps2: float
+    uncertainty_max_m: float
 
     def __post_init__(self) -> None:
         for name in ("stale_s", "accel_bound_mps2", "uncertainty_max_m"):

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.commander_api import Event, Severity
+from autopilot.guidance.avoidance_status import SeparationStatus
 from autopilot.guidance.halfspace import project
 from autopilot.guidance.neighbor_belief import BeliefConfig, NeighborBelief
 from autopilot.params import ParamGroup, ParamSpec
@@ -52,17 +53,17 @@ STICK_OVERRIDE_ASSISTED = 1  # override POSCTL and ALTCTL; only warn in MANUAL a
 STICK_OVERRIDE_ALL = 2
 
 SEPARATION_PARAMS = ParamGroup(
-    ParamSpec("SEP_ENABLE", 1.0, 0.0, 1.0, "", "Keep clear of neighbours in every mode (0 off)"),
+    ParamSpec("SEP_ENABLE", 1.0, 0.0, 1.0, "enum", "Avoid neighbours in every mode: 0 off, 1 on"),
     ParamSpec("SEP_KEEPOUT", 1.0, 0.5, 3.0, "m", "Hard keep-out: least centre distance"),
     ParamSpec("SEP_REACT_T", 0.3, 0.0, 2.0, "s", "Margin per m/s of closing speed, plus age"),
     ParamSpec("SEP_HORIZON", 1.0, 0.2, 5.0, "s", "Velocity setpoints stay clear this long"),
     ParamSpec("SEP_STALE_T", 1.0, 0.1, 10.0, "s", "Neighbour data older than this is stale"),
     ParamSpec("SEP_FORGET_T", 30.0, 1.0, 600.0, "s", "Forget a neighbour not heard this long"),
-    ParamSpec("SEP_NB_ACC", 2.0, 0.1, 10.0, "m/s^2", "Neighbour accel for uncertainty growth"),
+    ParamSpec("SEP_NB_ACC", 2.0, 0.1, 10.0, "m/s2", "Neighbour accel for uncertainty growth"),
     ParamSpec("SEP_UNC_MAX", 1.0, 0.0, 5.0, "m", "Largest neighbour position uncertainty"),
     ParamSpec("SEP_DLOCK_T", 3.0, 0.5, 60.0, "s", "Blocked and still this long: deadlock"),
     ParamSpec("SEP_SIDESTEP", 0.5, 0.0, 3.0, "m", "Step right before a head-on neighbour"),
-    ParamSpec("SEP_STICK", 1.0, 0.0, 2.0, "", "Sticks: 0 warn, 1 override POSCTL/ALTCTL, 2 all"),
+    ParamSpec("SEP_STICK", 1.0, 0.0, 2.0, "enum", "Sticks: 0 warn, 1 take POSCTL/ALTCTL, 2 all"),
 )
 
 STILL_MPS = 0.15  # slower than this a blocked vehicle counts as stuck
@@ -74,17 +75,17 @@ _YIELD_CLEAR_M = 0.2  # a yielder's own goal is free again with this much room b
 class SeparationConfig:
     """SEPARATION_PARAMS in SI units."""
 
-    enabled: bool = True
-    keep_out_m: float = 1.0
-    reaction_s: float = 0.3
-    horizon_s: float = 1.0
-    stale_s: float = 1.0
-    forget_s: float = 30.0
-    accel_bound_mps2: float = 2.0
-    uncertainty_max_m: float = 1.0
-    deadlock_s: float = 3.0
-    sidestep_m: float = 0.5
-    stick_policy: int = STICK_OVERRIDE_ASSISTED
+    enabled: bool
+    keep_out_m: float
+    reaction_s: float
+    horizon_s: float
+    stale_s: float
+    forget_s: float
+    accel_bound_mps2: float
+    uncertainty_max_m: float
+    deadlock_s: float
+    sidestep_m: float
+    stick_policy: int
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> SeparationConfig:
@@ -318,26 +319,6 @@ def stale_obstruction(
         if closest < cfg.keep_out_m + nb.uncertainty_m:
             return nb
     return None
-
-
-@dataclass(frozen=True, slots=True)
-class SeparationStatus:
-    """What the separation core did in the last step (telemetry, flight log, tests).
-
-    nearest_sysid / nearest_m: the closest neighbour (0 / NaN: none); shaped: the setpoint was
-    changed; blocked_by: the neighbour whose face limits the goal most (0: none); yielding_to /
-    deadlock_with: deadlock state (0: none); boxed_in: the cell was empty (holding);
-    stale: neighbours with stale data; shaped_s: total time the setpoint was shaped."""
-
-    nearest_sysid: int = 0
-    nearest_m: float = math.nan
-    shaped: bool = False
-    blocked_by: int = 0
-    yielding_to: int = 0
-    deadlock_with: int = 0
-    boxed_in: bool = False
-    stale: int = 0
-    shaped_s: float = 0.0
 
 
 def _axis_kinds(sp: Setpoint) -> tuple[str, str, str]:

@@ -20,12 +20,13 @@ from autopilot.commander_api import (
     RESULT_UNSUPPORTED,
     CommanderApi,
     CommandResult,
+    LandedState,
     RebootRequest,
 )
-from autopilot.mavlink import units
+from autopilot.mavlink import mode_info, units
 from autopilot.mavlink.flock_input import flock_offset_from_params
-from autopilot.mavlink.geo import GeodeticOrigin
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from flightcore.modes import STANDARD_MODES, FlightMode
 
 if TYPE_CHECKING:
@@ -101,6 +102,7 @@ class CommandContext(Protocol):
     def send_message_interval(self, msg_id: int, peer: Hashable) -> CommandResult: ...
     def takeoff_default_alt_m(self) -> float: ...
     def mission_seq_offset(self) -> int: ...
+    def landing_sequence_seq(self) -> int | None: ...
     def default_speed_mps(self) -> float: ...
     def note_intended_mode(self, mode: FlightMode) -> None: ...
 
@@ -139,14 +141,34 @@ def location_ned(ctx: CommandContext, cmd: Command) -> tuple[np.ndarray | None, 
         return None, str(exc)
 
 
-def _mode_from_do_set_mode(cmd: Command) -> FlightMode:
+def mode_from_do_set_mode(cmd: Command, airborne: bool) -> FlightMode:
+    """The mode a DO_SET_MODE asks for (ValueError: none of ours).
+
+    param2 >= 65536 is a whole custom_mode (QGC, MAVProxy's `mode 393216`). A smaller one is a
+    mode number in one of two layouts, told apart by param1, the base mode: MAVSDK (and
+    pymavlink's PX4 path) fill it truly, with SAFETY_ARMED while armed, and send PX4's main mode
+    with the sub mode in param3; MAVProxy's `mode NAME` sends ArduCopter's number with the bare
+    CUSTOM_MODE_ENABLED flag. In the air the vehicle is armed, so a bare base mode is
+    ArduCopter's layout there. On the ground the two coincide: PX4's reading first (the
+    contract; MAVSDK may start offboard before arming), ArduCopter's where PX4 names no mode of
+    ours (STABILIZE 0, LOITER 5, LAND 9, POSHOLD 16)."""
     main = cmd.p(2)
     if not math.isfinite(main) or main < 0:
         raise ValueError(f"custom mode {main} refused")
     if main >= CUSTOM_MODE_MIN:
         return FlightMode.from_custom_mode(int(main))
-    sub = cmd.p(3) if math.isfinite(cmd.p(3)) else 0.0
-    return FlightMode.from_main_sub(int(main), int(sub))
+    sub = cmd.i(3, 0)
+    bare = cmd.i(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) == (
+        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    )
+    if bare and sub == 0 and airborne:
+        return mode_info.arducopter_mode(int(main))
+    try:
+        return FlightMode.from_main_sub(int(main), sub)
+    except ValueError:
+        if bare and sub == 0 and int(main) in mode_info.ARDUCOPTER_MODES:
+            return mode_info.arducopter_mode(int(main))
+        raise
 
 
 def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
@@ -175,8 +197,13 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         base = cmd.i(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
         if not base & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return denied("only custom modes can be set")
+        airborne = com.status().landed in (
+            LandedState.IN_AIR,
+            LandedState.TAKEOFF,
+            LandedState.LANDING,
+        )
         try:
-            mode = _mode_from_do_set_mode(cmd)
+            mode = mode_from_do_set_mode(cmd, airborne)
         except ValueError as exc:
             return denied(str(exc))
         ctx.note_intended_mode(mode)
@@ -202,6 +229,11 @@ def handle(ctx: CommandContext, cmd: Command, peer: Hashable) -> CommandResult:
         return com.takeoff(t, alt)
     if c == mavlink.MAV_CMD_NAV_LAND:
         return com.land(t)
+    if c == mavlink.MAV_CMD_DO_LAND_START:
+        # MAVProxy's `land`: fly the mission's landing sequence (from its DO_LAND_START item),
+        # or, with none loaded, land where we are.
+        start = ctx.landing_sequence_seq()
+        return com.land(t) if start is None else com.mission_start(t, start)
     if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
         return com.return_to_launch(t)
     if c == mavlink.MAV_CMD_MISSION_START:

@@ -12,16 +12,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.commander_api import CommanderStatus
+from autopilot.guidance.fence import ArenaFence
 from autopilot.guidance.flocking import FLOCKING, HOLD_NO_LEADER, HOLD_STALE
 from autopilot.hal.codec import SONAR_MAX_CM, SONAR_MIN_CM
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink import mode_info, offboard, units
 from autopilot.mavlink.flock_params import flock_params_message
-from autopilot.mavlink.geo import GeodeticOrigin
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamRegistry, ParamSpec
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from flightcore.modes import FlightMode
+from flightcore.rotation import rotate_ned_to_frd
 
 # The cell count is the failsafe's BAT_N_CELLS (0: not monitored, remaining unknown).
 TELEMETRY_PARAMS = ParamGroup(
@@ -113,6 +115,22 @@ _CONTROL_BITS = (
 )
 
 
+def global_position_ok(view: TelemetryView) -> bool:
+    """The global position is good: a fresh, fused mocap estimate placed on WGS84 through the
+    vehicle's geodetic origin (which it always has). Reported as the GPS bit of SYS_STATUS, the
+    bit MAVSDK's is_global_position_ok reads; its stock examples wait for it."""
+    return view.sensors.mocap_ok and view.estimator_aligned and view.nav.health.healthy
+
+
+def fence_ok(view: TelemetryView) -> bool | None:
+    """Inside the arena fence (the geofence failsafe's own test); None: no fence declared."""
+    p = view.params
+    if "GF_RADIUS" not in p:
+        return None
+    fence = ArenaFence(p["GF_RADIUS"], p["GF_MAX_ALT"], p["GF_MARGIN"])
+    return not fence.breached(view.nav.pos_ned_m)
+
+
 def sys_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
     s, st = view.sensors, view.status
     present = enabled = health = 0
@@ -131,6 +149,11 @@ def sys_status(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_mes
     bit(mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG, s.mag_present, True, s.mag_ok)
     bit(mavlink.MAV_SYS_STATUS_SENSOR_LASER_POSITION, s.sonar_present, True, s.sonar_ok)
     bit(mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION, s.mocap_present, True, s.mocap_ok)
+    bit(mavlink.MAV_SYS_STATUS_SENSOR_GPS, s.mocap_present, True, global_position_ok(view))
+    inside = fence_ok(view)
+    # Present and enabled always (the arena is a hard limit); healthy while inside. MAVProxy
+    # says "fence breach" when the health bit of a present fence is clear.
+    bit(mavlink.MAV_SYS_STATUS_GEOFENCE, inside is not None, True, bool(inside))
     bit(mavlink.MAV_SYS_STATUS_AHRS, True, True, view.estimator_aligned and view.nav.health.healthy)
     bit(mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, True, st.armed, not st.terminated)
     bit(
@@ -379,23 +402,11 @@ def _upper_triangle(diag: np.ndarray) -> list[float]:
     return out
 
 
-def _rotation_frd_from_ned(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = (float(c) for c in q)
-    r_ned_frd = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    return r_ned_frd.T
-
-
 def odometry(mav: mavlink.MAVLink, view: TelemetryView) -> mavlink.MAVLink_message:
     nav = view.nav
     p, q, w = nav.pos_ned_m, nav.q_ned_frd, nav.omega_frd_radps
     # child frame BODY_FRD: velocity in body axes, as the message defines.
-    v_frd = _rotation_frd_from_ned(q) @ nav.vel_ned_mps
+    v_frd = rotate_ned_to_frd(q, nav.vel_ned_mps)
     pose_var = np.concatenate([nav.pos_var_m2, nav.att_var_rad2])
     # Rate variance is not estimated; unknown rates would poison the block, so the velocity block
     # carries linear velocity variance (rotated axes have the same trace) and zeros for rates.

@@ -12,9 +12,9 @@ from collections.abc import Iterator
 import pytest
 
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs.files import MissionItem
 from gcs.fleet import Fleet
-from gcs.geo import GeodeticOrigin
 from gcs.scripted_peer import ScriptedPeer
 
 pytestmark = pytest.mark.contract
@@ -44,7 +44,7 @@ def _repositions(peer: ScriptedPeer) -> list[tuple[float, float, float]]:
     out = []
     for _, m in peer.messages("COMMAND_INT"):
         if m.command == mavlink.MAV_CMD_DO_REPOSITION:
-            out.append(ORIGIN.ned_from_geodetic(m.x / 1e7, m.y / 1e7, m.z))
+            out.append(tuple(float(v) for v in ORIGIN.to_ned(m.x / 1e7, m.y / 1e7, m.z)))
     return out
 
 

@@ -54,6 +54,10 @@ def test_flock_offset_is_validated_kept_and_reported() -> None:
     good = FlockOffset(
         FlockReference.LEADER, 3, FlockYawPolicy.FIXED, math.radians(270.0), np.array([1, 0, 0])
     )
+    # A leader must be one this vehicle hears (or itself).
+    assert cmd.set_flock_offset(sim.t_us, good).text == "flock leader 3 not heard"
+    assert cmd.status().flock_offset is None
+    cmd.neighbor_reports(NeighborFrame(1, 0, 0, (report(3, sim.t_us),)))
     assert cmd.set_flock_offset(sim.t_us, good).accepted
     kept = cmd.status().flock_offset
     assert kept is not None and kept.leader_sysid == 3

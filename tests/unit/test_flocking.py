@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
 
+from autopilot.commander.params import COMMANDER_PARAMS, CommanderParams
 from autopilot.commander_api import FlockOffset, FlockReference, FlockYawPolicy
 from autopilot.guidance.flocking import (
     FLOCK_PARAMS,
@@ -32,14 +33,15 @@ from autopilot.guidance.flocking import (
     sigmoid,
     virtual_agents,
 )
-from autopilot.guidance.neighbor_belief import BeliefConfig, NeighborBelief, belief
-from autopilot.guidance.separation import SeparationConfig, SeparationFilter
+from autopilot.guidance.neighbor_belief import NeighborBelief, belief
+from autopilot.guidance.separation import SEPARATION_PARAMS, SeparationConfig, SeparationFilter
 from autopilot.params import ParamRegistry
 from autopilot.setpoint import Setpoint
 
 pytestmark = pytest.mark.unit
 
-CFG = FlockConfig()
+CFG = FlockConfig.from_params(CommanderParams({}))
+SEP = SeparationConfig.from_params(SEPARATION_PARAMS.defaults())
 Z = -2.0
 ORIGIN = np.array([0.0, 0.0, Z])
 
@@ -181,7 +183,7 @@ def test_stale_feed_holds_at_the_layer_and_a_lost_leader_holds_too() -> None:
 def test_command_is_speed_and_acceleration_limited_and_kept_in_the_band() -> None:
     rules = FlockRules(1)
     far_goal = np.array([50.0, 0, Z])
-    cfg = FlockConfig(migrate_mps=3.0, goal_gain=5.0)
+    cfg = replace(CFG, migrate_mps=3.0, goal_gain=5.0)
     outs = [rules.step(0.1, ORIGIN, np.zeros(3), [], True, None, far_goal, cfg) for _ in range(20)]
     speeds = [float(np.linalg.norm(o.vel_ned_mps)) for o in outs]
     assert speeds[0] == pytest.approx(0.1)  # 1 m/s^2 for 0.1 s
@@ -215,8 +217,11 @@ def test_yaw_policies() -> None:
 
 
 def test_config_from_the_registry() -> None:
-    cfg = FlockConfig.from_params(ParamRegistry([FLOCK_PARAMS]))
-    assert cfg == FlockConfig()
+    cfg = FlockConfig.from_params(ParamRegistry(COMMANDER_PARAMS))
+    assert cfg == CFG
+    # The keep-out and the arena come from their own groups: the fence line is GF_RADIUS less
+    # GF_MARGIN (6 - 0.5 m).
+    assert cfg.keep_out_m == SEP.keep_out_m and cfg.arena_radius_m == 5.5
     assert all(len(s.name) <= 16 for s in FLOCK_PARAMS)
 
 
@@ -247,8 +252,8 @@ def fly_flock(
     mocap is lost: from then on it brakes to a stop and the others keep only its last fix (which
     goes stale). Yields each step's agents."""
     lost = lost or {}
-    sep_cfg = sep_cfg or SeparationConfig()
-    bcfg = BeliefConfig()
+    sep_cfg = sep_cfg or SEP
+    bcfg = sep_cfg.belief
     agents = [
         Agent(i + 1, np.array(p, float), np.zeros(3), FlockRules(i + 1), SeparationFilter(i + 1))
         for i, p in enumerate(starts)
@@ -299,7 +304,7 @@ def test_free_flock_settles_near_its_spacing_and_stays_clear() -> None:
     for agents in fly_flock(starts, 15.0, dt=0.05):
         dmin = min(dmin, *pair_distances(agents))
     nearest = [min(np.linalg.norm(a.pos - b.pos) for b in agents if b is not a) for a in agents]
-    assert dmin >= 0.95 * SeparationConfig().keep_out_m
+    assert dmin >= 0.95 * SEP.keep_out_m
     assert np.mean(nearest) == pytest.approx(CFG.sep_radius_m, abs=0.35), nearest
 
 
@@ -325,13 +330,13 @@ def test_formation_migrates_polarised_and_holds_its_offsets() -> None:
 
 def test_separation_weight_zero_packs_the_flock_but_the_keep_out_holds() -> None:
     starts = [(-1.5, 0, Z), (1.5, 0, Z), (0, 1.5, Z), (0, -1.5, Z)]
-    cfg = FlockConfig(w_sep=0.0, w_coh=2.0)
+    cfg = replace(CFG, w_sep=0.0, w_coh=2.0)
     dmin = math.inf
     for agents in fly_flock(starts, 15.0, cfg=cfg, dt=0.05):
         dmin = min(dmin, *pair_distances(agents))
     nearest = [min(np.linalg.norm(a.pos - b.pos) for b in agents if b is not a) for a in agents]
     assert np.mean(nearest) < CFG.sep_radius_m - 0.4  # no spacing without separation
-    assert dmin >= 0.9 * SeparationConfig().keep_out_m  # and yet no gain overrides the keep-out
+    assert dmin >= 0.9 * SEP.keep_out_m  # and yet no gain overrides the keep-out
 
 
 def test_flocking_state_and_outputs() -> None:
@@ -386,11 +391,13 @@ def test_a_formation_that_loses_a_member_flies_on_to_its_goal() -> None:
     goal = np.array([3.0, 0.0, Z])
     ghost_min = math.inf
     for agents in fly_flock(starts, 40.0, forms, goal, dt=0.05, lost={1: 4.0}):
-        ghost_min = min(ghost_min, *(np.linalg.norm(a.pos - agents[0].pos) for a in agents[1:]))
+        ghost_min = min(
+            ghost_min, *(float(np.linalg.norm(a.pos - agents[0].pos)) for a in agents[1:])
+        )
     flying = agents[1:]
     errors = [a.out.offset_error_m for a in flying if a.out is not None]
     assert max(errors) < 0.2, errors
     for a, off in zip(flying, offsets[1:], strict=True):
         # The reference stayed the whole flock's: each ends at the goal plus its own offset.
         assert np.linalg.norm(a.pos - (goal + np.array(off))) < 0.3, (a.sysid, a.pos)
-    assert ghost_min >= SeparationConfig().keep_out_m
+    assert ghost_min >= SEP.keep_out_m

@@ -8,8 +8,8 @@ import math
 import pytest
 
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs.files import MissionItem
-from gcs.geo import GeodeticOrigin
 from gcs.spread import conflict_text, conflicts, mission_points, pattern_offsets, spread_points
 
 pytestmark = pytest.mark.unit
@@ -61,7 +61,7 @@ def test_conflicts_name_the_closest_pairs() -> None:
 
 def test_mission_points_in_local_and_global_frames() -> None:
     origin = GeodeticOrigin(47.0, 8.0, 400.0)
-    lat, lon, _ = origin.geodetic_from_ned(3.0, -2.0, 0.0)
+    lat, lon, _ = origin.to_geodetic((3.0, -2.0, 0.0))
     items = [
         MissionItem(
             mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_LOCAL_NED, (0, 0, 0, 0, 0, 0, -1)

@@ -12,7 +12,7 @@ from autopilot.commander import COMMANDER_PARAMS
 from autopilot.guidance.land_detector import LandDetector
 from autopilot.guidance.maneuvers import LAND_PUSH_BELOW_HOME_M, GoTo, Land, Return, braking_point
 from autopilot.guidance.offboard import OffboardStream, setpoint_problem
-from autopilot.guidance.params import GuidanceConfig
+from autopilot.guidance.params import GUIDANCE_PARAMS, GuidanceConfig
 from autopilot.guidance.trajectory import LegLimits, StraightLeg, YawPlanner
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry
@@ -21,7 +21,9 @@ from autopilot.setpoint import Setpoint
 pytestmark = pytest.mark.unit
 
 DT = 0.01
-LIM = LegLimits(speed_xy_mps=1.0, speed_up_mps=0.5, speed_down_mps=0.4, accel_mps2=1.0)
+LIM = LegLimits(
+    speed_xy_mps=1.0, speed_up_mps=0.5, speed_down_mps=0.4, accel_mps2=1.0, max_lead_m=1.0
+)
 
 
 def nav_at(pos: np.ndarray, vel: np.ndarray | None = None, t_us: int = 0) -> NavState:
@@ -85,7 +87,7 @@ def test_speed_change_mid_leg_is_smooth() -> None:
     vehicle = np.zeros(3)
     for _ in range(300):
         vehicle, _ = leg.step(DT, vehicle)
-    leg.set_limits(LegLimits(0.5, 0.5, 0.4, 1.0))
+    leg.set_limits(LegLimits(0.5, 0.5, 0.4, 1.0, 1.0))
     speeds = []
     for _ in range(300):
         vehicle, vel = leg.step(DT, vehicle)
@@ -96,7 +98,7 @@ def test_speed_change_mid_leg_is_smooth() -> None:
 
 def test_limits_and_points_are_validated() -> None:
     with pytest.raises(ValueError, match="accel_mps2"):
-        LegLimits(1.0, 0.5, 0.5, 0.0)
+        LegLimits(1.0, 0.5, 0.5, 0.0, 1.0)
     with pytest.raises(ValueError, match="leg end"):
         StraightLeg(np.zeros(3), np.array([1.0, np.nan, 0.0]), LIM)
     with pytest.raises(ValueError, match="dt_s"):
@@ -117,7 +119,7 @@ def test_yaw_planner_turns_the_short_way_at_its_rate() -> None:
 
 
 def test_landing_descends_fast_then_slow_and_stops_pressing_below_home() -> None:
-    cfg = GuidanceConfig()
+    cfg = GuidanceConfig.from_params(GUIDANCE_PARAMS.defaults())
     home = np.array([0.0, 0.0, 0.0])
     land = Land(np.array([1.0, 2.0, -3.0]), np.array([1.0, 2.0]), home, cfg)
     nav = nav_at(np.array([1.0, 2.0, -3.0]))
@@ -141,7 +143,7 @@ def test_landing_descends_fast_then_slow_and_stops_pressing_below_home() -> None
 
 
 def test_return_near_home_lands_straight_and_far_climbs_first() -> None:
-    cfg = GuidanceConfig()
+    cfg = GuidanceConfig.from_params(GUIDANCE_PARAMS.defaults())
     near = Return(np.array([0.2, 0.1, -0.8]), np.zeros(3), cfg)
     assert near.phase == "land"
     far = Return(np.array([3.0, 0.0, -0.8]), np.zeros(3), cfg)
@@ -164,16 +166,16 @@ def test_goto_arrives_only_within_the_acceptance_radius() -> None:
     assert goto.arrived(nav_at(np.array([0.70, 0.0, 0.0])))
 
 
-def test_offboard_stream_entry_needs_two_setpoints_within_half_a_second() -> None:
+def test_offboard_stream_entry_needs_one_setpoint_at_most_half_a_second_old() -> None:
     stream = OffboardStream()
     sp = Setpoint(vel_ned_mps=np.zeros(3))
+    assert not stream.fresh_for_entry(0, 2.0)  # nothing yet
     assert stream.push(0, sp) is None
-    assert not stream.fresh_for_entry(100_000, 2.0)  # one setpoint is not a stream
-    assert stream.push(500_000, sp) is None  # exactly 2 Hz
-    assert stream.fresh_for_entry(500_000, 2.0)
-    assert not stream.fresh_for_entry(1_000_001, 2.0)  # the stream went quiet
-    assert stream.push(1_100_000, sp) is None  # 1.67 Hz interval
-    assert not stream.fresh_for_entry(1_100_000, 2.0)
+    assert stream.fresh_for_entry(0, 2.0)  # MAVSDK's set_velocity_ned then start(): at once
+    assert stream.fresh_for_entry(500_000, 2.0)  # 1 / 2 Hz old
+    assert not stream.fresh_for_entry(500_001, 2.0)  # older: the stream went quiet
+    assert stream.push(1_100_000, sp) is None
+    assert stream.fresh_for_entry(1_100_000, 2.0)
     assert stream.push(1_000_000, sp) == "offboard setpoint older than last"
     assert setpoint_problem(Setpoint()) == "offboard setpoint empty"
     assert setpoint_problem(Setpoint(thrust_frac=1.5)) == "offboard thrust outside 0..1"

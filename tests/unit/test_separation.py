@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -35,7 +35,8 @@ from autopilot.setpoint import Setpoint
 
 pytestmark = pytest.mark.unit
 
-CFG = SeparationConfig(sidestep_m=0.0)  # sidestep off unless a test is about it
+DEFAULTS = SeparationConfig.from_params(SEPARATION_PARAMS.defaults())
+CFG = replace(DEFAULTS, sidestep_m=0.0)  # sidestep off unless a test is about it
 Z = -1.5
 HERE = np.array([0.0, 0.0, Z])
 
@@ -128,7 +129,7 @@ def test_uncertainty_grows_with_the_square_of_age_up_to_its_cap() -> None:
 
 
 def test_a_fix_is_carried_on_its_velocity_until_it_is_stale() -> None:
-    cfg = BeliefConfig(stale_s=1.0)
+    cfg = BeliefConfig(stale_s=1.0, accel_bound_mps2=2.0, uncertainty_max_m=1.0)
     f = fix(3, (1.0, 0.0, Z), (0.5, 0.0, 0.0), measured_us=1_000_000)
     b = belief(f, 1_200_000, cfg)  # 0.2 s old
     np.testing.assert_allclose(b.pos_ned_m, [1.1, 0.0, Z])
@@ -175,7 +176,7 @@ def test_fresh_neighbour_face_is_the_buffered_voronoi_face() -> None:
 
 
 def test_stale_neighbour_face_takes_full_responsibility_and_never_lets_me_closer() -> None:
-    cfg = SeparationConfig()
+    cfg = DEFAULTS
     stale = belief(fix(2, (2.0, 0, Z)), 3_000_000, cfg.belief)  # 3 s old: u = 1.0 m
     assert stale.stale
     (f,) = clearances(1, HERE, np.zeros(3), [stale], cfg)
@@ -201,7 +202,8 @@ def test_stick_policy() -> None:
 
 def test_config_from_the_registry_defaults() -> None:
     cfg = SeparationConfig.from_params(ParamRegistry([SEPARATION_PARAMS]))
-    assert cfg == SeparationConfig()
+    assert cfg == DEFAULTS and cfg.enabled and cfg.keep_out_m == 1.0
+    assert cfg.belief == BeliefConfig(cfg.stale_s, cfg.accel_bound_mps2, cfg.uncertainty_max_m)
     assert all(len(s.name) <= 16 for s in SEPARATION_PARAMS)
 
 
@@ -286,7 +288,7 @@ def test_boxed_in_holds_and_says_so() -> None:
 
 def test_disabled_or_idle_or_alone_is_untouched() -> None:
     sp = Setpoint(pos_ned_m=np.array([1.0, 0, Z]))
-    assert shape(sp, cfg=SeparationConfig(enabled=False))[0] is sp
+    assert shape(sp, cfg=replace(DEFAULTS, enabled=False))[0] is sp
     assert shape(sp, nbs=[])[0] is sp
     idle = Setpoint(idle=True)
     assert shape(idle)[0] is idle
@@ -295,7 +297,7 @@ def test_disabled_or_idle_or_alone_is_untouched() -> None:
 def test_sidestep_to_the_right_head_on() -> None:
     # Flying north at a neighbour 1.8 m ahead: the face is 0.4 m ahead, within SEP_SIDESTEP
     # 0.5 m, so the goal moves right (east): (1 - 0.4 / 0.5)^2 * 0.5 = 0.02 m.
-    cfg = SeparationConfig(sidestep_m=0.5)
+    cfg = replace(DEFAULTS, sidestep_m=0.5)
     out, _ = shape(
         Setpoint(vel_ned_mps=np.array([1.0, 0, 0])), nbs=[fresh(2, (1.8, 0, Z))], cfg=cfg
     )
@@ -304,7 +306,7 @@ def test_sidestep_to_the_right_head_on() -> None:
 
 
 def test_stale_obstruction_refuses_a_move_towards_an_old_fix() -> None:
-    cfg = SeparationConfig()
+    cfg = DEFAULTS
     old = belief(fix(7, (3.0, 0.0, Z)), 5_000_000, cfg.belief)
     new = belief(fix(8, (3.0, 0.0, Z)), 0, cfg.belief)
     assert stale_obstruction(HERE, np.array([5.0, 0, Z]), [old], cfg) is old
@@ -312,7 +314,7 @@ def test_stale_obstruction_refuses_a_move_towards_an_old_fix() -> None:
     assert stale_obstruction(HERE, np.array([0.0, 5.0, Z]), [old], cfg) is None  # passes 3 m off
     assert stale_obstruction(HERE, np.array([5.0, 0, Z]), [new], cfg) is None  # fresh: shaping
     assert (
-        stale_obstruction(HERE, np.array([5.0, 0, Z]), [old], SeparationConfig(enabled=False))
+        stale_obstruction(HERE, np.array([5.0, 0, Z]), [old], replace(DEFAULTS, enabled=False))
         is None
     )
 
@@ -350,9 +352,11 @@ def nav(v: Kinematic, t_us: int) -> NavState:
 
 def encounter(starts, goals, sim_s=40.0, cfg=None, age_s=0.06, dt=0.02):
     """Vehicles fly GoTo legs to their goals; each sees the others as fixes age_s old."""
-    cfg = cfg or SeparationConfig()
+    cfg = cfg or DEFAULTS
     fleet = [Kinematic(i + 1, p) for i, p in enumerate(starts)]
-    lim = LegLimits(speed_xy_mps=0.6, speed_up_mps=0.5, speed_down_mps=0.5, accel_mps2=1.0)
+    lim = LegLimits(
+        speed_xy_mps=0.6, speed_up_mps=0.5, speed_down_mps=0.5, accel_mps2=1.0, max_lead_m=1.0
+    )
     legs = [
         GoTo(v.pos.copy(), np.array(g, float), lim, 0.3) for v, g in zip(fleet, goals, strict=True)
     ]
@@ -386,16 +390,16 @@ def encounter(starts, goals, sim_s=40.0, cfg=None, age_s=0.06, dt=0.02):
 
 def test_two_sent_to_one_point_keep_the_keep_out_and_the_higher_id_yields() -> None:
     fleet, dmin, texts = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(0.0, 0, Z), (0.0, 0, Z)], 20.0)
-    assert dmin >= 0.95 * SeparationConfig().keep_out_m, dmin
+    assert dmin >= 0.95 * DEFAULTS.keep_out_m, dmin
     assert (2, "Deadlock with 1: yielding") in texts
     assert (1, "Deadlock with 2: holding") in texts
     assert np.linalg.norm(fleet[0].pos - [0.0, 0, Z]) < 0.1  # vehicle 1 got the point
-    assert np.linalg.norm(fleet[1].pos - [0.0, 0, Z]) >= SeparationConfig().keep_out_m
+    assert np.linalg.norm(fleet[1].pos - [0.0, 0, Z]) >= DEFAULTS.keep_out_m
 
 
 def test_a_swap_passes_by_the_right_and_both_arrive() -> None:
     fleet, dmin, _ = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(2.0, 0, Z), (-2.0, 0, Z)], 20.0)
-    assert dmin >= 0.95 * SeparationConfig().keep_out_m, dmin
+    assert dmin >= 0.95 * DEFAULTS.keep_out_m, dmin
     assert np.linalg.norm(fleet[0].pos - [2.0, 0, Z]) < 0.1
     assert np.linalg.norm(fleet[1].pos - [-2.0, 0, Z]) < 0.1
 
@@ -404,13 +408,15 @@ def test_four_crossing_at_the_centre_stay_apart() -> None:
     starts = [(-2.5, 0, Z), (2.5, 0, Z), (0, -2.5, Z), (0, 2.5, Z)]
     goals = [(2.5, 0, Z), (-2.5, 0, Z), (0, 2.5, Z), (0, -2.5, Z)]
     fleet, dmin, _ = encounter(starts, goals, 40.0, age_s=0.26)
-    assert dmin >= 0.9 * SeparationConfig().keep_out_m, dmin
+    assert dmin >= 0.9 * DEFAULTS.keep_out_m, dmin
     for v, g in zip(fleet, goals, strict=True):
         assert np.linalg.norm(v.pos - g) < 0.3
 
 
 def test_negative_control_without_separation_collides() -> None:
     _, dmin, _ = encounter(
-        [(-2.0, 0, Z), (2.0, 0, Z)], [(0.0, 0, Z), (0.0, 0, Z)], cfg=SeparationConfig(enabled=False)
+        [(-2.0, 0, Z), (2.0, 0, Z)],
+        [(0.0, 0, Z), (0.0, 0, Z)],
+        cfg=replace(DEFAULTS, enabled=False),
     )
     assert dmin < 0.342
