@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.guidance.separation import SEPARATION_PARAMS
 from autopilot.vehicle import Vehicle, VehicleConfig
 from gcs import flock_metrics as fm
 from sitl.crash import ROTOR_RADIUS_M
@@ -42,7 +43,7 @@ from sitl.lockstep import InProcessLockstep
 from sitl.scenario import Scenario, VehicleSpec, load_scenario
 from sitl.world import World
 
-KEEP_OUT_M = 1.0  # SEP_KEEPOUT's default
+KEEP_OUT_M = SEPARATION_PARAMS.defaults()["SEP_KEEPOUT"]
 ALT_M = 1.5
 ARRIVED_M = 0.3
 MIN_START_GAP_M = 1.5

@@ -315,8 +315,10 @@ def test_manual_control_and_gcs_heartbeats(vehicle, gcs) -> None:
 
 
 def test_flock_params_are_answered_not_ignored(vehicle, gcs) -> None:
+    # A separation radius (0.5 m) below the keep-out: refused, and the vehicle says why (the
+    # whole exchange: tests/contract/test_params_protocol.py).
     gcs.send(gcs.mav.us_flock_params_encode(1, 1, 1, 1, 0.5, 3, 1, 0.5, 1, 0))
-    assert any("flock" in t for t in gcs.texts())
+    assert any("US_FLOCK_PARAMS refused" in t and "keep-out" in t for t in gcs.texts())
     gcs.send(gcs.mav.us_flock_params_encode(1, 1, 1, 1, 0.5, 3, 1, 0.5, 9, 0))  # not ours
     assert gcs.texts() == []
 
