@@ -154,18 +154,19 @@ def _hold_error(crit: dict[str, Any], f: Flown) -> Verdict:
     point = home - np.array([0.0, 0.0, float(crit["alt_m"])])
     idx = _in(f.run, w.start_s, w.end_s)
     err = np.linalg.norm(_pos(f.run)[idx] - point, axis=1)
+    return _largest_error(
+        f.sysid, "hold_error", err, float(crit["max_m"]), f"over {w.end_s - w.start_s:.1f} s"
+    )
+
+
+def _largest_error(sysid: int, kind: str, err: np.ndarray, bound_m: float, where: str) -> Verdict:
+    """A verdict on the largest of some distance errors (m), with their rms beside it."""
     figure = float(err.max()) if err.size else math.nan
     rms = float(np.sqrt((err**2).mean())) if err.size else math.nan
-    bound = float(crit["max_m"])
     return Verdict(
-        f.sysid,
-        "hold_error",
-        err.size > 0 and figure <= bound,
-        figure,
-        bound,
-        "m",
-        f"rms {rms:.3f} m over {w.end_s - w.start_s:.1f} s",
-    )
+        sysid, kind, err.size > 0 and figure <= bound_m, figure, bound_m, "m",
+        f"rms {rms:.3f} m {where}",
+    )  # fmt: skip
 
 
 def _waypoints_passed(crit: dict[str, Any], f: Flown) -> Verdict:
@@ -317,18 +318,9 @@ def _offset_error(crit: dict[str, Any], f: Flown) -> Verdict:
         offsets.append(mine[-1].offset_ned_m if mine else (0.0, 0.0, 0.0))
     leader = st.ids.index(cmd.leader_sysid) if cmd.leader_sysid in st.ids else None
     err = fm.offset_errors(st.pos, np.array(offsets), leader)[:, st.ids.index(f.sysid)]
-    figure = float(err.max()) if err.size else math.nan
-    rms = float(np.sqrt((err**2).mean())) if err.size else math.nan
     ref = f"leader {cmd.leader_sysid}" if leader is not None else "centroid"
-    return Verdict(
-        f.sysid,
-        "offset_error",
-        err.size > 0 and figure <= bound,
-        figure,
-        bound,
-        "m",
-        f"rms {rms:.3f} m from the {ref} + {tuple(round(v, 2) for v in cmd.offset_ned_m)}",
-    )
+    offset = tuple(round(v, 2) for v in cmd.offset_ned_m)
+    return _largest_error(f.sysid, "offset_error", err, bound, f"from the {ref} + {offset}")
 
 
 def _mission_time(crit: dict[str, Any], f: Flown) -> Verdict:

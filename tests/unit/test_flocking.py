@@ -37,6 +37,7 @@ from autopilot.guidance.neighbor_belief import NeighborBelief, belief
 from autopilot.guidance.separation import SEPARATION_PARAMS, SeparationConfig, SeparationFilter
 from autopilot.params import ParamRegistry
 from autopilot.setpoint import Setpoint
+from tests.unit.test_separation import Fix
 
 pytestmark = pytest.mark.unit
 
@@ -259,13 +260,6 @@ def fly_flock(
         for i, p in enumerate(starts)
     ]
     formations = formations or [None] * len(agents)
-
-    @dataclass(frozen=True)
-    class Fix:
-        sysid: int
-        measured_us: int
-        pos_ned_m: np.ndarray
-        vel_ned_mps: np.ndarray
 
     last: dict[int, Fix] = {}
     for k in range(round(sim_s / dt)):
