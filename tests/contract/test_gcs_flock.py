@@ -31,7 +31,7 @@ def fleet() -> Iterator[Fleet]:
 
 @pytest.fixture
 def peers(fleet: Fleet) -> Iterator[list[ScriptedPeer]]:
-    addr = fleet.links[0].address
+    addr = ("127.0.0.1", fleet.links[0].local_port)
     ps = [ScriptedPeer(i, addr).start() for i in (1, 2, 3)]
     assert fleet.wait_for_vehicles(3, timeout_s=5.0) == [1, 2, 3]
     fleet.wait_until("all", lambda st: st.origin is not None, 3.0)
@@ -44,7 +44,8 @@ def _repositions(peer: ScriptedPeer) -> list[tuple[float, float, float]]:
     out = []
     for _, m in peer.messages("COMMAND_INT"):
         if m.command == mavlink.MAV_CMD_DO_REPOSITION:
-            out.append(tuple(float(v) for v in ORIGIN.to_ned(m.x / 1e7, m.y / 1e7, m.z)))
+            n, e, d = (float(v) for v in ORIGIN.to_ned(m.x / 1e7, m.y / 1e7, m.z))
+            out.append((n, e, d))
     return out
 
 
