@@ -195,7 +195,10 @@ def test_mavsdk_starts_flock_by_custom_mode(tmp_path: Path) -> None:
                             "target_component": 1,
                             "command": 176,  # MAV_CMD_DO_SET_MODE
                             "confirmation": 0,
-                            "param1": 1.0,  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                            # CUSTOM_MODE_ENABLED | SAFETY_ARMED: what MAVSDK's own set-mode
+                            # sends once armed (docs/interop.md); a bare 1 in the air is read
+                            # as an ArduCopter number, as MAVProxy means it.
+                            "param1": 129.0,
                             "param2": 12.0,  # main mode FLOCK (PX4 layout)
                             "param3": 0.0,
                             "param4": 0.0,
