@@ -19,6 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
+from autopilot.guidance.avoidance_status import FlockOutput, SeparationStatus
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
 from autopilot.nav_state import NavState
 from autopilot.setpoint import Setpoint
@@ -164,6 +165,9 @@ class CommanderStatus:
     events: tuple[Event, ...] = field(default=())
     flock_offset: FlockOffset | None = None  # the last accepted one, None before any
     reboot_requested: RebootRequest = RebootRequest.NONE
+    separation: SeparationStatus | None = None  # what the separation core did in the last step
+    flock: FlockOutput | None = None  # FLOCK's last step, None in other modes
+    flock_lost_frames: int = 0  # relay neighbour frames missed (since FLOCK was entered, in it)
 
 
 class CommanderApi(Protocol):

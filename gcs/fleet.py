@@ -14,24 +14,34 @@ Targets: an int system id, a list of them, "all", a comma list "1,2,3", or a gro
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import queue
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Protocol
 
 import dialect
 from dialect import mavlink
+from gcs import flock_protocol, mission_protocol, param_protocol
 from gcs import mavlink_units as mu
-from gcs import mission_protocol, param_protocol
-from gcs.files.mission_item import MissionItem
+from gcs.files.mission_item import GLOBAL_FRAMES, MissionItem
 from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.links import Link, open_link, pack_message
 from gcs.modes import custom_mode_from_name
 from gcs.results import VehicleResult, result_name
 from gcs.signing import keep_up_with_clock, sign_with
+from gcs.spread import (
+    KEEP_OUT_M,
+    SPACING_M,
+    conflict_text,
+    conflicts,
+    formation_offsets,
+    mission_points,
+    spread_points,
+)
 from gcs.vehicle_state import VehicleState
 
 Target = int | str | Sequence[int] | None
@@ -141,6 +151,9 @@ class Fleet:
         self.stream_period_s = 1.0 / stream_hz
         self.groups: dict[str, list[int]] = {k: list(v) for k, v in (groups or {}).items()}
         self.recorder = recorder
+        # Several vehicles sent to points closer than this are refused (unless forced): the
+        # vehicles' SEP_KEEPOUT.
+        self.keep_out_m = KEEP_OUT_M
         self.links: list[Link] = []
         try:
             for spec in connections:
@@ -614,51 +627,92 @@ class Fleet:
         target: Target,
         pos_ned_m: Sequence[float],
         yaw_rad: float | None = None,
+        *,
+        spread: str | None = None,
+        spacing_m: float = SPACING_M,
+        force: bool = False,
         **kw: Any,
     ) -> dict[int, VehicleResult]:
-        """Fly to an arena NED point (metres).
+        """Fly to an arena NED point (metres); several vehicles with `spread` go to the points of
+        that pattern about it (gcs.spread), in system id order. Each result's value: the point
+        its vehicle was sent to.
 
-        With the vehicle's GPS_GLOBAL_ORIGIN known this is DO_REPOSITION (COMMAND_INT, ACKed);
-        without it, a SET_POSITION_TARGET_LOCAL_NED confirmed by the vehicle's
+        Several vehicles sent to points closer than keep_out_m are refused, every one of them,
+        with nothing sent (force: send anyway; each vehicle's separation then keeps them
+        apart). With the vehicle's GPS_GLOBAL_ORIGIN known this is DO_REPOSITION (COMMAND_INT,
+        ACKed); without it, a SET_POSITION_TARGET_LOCAL_NED confirmed by the vehicle's
         POSITION_TARGET_LOCAL_NED echo.
         """
         north, east, down = (float(v) for v in pos_ned_m)
         if not all(math.isfinite(v) for v in (north, east, down)):
             raise ValueError(f"goto position {pos_ned_m} must be finite")
+        ids = self.resolve_targets(target)
+        if spread is not None:
+            here = {i: self._known_position(i) for i in ids}
+            points = spread_points((north, east, down), ids, spread, spacing_m, here)
+        else:
+            points = {i: (north, east, down) for i in ids}
+        refused = self._refuse_conflicts({i: [p] for i, p in points.items()}, force, "goto")
+        if refused:
+            return refused
         yaw = math.nan if yaw_rad is None else float(yaw_rad)
+        results = self.for_each(ids, lambda s: self._goto_one(s, points[s], yaw, **kw))
+        # Each result carries the point its vehicle was sent to.
+        return {i: dataclasses.replace(r, value=points[i]) for i, r in results.items()}
 
-        def one(sysid: int) -> VehicleResult:
-            origin = self.request_origin(sysid)
-            if origin is not None:
-                lat, lon, alt = origin.to_geodetic((north, east, down))
+    def _known_position(self, sysid: int) -> tuple[float, float, float] | None:
+        with self._state_lock:
+            st = self._states.get(sysid)
+            return None if st is None else st.pos_ned_m
 
-                def build(s: int, _c: int) -> Any:
-                    return self._packer.command_int_encode(
-                        s,
-                        self.autopilot_compid(s),
-                        mavlink.MAV_FRAME_GLOBAL,
-                        mavlink.MAV_CMD_DO_REPOSITION,
-                        0,
-                        0,
-                        -1,
-                        mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
-                        0,
-                        yaw,
-                        mu.dege7_from_deg(lat),
-                        mu.dege7_from_deg(lon),
-                        alt,
-                    )
+    def formation_offsets(
+        self, target: Target, pattern: str, spacing_m: float = SPACING_M
+    ) -> dict[int, tuple[float, float, float]]:
+        """A pattern's offsets for the targets, each the slot nearest to where it flies now."""
+        ids = self.resolve_targets(target)
+        return formation_offsets({i: self._known_position(i) for i in ids}, pattern, spacing_m)
 
-                return self._command(
-                    sysid,
-                    mavlink.MAV_CMD_DO_REPOSITION,
-                    build,
-                    kw.get("timeout_s"),
-                    kw.get("retries"),
-                )
-            return self._position_target(sysid, (north, east, down), yaw, **kw)
+    def _refuse_conflicts(
+        self, points: Mapping[int, Sequence[Sequence[float]]], force: bool, what: str
+    ) -> dict[int, VehicleResult]:
+        """REFUSED for every targeted vehicle when two of them would be sent closer than the
+        keep-out (nothing is sent then); {} when the points are clear or force is set."""
+        if force or len(points) < 2:
+            return {}
+        found = conflicts(points, self.keep_out_m)
+        if not found:
+            return {}
+        text = f"{what} refused: {conflict_text(found, self.keep_out_m)}; spread or force"
+        return {i: VehicleResult(i, False, "REFUSED", 0, 0.0, text) for i in sorted(points)}
 
-        return self.for_each(target, one)
+    def _goto_one(
+        self, sysid: int, point: tuple[float, float, float], yaw: float, **kw: Any
+    ) -> VehicleResult:
+        origin = self.request_origin(sysid)
+        if origin is None:
+            return self._position_target(sysid, point, yaw, **kw)
+        lat, lon, alt = origin.to_geodetic(point)
+
+        def build(s: int, _c: int) -> Any:
+            return self._packer.command_int_encode(
+                s,
+                self.autopilot_compid(s),
+                mavlink.MAV_FRAME_GLOBAL,
+                mavlink.MAV_CMD_DO_REPOSITION,
+                0,
+                0,
+                -1,
+                mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
+                0,
+                yaw,
+                mu.dege7_from_deg(lat),
+                mu.dege7_from_deg(lon),
+                alt,
+            )
+
+        return self._command(
+            sysid, mavlink.MAV_CMD_DO_REPOSITION, build, kw.get("timeout_s"), kw.get("retries")
+        )
 
     def request_origin(self, sysid: int, timeout_s: float | None = None) -> Any:
         """The vehicle's GeodeticOrigin, asked for with REQUEST_MESSAGE(GPS_GLOBAL_ORIGIN) when
@@ -828,15 +882,37 @@ class Fleet:
 
     # ---- missions and parameters (protocols in their own modules) ------------------------------
     def mission_upload(
-        self, target: Target, items: Sequence[Any], **kw: Any
+        self, target: Target, items: Sequence[Any], *, force: bool = False, **kw: Any
     ) -> dict[int, VehicleResult]:
+        """Upload one mission to every target. Several vehicles flying the same positions are
+        refused unless forced (see goto)."""
+        return self.mission_upload_each(
+            {i: items for i in self.resolve_targets(target)}, force=force, **kw
+        )
+
+    def mission_upload_each(
+        self, missions: Mapping[int, Sequence[Any]], *, force: bool = False, **kw: Any
+    ) -> dict[int, VehicleResult]:
+        """Upload each vehicle its own mission; refused (nothing sent) when two of them would
+        send vehicles to points closer than the keep-out, unless forced."""
         # Checked before anything is sent: a bad list must not start an upload it cannot finish.
-        bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
-        if bad:
-            raise ValueError(f"mission items {bad} are not MissionItem")
-        if len(items) > 0xFFFF:
-            raise ValueError(f"{len(items)} items: MISSION_COUNT holds at most 65535")
-        return self.for_each(target, lambda s: mission_protocol.upload(self, s, items, **kw))
+        for items in missions.values():
+            bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
+            if bad:
+                raise ValueError(f"mission items {bad} are not MissionItem")
+            if len(items) > 0xFFFF:
+                raise ValueError(f"{len(items)} items: MISSION_COUNT holds at most 65535")
+        global_items = any(it.frame in GLOBAL_FRAMES for items in missions.values() for it in items)
+        points = {
+            i: mission_points(items, self.request_origin(i) if global_items else None)
+            for i, items in missions.items()
+        }
+        refused = self._refuse_conflicts(points, force, "mission upload")
+        if refused:
+            return refused
+        return self.for_each(
+            list(missions), lambda s: mission_protocol.upload(self, s, missions[s], **kw)
+        )
 
     def mission_download(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
         return self.for_each(target, lambda s: mission_protocol.download(self, s, **kw))
@@ -877,6 +953,95 @@ class Fleet:
             target,
             lambda s: param_protocol.set_many(self, s, values, known=self.param_names.get(s), **kw),
         )
+
+    # ---- the flock (US_FLOCK_PARAMS and the wire names in gcs.flock_protocol) ----------------
+    def flock_start(
+        self, target: Target, goal_ned_m: Sequence[float] | None = None
+    ) -> dict[int, VehicleResult]:
+        """FLOCK on every target (each vehicle checks it may: armed, airborne, position, fresh
+        neighbour data); with a goal, then the goal for those that entered it."""
+        results = self.set_mode(target, "FLOCK")
+        if goal_ned_m is None:
+            return results
+        flocking = [i for i, r in results.items() if r.ok]
+        if not flocking:
+            return results
+        return {**results, **self.flock_goal(flocking, goal_ned_m, wait_mode_s=self.timeout_s * 3)}
+
+    def flock_stop(self, target: Target) -> dict[int, VehicleResult]:
+        """Leave FLOCK: every target holds where it is."""
+        return self.set_mode(target, "HOLD")
+
+    def flock_goal(
+        self, target: Target, goal_ned_m: Sequence[float], wait_mode_s: float = 0.0
+    ) -> dict[int, VehicleResult]:
+        """Move the flock's goal (DO_REPOSITION) on every target that flies FLOCK: one point for
+        all, a reference rather than a place each flies to, so no keep-out check. A target not in
+        FLOCK (waited for up to wait_mode_s) is refused: it would fly there itself."""
+        ids = self.resolve_targets(target)
+        if wait_mode_s > 0.0:
+            self.wait_until(ids, lambda st: st.mode_name == "FLOCK", wait_mode_s)
+        states = self.states()
+        not_flocking = {
+            i: VehicleResult(i, False, "REFUSED", 0, 0.0, "not in FLOCK: it would fly there itself")
+            for i in ids
+            if i not in states or states[i].mode_name != "FLOCK"
+        }
+        ready = [i for i in ids if i not in not_flocking]
+        moved = self.goto(ready, goal_ned_m, force=True) if ready else {}
+        return dict(sorted({**not_flocking, **moved}.items()))
+
+    def flock_offset(
+        self,
+        offsets_ned_m: Mapping[int, Sequence[float]],
+        *,
+        reference: str = "centroid",
+        leader_sysid: int = 0,
+        yaw_policy: str = "hold",
+        yaw_deg: float = 0.0,
+        force: bool = False,
+        **kw: Any,
+    ) -> dict[int, VehicleResult]:
+        """MAV_CMD_US_FLOCK_OFFSET, each vehicle its own offset from the reference (arena NED, m;
+        reference, yaw_policy: names in gcs.flock_protocol). Offsets closer to each other than the
+        keep-out are refused unless forced (nothing is sent then)."""
+        if reference not in flock_protocol.REFERENCES:
+            names = " or ".join(flock_protocol.REFERENCES)
+            raise ValueError(f"reference {reference!r}: use {names}")
+        if yaw_policy not in flock_protocol.YAW_POLICIES:
+            names = ", ".join(flock_protocol.YAW_POLICIES)
+            raise ValueError(f"yaw policy {yaw_policy!r}: use one of {names}")
+        for sysid, off in offsets_ned_m.items():
+            if len(off) != 3 or not all(math.isfinite(float(v)) for v in off):
+                raise ValueError(f"offset {tuple(off)} for vehicle {sysid} must be three numbers")
+        points = {i: [tuple(float(v) for v in o)] for i, o in offsets_ned_m.items()}
+        refused = self._refuse_conflicts(points, force, "flock offset")
+        if refused:
+            return refused
+        ref = flock_protocol.REFERENCES[reference]
+        leader = float(leader_sysid) if ref == mavlink.US_FLOCK_REFERENCE_LEADER else 0.0
+        policy = float(flock_protocol.YAW_POLICIES[yaw_policy])
+        command = mavlink.MAV_CMD_US_FLOCK_OFFSET
+
+        def one(sysid: int) -> VehicleResult:
+            n, e, d = (float(v) for v in offsets_ned_m[sysid])
+            params = (float(ref), leader, policy, float(yaw_deg), n, e, d)
+
+            def build(s: int, confirmation: int) -> Any:
+                compid = self.autopilot_compid(s)
+                return self._packer.command_long_encode(s, compid, command, confirmation, *params)
+
+            return self._command(sysid, command, build, kw.get("timeout_s"), kw.get("retries"))
+
+        return self.for_each(sorted(offsets_ned_m), one)
+
+    def flock_params_get(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
+        return self.for_each(target, lambda s: flock_protocol.get_params(self, s, **kw))
+
+    def flock_params_set(
+        self, target: Target, values: dict[str, float], **kw: Any
+    ) -> dict[int, VehicleResult]:
+        return self.for_each(target, lambda s: flock_protocol.set_params(self, s, values, **kw))
 
 
 def _seven(params: Sequence[float]) -> list[float]:

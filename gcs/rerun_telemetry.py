@@ -15,6 +15,10 @@ Entity layout (arena NED, metres, radians; viewed RIGHT_HAND_Z_DOWN):
     world/truth/<id>              Transform3D: HIL_STATE_QUATERNION (SITL ground truth, sent by
                                   the simulator as the vehicle's component 158)
     world/truth/<id>/body         green box the size of the airframe (static)
+    world/separation/<id>         Ellipsoids3D: a sphere of half the keep-out about the vehicle (two
+                                  spheres touch when two vehicles are at the keep-out distance)
+    world/flock/graph             LineStrips3D joining vehicles within the neighbour radius
+    world/flock/reference/<id>    Points3D: the reference the vehicle flocks by (US_FLOCK_STATUS)
     plots/<id>/attitude           Scalars roll, pitch, yaw (rad)
     plots/<id>/rates              Scalars body rates p, q, r (rad/s, ATTITUDE)
     plots/<id>/velocity           Scalars vn, ve, vd flown (m/s, LOCAL_POSITION_NED)
@@ -60,6 +64,7 @@ from gcs.files.mission_item import GLOBAL_FRAMES
 from gcs.identity import GCS_SYSTEM_ID
 from gcs.modes import mode_name_from_custom_mode
 from gcs.rerun_blueprint import TIMELINE, flight_blueprint
+from gcs.spread import KEEP_OUT_M
 
 ARENA_RADIUS_M = 6.0
 ARENA_HEIGHT_M = 6.0
@@ -67,6 +72,7 @@ _BODY_HALF_SIZE_M = (0.17, 0.17, 0.12)  # 0.342 m rotor disc, ~0.24 m tall
 _TRAIL_POINTS = 200  # sampled at 10 Hz: the last 20 s of flight
 _TRAIL_SAMPLE_S = 0.1
 _TRAIL_PERIOD_S = 0.5
+_NEIGHBOR_RADIUS_M = 3.0  # FLK_NB_RAD's default: the flock graph's edges
 _MAX_BOOT_TIME_US = 10**13
 _SEVERITY_LEVEL = {
     0: rr.TextLogLevel.CRITICAL,
@@ -318,6 +324,7 @@ class RerunTelemetry:
             self.rec.log(
                 f"world/trail/{sysid}", rr.LineStrips3D.from_fields(strips=[list(v.trail)])
             )
+            self._log_flock_geometry(sysid, v)
 
     def _on_attitude_quaternion(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
         # Kept for the next LOCAL_POSITION_NED: one pose per position sample (they stream at
@@ -368,6 +375,43 @@ class RerunTelemetry:
         dot = abs(sum(a * b for a, b in zip(q_est, q_true, strict=True)))
         angle = (2.0 * math.acos(min(dot, 1.0)),)
         self._buffered(f"plots/{sysid}/truth_error/attitude", "scalars", t_s, angle)
+
+    # ---- the flock -----------------------------------------------------------------------------
+    def _log_flock_geometry(self, sysid: int, v: _VehicleLog) -> None:
+        """The vehicle's separation sphere, and the neighbour graph of every vehicle's latest
+        position (at the trail's rate: each vehicle's update redraws the graph)."""
+        if v.pos is None:
+            return
+        self.rec.log(
+            f"world/separation/{sysid}",
+            rr.Ellipsoids3D(
+                centers=[v.pos],
+                half_sizes=[[KEEP_OUT_M / 2] * 3],
+                colors=[(255, 80, 80, 40)],
+                fill_mode="MajorWireframe",
+            ),
+        )
+        where = [(i, w.pos) for i, w in sorted(self._vehicles.items()) if w.pos is not None]
+        edges = [
+            [a, b]
+            for k, (_i, a) in enumerate(where)
+            for _j, b in where[k + 1 :]
+            if math.dist(a, b) <= _NEIGHBOR_RADIUS_M
+        ]
+        self.rec.log(
+            "world/flock/graph",
+            rr.LineStrips3D(edges, colors=[(200, 200, 60)], radii=0.008)
+            if edges
+            else rr.Clear(recursive=False),
+        )
+
+    def _on_us_flock_status(self, sysid: int, v: _VehicleLog, msg: Any) -> None:
+        ref = (msg.ref_x, msg.ref_y, msg.ref_z)
+        if all(math.isfinite(c) for c in ref):
+            self.rec.log(
+                f"world/flock/reference/{sysid}",
+                rr.Points3D([ref], radii=0.05, colors=[(60, 200, 255)], labels=[f"ref {sysid}"]),
+            )
 
     # ---- estimator -----------------------------------------------------------------------------
     def _on_odometry(self, sysid: int, v: _VehicleLog, msg: Any) -> None:

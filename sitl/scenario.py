@@ -13,6 +13,8 @@
     [link]                    # tracking-relay radio link
     loss = 0.0                # probability a relay packet is lost
     delay_ms = 0.0
+    neighbor_loss = 0.3       # the neighbour lists alone (default: as loss / delay_ms)
+    neighbor_delay_ms = 200.0
 
     [gcs_link]                # the vehicle <-> GCS links, both directions (sitl/gcs_link.py)
     loss = 0.0
@@ -29,7 +31,10 @@
 
     [[event]]                 # things the world does to a vehicle at a sim time
     kind = "mocap_blackout"   # the relay's radio link to `sysid` is silent from start_s to end_s
-    sysid = 1                 # ("gcs_outage": its GCS link is down both ways)
+                              # ("mocap_occlusion": the cameras do not see `sysid`: no own pose,
+                              # and its neighbours lose it too; "gcs_outage": its GCS link is
+                              # down both ways)
+    sysid = 1
     start_s = 20.0
     end_s = 30.0
 
@@ -78,7 +83,7 @@ class VehicleSpec:
     nominal: bool = False  # True: the base model without per-airframe variation
 
 
-WORLD_EVENT_KINDS = ("mocap_blackout", "gcs_outage")
+WORLD_EVENT_KINDS = ("mocap_blackout", "mocap_occlusion", "gcs_outage")
 HAL_LINKS = ("udp", "firmware")
 MOCAP_FEEDS = ("simulated", "natnet")
 
@@ -103,6 +108,8 @@ class Scenario:
     battery_soc: float = 1.0  # state of charge at power-on
     link_loss: float = 0.0
     link_delay_ms: float = 0.0
+    neighbor_loss: float | None = None  # None: as link_loss
+    neighbor_delay_ms: float | None = None  # None: as link_delay_ms
     gcs_link: LinkFaults = field(default_factory=LinkFaults)  # every vehicle's GCS link
     gcs_link_overrides: tuple[tuple[int, LinkFaults], ...] = ()  # (sysid, faults)
     vehicles: tuple[VehicleSpec, ...] = field(default_factory=lambda: (VehicleSpec(1),))
@@ -194,6 +201,10 @@ def _checked(s: Scenario, source: str) -> Scenario:
         fail(f"link.loss {s.link_loss:g} is not in [0, 1)")
     if s.link_delay_ms < 0:
         fail(f"link.delay_ms {s.link_delay_ms:g} is negative")
+    if s.neighbor_loss is not None and not 0.0 <= s.neighbor_loss < 1.0:
+        fail(f"link.neighbor_loss {s.neighbor_loss:g} is not in [0, 1)")
+    if s.neighbor_delay_ms is not None and s.neighbor_delay_ms < 0:
+        fail(f"link.neighbor_delay_ms {s.neighbor_delay_ms:g} is negative")
     if not 0.0 < s.battery_soc <= 1.0:
         fail(f"sensors.battery_soc {s.battery_soc:g} is not in (0, 1]")
     if not s.vehicles:
@@ -253,6 +264,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         kw["link_loss"] = _number(link["loss"], f"{source}: link.loss")
     if "delay_ms" in link:
         kw["link_delay_ms"] = _number(link["delay_ms"], f"{source}: link.delay_ms")
+    for key in ("neighbor_loss", "neighbor_delay_ms"):
+        if key in link:
+            kw[key] = _number(link[key], f"{source}: link.{key}")
     kw.update(_gcs_link(doc.get("gcs_link", {}), source))
     if "link" in doc.get("hal", {}):
         kw["hal_link"] = str(doc["hal"]["link"])

@@ -3,9 +3,10 @@
 Each scenario file (sitl/scenarios/*.toml with a [flight] section) is flown on a fresh SITL process
 tree through the GCS library, faster than real time, then judged from the truth log; with
 --in-process the autopilots run inside the SITL process (the same flights, one process). A report
-per scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out, beside the
-GCS's session log of the run (flight.tlog, flight.rrd: a failed run opens in rerun); the exit
-code is non-zero when any criterion fails.
+per scenario (report.md, report.json, trajectory.png, velocity.png, distance.png for flocks) goes
+under --out, beside the GCS's session log of the run (flight.tlog, flight.rrd: a failed run opens
+in rerun); the exit code is non-zero when any scenario does not end as expected: a criterion
+fails, or a negative control (`expect = "fail"` in [flight]) passes.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from gcs.fleet import Fleet
 from gcs.telemetry_log import SessionRecorder
 from sitl.scenario import ScenarioError, load_scenario, shipped_scenarios
 from sitl.truth_log import read_events, read_truth_log
-from ultraswarm.criteria import Flown, Verdict, judge
+from ultraswarm.criteria import Flown, Verdict, is_flock_kind, judge
 from ultraswarm.pilot import Pilot, PilotError
 from ultraswarm.report import write_report
 from ultraswarm.sitl_process import running_sitl
@@ -39,11 +40,24 @@ class ScenarioOutcome:
     report_dir: Path
     sim_s: float
     wall_s: float
+    expect_fail: bool = False  # a negative control: its criteria must fail
+
+    @property
+    def as_expected(self) -> bool:
+        """Passed, or (a negative control) flown to the end and failed."""
+        return (not self.passed and not self.error) if self.expect_fail else self.passed
 
 
 def regression_scenarios() -> list[str]:
     """Shipped scenarios that have a flight to fly."""
     return [n for n in shipped_scenarios() if load_scenario(n).flight.get("step")]
+
+
+def suite_scenarios() -> list[str]:
+    """The regression scenarios the test suite flies: all but those marked `suite = false` in
+    [flight] (long flocks whose wall time the suite cannot afford; `ultraswarm regress` flies
+    them)."""
+    return [n for n in regression_scenarios() if load_scenario(n).flight.get("suite", True)]
 
 
 def run_scenario(
@@ -106,9 +120,10 @@ def run_scenario(
     record = pilot.record
     verdicts: list[Verdict] = []
     for crit in scenario.criteria:
-        for sysid in ids:
+        for sysid in [0] if is_flock_kind(crit) else [int(i) for i in crit.get("vehicles", ids)]:
             try:
-                verdicts.append(judge(crit, Flown(sysid, runs[sysid], runs, record, events)))
+                run = runs[sysid] if sysid else {}
+                verdicts.append(judge(crit, Flown(sysid, run, runs, record, events)))
             except KeyError as exc:  # a window the aborted flight never reached
                 verdicts.append(
                     Verdict(
@@ -122,7 +137,10 @@ def run_scenario(
                     )
                 )
     passed = write_report(report_dir, scenario.name, verdicts, record, runs, error, wall_s, sim_s)
-    return ScenarioOutcome(scenario.name, passed, verdicts, error, report_dir, sim_s, wall_s)
+    expect_fail = flight.get("expect") == "fail"
+    return ScenarioOutcome(
+        scenario.name, passed, verdicts, error, report_dir, sim_s, wall_s, expect_fail
+    )
 
 
 def _param(text: str) -> tuple[str, float]:
@@ -193,12 +211,13 @@ def main(argv: list[str] | None = None) -> int:
         outcomes.append(outcome)
         for v in outcome.verdicts:
             print(f"  {v.line()}")
+        control = " (negative control: must fail)" if outcome.expect_fail else ""
         print(
-            f"  -> {'PASS' if outcome.passed else 'FAIL'} "
+            f"  -> {'PASS' if outcome.passed else 'FAIL'}{control} "
             f"({outcome.sim_s:.1f} s sim in {outcome.wall_s:.1f} s); "
             f"report {outcome.report_dir / 'report.md'}",
             flush=True,
         )
-    failed = [o.name for o in outcomes if not o.passed]
-    print(f"{len(outcomes) - len(failed)} passed, {len(failed)} failed")
+    failed = [o.name for o in outcomes if not o.as_expected]
+    print(f"{len(outcomes) - len(failed)} as expected, {len(failed)} not")
     return 1 if failed else 0

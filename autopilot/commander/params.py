@@ -1,15 +1,17 @@
 """The commander's parameters: every group it reads (guidance, land detector, offboard,
-failsafes, prearm and its own) and the view through which the commander and its modes read
-them."""
+failsafes, prearm, separation, flocking and its own) and the view through which the commander
+and its modes read them."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 
 from autopilot.failsafe import FAILSAFE_PARAMS
+from autopilot.guidance.flocking import FLOCK_PARAMS
 from autopilot.guidance.land_detector import LAND_DETECTOR_PARAMS
 from autopilot.guidance.offboard import OFFBOARD_PARAMS
 from autopilot.guidance.params import GUIDANCE_PARAMS
+from autopilot.guidance.separation import SEPARATION_PARAMS
 from autopilot.params import ParamGroup, ParamSpec
 from autopilot.prearm import PREARM_PARAMS
 
@@ -24,6 +26,8 @@ COMMANDER_PARAMS: tuple[ParamGroup, ...] = (
     OFFBOARD_PARAMS,
     FAILSAFE_PARAMS,
     PREARM_PARAMS,
+    SEPARATION_PARAMS,
+    FLOCK_PARAMS,
     COMMANDER_OWN_PARAMS,
 )
 
