@@ -6,6 +6,10 @@ STAMP   := $(VENV)/.installed
 # Every package of ours (a top-level directory with an __init__.py) and the benchmarks; the
 # tests are pytest's to run. dialect/generated is excluded in pyproject.toml (mavgen's output).
 PACKAGES := $(filter-out tests,$(patsubst %/__init__.py,%,$(wildcard */__init__.py))) bench
+# Bytecode of what an autopilot process imports, written even under PYTHONDONTWRITEBYTECODE:
+# compiling the generated dialect (1.9 MB of source) at every start costs an autopilot about
+# 1.5 s and 70 MB (bench/bench_autopilot.py). A stale .pyc is never used (Python checks mtime).
+BYTECODE = $(BIN)/python -m compileall -q dialect autopilot flightcore
 
 .PHONY: setup compile demo test lint regress clean
 
@@ -15,14 +19,17 @@ $(STAMP): pyproject.toml constraints.txt
 	# pymavlink from its sdist: the wheel lacks the C headers mavgen --lang=C copies.
 	$(BIN)/pip install -q -c constraints.txt --no-binary pymavlink -e '.[dev]'
 	$(BIN)/python -m autopilot.compile_estimator
+	$(BYTECODE)
 	touch $(STAMP)
 
 setup: $(STAMP)
 
 # The estimator's numba kernels into their on-disk cache (about a second when already there; after
-# an edit of autopilot/estimation/kernels.py, tens of seconds), so no autopilot compiles at start.
+# an edit of autopilot/estimation/kernels.py, tens of seconds) and the autopilot's bytecode, so no
+# autopilot compiles at start.
 compile: $(STAMP)
 	$(BIN)/python -m autopilot.compile_estimator
+	$(BYTECODE)
 
 demo: $(STAMP)
 	$(BIN)/ultraswarm demo

@@ -50,12 +50,19 @@ class HalFrameReader:
 
 class UdpLockstepHal:
     """Binds host:port; `read_frames()` takes every datagram waiting (non-blocking), `send()`
-    answers the sender of the latest frame."""
+    answers the sender of the latest frame.
+
+    The port is bound exclusively (no SO_REUSEADDR): a second autopilot on a port in use would
+    share it, take the first one's frames and answer another world; it is refused instead, with
+    an OSError that names the port."""
 
     def __init__(self, host: str, port: int, sysid: int, compid: int = 1) -> None:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self._sock.bind((host, port))
+        try:
+            self._sock.bind((host, port))
+        except OSError as exc:
+            self._sock.close()
+            raise OSError(exc.errno, f"HAL port {host}:{port}: {exc.strerror}") from None
         self._sock.setblocking(False)
         self._reader = HalFrameReader(sysid, compid)
         self.peer: tuple[str, int] | None = None
