@@ -10,20 +10,42 @@ NavigationFilter runs the numpy forms. A form's kernels are compiled with explic
 first core is made and cached on disk beside their source (or, in a read-only install, in numba's
 per-user cache; NUMBA_CACHE_DIR moves it); `make setup` compiles all of them once (`python -m
 autopilot.estimation`), so an autopilot loads them and never compiles at start.
+
+Ahead of time: `make setup` also builds each form's kernels into an extension module beside this
+file (kernels.build_ahead_of_time). Where all three are built for the present sources and numba,
+the cores use them and this process never imports numba (its LLVM and scipy's BLAS: ~170 MB of
+RSS and over a second of an autopilot's start); otherwise the JIT kernels run, as before. A
+module's name carries a digest of the sources compiled into it and numba's version, so an edit
+or an upgrade leaves it unused until the next `make compile`.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import importlib
+import importlib.metadata
+import importlib.util
 from dataclasses import dataclass
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+import flightcore.constants
+from autopilot.estimation import cores, ekf, process_model
 from autopilot.estimation.cores import FILTER_FORMS, MEASUREMENT_DIM, ProcessNoise, merwe_weights
 from autopilot.estimation.process_model import STATE_DIM
 from autopilot.estimation.sqrt_ukf import upper_sqrt
+
+# What the ahead-of-time kernels are compiled from: kernels.py and the modules whose constants it
+# takes (compiled in as literals).
+AOT_SOURCES = (
+    Path(__file__).with_name("kernels.py"),
+    *(Path(str(m.__file__)) for m in (cores, ekf, process_model, flightcore.constants)),
+)
+AOT_DIR = Path(__file__).parent
 
 
 @dataclass(frozen=True)
@@ -51,9 +73,33 @@ def _load() -> tuple[ModuleType | None, CompilerStatus]:
     return kernels, CompilerStatus(True, f"numba {numba.__version__}")
 
 
+def aot_module_name(form: str) -> str | None:
+    """The name of form's ahead-of-time kernel module for the present sources and numba (None
+    where numba is not installed: then nothing compiled runs)."""
+    if importlib.util.find_spec("numba") is None:
+        return None
+    digest = hashlib.sha256(f"{form} numba {importlib.metadata.version('numba')}".encode())
+    for path in AOT_SOURCES:
+        digest.update(path.read_bytes())
+    return f"_aot_{form}_{digest.hexdigest()[:16]}"
+
+
+@functools.cache
+def _aot_modules() -> dict[str, str] | None:
+    """form -> the full name of its ahead-of-time module, when every form's is built."""
+    names = {form: aot_module_name(form) for form in FILTER_FORMS}
+    full = {form: f"{__package__}.{name}" for form, name in names.items() if name is not None}
+    if len(full) == len(FILTER_FORMS) and all(importlib.util.find_spec(n) for n in full.values()):
+        return full
+    return None
+
+
 def compiler_status() -> CompilerStatus:
-    """Whether the compiled cores can run in this process (the first call imports numba and the
-    kernels' module; each form's kernels load when a core of that form is first made)."""
+    """Whether the compiled cores can run in this process (without the ahead-of-time modules the
+    first call imports numba and the kernels' module; each form's kernels load when a core of
+    that form is first made)."""
+    if _aot_modules() is not None:
+        return CompilerStatus(True, f"numba {importlib.metadata.version('numba')} AOT")
     return _load()[1]
 
 
@@ -66,8 +112,12 @@ class CompiledUnavailable(RuntimeError):
 
 
 def load_form(form: str) -> tuple[Any, Any]:
-    """The compiled predict and fuse kernels of form; CompiledUnavailable when numba is absent
-    or cannot compile them."""
+    """The compiled predict and fuse kernels of form (ahead of time where built);
+    CompiledUnavailable when numba is absent or cannot compile them."""
+    aot = _aot_modules()
+    if aot is not None:
+        module = importlib.import_module(aot[form])
+        return module.predict, module.fuse
     kernels, status = _load()
     if kernels is None:
         raise CompiledUnavailable(status)

@@ -16,13 +16,16 @@ args are autopilot.estimation.cores' (MOCAP, MAG, SONAR); r_diag holds the measu
 Each form's two kernels are compiled by `load(form)` for one explicit signature and cached on
 disk (cache=True, the helpers compiled into them): the first load after an edit of this file
 compiles (tens of seconds), every later one loads (`make setup` and `make test` compile all
-three forms first: python -m autopilot.estimation).
+three forms first: python -m autopilot.estimation). `build_ahead_of_time` compiles the same two
+kernels into a CPython extension instead, which flies without numba or LLVM in the process
+(autopilot.estimation.compiled prefers it).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -571,3 +574,27 @@ def load(form: str) -> tuple[Any, Any]:
         kernel.compile(signature)
         kernel.disable_compile()
     return pair
+
+
+def build_ahead_of_time(form: str, module_name: str, out_dir: Path) -> None:
+    """Compile form's predict and fuse kernels ahead of time (numba.pycc), for their one signature
+    and this machine's CPU (as the JIT compiles them), into the extension module module_name in
+    out_dir, exported as `predict` and `fuse`. Importing it needs neither numba nor LLVM: the
+    JIT's llvmlite alone is ~100 MB of an autopilot's RSS (bench/bench_autopilot.py)."""
+    import warnings
+
+    from llvmlite import binding
+
+    with warnings.catch_warnings():
+        # numba marks pycc pending deprecation, with no replacement yet; it is numba's only
+        # ahead-of-time compiler, and the JIT kernels stay the fallback.
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
+    predict, fuse = _KERNELS[form]
+    cc = CC(module_name)
+    cc.output_dir = str(out_dir)
+    cc.target_cpu = binding.get_host_cpu_name()
+    cc.export("predict", _PREDICT)(predict.py_func)
+    cc.export("fuse", _FUSE)(fuse.py_func)
+    cc.compile()

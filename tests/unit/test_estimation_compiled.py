@@ -263,8 +263,10 @@ def no_numba(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     monkeypatch.setitem(sys.modules, "numba", None)  # a None entry makes the import raise
     monkeypatch.delitem(sys.modules, "autopilot.estimation.kernels", raising=False)
     compiled._load.cache_clear()
+    compiled._aot_modules.cache_clear()
     yield
     compiled._load.cache_clear()
+    compiled._aot_modules.cache_clear()
 
 
 def test_without_numba_the_numpy_core_flies_and_says_so(no_numba: None) -> None:
@@ -315,3 +317,51 @@ def test_a_compiled_autopilot_does_not_import_filterpy() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     available = compiled.compiler_status().available
     assert out.stdout.split() == [str(available), str(not available)]
+
+
+needs_aot = pytest.mark.skipif(
+    compiled._aot_modules() is None,
+    reason="the ahead-of-time kernels are not built (python -m autopilot.compile_estimator)",
+)
+
+
+@needs_aot
+@pytest.mark.parametrize("form", FORMS)
+def test_ahead_of_time_and_jit_kernels_agree_on_a_recorded_flight(
+    recorded: FlightRecord, form: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The extension modules are the JIT kernels compiled ahead of time: the same flight."""
+    aot_run = _snapshots(recorded, form, compiled=True)
+    monkeypatch.setattr(compiled, "_aot_modules", lambda: None)  # the JIT kernels
+    jit_run = _snapshots(recorded, form, compiled=True)
+    assert sum(s[0] for s in aot_run) > 500
+    for a, b in zip(jit_run, aot_run, strict=True):
+        assert a[0] == b[0]
+        if a[0]:
+            _assert_same_state(a[1], b[1], a[2], TOLERANCE[form])
+            _assert_same_covariance(a[2], b[2], TOLERANCE[form])
+
+
+@needs_aot
+def test_with_ahead_of_time_kernels_an_autopilot_never_imports_numba() -> None:
+    """Every form flies its compiled core without numba or LLVM in the process (llvmlite alone
+    is ~100 MB of RSS); the form is reported as ahead of time."""
+    code = (
+        "import sys\n"
+        "from autopilot.estimation import ESTIMATION_PARAMS, NavigationFilter\n"
+        "from autopilot.params import ParamRegistry\n"
+        "from autopilot.vehicle import Vehicle, VehicleConfig\n"
+        "Vehicle(VehicleConfig(1))\n"
+        "for form in ('ukf', 'srukf', 'ekf'):\n"
+        "    print(NavigationFilter(ParamRegistry(ESTIMATION_PARAMS), form=form).implementation)\n"
+        "print(any(m.split('.')[0] in ('numba', 'llvmlite') for m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    *implementations, numba_imported = out.stdout.splitlines()
+    assert numba_imported == "False", out.stdout
+    assert [i.split(" (")[0] for i in implementations] == [
+        "UKF compiled",
+        "SRUKF compiled",
+        "EKF compiled",
+    ]
+    assert all(i.endswith(" AOT)") for i in implementations), implementations
