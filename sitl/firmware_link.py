@@ -29,6 +29,7 @@ from pathlib import Path
 
 from autopilot.hal import ActuatorFrame, SensorFrame
 from sitl.lockstep import AutopilotNotAnswering, UdpLockstep
+from sitl.parent_death import die_with_parent
 from sitl.wallclock import monotonic_s
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[1] / "firmware"
@@ -146,6 +147,7 @@ class FirmwareBoard:
             stdout=subprocess.PIPE,
             bufsize=0,
             start_new_session=True,
+            preexec_fn=die_with_parent(),
         )
         assert self.process.stdin is not None and self.process.stdout is not None
         self._in, self._out = self.process.stdin, self.process.stdout

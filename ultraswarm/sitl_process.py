@@ -16,6 +16,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from sitl.parent_death import die_with_parent
+
 
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -97,7 +99,12 @@ def running_sitl(
     cmd += extra or []
     out = (log_dir / "sitl.out").open("w")
     proc = subprocess.Popen(
-        cmd, stdout=out, stderr=subprocess.STDOUT, text=True, start_new_session=True
+        cmd,
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        preexec_fn=die_with_parent(),  # no SITL outlives the run (or test) that started it
     )
     try:
         yield SitlProcess(proc, gcs_port, mavsdk_port, log_dir)
