@@ -5,10 +5,10 @@ time, RSS <= 100 MB, startup to the first answered HAL frame <= 0.5 s).
     .venv/bin/python bench/bench_autopilot.py [--baseline main] [--sim-s 10] [--repeats 3]
         [--speed 1|max] [--bytecode]
 
-The baseline is the commit's tree (git archive into a temporary directory, kept for the next run,
-its numba kernels compiled there first as its `make setup` does); both autopilots run under this
-interpreter, each from its own tree (PYTHONPATH and working directory), against the same world,
-on free ports, alternating. Per run:
+The baseline is the commit's tree (git archive into a temporary directory, kept for the next run),
+prepared by its own `make compile` (its numba kernels, and whatever else it compiles); both
+autopilots run under this interpreter, each from its own tree (PYTHONPATH and working
+directory), against the same world, on free ports, alternating. Per run:
 
 - startup: from the process launch to the first answered HAL frame (wall; the world resends
   frame 0 until the autopilot's HAL socket answers)
@@ -17,9 +17,10 @@ on free ports, alternating. Per run:
 - RSS: the process's resident set at the end (VmRSS) and its peak (VmHWM)
 
 The vehicle idles disarmed on the ground, as `ultraswarm sitl --vehicles 1` without a GCS does.
-Bytecode: each tree as its setup leaves it (this environment sets PYTHONDONTWRITEBYTECODE, so a
-module without a .pyc is compiled at every start; `make setup` compiles the autopilot's since this
-bench was written); --bytecode compiles both trees first, as an installed package would be.
+Bytecode: each tree as its `make compile` leaves it (this environment sets PYTHONDONTWRITEBYTECODE,
+so a module without a .pyc is compiled at every start; `make compile` writes the autopilot's since
+this bench was written); --bytecode compiles both trees' first, as an installed package would be.
+--without-numba adds our autopilot with the numpy filter forms (numba unimportable).
 """
 
 from __future__ import annotations
@@ -135,17 +136,19 @@ def fly_once(tree: Path, sim_s: float, speed: float | None, numba: bool = True) 
     return Footprint(first["wall_s"] - launched_s, cpu / sim_s, rss, peak)
 
 
-def baseline_tree(ref: str) -> Path:
-    """The commit's files (git archive) with its estimator kernels compiled into their cache, as
-    that commit's `make setup` leaves them; kept in the temporary directory for the next run
-    (compiling the kernels takes minutes on a loaded machine)."""
+def baseline_tree(ref: str, bytecode: bool) -> Path:
+    """The commit's files (git archive), prepared as that commit's `make compile` leaves them
+    (run with this interpreter: its estimator kernels, and whatever else it compiles); kept in
+    the temporary directory for the next run, apart for --bytecode (compiling the kernels takes
+    minutes on a loaded machine)."""
     sha = subprocess.run(
         ["git", "-C", str(REPO), "rev-parse", "--verify", f"{ref}^{{commit}}"],
         capture_output=True,
         text=True,
         check=True,
     ).stdout.strip()
-    tree = Path(tempfile.gettempdir()) / f"ultraswarm-bench-autopilot-{sha[:12]}"
+    suffix = "-bytecode" if bytecode else ""
+    tree = Path(tempfile.gettempdir()) / f"ultraswarm-bench-autopilot-{sha[:12]}{suffix}"
     ready = tree / ".bench-ready"
     if ready.exists():
         return tree
@@ -157,12 +160,25 @@ def baseline_tree(ref: str) -> Path:
     with tarfile.open(archive) as tar:
         tar.extractall(tree, filter="data")
     archive.unlink()
+    # Its setup stamp, newer than its pyproject.toml (archived with the commit's time), so that
+    # make runs only the compile steps, with this interpreter.
+    stamp = tree / ".bench-stamp"
+    stamp.touch()
     subprocess.run(
-        [sys.executable, "-m", "autopilot.compile_estimator"],
-        cwd=tree,
+        [
+            "make",
+            "-C",
+            str(tree),
+            "compile",
+            f"BIN={Path(sys.executable).parent}",
+            f"STAMP={stamp}",
+        ],
         env={**os.environ, "PYTHONPATH": str(tree)},
-        check=False,  # exit 1: the numpy forms fly there, which is that tree's behaviour
+        check=False,  # a failed kernel compile: the numpy forms fly there, that tree's behaviour
     )
+    if bytecode:
+        for d in BYTECODE_DIRS:
+            compileall.compile_dir(tree / d, quiet=1)
     ready.touch()
     return tree
 
@@ -197,11 +213,11 @@ def main() -> None:
     )
     args = p.parse_args()
     speed = None if args.speed == "max" else float(args.speed)
-    trees = {f"baseline {args.baseline}": baseline_tree(args.baseline), "ours": REPO}
+    trees = {f"baseline {args.baseline}": baseline_tree(args.baseline, args.bytecode), "ours": REPO}
+    if args.bytecode:
+        for d in BYTECODE_DIRS:
+            compileall.compile_dir(REPO / d, quiet=1)
     for name, tree in trees.items():
-        if args.bytecode:
-            for d in BYTECODE_DIRS:
-                compileall.compile_dir(tree / d, quiet=1)
         print(f"{name}: {which_autopilot(tree)}, dialect bytecode: {has_dialect_bytecode(tree)}")
     flights = {name: (tree, True) for name, tree in trees.items()}
     if args.without_numba:
