@@ -42,6 +42,7 @@ from sitl.lockstep import UdpLockstep
 from sitl.runner import run_lockstep
 from sitl.scenario import Scenario
 from sitl.world import World
+from ultraswarm.sitl_process import free_udp_port
 
 REPO = Path(__file__).resolve().parent.parent
 CLOCK_TICKS_S = os.sysconf("SC_CLK_TCK")
@@ -54,18 +55,6 @@ class Footprint:
     cpu_per_sim_s: float
     rss_mb: float
     peak_rss_mb: float
-
-
-def free_udp_ports(count: int) -> list[int]:
-    """Ports the kernel hands out now (all bound at once, so distinct), released for the run."""
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(count)]
-    try:
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 def cpu_s(pid: int) -> float:
@@ -93,7 +82,10 @@ WITHOUT_NUMBA = (
 
 
 def fly_once(tree: Path, sim_s: float, speed: float | None, numba: bool = True) -> Footprint:
-    hal_port, mavlink_port, gcs_port = free_udp_ports(3)
+    ports: set[int] = set()
+    while len(ports) < 3:  # three distinct ones
+        ports.add(free_udp_port())
+    hal_port, mavlink_port, gcs_port = sorted(ports)
     # A GCS port that exists (never read: the kernel drops what overflows), so sends do not fail.
     gcs_sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs_sink.bind(("127.0.0.1", gcs_port))
