@@ -1,9 +1,10 @@
 """`ultraswarm regress`: SITL regression runs.
 
 Each scenario file (sitl/scenarios/*.toml with a [flight] section) is flown on a fresh SITL process
-tree through the GCS library, faster than real time, then judged from the truth log. A report per
-scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out; the exit code is
-non-zero when any criterion fails.
+tree through the GCS library, faster than real time, then judged from the truth log; with
+--in-process the autopilots run inside the SITL process (the same flights, one process). A report
+per scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out; the exit
+code is non-zero when any criterion fails.
 """
 
 from __future__ import annotations
@@ -47,10 +48,13 @@ def run_scenario(
     out_dir: Path,
     *,
     speed: str | None = None,
+    in_process: bool = False,
     params: Mapping[str, float] | None = None,
     say=print,
 ) -> ScenarioOutcome:
-    """Fly one scenario; params: vehicle parameters set (PARAM_SET) before its first step."""
+    """Fly one scenario on a fresh SITL (its autopilots as processes, or in_process in the
+    world's process) and judge it; params: vehicle parameters set (PARAM_SET) before its first
+    step."""
     scenario = load_scenario(source)
     report_dir = out_dir / scenario.name
     report_dir.mkdir(parents=True, exist_ok=True)
@@ -67,7 +71,13 @@ def run_scenario(
     port = fleet.links[0].local_port
     with (
         fleet,  # listening before the vehicles start
-        running_sitl(report_dir, scenario=str(source), speed=speed, gcs_port=port) as sitl,
+        running_sitl(
+            report_dir,
+            scenario=str(source),
+            speed=speed,
+            gcs_port=port,
+            extra=["--in-process"] if in_process else None,
+        ) as sitl,
     ):
         pilot = Pilot(fleet, ids, say=say)
         try:
@@ -137,6 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--speed", help="override the scenario's speed: a factor or 'max'")
     p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the autopilots inside the SITL process (ultraswarm sitl --in-process)",
+    )
+    p.add_argument(
         "--param",
         action="append",
         type=_param,
@@ -164,7 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     outcomes = []
     for k, name in enumerate(names, 1):
         print(f"[{k}/{len(names)}] {name}", flush=True)
-        outcome = run_scenario(name, args.out, speed=args.speed, params=dict(args.param))
+        outcome = run_scenario(
+            name, args.out, speed=args.speed, in_process=args.in_process, params=dict(args.param)
+        )
         outcomes.append(outcome)
         for v in outcome.verdicts:
             print(f"  {v.line()}")
