@@ -5,7 +5,8 @@ possible, no GCS) against the world alone on the same scenario, side by side in 
 
 RT factor = sim seconds per wall second. The world-alone figure holds actuators at hover trim.
 Autopilot start-up (process launch, imports, estimator alignment) is excluded: each run is timed
-from the first lockstep frame, read from the SITL's own report line.
+from the first lockstep frame, read from the SITL's own report line. Every run on free ports, so
+it runs beside anything else flying.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_world import world_rate
 
 from sitl.scenario import Scenario
+from ultraswarm.sitl_process import free_port_block, free_udp_port
 
 
 def sitl_rtf(n: int, sim_s: float) -> float:
@@ -39,7 +41,11 @@ def sitl_rtf(n: int, sim_s: float) -> float:
             "--duration",
             str(sim_s),
             "--gcs-port",
-            "1",
+            str(free_udp_port()),
+            "--hal-port-base",
+            str(free_port_block(n)),
+            "--mavlink-port-base",
+            str(free_port_block(n)),
             "--log-dir",
             tmp,
         ]

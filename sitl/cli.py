@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -20,6 +21,12 @@ def _speed(text: str) -> float | None:
     if not value > 0:
         raise argparse.ArgumentTypeError("speed must be positive")
     return value
+
+
+def _seed(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"seed {text!r}: a whole number >= 0")
+    return int(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,6 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S sim seconds")
     p.add_argument(
+        "--seed",
+        type=_seed,
+        metavar="N",
+        help="replace the scenario's seed (airframe variants, sensor and mocap noise, link faults)",
+    )
+    p.add_argument(
         "--hal-port-base",
         type=int,
         default=HAL_PORT_BASE,
@@ -95,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario) if args.scenario else Scenario()
         if args.vehicles is not None:
             scenario = scenario.with_vehicles(args.vehicles)
+        if args.seed is not None:
+            scenario = dataclasses.replace(scenario, seed=args.seed)
     except ScenarioError as exc:
         print(f"ultraswarm sitl: {exc}", file=sys.stderr)
         return 2

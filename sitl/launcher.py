@@ -33,14 +33,16 @@ from autopilot.runtime import VehicleShell
 from autopilot.vehicle import VehicleConfig
 from dialect import signing_timestamp_10us
 from sitl.gcs_link import GcsLinkProxy
-from sitl.lockstep import InProcessLockstep, Lockstep, UdpLockstep
+from sitl.lockstep import LOOPBACK, InProcessLockstep, Lockstep, UdpLockstep
 from sitl.mocap.client import natnet_feed
+from sitl.parent_death import die_with_parent
 from sitl.ports import (
     DEFAULT_GCS_PORTS,
     GCS_PORT,
     HAL_PORT_BASE,
     MAVLINK_PORT_BASE,
     MAVSDK_PORT,
+    check_ports_free,
 )
 from sitl.runner import RunResult, run_lockstep
 from sitl.scenario import Scenario
@@ -140,6 +142,7 @@ class Sitl:
                 "in-process SITL steps each vehicle directly; the firmware serial path "
                 '([hal] link = "firmware") needs autopilot processes'
             )
+        check_ports_free(self._ports_to_bind())
         faults = scenario.gcs_link_faults()
         if faults:
             self.gcs_proxy = GcsLinkProxy(
@@ -154,6 +157,16 @@ class Sitl:
         else:
             self._start_processes()
         self.world = World(scenario, self.config.log_dir, mocap_feed=natnet_feed(scenario))
+
+    def _ports_to_bind(self) -> dict[str, tuple[str, int]]:
+        """The ports the autopilots will bind, as check_ports_free takes them: each vehicle's
+        MAVLink port, and its HAL port where the HAL is UDP to an autopilot process."""
+        ports = {
+            f"vehicle {i}: MAVLink port": ("0.0.0.0", p) for i, p in self.mavlink_ports.items()
+        }
+        if not self.config.in_process and self.config.scenario.hal_link == "udp":
+            ports |= {f"vehicle {i}: HAL port": (LOOPBACK, p) for i, p in self.hal_ports.items()}
+        return ports
 
     def _gcs_targets(self, sysid: int) -> list[tuple[str, int]]:
         """Where vehicle sysid sends its MAVLink: the GCS ports, or its fault proxy's."""
@@ -228,7 +241,11 @@ class Sitl:
             for name, value in airframe_params(airframes[sysid]):
                 cmd += ["--param", f"{name}={value:g}"]
             cmd += list(self.config.autopilot_args)
-            self.processes[sysid] = subprocess.Popen(cmd, start_new_session=True)
+            # Its own session (a terminal's Ctrl-C reaches the world only, which stops it), ended
+            # with the world if the world dies without stopping it.
+            self.processes[sysid] = subprocess.Popen(
+                cmd, start_new_session=True, preexec_fn=die_with_parent()
+            )
 
     def _dead(self) -> list[int]:
         return [i for i, p in self.processes.items() if p.poll() is not None]

@@ -5,11 +5,17 @@ tree through the GCS library, faster than real time, then judged from the truth 
 --in-process the autopilots run inside the SITL process (the same flights, one process). A report
 per scenario (report.md, report.json, trajectory.png, velocity.png) goes under --out; the exit
 code is non-zero when any criterion fails.
+
+Many runs at once (ultraswarm.sweep): `-j N` flies N SITL process trees side by side, `--seeds
+1-100` flies each scenario once per seed (the seed draws the airframe variants, the sensor and
+mocap noise and the GCS-link faults: a Monte Carlo over them), `--ray ADDRESS` sends the runs to
+a Ray cluster instead; one summary table follows, with every failed run and what failed.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from collections.abc import Mapping
@@ -23,6 +29,7 @@ from ultraswarm.criteria import Flown, Verdict, judge
 from ultraswarm.pilot import Pilot, PilotError
 from ultraswarm.report import write_report
 from ultraswarm.sitl_process import running_sitl
+from ultraswarm.sweep import Run, fly_all, parse_seeds, summary
 
 DISCOVERY_TIMEOUT_S = 60.0
 
@@ -50,6 +57,7 @@ def run_scenario(
     speed: str | None = None,
     in_process: bool = False,
     params: Mapping[str, float] | None = None,
+    seed: int | None = None,
     say=print,
 ) -> ScenarioOutcome:
     """Fly one scenario on a fresh SITL (its autopilots as processes, or in_process in the
@@ -57,6 +65,8 @@ def run_scenario(
     step."""
     scenario = load_scenario(source)
     report_dir = out_dir / scenario.name
+    if seed is not None:  # the scenario's seed replaced (ultraswarm sitl --seed)
+        report_dir = report_dir / f"seed-{seed}"
     report_dir.mkdir(parents=True, exist_ok=True)
     flight = scenario.flight
     speed = speed or str(flight.get("speed", "max"))
@@ -76,7 +86,10 @@ def run_scenario(
             scenario=str(source),
             speed=speed,
             gcs_port=port,
-            extra=["--in-process"] if in_process else None,
+            extra=[
+                *(["--in-process"] if in_process else []),
+                *(["--seed", str(seed)] if seed is not None else []),
+            ],
         ) as sitl,
     ):
         pilot = Pilot(fleet, ids, say=say)
@@ -115,6 +128,33 @@ def run_scenario(
                 )
     passed = write_report(report_dir, scenario.name, verdicts, record, runs, error, wall_s, sim_s)
     return ScenarioOutcome(scenario.name, passed, verdicts, error, report_dir, sim_s, wall_s)
+
+
+def fly_run(
+    run: Run,
+    out_dir: Path,
+    *,
+    speed: str | None = None,
+    in_process: bool = False,
+    params: Mapping[str, float] | None = None,
+    quiet: bool = False,
+) -> ScenarioOutcome:
+    """run_scenario for one run of a sweep, in whatever process flies it: what goes wrong is its
+    outcome (an error), never an exception that would end the other runs. quiet: no pilot
+    chatter (parallel runs would interleave it; each report holds what happened)."""
+    try:
+        return run_scenario(
+            run.scenario,
+            out_dir,
+            speed=speed,
+            in_process=in_process,
+            params=params,
+            seed=run.seed,
+            say=(lambda _s: None) if quiet else print,
+        )
+    except Exception as exc:
+        name = Path(run.scenario).stem
+        return ScenarioOutcome(name, False, [], f"{type(exc).__name__}: {exc}", out_dir, 0.0, 0.0)
 
 
 def _param(text: str) -> tuple[str, float]:
@@ -159,8 +199,41 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="set a vehicle parameter before the flight (repeatable), e.g. EKF_FORM=1",
     )
+    p.add_argument(
+        "-j",
+        "--jobs",
+        type=_jobs,
+        default=1,
+        metavar="N",
+        help="fly N runs at once, each its own SITL process tree (default 1)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=_seeds,
+        metavar="LIST",
+        help="fly every scenario once per seed, e.g. 1-100 or 1-3,7 (replacing its own seed)",
+    )
+    p.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="fly the runs as tasks on this Ray cluster (e.g. auto, ray://host:10001); "
+        "needs the ray extra, and this project installed on the cluster's workers",
+    )
     p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     return p
+
+
+def _jobs(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"jobs {text!r}: a whole number >= 1")
+    return int(text)
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        return parse_seeds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -176,13 +249,23 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as exc:
         print(f"ultraswarm regress: {exc}", file=sys.stderr)
         return 2
-    outcomes = []
-    for k, name in enumerate(names, 1):
-        print(f"[{k}/{len(names)}] {name}", flush=True)
-        outcome = run_scenario(
-            name, args.out, speed=args.speed, in_process=args.in_process, params=dict(args.param)
-        )
-        outcomes.append(outcome)
+    runs = [Run(name, seed) for name in names for seed in (args.seeds or [None])]
+    fly = functools.partial(
+        fly_run,
+        out_dir=args.out,
+        speed=args.speed,
+        in_process=args.in_process,
+        params=dict(args.param),
+        quiet=args.jobs > 1 or args.ray is not None,
+    )
+    done = 0
+
+    def report(run: Run, outcome: ScenarioOutcome) -> None:
+        nonlocal done
+        done += 1
+        print(f"[{done}/{len(runs)}] {run.label()}", flush=True)
+        if outcome.error:
+            print(f"  error: {outcome.error}")
         for v in outcome.verdicts:
             print(f"  {v.line()}")
         print(
@@ -191,6 +274,12 @@ def main(argv: list[str] | None = None) -> int:
             f"report {outcome.report_dir / 'report.md'}",
             flush=True,
         )
-    failed = [o.name for o in outcomes if not o.passed]
-    print(f"{len(outcomes) - len(failed)} passed, {len(failed)} failed")
-    return 1 if failed else 0
+
+    try:
+        outcomes = fly_all(runs, fly, jobs=args.jobs, ray_address=args.ray, on_done=report)
+    except RuntimeError as exc:  # no Ray
+        print(f"ultraswarm regress: {exc}", file=sys.stderr)
+        return 2
+    print()
+    print(summary(runs, outcomes))
+    return 0 if all(o.passed for o in outcomes) else 1

@@ -12,7 +12,7 @@ import statistics
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,9 @@ class Outcome(Protocol):
     def verdicts(self) -> Sequence[Any]: ...
 
 
+OutcomeT = TypeVar("OutcomeT", bound=Outcome)
+
+
 def parse_seeds(text: str) -> list[int]:
     """'1-100', '7' or '1-3,10,20-22' -> the seeds in that order, each once. ValueError, naming
     the part, for anything else (a reversed range, a negative seed, not a number)."""
@@ -57,12 +60,12 @@ def parse_seeds(text: str) -> list[int]:
 
 def fly_all(
     runs: Sequence[Run],
-    fly: Callable[[Run], Outcome],
+    fly: Callable[[Run], OutcomeT],
     *,
     jobs: int = 1,
     ray_address: str | None = None,
-    on_done: Callable[[Run, Outcome], None] = lambda _r, _o: None,
-) -> list[Outcome]:
+    on_done: Callable[[Run, OutcomeT], None] = lambda _r, _o: None,
+) -> list[OutcomeT]:
     """Fly every run and return the outcomes in the order of runs. jobs > 1: that many local
     worker processes; ray_address: as tasks on that Ray cluster (whose workers must have this
     project installed). on_done is called in this process as each run ends. fly must be a
@@ -80,8 +83,8 @@ def fly_all(
     # spawn, not fork: the workers start clean (no GCS threads or sockets of this process).
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures: dict[Future[Outcome], int] = {pool.submit(fly, r): i for i, r in enumerate(runs)}
-        done: dict[int, Outcome] = {}
+        futures: dict[Future[OutcomeT], int] = {pool.submit(fly, r): i for i, r in enumerate(runs)}
+        done: dict[int, OutcomeT] = {}
         try:
             for future in as_completed(futures):
                 i = futures[future]
@@ -95,10 +98,10 @@ def fly_all(
 
 def _fly_on_ray(
     runs: Sequence[Run],
-    fly: Callable[[Run], Outcome],
+    fly: Callable[[Run], OutcomeT],
     address: str,
-    on_done: Callable[[Run, Outcome], None],
-) -> list[Outcome]:
+    on_done: Callable[[Run, OutcomeT], None],
+) -> list[OutcomeT]:
     try:
         import ray
     except ImportError:
@@ -108,7 +111,7 @@ def _fly_on_ray(
     ray.init(address=address, ignore_reinit_error=True)
     remote = ray.remote(fly)
     refs = {remote.remote(r): i for i, r in enumerate(runs)}
-    done: dict[int, Outcome] = {}
+    done: dict[int, OutcomeT] = {}
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)

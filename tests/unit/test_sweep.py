@@ -58,13 +58,13 @@ def test_parallel_runs_come_back_in_order_from_several_workers() -> None:
     outcomes = fly_all(runs, fake_fly, jobs=2, on_done=lambda r, _o: seen.append(r))
     assert [o.passed for o in outcomes] == [s % 2 == 0 for s in range(8)]
     assert sorted(seen, key=lambda r: r.seed or 0) == runs
-    pids = {o.pid for o in outcomes}  # type: ignore[attr-defined]
+    pids = {o.pid for o in outcomes}
     assert os.getpid() not in pids and 1 <= len(pids) <= 2
 
 
 def test_one_job_flies_in_this_process() -> None:
     outcomes = fly_all([Run("hover", 2)], fake_fly, jobs=1)
-    assert outcomes[0].pid == os.getpid()  # type: ignore[attr-defined]
+    assert outcomes[0].pid == os.getpid()
 
 
 def test_zero_jobs_is_refused() -> None:
