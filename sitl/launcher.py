@@ -161,12 +161,11 @@ class Sitl:
     def _ports_to_bind(self) -> dict[str, tuple[str, int]]:
         """The ports the autopilots will bind, as check_ports_free takes them: each vehicle's
         MAVLink port, and its HAL port where the HAL is UDP to an autopilot process."""
-        ports = {
-            f"vehicle {i}: MAVLink port": ("0.0.0.0", p) for i, p in self.mavlink_ports.items()
-        }
+        ports = {}
         if not self.config.in_process and self.config.scenario.hal_link == "udp":
-            ports |= {f"vehicle {i}: HAL port": (LOOPBACK, p) for i, p in self.hal_ports.items()}
-        return ports
+            ports = {f"vehicle {i}: HAL port": (LOOPBACK, p) for i, p in self.hal_ports.items()}
+        mavlink = self.mavlink_ports.items()
+        return ports | {f"vehicle {i}: MAVLink port": ("0.0.0.0", p) for i, p in mavlink}
 
     def _gcs_targets(self, sysid: int) -> list[tuple[str, int]]:
         """Where vehicle sysid sends its MAVLink: the GCS ports, or its fault proxy's."""
