@@ -11,6 +11,7 @@ children are on their own, as before.
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import signal
 import sys
@@ -24,17 +25,17 @@ _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") el
 
 
 def die_with_parent() -> Callable[[], None] | None:
-    """A Popen preexec_fn that makes the child receive SIGTERM when this process dies (None where
-    the platform cannot; Popen takes None as no preexec_fn)."""
-    libc = _LIBC
-    if libc is None:
+    """A Popen preexec_fn (or a worker pool's initializer: it pickles) that makes the process it
+    runs in receive SIGTERM when this process dies; None where the platform cannot (Popen and
+    the pools take None as nothing to run)."""
+    if _LIBC is None:
         return None
-    parent = os.getpid()
+    return functools.partial(_die_with, os.getpid())
 
-    def preexec() -> None:
-        if libc.prctl(PR_SET_PDEATHSIG, int(DEATH_SIGNAL), 0, 0, 0) != 0:
-            os._exit(127)  # the request failed: refuse to start a child that could be orphaned
-        if os.getppid() != parent:  # the parent died before the request was made
-            os._exit(127)
 
-    return preexec
+def _die_with(parent: int) -> None:
+    assert _LIBC is not None
+    if _LIBC.prctl(PR_SET_PDEATHSIG, int(DEATH_SIGNAL), 0, 0, 0) != 0:
+        os._exit(127)  # the request failed: refuse to run a child that could be orphaned
+    if os.getppid() != parent:  # the parent died before the request was made
+        os._exit(127)

@@ -14,6 +14,8 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
 
+from sitl.parent_death import die_with_parent
+
 
 @dataclass(frozen=True)
 class Run:
@@ -82,7 +84,9 @@ def fly_all(
         return outcomes
     # spawn, not fork: the workers start clean (no GCS threads or sockets of this process).
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+    # Each worker ends with this process (and its SITL with the worker: sitl_process).
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=die_with_parent())
+    with pool:
         futures: dict[Future[OutcomeT], int] = {pool.submit(fly, r): i for i, r in enumerate(runs)}
         done: dict[int, OutcomeT] = {}
         try:
