@@ -1,0 +1,416 @@
+"""The evolved controller: a fixed-topology modular tanh network (De Nardi et al. 2006, Fig. 2).
+
+One module per axis, laid out like a multiloop PID and with no coupling between axes:
+
+| module        | inputs (waypoint task)  | inputs (velocity task) | output (demand)  |
+|---------------|-------------------------|------------------------|------------------|
+| longitudinal  | theta, q, u, dx         | theta, q, u, du        | servo_pitch      |
+| lateral       | phi, p, v, dy           | phi, p, v, dv          | servo_roll       |
+| vertical      | w, dz                   | v_z, dv_z              | collective       |
+| yaw           | psi_err, r              | psi_err, r             | yaw              |
+
+Each module: its inputs -> `hidden` tanh units (with bias) -> one tanh output unit (with bias).
+Observation frames: phi, theta from the ZYX Euler angles; psi_err = psi - psi_ref wrapped to
+(-pi, pi]; p q r body rates (FRD, rad/s); u v w the body (FRD) velocity (m/s); dx dy dz the
+vector to the waypoint in body axes (m); du dv the body-axis velocity error (commanded - flown,
+m/s); v_z and dv_z the NED down velocity and its error (m/s).
+
+Outputs are the airframe-independent demand (autopilot.control.mixer.MixerDemand):
+collective = 1 + COLLECTIVE_SPAN * tanh (thrust over hover thrust), yaw and both cyclics tanh
+(-1..1). A small random genome therefore starts near hover with centred controls.
+
+The genome is one flat float array, module after module (see NetworkLayout.slices). Everything
+here works on batches: `forward(layout, genomes (P, G), obs (P, ..., 12))` evaluates P genomes
+on any number of observations each in one array program, and the single-vehicle controller
+calls the same function with P = 1. Pure numpy: the vehicle loads a controller file as data.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from autopilot.control.mixer import CoaxMixer, MixerDemand
+from autopilot.hal.frames import ActuatorFrame
+from autopilot.nav_state import NavState
+from autopilot.setpoint import Setpoint
+
+CONTROLLER_FILE_FORMAT = "ultraswarm-neural-controller"
+CONTROLLER_FILE_VERSION = 1
+TASKS = ("waypoint", "velocity")
+MODULES = ("longitudinal", "lateral", "vertical", "yaw")
+# Demand order of forward()'s output columns.
+DEMANDS = ("collective", "yaw", "servo_roll", "servo_pitch")
+COLLECTIVE_SPAN = 0.5  # collective range 0.5 .. 1.5 of hover thrust
+
+# The observation vector (12 wide); the last three differ per task.
+OBSERVATION = {
+    "waypoint": ("phi", "theta", "psi_err", "p", "q", "r", "u", "v", "w", "dx", "dy", "dz"),
+    "velocity": ("phi", "theta", "psi_err", "p", "q", "r", "u", "v", "v_z", "du", "dv", "dv_z"),
+}
+_MODULE_INPUTS = {
+    "waypoint": {
+        "longitudinal": ("theta", "q", "u", "dx"),
+        "lateral": ("phi", "p", "v", "dy"),
+        "vertical": ("w", "dz"),
+        "yaw": ("psi_err", "r"),
+    },
+    "velocity": {
+        "longitudinal": ("theta", "q", "u", "du"),
+        "lateral": ("phi", "p", "v", "dv"),
+        "vertical": ("v_z", "dv_z"),
+        "yaw": ("psi_err", "r"),
+    },
+}
+_MODULE_OUTPUT = {"longitudinal": 3, "lateral": 2, "vertical": 0, "yaw": 1}  # index in DEMANDS
+
+
+class ControllerFileError(ValueError):
+    """A controller file that cannot be flown on this vehicle (the reason is in the text)."""
+
+
+@dataclass(frozen=True, slots=True)
+class ModuleSlice:
+    """Where one module's weights sit in the flat genome and which observations it reads."""
+
+    name: str
+    inputs: tuple[int, ...]  # indices into the observation vector
+    output: int  # index into DEMANDS
+    start: int
+    hidden: int
+
+    @property
+    def size(self) -> int:
+        n_in = len(self.inputs)
+        return self.hidden * (n_in + 1) + self.hidden + 1
+
+
+@dataclass(frozen=True, slots=True)
+class NetworkLayout:
+    """The fixed topology: which task's inputs, and how many tanh units each module has."""
+
+    task: str
+    hidden: int = 3
+
+    def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise ValueError(f"task {self.task!r}: expected one of {TASKS}")
+        if not isinstance(self.hidden, int) or not 1 <= self.hidden <= 32:
+            raise ValueError(f"hidden units per module must be an integer 1..32, got {self.hidden}")
+
+    @property
+    def observation(self) -> tuple[str, ...]:
+        return OBSERVATION[self.task]
+
+    @property
+    def slices(self) -> tuple[ModuleSlice, ...]:
+        names = self.observation
+        out, start = [], 0
+        for module in MODULES:
+            inputs = tuple(names.index(n) for n in _MODULE_INPUTS[self.task][module])
+            s = ModuleSlice(module, inputs, _MODULE_OUTPUT[module], start, self.hidden)
+            out.append(s)
+            start += s.size
+        return tuple(out)
+
+    @property
+    def genome_size(self) -> int:
+        last = self.slices[-1]
+        return last.start + last.size
+
+    def slice_of(self, module: str) -> slice:
+        """The genome positions of one module (for incremental evolution of the yaw module)."""
+        for s in self.slices:
+            if s.name == module:
+                return slice(s.start, s.start + s.size)
+        raise ValueError(f"no module {module!r}; modules are {MODULES}")
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "task": self.task,
+            "hidden": self.hidden,
+            "modules": {
+                s.name: {
+                    "inputs": [self.observation[i] for i in s.inputs],
+                    "output": DEMANDS[s.output],
+                }
+                for s in self.slices
+            },
+            "observation": list(self.observation),
+            "genome_size": self.genome_size,
+        }
+
+
+def forward(layout: NetworkLayout, genomes: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Demands (P, ..., 4) in DEMANDS order for genomes (P, G) on observations (P, ..., 12).
+
+    One array program for the whole batch; P = 1 is the single vehicle."""
+    genomes = np.asarray(genomes, dtype=float)
+    obs = np.asarray(obs, dtype=float)
+    if genomes.ndim != 2 or genomes.shape[1] != layout.genome_size:
+        raise ValueError(f"genomes must have shape (P, {layout.genome_size}), got {genomes.shape}")
+    if obs.shape[0] != genomes.shape[0] or obs.shape[-1] != len(layout.observation):
+        raise ValueError(
+            f"observations must have shape (P={genomes.shape[0]}, ..., 12), got {obs.shape}"
+        )
+    pop = genomes.shape[0]
+    extra = (1,) * (obs.ndim - 2)  # broadcast each genome's weights over its observations
+    out = np.empty((*obs.shape[:-1], len(DEMANDS)))
+    for s in layout.slices:
+        n_in, h = len(s.inputs), s.hidden
+        g = genomes[:, s.start : s.start + s.size]
+        w1 = g[:, : h * n_in].reshape(pop, *extra, h, n_in)
+        b1 = g[:, h * n_in : h * (n_in + 1)].reshape(pop, *extra, h)
+        w2 = g[:, h * (n_in + 1) : h * (n_in + 2)].reshape(pop, *extra, h)
+        b2 = g[:, -1].reshape(pop, *extra)
+        x = obs[..., list(s.inputs)]
+        hidden = np.tanh(np.einsum("...hi,...i->...h", w1, x) + b1)
+        out[..., s.output] = np.tanh(np.einsum("...h,...h->...", w2, hidden) + b2)
+    out[..., 0] = 1.0 + COLLECTIVE_SPAN * out[..., 0]
+    return out
+
+
+def _rotmat_from_euler(euler_rad: np.ndarray) -> np.ndarray:
+    """R_ned_frd (..., 3, 3) of ZYX Euler angles (..., 3)."""
+    phi, theta, psi = euler_rad[..., 0], euler_rad[..., 1], euler_rad[..., 2]
+    cf, sf, ct, st, cp, sp = (
+        np.cos(phi),
+        np.sin(phi),
+        np.cos(theta),
+        np.sin(theta),
+        np.cos(psi),
+        np.sin(psi),
+    )
+    r = np.empty((*euler_rad.shape[:-1], 3, 3))
+    r[..., 0, 0] = ct * cp
+    r[..., 0, 1] = sf * st * cp - cf * sp
+    r[..., 0, 2] = cf * st * cp + sf * sp
+    r[..., 1, 0] = ct * sp
+    r[..., 1, 1] = sf * st * sp + cf * cp
+    r[..., 1, 2] = cf * st * sp - sf * cp
+    r[..., 2, 0] = -st
+    r[..., 2, 1] = sf * ct
+    r[..., 2, 2] = cf * ct
+    return r
+
+
+def observe(
+    task: str,
+    euler_rad: np.ndarray,
+    omega_frd_radps: np.ndarray,
+    vel_ned_mps: np.ndarray,
+    pos_ned_m: np.ndarray,
+    target_ned: np.ndarray,
+    yaw_ref_rad: np.ndarray | float,
+) -> np.ndarray:
+    """The observation vector (..., 12) of the task, on arrays with any leading shape.
+
+    target_ned: the waypoint (NED, m) for the waypoint task, the commanded velocity (NED, m/s)
+    for the velocity task. yaw_ref_rad: the heading the yaw module holds."""
+    euler = np.asarray(euler_rad, dtype=float)
+    r_t = np.swapaxes(_rotmat_from_euler(euler), -1, -2)  # NED -> FRD
+    vel = np.asarray(vel_ned_mps, dtype=float)
+    target = np.asarray(target_ned, dtype=float)
+    v_body = np.einsum("...ij,...j->...i", r_t, vel)
+    psi_err = np.remainder(euler[..., 2] - yaw_ref_rad + math.pi, 2.0 * math.pi) - math.pi
+    obs = np.empty((*np.broadcast_shapes(euler.shape, vel.shape, target.shape)[:-1], 12))
+    obs[..., 0:2] = euler[..., 0:2]
+    obs[..., 2] = psi_err
+    obs[..., 3:6] = omega_frd_radps
+    obs[..., 6:9] = v_body
+    if task == "waypoint":
+        delta = np.einsum("...ij,...j->...i", r_t, target - np.asarray(pos_ned_m, dtype=float))
+        obs[..., 9:12] = delta
+    elif task == "velocity":
+        obs[..., 8] = vel[..., 2]
+        dv_body = np.einsum("...ij,...j->...i", r_t, target - vel)
+        obs[..., 9:11] = dv_body[..., 0:2]
+        obs[..., 11] = target[..., 2] - vel[..., 2]
+    else:
+        raise ValueError(f"task {task!r}: expected one of {TASKS}")
+    return obs
+
+
+@dataclass(frozen=True)
+class NeuralNetwork:
+    """One evolved network: its layout and genome."""
+
+    layout: NetworkLayout
+    genome: np.ndarray
+
+    def __post_init__(self) -> None:
+        g = np.asarray(self.genome, dtype=float)
+        if g.shape != (self.layout.genome_size,) or not np.all(np.isfinite(g)):
+            raise ValueError(
+                f"genome must be {self.layout.genome_size} finite numbers for layout "
+                f"{self.layout.task}/{self.layout.hidden}, got shape {g.shape}"
+            )
+        object.__setattr__(self, "genome", g)
+
+    def demand(self, obs: np.ndarray) -> np.ndarray:
+        """Demands (4,) in DEMANDS order for one observation (12,): forward() with P = 1."""
+        return forward(self.layout, self.genome[None, :], np.asarray(obs)[None, :])[0]
+
+
+@dataclass(frozen=True)
+class ControllerFile:
+    """What controller.json holds: a network per task, the airframe it was designed for and the
+    data it was designed from."""
+
+    airframe: str
+    networks: dict[str, NeuralNetwork]
+    provenance: dict[str, Any] = field(default_factory=dict)
+    version: int = CONTROLLER_FILE_VERSION
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": CONTROLLER_FILE_FORMAT,
+            "version": self.version,
+            "airframe": self.airframe,
+            "demands": list(DEMANDS),
+            "collective_span": COLLECTIVE_SPAN,
+            "networks": {
+                task: {"layout": net.layout.to_json(), "weights": net.genome.tolist()}
+                for task, net in self.networks.items()
+            },
+            "provenance": self.provenance,
+        }
+
+    def dumps(self) -> str:
+        return json.dumps(self.to_json(), indent=1)
+
+
+def parse_controller_file(text: str, airframe: str) -> ControllerFile:
+    """The controller file's content, checked for flying on `airframe`.
+
+    Raises ControllerFileError naming what is wrong: not JSON, another format or version,
+    another airframe, an unknown task, or a layout the genome does not fit."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ControllerFileError(f"controller file is not JSON: {exc}") from exc
+    if not isinstance(doc, dict) or doc.get("format") != CONTROLLER_FILE_FORMAT:
+        raise ControllerFileError(
+            f"not a controller file (format must be {CONTROLLER_FILE_FORMAT!r})"
+        )
+    if doc.get("version") != CONTROLLER_FILE_VERSION:
+        raise ControllerFileError(
+            f"controller file version {doc.get('version')!r}; this autopilot reads version "
+            f"{CONTROLLER_FILE_VERSION}"
+        )
+    if doc.get("airframe") != airframe:
+        raise ControllerFileError(
+            f"controller designed for airframe {doc.get('airframe')!r}, "
+            f"this vehicle is {airframe!r}"
+        )
+    if (
+        list(doc.get("demands", [])) != list(DEMANDS)
+        or doc.get("collective_span") != COLLECTIVE_SPAN
+    ):
+        raise ControllerFileError(
+            f"controller outputs {doc.get('demands')!r} (collective span "
+            f"{doc.get('collective_span')!r}); this autopilot expects {list(DEMANDS)} "
+            f"(span {COLLECTIVE_SPAN})"
+        )
+    nets_doc = doc.get("networks")
+    if not isinstance(nets_doc, dict) or not nets_doc:
+        raise ControllerFileError("controller file holds no networks")
+    networks = {}
+    for task, entry in nets_doc.items():
+        if task not in TASKS:
+            raise ControllerFileError(f"network for unknown task {task!r}; tasks are {TASKS}")
+        try:
+            lay = entry["layout"]
+            layout = NetworkLayout(task=lay["task"], hidden=lay["hidden"])
+            if lay["task"] != task:
+                raise ValueError(f"layout is for task {lay['task']!r}")
+            expected = layout.to_json()
+            for key in ("modules", "observation", "genome_size"):
+                if lay.get(key) != expected[key]:
+                    raise ValueError(
+                        f"layout {key} {lay.get(key)!r} differs from {expected[key]!r}"
+                    )
+            networks[task] = NeuralNetwork(layout, np.asarray(entry["weights"], dtype=float))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ControllerFileError(f"network {task!r}: wrong layout: {exc}") from exc
+    provenance = doc.get("provenance", {})
+    return ControllerFile(airframe, networks, provenance if isinstance(provenance, dict) else {})
+
+
+class NeuralController:
+    """The evolved networks as the autopilot's Controller.
+
+    A position setpoint (every component finite) is flown by the waypoint network, a velocity
+    setpoint by the velocity network; anything else (manual and stabilised flight, altitude-only
+    setpoints, idle, or a task the file has no network for) by the fallback, the baseline
+    controller, so modes and failsafes behave as before. The heading held is the setpoint's
+    yaw, else the heading when the network took over.
+    """
+
+    def __init__(
+        self, controller: ControllerFile, params: Mapping[str, float], fallback: Any
+    ) -> None:
+        self.file = controller
+        self._fallback = fallback
+        self._mixer = CoaxMixer(params)
+        self._yaw_hold: float | None = None
+        self._active: str | None = None
+
+    @property
+    def active_task(self) -> str | None:
+        """The task whose network flew the last step (None: the fallback did)."""
+        return self._active
+
+    def reset(self) -> None:
+        self._fallback.reset()
+        self._mixer.reset(rotors_stopped=True)
+        self._yaw_hold = None
+        self._active = None
+
+    def _task_for(self, sp: Setpoint) -> str | None:
+        if sp.idle:
+            return None
+        pos_ok = sp.pos_ned_m is not None and bool(np.all(np.isfinite(sp.pos_ned_m)))
+        vel_ok = sp.vel_ned_mps is not None and bool(np.all(np.isfinite(sp.vel_ned_mps)))
+        task = "waypoint" if pos_ok else "velocity" if vel_ok else None
+        return task if task in self.file.networks else None
+
+    def demand(self, setpoint: Setpoint, nav: NavState) -> MixerDemand | None:
+        """The network's demand for this step, None where the fallback flies."""
+        task = self._task_for(setpoint)
+        if task is None:
+            self._yaw_hold = None
+            return None
+        if setpoint.yaw_rad is not None and math.isfinite(setpoint.yaw_rad):
+            yaw_ref = float(setpoint.yaw_rad)
+        else:
+            if self._yaw_hold is None or self._active is None:
+                self._yaw_hold = nav.yaw_rad
+            yaw_ref = self._yaw_hold
+        target = setpoint.pos_ned_m if task == "waypoint" else setpoint.vel_ned_mps
+        obs = observe(
+            task,
+            nav.euler_rad,
+            nav.omega_frd_radps,
+            nav.vel_ned_mps,
+            nav.pos_ned_m,
+            target,
+            yaw_ref,
+        )
+        d = self.file.networks[task].demand(obs)
+        return MixerDemand(float(d[0]), float(d[1]), float(d[2]), float(d[3]))
+
+    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
+        demand = self.demand(setpoint, nav)
+        if demand is None:
+            if self._active is not None:
+                self._fallback.reset()
+            self._active = None
+            return self._fallback.update(setpoint, nav, dt_s)
+        self._active = self._task_for(setpoint)
+        return self._mixer.mix(nav.t_us, demand, dt_s).frame

@@ -1,0 +1,254 @@
+"""The identified model: body-frame acceleration prediction (Abbeel, Ganapathi, Ng 2005).
+
+What is learned is only the aerodynamic/rotor part of the body accelerations; gravity and the
+velocity-cross-rate terms come from physics, and the state is integrated every step, changing
+frames with the attitude:
+
+    u' = r v - q w + g_x + A_u u + C_u d_pitch + D_u
+    v' = p w - r u + g_y + A_v v + C_v d_roll  + D_v
+    w' = q u - p v + g_z + A_w w + C_w d_coll  + D_w
+    p' =                   B_p p + C_p d_roll  + D_p
+    q' =                   B_q q + C_q d_pitch + D_q
+    r' =                   B_r r + C_r d_yaw   + E_r d_coll + D_r
+
+(u v w) body (FRD) velocity, (p q r) body rates, g_(x,y,z) gravity in body axes (from the
+attitude), and d_* the four demands (collective - 1, yaw, servo_roll, servo_pitch) after a
+first-order lag each: the rotor speeds and the disc follow their commands with time constants
+(collective, yaw: the motors; cyclic: the swashplate/disc), learned as three time constants
+tau_coll, tau_yaw, tau_cyc. That is 19 linear coefficients and 3 lags.
+
+Everything works on batches: ModelState holds arrays with a leading batch axis, and
+`AccelModel.step` advances all of them in one array program (the population simulator and the
+multi-step fit both use it). SI units, arena NED, FRD, q_ned_frd [w, x, y, z].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from autopilot.rotation import quat_multiply, quat_normalize, quat_to_rotmat
+
+GRAVITY_MPS2 = 9.80665
+MODEL_FILE_FORMAT = "ultraswarm-identified-model"
+MODEL_FILE_VERSION = 1
+
+# Demand columns everywhere in design/: as autopilot.control.neural.DEMANDS.
+DEMAND_NAMES = ("collective", "yaw", "servo_roll", "servo_pitch")
+# Which lag each demand goes through.
+LAG_OF_DEMAND = ("tau_coll", "tau_yaw", "tau_cyc", "tau_cyc")
+LAG_NAMES = ("tau_coll", "tau_yaw", "tau_cyc")
+
+# Per acceleration channel: the regressors of its learned part, in coefficient order.
+# "1" is the constant; lagged demands are d_coll (collective - 1), d_yaw, d_roll, d_pitch.
+CHANNELS: dict[str, tuple[str, ...]] = {
+    "u": ("u", "d_pitch", "1"),
+    "v": ("v", "d_roll", "1"),
+    "w": ("w", "d_coll", "1"),
+    "p": ("p", "d_roll", "1"),
+    "q": ("q", "d_pitch", "1"),
+    "r": ("r", "d_yaw", "d_coll", "1"),
+}
+COEFF_NAMES = tuple(f"{ch}:{reg}" for ch, regs in CHANNELS.items() for reg in regs)
+
+
+@dataclass
+class ModelState:
+    """A batch of model states: pos_ned_m (B, 3), vel_frd_mps (B, 3) body velocity,
+    q_ned_frd (B, 4), omega_frd_radps (B, 3), lag (B, 4): the lagged demands (collective - 1,
+    yaw, servo_roll, servo_pitch)."""
+
+    pos_ned_m: np.ndarray
+    vel_frd_mps: np.ndarray
+    q_ned_frd: np.ndarray
+    omega_frd_radps: np.ndarray
+    lag: np.ndarray
+
+    @classmethod
+    def hover(cls, n: int, pos_ned_m: np.ndarray | None = None, yaw_rad: Any = 0.0) -> ModelState:
+        """n states at rest in hover trim (lag at hover demand), level, heading yaw_rad."""
+        pos = np.zeros((n, 3)) if pos_ned_m is None else np.broadcast_to(pos_ned_m, (n, 3)).copy()
+        yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), (n,))
+        q = np.zeros((n, 4))
+        q[:, 0], q[:, 3] = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+        return cls(pos, np.zeros((n, 3)), q, np.zeros((n, 3)), np.zeros((n, 4)))
+
+    def copy(self) -> ModelState:
+        return ModelState(*(a.copy() for a in self.arrays()))
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        return (self.pos_ned_m, self.vel_frd_mps, self.q_ned_frd, self.omega_frd_radps, self.lag)
+
+    @property
+    def vel_ned_mps(self) -> np.ndarray:
+        return np.einsum("bij,bj->bi", quat_to_rotmat(self.q_ned_frd), self.vel_frd_mps)
+
+
+def lag_gains(taus_s: np.ndarray, dt_s: float) -> np.ndarray:
+    """Per-demand discrete first-order lag gains 1 - exp(-dt/tau) (1 where tau = 0)."""
+    taus = np.asarray(taus_s, dtype=float)
+    safe = np.where(taus > 0.0, taus, 1.0)
+    return np.where(taus > 0.0, 1.0 - np.exp(-dt_s / safe), 1.0)
+
+
+def lag_filter(demands: np.ndarray, taus_s: np.ndarray, dt_s: float) -> np.ndarray:
+    """The lag states along a recorded demand series (T, 4), starting settled on the first
+    sample; the same discretisation as AccelModel.step (state updated before it acts)."""
+    a = lag_gains(np.asarray(taus_s)[list(_lag_index())], dt_s)
+    x = np.asarray(demands, dtype=float).copy()
+    x[:, 0] -= 1.0
+    out = np.empty_like(x)
+    state = x[0].copy()
+    for k in range(len(x)):
+        state += a * (x[k] - state)
+        out[k] = state
+    return out
+
+
+def _lag_index() -> tuple[int, ...]:
+    return tuple(LAG_NAMES.index(n) for n in LAG_OF_DEMAND)
+
+
+def _regressors(vel: np.ndarray, omega: np.ndarray, lag: np.ndarray) -> dict[str, np.ndarray]:
+    return {
+        "u": vel[..., 0],
+        "v": vel[..., 1],
+        "w": vel[..., 2],
+        "p": omega[..., 0],
+        "q": omega[..., 1],
+        "r": omega[..., 2],
+        "d_coll": lag[..., 0],
+        "d_yaw": lag[..., 1],
+        "d_roll": lag[..., 2],
+        "d_pitch": lag[..., 3],
+        "1": np.ones(vel.shape[:-1]),
+    }
+
+
+def regressor_matrix(
+    channel: str, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray
+) -> np.ndarray:
+    """The (T, n) regressor matrix of one channel's learned part."""
+    reg = _regressors(vel, omega, lag)
+    return np.stack([reg[name] for name in CHANNELS[channel]], axis=-1)
+
+
+@dataclass
+class AccelModel:
+    """coeffs: the 19 coefficients in COEFF_NAMES order; taus_s: (tau_coll, tau_yaw, tau_cyc)."""
+
+    coeffs: np.ndarray
+    taus_s: np.ndarray
+    airframe: str = "coax"
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.coeffs = np.asarray(self.coeffs, dtype=float)
+        self.taus_s = np.asarray(self.taus_s, dtype=float)
+        if self.coeffs.shape != (len(COEFF_NAMES),) or not np.all(np.isfinite(self.coeffs)):
+            raise ValueError(f"coeffs must be {len(COEFF_NAMES)} finite numbers")
+        if self.taus_s.shape != (3,) or not np.all((self.taus_s >= 0) & np.isfinite(self.taus_s)):
+            raise ValueError("taus_s must be 3 finite non-negative time constants")
+        self._split = self._channel_coeffs()
+
+    def _channel_coeffs(self) -> dict[str, np.ndarray]:
+        out, i = {}, 0
+        for ch, regs in CHANNELS.items():
+            out[ch] = self.coeffs[i : i + len(regs)]
+            i += len(regs)
+        return out
+
+    def coefficient(self, name: str) -> float:
+        return float(self.coeffs[COEFF_NAMES.index(name)])
+
+    def learned_accel(
+        self, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The learned parts (..., 3): specific force / mass in body axes, angular accel."""
+        reg = _regressors(vel, omega, lag)
+        out = []
+        for ch in CHANNELS:
+            c = self._split[ch]
+            out.append(sum(c[j] * reg[name] for j, name in enumerate(CHANNELS[ch])))
+        acc = np.stack(out, axis=-1)
+        return acc[..., :3], acc[..., 3:]
+
+    def step(self, s: ModelState, demand: np.ndarray, dt_s: float) -> ModelState:
+        """Advance every state of the batch by dt_s under demands (B, 4) (DEMAND_NAMES order),
+        in place; returns s. Semi-implicit Euler: rates and velocities first, then attitude
+        (exact rotation over dt) and position with the new values."""
+        target = np.asarray(demand, dtype=float) - np.array([1.0, 0.0, 0.0, 0.0])
+        s.lag += lag_gains(self.taus_s[list(_lag_index())], dt_s) * (target - s.lag)
+        force, alpha = self.learned_accel(s.vel_frd_mps, s.omega_frd_radps, s.lag)
+        r = quat_to_rotmat(s.q_ned_frd)
+        g_body = GRAVITY_MPS2 * r[:, 2, :]  # R^T (0, 0, g)
+        vel, om = s.vel_frd_mps, s.omega_frd_radps
+        vdot = -np.cross(om, vel) + g_body + force
+        s.omega_frd_radps = om + alpha * dt_s
+        s.vel_frd_mps = vel + vdot * dt_s
+        s.q_ned_frd = quat_normalize(
+            quat_multiply(s.q_ned_frd, _quat_exp(s.omega_frd_radps * dt_s))
+        )
+        r_new = quat_to_rotmat(s.q_ned_frd)
+        s.pos_ned_m = s.pos_ned_m + np.einsum("bij,bj->bi", r_new, s.vel_frd_mps) * dt_s
+        return s
+
+    # -- the model file ------------------------------------------------------------------------
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": MODEL_FILE_FORMAT,
+            "version": MODEL_FILE_VERSION,
+            "kind": "abbeel2005-acceleration",
+            "airframe": self.airframe,
+            "demands": list(DEMAND_NAMES),
+            "channels": {ch: list(regs) for ch, regs in CHANNELS.items()},
+            "coefficients": dict(zip(COEFF_NAMES, self.coeffs.tolist(), strict=True)),
+            "lags_s": dict(zip(LAG_NAMES, self.taus_s.tolist(), strict=True)),
+            "provenance": self.provenance,
+        }
+
+    @classmethod
+    def from_json(cls, doc: dict[str, Any]) -> AccelModel:
+        if doc.get("format") != MODEL_FILE_FORMAT or doc.get("version") != MODEL_FILE_VERSION:
+            raise ValueError(
+                f"not a model file of version {MODEL_FILE_VERSION} "
+                f"(format {doc.get('format')!r}, version {doc.get('version')!r})"
+            )
+        coeffs = doc["coefficients"]
+        missing = [n for n in COEFF_NAMES if n not in coeffs]
+        if missing:
+            raise ValueError(f"model file lacks coefficients {missing}")
+        return cls(
+            np.array([coeffs[n] for n in COEFF_NAMES]),
+            np.array([doc["lags_s"][n] for n in LAG_NAMES]),
+            airframe=str(doc["airframe"]),
+            provenance=dict(doc.get("provenance", {})),
+        )
+
+    def with_params(self, coeffs: np.ndarray, taus_s: np.ndarray) -> AccelModel:
+        return replace(self, coeffs=coeffs, taus_s=taus_s)
+
+
+def _quat_exp(rotvec: np.ndarray) -> np.ndarray:
+    """Quaternions (B, 4) of rotation vectors (B, 3)."""
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(half)/angle -> 1/2 near zero
+    k = np.where(angle > 1e-9, np.sin(half) / np.maximum(angle, 1e-12), 0.5)
+    return np.concatenate([np.cos(half), rotvec * k], axis=-1)
+
+
+def hover_coefficients() -> np.ndarray:
+    """A physically plausible starting point (zero learned force except thrust ~ -g)."""
+    c = np.zeros(len(COEFF_NAMES))
+    c[COEFF_NAMES.index("w:1")] = -GRAVITY_MPS2
+    c[COEFF_NAMES.index("w:d_coll")] = -GRAVITY_MPS2
+    return c
+
+
+def _check_dt(dt_s: float) -> None:
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be positive, got {dt_s}")
