@@ -83,12 +83,19 @@ def check_datasets(datasets: Sequence[FlightData]) -> None:
         raise FlightDataError("no flight data given")
     for d in datasets:
         d.check(axes=())  # length and finiteness of each; excitation over all together
+
+    def cat(name: str) -> np.ndarray:
+        return np.concatenate([getattr(d, name) for d in datasets])
+
     joined = FlightData(
         np.concatenate([d.t_s - d.t_s[0] + 1e6 * i for i, d in enumerate(datasets)]),
-        *(np.concatenate([getattr(d, n) for d in datasets]) for n in
-          ("pos_ned_m", "vel_ned_mps", "q_ned_frd", "omega_frd_radps", "demand")),
+        cat("pos_ned_m"),
+        cat("vel_ned_mps"),
+        cat("q_ned_frd"),
+        cat("omega_frd_radps"),
+        cat("demand"),
         source=", ".join(d.source or "flight data" for d in datasets),
-    )  # fmt: skip
+    )
     joined.check()
 
 

@@ -24,13 +24,12 @@ multi-step fit both use it). SI units, arena NED, FRD, q_ned_frd [w, x, y, z].
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from autopilot.rotation import quat_multiply, quat_normalize, quat_to_rotmat
+from autopilot.rotation import quat_to_rotmat
 
 GRAVITY_MPS2 = 9.80665
 MODEL_FILE_FORMAT = "ultraswarm-identified-model"
@@ -52,6 +51,8 @@ CHANNELS: dict[str, tuple[str, ...]] = {
     "q": ("q", "d_pitch", "1"),
     "r": ("r", "d_yaw", "d_coll", "1"),
 }
+FEATURES = ("u", "v", "w", "p", "q", "r", "d_coll", "d_yaw", "d_roll", "d_pitch", "1")
+_HOVER_OFFSET = np.array([1.0, 0.0, 0.0, 0.0])
 COEFF_NAMES = tuple(f"{ch}:{reg}" for ch, regs in CHANNELS.items() for reg in regs)
 
 
@@ -66,6 +67,10 @@ class ModelState:
     q_ned_frd: np.ndarray
     omega_frd_radps: np.ndarray
     lag: np.ndarray
+    r_ned_frd: np.ndarray = field(init=False)  # of q_ned_frd, kept in step with it by step()
+
+    def __post_init__(self) -> None:
+        self.r_ned_frd = quat_to_rotmat(self.q_ned_frd)
 
     @classmethod
     def hover(cls, n: int, pos_ned_m: np.ndarray | None = None, yaw_rad: Any = 0.0) -> ModelState:
@@ -84,7 +89,20 @@ class ModelState:
 
     @property
     def vel_ned_mps(self) -> np.ndarray:
-        return np.einsum("bij,bj->bi", quat_to_rotmat(self.q_ned_frd), self.vel_frd_mps)
+        return (self.r_ned_frd @ self.vel_frd_mps[:, :, None])[:, :, 0]
+
+    @property
+    def euler_rad(self) -> np.ndarray:
+        """ZYX roll, pitch, yaw (B, 3) from the rotation matrix."""
+        r = self.r_ned_frd
+        return np.stack(
+            [
+                np.arctan2(r[:, 2, 1], r[:, 2, 2]),
+                np.arcsin(np.clip(-r[:, 2, 0], -1.0, 1.0)),
+                np.arctan2(r[:, 1, 0], r[:, 0, 0]),
+            ],
+            axis=-1,
+        )
 
 
 def lag_gains(taus_s: np.ndarray, dt_s: float) -> np.ndarray:
@@ -153,6 +171,13 @@ class AccelModel:
         if self.taus_s.shape != (3,) or not np.all((self.taus_s >= 0) & np.isfinite(self.taus_s)):
             raise ValueError("taus_s must be 3 finite non-negative time constants")
         self._split = self._channel_coeffs()
+        # The learned part as one linear map: features (u v w p q r d_coll d_yaw d_roll d_pitch 1)
+        # -> (f_x f_y f_z, alpha_p alpha_q alpha_r).
+        self._matrix = np.zeros((len(FEATURES), 6))
+        for j, ch in enumerate(CHANNELS):
+            for name, c in zip(CHANNELS[ch], self._split[ch], strict=True):
+                self._matrix[FEATURES.index(name), j] = c
+        self._gains: tuple[float, np.ndarray] | None = None
 
     def _channel_coeffs(self) -> dict[str, np.ndarray]:
         out, i = {}, 0
@@ -167,33 +192,32 @@ class AccelModel:
     def learned_accel(
         self, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The learned parts (..., 3): specific force / mass in body axes, angular accel."""
-        reg = _regressors(vel, omega, lag)
-        out = []
-        for ch in CHANNELS:
-            c = self._split[ch]
-            out.append(sum(c[j] * reg[name] for j, name in enumerate(CHANNELS[ch])))
-        acc = np.stack(out, axis=-1)
-        return acc[..., :3], acc[..., 3:]
+        """The learned parts (B, 3): specific force / mass in body axes, angular accel."""
+        feats = np.concatenate([vel, omega, lag, np.ones((len(vel), 1))], axis=-1)
+        acc = feats @ self._matrix
+        return acc[:, :3], acc[:, 3:]
+
+    def _lag_gains(self, dt_s: float) -> np.ndarray:
+        if self._gains is None or self._gains[0] != dt_s:
+            self._gains = (dt_s, lag_gains(self.taus_s[list(_lag_index())], dt_s))
+        return self._gains[1]
 
     def step(self, s: ModelState, demand: np.ndarray, dt_s: float) -> ModelState:
         """Advance every state of the batch by dt_s under demands (B, 4) (DEMAND_NAMES order),
         in place; returns s. Semi-implicit Euler: rates and velocities first, then attitude
         (exact rotation over dt) and position with the new values."""
-        target = np.asarray(demand, dtype=float) - np.array([1.0, 0.0, 0.0, 0.0])
-        s.lag += lag_gains(self.taus_s[list(_lag_index())], dt_s) * (target - s.lag)
+        target = np.asarray(demand, dtype=float) - _HOVER_OFFSET
+        s.lag += self._lag_gains(dt_s) * (target - s.lag)
         force, alpha = self.learned_accel(s.vel_frd_mps, s.omega_frd_radps, s.lag)
-        r = quat_to_rotmat(s.q_ned_frd)
-        g_body = GRAVITY_MPS2 * r[:, 2, :]  # R^T (0, 0, g)
+        g_body = GRAVITY_MPS2 * s.r_ned_frd[:, 2, :]  # R^T (0, 0, g)
         vel, om = s.vel_frd_mps, s.omega_frd_radps
-        vdot = -np.cross(om, vel) + g_body + force
+        vdot = _cross(vel, om) + g_body + force  # -omega x v = v x omega
         s.omega_frd_radps = om + alpha * dt_s
         s.vel_frd_mps = vel + vdot * dt_s
-        s.q_ned_frd = quat_normalize(
-            quat_multiply(s.q_ned_frd, _quat_exp(s.omega_frd_radps * dt_s))
-        )
-        r_new = quat_to_rotmat(s.q_ned_frd)
-        s.pos_ned_m = s.pos_ned_m + np.einsum("bij,bj->bi", r_new, s.vel_frd_mps) * dt_s
+        q = _quat_product(s.q_ned_frd, _quat_exp(s.omega_frd_radps * dt_s))
+        s.q_ned_frd = q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+        s.r_ned_frd = _rotmat(s.q_ned_frd)
+        s.pos_ned_m = s.pos_ned_m + (s.r_ned_frd @ s.vel_frd_mps[:, :, None])[:, :, 0] * dt_s
         return s
 
     # -- the model file ------------------------------------------------------------------------
@@ -232,6 +256,42 @@ class AccelModel:
         return replace(self, coeffs=coeffs, taus_s=taus_s)
 
 
+# q (x) p = L(q) p with L(q)[i, j] = SIGN[i, j] * q[IDX[i, j]]: one gather, one product.
+_L_IDX = np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]])
+_L_SIGN = np.array([[1, -1, -1, -1], [1, 1, -1, 1], [1, 1, 1, -1], [1, -1, 1, 1]], dtype=float)
+# R_ned_frd of a unit quaternion is linear in its outer product q q^T.
+_R_OF_QQ = np.zeros((16, 9))
+for _i, _j, _terms in (
+    (0, 0, ((0, 0, 1), (1, 1, 1), (2, 2, -1), (3, 3, -1))),
+    (0, 1, ((1, 2, 2), (0, 3, -2))),
+    (0, 2, ((1, 3, 2), (0, 2, 2))),
+    (1, 0, ((1, 2, 2), (0, 3, 2))),
+    (1, 1, ((0, 0, 1), (1, 1, -1), (2, 2, 1), (3, 3, -1))),
+    (1, 2, ((2, 3, 2), (0, 1, -2))),
+    (2, 0, ((1, 3, 2), (0, 2, -2))),
+    (2, 1, ((2, 3, 2), (0, 1, 2))),
+    (2, 2, ((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, 1))),
+):
+    for _a, _b, _c in _terms:
+        _R_OF_QQ[4 * _a + _b, 3 * _i + _j] += _c
+
+
+def _quat_product(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """q (x) p for (B, 4) arrays (Hamilton, scalar first)."""
+    return ((q[:, _L_IDX] * _L_SIGN) @ p[:, :, None])[:, :, 0]
+
+
+def _rotmat(q: np.ndarray) -> np.ndarray:
+    """R_ned_frd (B, 3, 3) of unit quaternions (B, 4): as autopilot.rotation.quat_to_rotmat."""
+    qq = (q[:, :, None] * q[:, None, :]).reshape(len(q), 16)
+    return (qq @ _R_OF_QQ).reshape(len(q), 3, 3)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for (B, 3) arrays (np.cross costs several times more on small batches)."""
+    return a[:, [1, 2, 0]] * b[:, [2, 0, 1]] - a[:, [2, 0, 1]] * b[:, [1, 2, 0]]
+
+
 def _quat_exp(rotvec: np.ndarray) -> np.ndarray:
     """Quaternions (B, 4) of rotation vectors (B, 3)."""
     angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
@@ -247,8 +307,3 @@ def hover_coefficients() -> np.ndarray:
     c[COEFF_NAMES.index("w:1")] = -GRAVITY_MPS2
     c[COEFF_NAMES.index("w:d_coll")] = -GRAVITY_MPS2
     return c
-
-
-def _check_dt(dt_s: float) -> None:
-    if not (math.isfinite(dt_s) and dt_s > 0):
-        raise ValueError(f"dt_s must be positive, got {dt_s}")

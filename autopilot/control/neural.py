@@ -20,13 +20,14 @@ collective = 1 + COLLECTIVE_SPAN * tanh (thrust over hover thrust), yaw and both
 (-1..1). A small random genome therefore starts near hover with centred controls.
 
 The genome is one flat float array, module after module (see NetworkLayout.slices). Everything
-here works on batches: `forward(layout, genomes (P, G), obs (P, ..., 12))` evaluates P genomes
-on any number of observations each in one array program, and the single-vehicle controller
-calls the same function with P = 1. Pure numpy: the vehicle loads a controller file as data.
+here works on batches: `forward(layout, genomes (P, G), obs (P, K, 12))` evaluates P genomes
+on K observations each in one array program, and the single-vehicle controller runs the same
+code (`apply_network`) with P = K = 1. Pure numpy: the vehicle loads a controller file as data.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Mapping
@@ -109,14 +110,7 @@ class NetworkLayout:
 
     @property
     def slices(self) -> tuple[ModuleSlice, ...]:
-        names = self.observation
-        out, start = [], 0
-        for module in MODULES:
-            inputs = tuple(names.index(n) for n in _MODULE_INPUTS[self.task][module])
-            s = ModuleSlice(module, inputs, _MODULE_OUTPUT[module], start, self.hidden)
-            out.append(s)
-            start += s.size
-        return tuple(out)
+        return _slices(self.task, self.hidden)
 
     @property
     def genome_size(self) -> int:
@@ -146,33 +140,69 @@ class NetworkLayout:
         }
 
 
-def forward(layout: NetworkLayout, genomes: np.ndarray, obs: np.ndarray) -> np.ndarray:
-    """Demands (P, ..., 4) in DEMANDS order for genomes (P, G) on observations (P, ..., 12).
+@functools.cache
+def _slices(task: str, hidden: int) -> tuple[ModuleSlice, ...]:
+    names = OBSERVATION[task]
+    out, start = [], 0
+    for module in MODULES:
+        inputs = tuple(names.index(n) for n in _MODULE_INPUTS[task][module])
+        s = ModuleSlice(module, inputs, _MODULE_OUTPUT[module], start, hidden)
+        out.append(s)
+        start += s.size
+    return tuple(out)
 
-    One array program for the whole batch; P = 1 is the single vehicle."""
+
+@dataclass(frozen=True)
+class NetworkWeights:
+    """A batch of genomes laid out for the forward pass: every module's units side by side in
+    block matrices whose off-module entries are zero (so the modules stay uncoupled):
+    w1 (P, 1, 4H, 12), b1 (P, 1, 4H), w2 (P, 1, 4, 4H), b2 (P, 1, 4); the 1 broadcasts over
+    each genome's observations."""
+
+    w1: np.ndarray
+    b1: np.ndarray
+    w2: np.ndarray
+    b2: np.ndarray
+
+
+def network_weights(layout: NetworkLayout, genomes: np.ndarray) -> NetworkWeights:
+    """Unpack genomes (P, G) once for many forward passes."""
     genomes = np.asarray(genomes, dtype=float)
-    obs = np.asarray(obs, dtype=float)
     if genomes.ndim != 2 or genomes.shape[1] != layout.genome_size:
         raise ValueError(f"genomes must have shape (P, {layout.genome_size}), got {genomes.shape}")
-    if obs.shape[0] != genomes.shape[0] or obs.shape[-1] != len(layout.observation):
-        raise ValueError(
-            f"observations must have shape (P={genomes.shape[0]}, ..., 12), got {obs.shape}"
-        )
-    pop = genomes.shape[0]
-    extra = (1,) * (obs.ndim - 2)  # broadcast each genome's weights over its observations
-    out = np.empty((*obs.shape[:-1], len(DEMANDS)))
-    for s in layout.slices:
-        n_in, h = len(s.inputs), s.hidden
+    pop, h = genomes.shape[0], layout.hidden
+    n_obs, n_units = len(layout.observation), len(MODULES) * layout.hidden
+    w1 = np.zeros((pop, n_units, n_obs))
+    b1 = np.zeros((pop, n_units))
+    w2 = np.zeros((pop, len(DEMANDS), n_units))
+    b2 = np.zeros((pop, len(DEMANDS)))
+    for m, s in enumerate(layout.slices):
+        n_in = len(s.inputs)
         g = genomes[:, s.start : s.start + s.size]
-        w1 = g[:, : h * n_in].reshape(pop, *extra, h, n_in)
-        b1 = g[:, h * n_in : h * (n_in + 1)].reshape(pop, *extra, h)
-        w2 = g[:, h * (n_in + 1) : h * (n_in + 2)].reshape(pop, *extra, h)
-        b2 = g[:, -1].reshape(pop, *extra)
-        x = obs[..., list(s.inputs)]
-        hidden = np.tanh(np.einsum("...hi,...i->...h", w1, x) + b1)
-        out[..., s.output] = np.tanh(np.einsum("...h,...h->...", w2, hidden) + b2)
+        units = slice(m * h, (m + 1) * h)
+        w1[:, units, list(s.inputs)] = g[:, : h * n_in].reshape(pop, h, n_in)
+        b1[:, units] = g[:, h * n_in : h * (n_in + 1)]
+        w2[:, s.output, units] = g[:, h * (n_in + 1) : h * (n_in + 2)]
+        b2[:, s.output] = g[:, -1]
+    return NetworkWeights(w1[:, None], b1[:, None], w2[:, None], b2[:, None])
+
+
+def apply_network(weights: NetworkWeights, obs: np.ndarray) -> np.ndarray:
+    """Demands (P, K, 4) for observations (P, K, 12): two matrix products and two tanh."""
+    hidden = np.tanh(np.matmul(weights.w1, obs[..., None])[..., 0] + weights.b1)
+    out = np.tanh(np.matmul(weights.w2, hidden[..., None])[..., 0] + weights.b2)
     out[..., 0] = 1.0 + COLLECTIVE_SPAN * out[..., 0]
     return out
+
+
+def forward(layout: NetworkLayout, genomes: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Demands (P, K, 4) in DEMANDS order for genomes (P, G) on observations (P, K, 12).
+
+    One array program for the whole batch; P = K = 1 is the single vehicle."""
+    obs = np.asarray(obs, dtype=float)
+    if obs.ndim != 3 or obs.shape[0] != len(genomes) or obs.shape[-1] != len(layout.observation):
+        raise ValueError(f"observations must have shape (P={len(genomes)}, K, 12), got {obs.shape}")
+    return apply_network(network_weights(layout, genomes), obs)
 
 
 def _rotmat_from_euler(euler_rad: np.ndarray) -> np.ndarray:
@@ -207,16 +237,19 @@ def observe(
     pos_ned_m: np.ndarray,
     target_ned: np.ndarray,
     yaw_ref_rad: np.ndarray | float,
+    r_ned_frd: np.ndarray | None = None,
 ) -> np.ndarray:
     """The observation vector (..., 12) of the task, on arrays with any leading shape.
 
     target_ned: the waypoint (NED, m) for the waypoint task, the commanded velocity (NED, m/s)
-    for the velocity task. yaw_ref_rad: the heading the yaw module holds."""
+    for the velocity task. yaw_ref_rad: the heading the yaw module holds. r_ned_frd: the
+    attitude's rotation matrix (..., 3, 3) where the caller has it (else made from euler_rad)."""
     euler = np.asarray(euler_rad, dtype=float)
-    r_t = np.swapaxes(_rotmat_from_euler(euler), -1, -2)  # NED -> FRD
+    r = _rotmat_from_euler(euler) if r_ned_frd is None else r_ned_frd
+    r_t = np.swapaxes(r, -1, -2)  # NED -> FRD
     vel = np.asarray(vel_ned_mps, dtype=float)
     target = np.asarray(target_ned, dtype=float)
-    v_body = np.einsum("...ij,...j->...i", r_t, vel)
+    v_body = (r_t @ vel[..., None])[..., 0]
     psi_err = np.remainder(euler[..., 2] - yaw_ref_rad + math.pi, 2.0 * math.pi) - math.pi
     obs = np.empty((*np.broadcast_shapes(euler.shape, vel.shape, target.shape)[:-1], 12))
     obs[..., 0:2] = euler[..., 0:2]
@@ -224,11 +257,11 @@ def observe(
     obs[..., 3:6] = omega_frd_radps
     obs[..., 6:9] = v_body
     if task == "waypoint":
-        delta = np.einsum("...ij,...j->...i", r_t, target - np.asarray(pos_ned_m, dtype=float))
+        delta = (r_t @ (target - np.asarray(pos_ned_m, dtype=float))[..., None])[..., 0]
         obs[..., 9:12] = delta
     elif task == "velocity":
         obs[..., 8] = vel[..., 2]
-        dv_body = np.einsum("...ij,...j->...i", r_t, target - vel)
+        dv_body = (r_t @ (target - vel)[..., None])[..., 0]
         obs[..., 9:11] = dv_body[..., 0:2]
         obs[..., 11] = target[..., 2] - vel[..., 2]
     else:
@@ -242,6 +275,7 @@ class NeuralNetwork:
 
     layout: NetworkLayout
     genome: np.ndarray
+    _weights: NetworkWeights = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         g = np.asarray(self.genome, dtype=float)
@@ -251,10 +285,11 @@ class NeuralNetwork:
                 f"{self.layout.task}/{self.layout.hidden}, got shape {g.shape}"
             )
         object.__setattr__(self, "genome", g)
+        object.__setattr__(self, "_weights", network_weights(self.layout, g[None, :]))
 
     def demand(self, obs: np.ndarray) -> np.ndarray:
         """Demands (4,) in DEMANDS order for one observation (12,): forward() with P = 1."""
-        return forward(self.layout, self.genome[None, :], np.asarray(obs)[None, :])[0]
+        return apply_network(self._weights, np.asarray(obs, dtype=float)[None, None, :])[0, 0]
 
 
 @dataclass(frozen=True)
@@ -393,6 +428,7 @@ class NeuralController:
                 self._yaw_hold = nav.yaw_rad
             yaw_ref = self._yaw_hold
         target = setpoint.pos_ned_m if task == "waypoint" else setpoint.vel_ned_mps
+        assert target is not None  # _task_for checked it
         obs = observe(
             task,
             nav.euler_rad,

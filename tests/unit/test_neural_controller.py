@@ -1,0 +1,141 @@
+"""The evolved controller (autopilot/control/neural.py): the batched forward pass is the single
+call, modules are uncoupled, the controller file round-trips and every bad file is refused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from autopilot.control import CONTROL_PARAMS, CascadedPid
+from autopilot.control.neural import (
+    COLLECTIVE_SPAN,
+    ControllerFile,
+    ControllerFileError,
+    NetworkLayout,
+    NeuralController,
+    NeuralNetwork,
+    forward,
+    observe,
+    parse_controller_file,
+)
+from autopilot.nav_state import NavState
+from autopilot.params import ParamRegistry
+from autopilot.rotation import quat_from_euler
+from autopilot.setpoint import Setpoint
+
+pytestmark = pytest.mark.unit
+
+
+def _file(task: str = "waypoint", seed: int = 0) -> ControllerFile:
+    layout = NetworkLayout(task)
+    genome = np.random.default_rng(seed).normal(0, 0.5, layout.genome_size)
+    return ControllerFile("coax", {task: NeuralNetwork(layout, genome)}, {"model": "m.json"})
+
+
+def test_batched_forward_equals_the_single_call() -> None:
+    layout = NetworkLayout("waypoint")
+    rng = np.random.default_rng(1)
+    genomes = rng.normal(0, 0.5, (7, layout.genome_size))
+    obs = rng.normal(0, 1.0, (7, 5, 12))
+    batched = forward(layout, genomes, obs)
+    for p in range(7):
+        net = NeuralNetwork(layout, genomes[p])
+        for k in range(5):
+            np.testing.assert_allclose(net.demand(obs[p, k]), batched[p, k], rtol=1e-14)
+
+
+def test_modules_are_uncoupled_and_read_their_own_inputs() -> None:
+    layout = NetworkLayout("waypoint")
+    genome = np.random.default_rng(2).normal(0, 0.5, (1, layout.genome_size))
+    obs = np.zeros((1, 1, 12))
+    base = forward(layout, genome, obs)[0, 0]
+    # dx (index 9) is an input of the longitudinal module only: servo_pitch alone changes.
+    obs[0, 0, 9] = 1.0
+    moved = forward(layout, genome, obs)[0, 0]
+    assert moved[3] != base[3] and np.all(moved[:3] == base[:3])
+    # A zero genome flies centred controls at hover collective.
+    zero = forward(layout, np.zeros((1, layout.genome_size)), np.ones((1, 1, 12)))[0, 0]
+    np.testing.assert_array_equal(zero, [1.0, 0.0, 0.0, 0.0])
+    assert layout.genome_size == 2 * (3 * 5 + 4) + 2 * (3 * 3 + 4)
+
+
+def test_observation_in_body_axes() -> None:
+    # Heading east (yaw 90 deg), flying east at 1 m/s, waypoint 2 m east and 1 m up.
+    euler = np.array([0.0, 0.0, np.pi / 2])
+    obs = observe(
+        "waypoint", euler, np.zeros(3), [0.0, 1.0, 0.0], [0, 0, -1.0], [0, 2.0, -2.0], 0.0
+    )
+    np.testing.assert_allclose(obs[6:9], [1.0, 0.0, 0.0], atol=1e-12)  # u forward
+    np.testing.assert_allclose(obs[9:12], [2.0, 0.0, -1.0], atol=1e-12)
+    assert obs[2] == pytest.approx(np.pi / 2)
+    vel = observe("velocity", euler, np.zeros(3), [0.0, 1.0, 0.2], [0, 0, 0], [0.0, 1.5, 0.0], 0.0)
+    np.testing.assert_allclose(vel[8:12], [0.2, 0.5, 0.0, -0.2], atol=1e-12)
+
+
+def test_controller_file_round_trip() -> None:
+    f = _file()
+    back = parse_controller_file(f.dumps(), "coax")
+    np.testing.assert_array_equal(back.networks["waypoint"].genome, f.networks["waypoint"].genome)
+    assert back.provenance == {"model": "m.json"} and back.airframe == "coax"
+
+
+def _mutated(change) -> str:
+    doc = _file().to_json()
+    change(doc)
+    return json.dumps(doc)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.update(airframe="xcell"), "designed for airframe 'xcell'"),
+        (lambda d: d.update(version=2), "version 2"),
+        (lambda d: d.update(format="other"), "not a controller file"),
+        (lambda d: d.update(collective_span=COLLECTIVE_SPAN * 2), "expects"),
+        (lambda d: d.update(networks={}), "no networks"),
+        (lambda d: d["networks"].update(hover=d["networks"]["waypoint"]), "unknown task"),
+        (lambda d: d["networks"]["waypoint"]["weights"].pop(), "wrong layout"),
+        (lambda d: d["networks"]["waypoint"]["layout"].update(hidden=4), "wrong layout"),
+        (
+            lambda d: d["networks"]["waypoint"]["layout"]["modules"]["yaw"]["inputs"].reverse(),
+            "wrong layout",
+        ),
+        (lambda d: d["networks"]["waypoint"]["weights"].__setitem__(0, None), "wrong layout"),
+    ],
+)
+def test_every_bad_controller_file_is_refused(change, message: str) -> None:
+    with pytest.raises(ControllerFileError, match=message):
+        parse_controller_file(_mutated(change), "coax")
+
+
+def test_not_json_is_refused() -> None:
+    with pytest.raises(ControllerFileError, match="not JSON"):
+        parse_controller_file("{", "coax")
+
+
+def _nav(yaw: float = 0.3) -> NavState:
+    return NavState(
+        t_us=1_000_000,
+        pos_ned_m=np.array([0.0, 0.0, -1.5]),
+        vel_ned_mps=np.zeros(3),
+        q_ned_frd=quat_from_euler(0.0, 0.0, yaw),
+        euler_rad=np.array([0.0, 0.0, yaw]),
+        omega_frd_radps=np.zeros(3),
+    )
+
+
+def test_controller_flies_positions_by_network_and_the_rest_by_the_baseline() -> None:
+    params = ParamRegistry(CONTROL_PARAMS)
+    ctl = NeuralController(_file(), params, CascadedPid(params))
+    ctl.update(Setpoint(pos_ned_m=np.array([1.0, 0.0, -1.5])), _nav(), 0.01)
+    assert ctl.active_task == "waypoint"
+    # Velocity setpoints: this file has no velocity network, the baseline flies them.
+    ctl.update(Setpoint(vel_ned_mps=np.array([0.3, 0.0, 0.0])), _nav(), 0.01)
+    assert ctl.active_task is None
+    # Altitude-only (NaN components) and stick setpoints stay with the baseline too.
+    ctl.update(Setpoint(pos_ned_m=np.array([np.nan, np.nan, -1.5])), _nav(), 0.01)
+    assert ctl.active_task is None
+    act = ctl.update(Setpoint(idle=True), _nav(), 0.01)
+    assert act.motor_upper == 0.0 and ctl.active_task is None
