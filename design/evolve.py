@@ -287,9 +287,7 @@ def model_evaluator(model: AccelModel, layout: NetworkLayout) -> Evaluator:
     from design.learned_sim import evaluate_on_model
 
     def evaluate(genomes: np.ndarray, instances: TaskInstances, heading_only: bool) -> np.ndarray:
-        out = evaluate_on_model(model, layout, genomes, instances, heading_only=heading_only)
-        assert isinstance(out, np.ndarray)
-        return out
+        return evaluate_on_model(model, layout, genomes, instances, heading_only=heading_only)
 
     return evaluate
 

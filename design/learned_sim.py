@@ -45,10 +45,21 @@ def evaluate_on_model(
     genomes: np.ndarray,
     instances: TaskInstances,
     heading_only: bool = False,
+) -> np.ndarray:
+    """Fitness (P,) of each genome, the mean over the instances (to maximise)."""
+    return fly_on_model(model, layout, genomes, instances, heading_only)[0]
+
+
+def fly_on_model(
+    model: AccelModel,
+    layout: NetworkLayout,
+    genomes: np.ndarray,
+    instances: TaskInstances,
+    heading_only: bool = False,
     record: bool = False,
-) -> np.ndarray | tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Fitness (P,) of each genome, the mean over the instances (to maximise). record: also
-    the flown trajectories {"pos_ned_m": (N, P*K, 3), "vel_ned_mps": ...} for plots."""
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Fitness (P,) as evaluate_on_model, and with record the flown trajectories
+    {"pos_ned_m": (N, P*K, 3), "vel_ned_mps": ..., "target": ...} for plots."""
     genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
     pop, k = genomes.shape[0], len(instances)
     cfg = instances.config
@@ -57,7 +68,7 @@ def evaluate_on_model(
     s = initial_states(model, instances, pop)
     ep = Episode(instances, pop * k, heading_only=heading_only)
     yaw_ref = ep.yaw_ref.reshape(pop, k)
-    trace: dict[str, list[np.ndarray]] = {"pos_ned_m": [], "vel_ned_mps": []}
+    trace: dict[str, list[np.ndarray]] = {"pos_ned_m": [], "vel_ned_mps": [], "target": []}
     weights = network_weights(layout, genomes)
     euler = s.euler_rad
     vel_ned = s.vel_ned_mps
@@ -79,15 +90,14 @@ def evaluate_on_model(
             vel_ned = s.vel_ned_mps
         ep.step(s.pos_ned_m, vel_ned, euler)
         if record:
+            trace["target"].append(ep.target().copy())
             trace["pos_ned_m"].append(s.pos_ned_m.copy())
             trace["vel_ned_mps"].append(vel_ned.copy())
         # Lost flights keep flying (masked in the score) but are kept finite.
         if ep.lost.any():
             _freeze(s, ep.lost)
     fit = ep.fitness().reshape(pop, k).mean(axis=1)
-    if record:
-        return fit, {name: np.array(v) for name, v in trace.items()}
-    return fit
+    return fit, {name: np.array(v) for name, v in trace.items() if v}
 
 
 def _freeze(s: ModelState, lost: np.ndarray) -> None:

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from autopilot.control.mixer import CoaxMixer, MixerDemand
 from autopilot.hal.frames import ActuatorFrame
@@ -231,12 +232,12 @@ def _rotmat_from_euler(euler_rad: np.ndarray) -> np.ndarray:
 
 def observe(
     task: str,
-    euler_rad: np.ndarray,
-    omega_frd_radps: np.ndarray,
-    vel_ned_mps: np.ndarray,
-    pos_ned_m: np.ndarray,
-    target_ned: np.ndarray,
-    yaw_ref_rad: np.ndarray | float,
+    euler_rad: ArrayLike,
+    omega_frd_radps: ArrayLike,
+    vel_ned_mps: ArrayLike,
+    pos_ned_m: ArrayLike,
+    target_ned: ArrayLike,
+    yaw_ref_rad: ArrayLike,
     r_ned_frd: np.ndarray | None = None,
 ) -> np.ndarray:
     """The observation vector (..., 12) of the task, on arrays with any leading shape.
@@ -250,11 +251,13 @@ def observe(
     vel = np.asarray(vel_ned_mps, dtype=float)
     target = np.asarray(target_ned, dtype=float)
     v_body = (r_t @ vel[..., None])[..., 0]
-    psi_err = np.remainder(euler[..., 2] - yaw_ref_rad + math.pi, 2.0 * math.pi) - math.pi
+    psi_err = (
+        np.remainder(euler[..., 2] - np.asarray(yaw_ref_rad) + math.pi, 2.0 * math.pi) - math.pi
+    )
     obs = np.empty((*np.broadcast_shapes(euler.shape, vel.shape, target.shape)[:-1], 12))
     obs[..., 0:2] = euler[..., 0:2]
     obs[..., 2] = psi_err
-    obs[..., 3:6] = omega_frd_radps
+    obs[..., 3:6] = np.asarray(omega_frd_radps)
     obs[..., 6:9] = v_body
     if task == "waypoint":
         delta = (r_t @ (target - np.asarray(pos_ned_m, dtype=float))[..., None])[..., 0]
