@@ -16,9 +16,9 @@ import numpy as np
 from autopilot.rotation import quat_to_rotmat
 
 MIN_FLIGHT_S = 5.0  # a shorter log cannot show the dynamics at the 2 s horizon
-# Least standard deviation of each demand (DEMAND_NAMES order) for the axis to count as excited:
-# well above what the baseline controller's own corrections give in a quiet hover.
-MIN_EXCITATION = (0.02, 0.01, 0.02, 0.02)
+# Least spread of each demand (DEMAND_NAMES order; half the 1..99 % percentile range) for the
+# axis to count as excited: well above what the baseline's own corrections give in a quiet hover.
+MIN_EXCITATION = (0.03, 0.02, 0.03, 0.03)
 
 
 class FlightDataError(ValueError):
@@ -85,23 +85,29 @@ class FlightData:
         )
         if not all(np.all(np.isfinite(a)) for a in arrays):
             raise FlightDataError(f"{name}: non-finite samples in the estimate or demands")
-        std = self.demand.std(axis=0)
+        lo, hi = np.percentile(self.demand, [1.0, 99.0], axis=0)
+        spread = 0.5 * (hi - lo)
         lacking = [
-            f"{n} (std {s:.3g} < {m})"
-            for n, s, m in zip(DEMAND_NAMES, std, MIN_EXCITATION, strict=True)
+            f"{n} (spread {s:.3g} < {m})"
+            for n, s, m in zip(DEMAND_NAMES, spread, MIN_EXCITATION, strict=True)
             if s < m and (axes is None or n in axes)
         ]
         if lacking:
             raise FlightDataError(f"{name}: no excitation on {', '.join(lacking)}")
 
 
-def load_flight_log(path: Path | str) -> FlightData:
-    """The armed, airborne part of a flight log as FlightData.
+AIRBORNE_ALT_M = 0.5  # above the first estimate: clear of the ground effect and the skids
 
-    Needs the `nav` and `demand` records (the vehicle writes `demand` each step its controller
-    hands the mixer one). Raises FlightDataError naming what is missing."""
+
+def load_flight_log(path: Path | str) -> FlightData:
+    """The longest airborne stretch of a flight log as FlightData.
+
+    Uses the `nav` records (the estimate) and the `actuators` records, from which the demands
+    are recovered with the mixer parameters in the log's header (design.mixer_inverse). Raises
+    FlightDataError naming what is missing."""
     from autopilot.flightlog import read_flight_log
     from autopilot.flightlog.reader import FlightLogError
+    from design.mixer_inverse import demands_from_actuators
 
     path = Path(path)
     if not path.is_file():
@@ -110,25 +116,49 @@ def load_flight_log(path: Path | str) -> FlightData:
         log = read_flight_log(path)
     except (FlightLogError, OSError) as exc:
         raise FlightDataError(f"{path}: not a flight log ({exc})") from exc
-    if "demand" not in log.records or len(log["demand"]) == 0:
-        raise FlightDataError(f"{path}: the log has no demand records (controller demands)")
-    nav, dem = log["nav"], log["demand"]
-    if len(nav) == 0:
-        raise FlightDataError(f"{path}: the log has no nav records (the estimate)")
-    # Join on the autopilot time stamp: both are written in the same step.
-    common, i_nav, i_dem = np.intersect1d(nav["t_us"], dem["t_us"], return_indices=True)
-    nav, dem = nav[i_nav], dem[i_dem]
-    meta = dict(log.meta)
-    data = FlightData(
-        t_s=common * 1e-6,
-        pos_ned_m=nav["pos_ned_m"].astype(float),
-        vel_ned_mps=nav["vel_ned_mps"].astype(float),
-        q_ned_frd=nav["q_ned_frd"].astype(float),
-        omega_frd_radps=nav["omega_frd_radps"].astype(float),
-        demand=np.stack(
-            [dem["collective"], dem["yaw"], dem["servo_roll"], dem["servo_pitch"]], axis=-1
-        ).astype(float),
+    for needed in ("nav", "actuators"):
+        if needed not in log.records or len(log[needed]) == 0:
+            raise FlightDataError(f"{path}: the log has no {needed} records")
+    missing = [n for n in ("MOT_HOVER_U", "MOT_HOVER_L", "MOT_UP_SHARE", "MOT_TAU_U", "MOT_TAU_L")
+               if n not in log.params]  # fmt: skip
+    if missing:
+        raise FlightDataError(f"{path}: the log header lacks the mixer parameters {missing}")
+    act = log["actuators"]
+    demand = demands_from_actuators(
+        act["t_us"], act["motor_upper"], act["motor_lower"], act["servo_roll"],
+        act["servo_pitch"], log.params,
+    )  # fmt: skip
+    nav = log["nav"]
+    # Both are written in the same control step: join on the autopilot time stamp.
+    common, i_nav, i_act = np.intersect1d(nav["t_us"], act["t_us"], return_indices=True)
+    nav, demand = nav[i_nav], demand[i_act]
+    pos = nav["pos_ned_m"].astype(float)
+    alt = -(pos[:, 2] - pos[0, 2])
+    flying = (alt > AIRBORNE_ALT_M) & np.all(np.isfinite(demand), axis=1)
+    start, stop = _longest_run(flying)
+    if stop - start < 3:
+        raise FlightDataError(f"{path}: the vehicle never flew {AIRBORNE_ALT_M} m above its start")
+    sl = slice(start, stop)
+    return FlightData(
+        t_s=common[sl] * 1e-6,
+        pos_ned_m=pos[sl],
+        vel_ned_mps=nav["vel_ned_mps"][sl].astype(float),
+        q_ned_frd=nav["q_ned_frd"][sl].astype(float),
+        omega_frd_radps=nav["omega_frd_radps"][sl].astype(float),
+        demand=demand[sl],
         source=str(path),
-        meta=meta,
+        meta=dict(log.meta),
     )
-    return data
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """[start, stop) of the longest stretch of True."""
+    best, start = (0, 0), None
+    for k, m in enumerate(np.append(mask, False)):
+        if m and start is None:
+            start = k
+        elif not m and start is not None:
+            if k - start > best[1] - best[0]:
+                best = (start, k)
+            start = None
+    return best

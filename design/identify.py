@@ -27,12 +27,14 @@ from design.model import (
     LAG_NAMES,
     AccelModel,
     ModelState,
+    bar_filter,
     lag_filter,
     regressor_matrix,
 )
 
 HORIZONS_S = (0.1, 0.5, 1.0, 2.0)
 LAG_GRID_S = (0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.13, 0.16, 0.2, 0.25, 0.3, 0.4)
+BAR_GRID_S = (0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 6.4)
 # Which lag each channel's regressors use (the grid search picks each group's lag on its channels).
 WARM_UP_S = 1.0  # a filter started on the first demand has forgotten its start by then
 LAG_GROUPS = {"tau_coll": ("w",), "tau_cyc": ("u", "v", "p", "q"), "tau_yaw": ("r",)}
@@ -47,15 +49,25 @@ class _Targets:
     force: np.ndarray  # (T-2, 3) learned-part target
     alpha: np.ndarray  # (T-2, 3)
     demand: np.ndarray  # (T, 4)
+    rates: np.ndarray  # (T, 3): every recorded rate, for the bar filter
+    skip: int = 0
 
     def after(self, k: int) -> _Targets:
-        return _Targets(self.vel[k:], self.omega[k:], self.force[k:], self.alpha[k:], self.demand)
+        return _Targets(
+            self.vel[k:], self.omega[k:], self.force[k:], self.alpha[k:], self.demand,
+            self.rates, self.skip + k,
+        )  # fmt: skip
 
-    def lags(self, taus_s: np.ndarray, dt_s: float, skip: int = 0) -> np.ndarray:
+    def bar(self, tau_bar_s: float, dt_s: float) -> np.ndarray:
+        """The bar states around each sample (the mean over the two steps spanned)."""
+        b = bar_filter(self.rates, tau_bar_s, dt_s)
+        return (0.5 * (b[1:-1] + b[:-2]))[self.skip :]
+
+    def lags(self, taus_s: np.ndarray, dt_s: float) -> np.ndarray:
         """The lagged demands acting around each sample: the mean of the model's lag states
         over the two steps the central difference spans."""
         lag = lag_filter(self.demand, taus_s, dt_s)
-        return (0.5 * (lag[1:-1] + lag[:-2]))[skip:]
+        return (0.5 * (lag[1:-1] + lag[:-2]))[self.skip :]
 
 
 def _targets(d: FlightData) -> _Targets:
@@ -69,7 +81,7 @@ def _targets(d: FlightData) -> _Targets:
     force = np.einsum("tji,tj->ti", r[1:-1], a_ned)
     om = d.omega_frd_radps
     alpha = (om[2:] - om[:-2]) / (2.0 * dt)
-    return _Targets(d.vel_frd_mps[1:-1], om[1:-1], force, alpha, d.demand)
+    return _Targets(d.vel_frd_mps[1:-1], om[1:-1], force, alpha, d.demand, om)
 
 
 def _channel_target(t: _Targets, ch: str) -> np.ndarray:
@@ -105,33 +117,34 @@ def fit_least_squares(datasets: Sequence[FlightData], airframe: str = "coax") ->
     dt = datasets[0].dt_s
     warm = round(WARM_UP_S / dt)
     targets = [_targets(d).after(warm) for d in datasets]
-    taus = np.zeros(3)
+    taus = np.array([0.0, 0.0, 0.0, 1.6])
     coeffs: dict[str, np.ndarray] = {}
     for lag_name, channels in LAG_GROUPS.items():
-        best: tuple[float, float, dict[str, np.ndarray]] | None = None
-        for tau in LAG_GRID_S:
-            trial = taus.copy()  # groups in order: the yaw channel sees the collective's lag
-            trial[LAG_NAMES.index(lag_name)] = tau
-            # The lags start settled on the first demand: skip their start-up transient.
-            lags = [t.lags(trial, dt, warm) for t in targets]
-            sse, fitted = 0.0, {}
-            for ch in channels:
-                a = np.concatenate(
-                    [
-                        regressor_matrix(ch, t.vel, t.omega, lag)
-                        for t, lag in zip(targets, lags, strict=True)
-                    ]
-                )
-                y = np.concatenate([_channel_target(t, ch) for t in targets])
-                sol, *_ = np.linalg.lstsq(a, y, rcond=None)
-                res = y - a @ sol
-                # Each channel weighted by its target's spread, so no unit dominates the choice.
-                sse += float(res @ res) / max(float(np.var(y)) * len(y), 1e-12)
-                fitted[ch] = sol
-            if best is None or sse < best[0]:
-                best = (sse, tau, fitted)
+        uses_bar = any("b_roll" in CHANNELS[ch] or "b_pitch" in CHANNELS[ch] for ch in channels)
+        best: tuple[float, np.ndarray, dict[str, np.ndarray]] | None = None
+        for tau_bar in BAR_GRID_S if uses_bar else (taus[3],):
+            bars = [t.bar(tau_bar, dt) for t in targets]
+            for tau in LAG_GRID_S:
+                trial = taus.copy()  # groups in order: the yaw channel sees the collective's lag
+                trial[LAG_NAMES.index(lag_name)] = tau
+                trial[3] = tau_bar
+                lags = [t.lags(trial, dt) for t in targets]
+                sse, fitted = 0.0, {}
+                for ch in channels:
+                    a = np.concatenate(
+                        [regressor_matrix(ch, t.vel, t.omega, lag, bar)
+                         for t, lag, bar in zip(targets, lags, bars, strict=True)]
+                    )  # fmt: skip
+                    y = np.concatenate([_channel_target(t, ch) for t in targets])
+                    sol, *_ = np.linalg.lstsq(a, y, rcond=None)
+                    res = y - a @ sol
+                    # Each channel weighted by its target's spread: no unit dominates the choice.
+                    sse += float(res @ res) / max(float(np.var(y)) * len(y), 1e-12)
+                    fitted[ch] = sol
+                if best is None or sse < best[0]:
+                    best = (sse, trial, fitted)
         assert best is not None
-        taus[LAG_NAMES.index(lag_name)] = best[1]
+        taus = best[1]
         coeffs.update(best[2])
     flat = np.concatenate([coeffs[ch] for ch in CHANNELS])
     return AccelModel(flat, taus, airframe=airframe)
@@ -161,12 +174,14 @@ def simulate_accel(
     lag = lag_filter(d.demand, model.taus_s, dt)
     # The lag state before step k's demand acts: the filtered value of step k - 1.
     prev = np.vstack([lag[:1], lag[:-1]])
+    bar = bar_filter(d.omega_frd_radps, float(model.taus_s[3]), dt)
     s = ModelState(
         d.pos_ned_m[starts].copy(),
         d.vel_frd_mps[starts].copy(),
         d.q_ned_frd[starts].copy(),
         d.omega_frd_radps[starts].copy(),
         prev[starts].copy(),
+        bar[starts].copy(),
     )
     vel = np.empty((len(starts), horizon_steps + 1, 3))
     om = np.empty_like(vel)
@@ -208,7 +223,9 @@ def refine_multistep(
     stride = max(1, h // 20)
 
     def unpack(x: np.ndarray) -> AccelModel:
-        return model.with_params(x[: len(COEFF_NAMES)], np.exp(x[len(COEFF_NAMES) :]) - 1e-3)
+        taus = np.maximum(np.exp(x[len(COEFF_NAMES) :]) - 1e-3, 0.0)
+        taus[3] = max(taus[3], 0.05)
+        return model.with_params(x[: len(COEFF_NAMES)], taus)
 
     def residuals(x: np.ndarray) -> np.ndarray:
         m = unpack(x)

@@ -101,7 +101,7 @@ def fly_on_model(
 
 
 def _freeze(s: ModelState, lost: np.ndarray) -> None:
-    for a in (s.vel_frd_mps, s.omega_frd_radps, s.lag):
+    for a in (s.vel_frd_mps, s.omega_frd_radps, s.lag, s.bar):
         a[lost] = 0.0
     s.pos_ned_m[lost] = np.nan_to_num(s.pos_ned_m[lost])
     s.q_ned_frd[lost] = np.array([1.0, 0.0, 0.0, 0.0])

@@ -4,18 +4,24 @@ What is learned is only the aerodynamic/rotor part of the body accelerations; gr
 velocity-cross-rate terms come from physics, and the state is integrated every step, changing
 frames with the attitude:
 
-    u' = r v - q w + g_x + A_u u + C_u d_pitch + D_u
-    v' = p w - r u + g_y + A_v v + C_v d_roll  + D_v
+    u' = r v - q w + g_x + A_u u + C_u d_pitch + K_u b_pitch + D_u
+    v' = p w - r u + g_y + A_v v + C_v d_roll  + K_v b_roll  + D_v
     w' = q u - p v + g_z + A_w w + C_w d_coll  + D_w
-    p' =                   B_p p + C_p d_roll  + D_p
-    q' =                   B_q q + C_q d_pitch + D_q
+    p' =                   B_p p + C_p d_roll  + K_p b_roll  + D_p
+    q' =                   B_q q + C_q d_pitch + K_q b_pitch + D_q
     r' =                   B_r r + C_r d_yaw   + E_r d_coll + D_r
 
 (u v w) body (FRD) velocity, (p q r) body rates, g_(x,y,z) gravity in body axes (from the
 attitude), and d_* the four demands (collective - 1, yaw, servo_roll, servo_pitch) after a
 first-order lag each: the rotor speeds and the disc follow their commands with time constants
 (collective, yaw: the motors; cyclic: the swashplate/disc), learned as three time constants
-tau_coll, tau_yaw, tau_cyc. That is 19 linear coefficients and 3 lags.
+tau_coll, tau_yaw, tau_cyc. The toy class flies with a stabiliser bar on the upper rotor: a
+gyroscope that keeps its attitude in space and relaxes to the shaft, so relative to the body it
+tilts by b' = -(p, q) - b / tau_bar and pulls the upper thrust (and the body) with it: two
+hidden states b_roll, b_pitch (filters of the measured rates), coefficients K and one time
+constant tau_bar (Abbeel's form has no hidden state; without this one the roll and pitch
+accelerations of the toy cannot be predicted at all: the bar's moment dominates them). That is
+23 linear coefficients and 4 time constants.
 
 Everything works on batches: ModelState holds arrays with a leading batch axis, and
 `AccelModel.step` advances all of them in one array program (the population simulator and the
@@ -28,6 +34,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from scipy.signal import lfilter
 
 from autopilot.rotation import quat_to_rotmat
 
@@ -39,19 +46,21 @@ MODEL_FILE_VERSION = 1
 DEMAND_NAMES = ("collective", "yaw", "servo_roll", "servo_pitch")
 # Which lag each demand goes through.
 LAG_OF_DEMAND = ("tau_coll", "tau_yaw", "tau_cyc", "tau_cyc")
-LAG_NAMES = ("tau_coll", "tau_yaw", "tau_cyc")
+LAG_NAMES = ("tau_coll", "tau_yaw", "tau_cyc", "tau_bar")
 
 # Per acceleration channel: the regressors of its learned part, in coefficient order.
 # "1" is the constant; lagged demands are d_coll (collective - 1), d_yaw, d_roll, d_pitch.
 CHANNELS: dict[str, tuple[str, ...]] = {
-    "u": ("u", "d_pitch", "1"),
-    "v": ("v", "d_roll", "1"),
+    "u": ("u", "d_pitch", "b_pitch", "1"),
+    "v": ("v", "d_roll", "b_roll", "1"),
     "w": ("w", "d_coll", "1"),
-    "p": ("p", "d_roll", "1"),
-    "q": ("q", "d_pitch", "1"),
+    "p": ("p", "d_roll", "b_roll", "1"),
+    "q": ("q", "d_pitch", "b_pitch", "1"),
     "r": ("r", "d_yaw", "d_coll", "1"),
 }
-FEATURES = ("u", "v", "w", "p", "q", "r", "d_coll", "d_yaw", "d_roll", "d_pitch", "1")
+FEATURES = (
+    "u", "v", "w", "p", "q", "r", "d_coll", "d_yaw", "d_roll", "d_pitch", "b_roll", "b_pitch", "1",
+)  # fmt: skip
 _HOVER_OFFSET = np.array([1.0, 0.0, 0.0, 0.0])
 COEFF_NAMES = tuple(f"{ch}:{reg}" for ch, regs in CHANNELS.items() for reg in regs)
 
@@ -60,13 +69,15 @@ COEFF_NAMES = tuple(f"{ch}:{reg}" for ch, regs in CHANNELS.items() for reg in re
 class ModelState:
     """A batch of model states: pos_ned_m (B, 3), vel_frd_mps (B, 3) body velocity,
     q_ned_frd (B, 4), omega_frd_radps (B, 3), lag (B, 4): the lagged demands (collective - 1,
-    yaw, servo_roll, servo_pitch)."""
+    yaw, servo_roll, servo_pitch), bar (B, 2): the stabiliser bar's tilt relative to the body
+    (roll, pitch; rad)."""
 
     pos_ned_m: np.ndarray
     vel_frd_mps: np.ndarray
     q_ned_frd: np.ndarray
     omega_frd_radps: np.ndarray
     lag: np.ndarray
+    bar: np.ndarray
     r_ned_frd: np.ndarray = field(init=False)  # of q_ned_frd, kept in step with it by step()
 
     def __post_init__(self) -> None:
@@ -79,13 +90,16 @@ class ModelState:
         yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), (n,))
         q = np.zeros((n, 4))
         q[:, 0], q[:, 3] = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
-        return cls(pos, np.zeros((n, 3)), q, np.zeros((n, 3)), np.zeros((n, 4)))
+        return cls(pos, np.zeros((n, 3)), q, np.zeros((n, 3)), np.zeros((n, 4)), np.zeros((n, 2)))
 
     def copy(self) -> ModelState:
         return ModelState(*(a.copy() for a in self.arrays()))
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        return (self.pos_ned_m, self.vel_frd_mps, self.q_ned_frd, self.omega_frd_radps, self.lag)
+        return (
+            self.pos_ned_m, self.vel_frd_mps, self.q_ned_frd, self.omega_frd_radps, self.lag,
+            self.bar,
+        )  # fmt: skip
 
     @property
     def vel_ned_mps(self) -> np.ndarray:
@@ -114,23 +128,32 @@ def lag_gains(taus_s: np.ndarray, dt_s: float) -> np.ndarray:
 
 def lag_filter(demands: np.ndarray, taus_s: np.ndarray, dt_s: float) -> np.ndarray:
     """The lag states along a recorded demand series (T, 4), starting settled on the first
-    sample; the same discretisation as AccelModel.step (state updated before it acts)."""
+    sample; the same discretisation as AccelModel.step (state updated before it acts):
+    y_k = (1 - a) y_{k-1} + a x_k, run as an IIR filter."""
     a = lag_gains(np.asarray(taus_s)[list(_lag_index())], dt_s)
-    x = np.asarray(demands, dtype=float).copy()
-    x[:, 0] -= 1.0
+    x = np.asarray(demands, dtype=float) - _HOVER_OFFSET
     out = np.empty_like(x)
-    state = x[0].copy()
-    for k in range(len(x)):
-        state += a * (x[k] - state)
-        out[k] = state
+    for j in range(x.shape[1]):
+        zi = np.array([(1.0 - a[j]) * x[0, j]])  # settled: y_{-1} = x_0
+        out[:, j] = lfilter([a[j]], [1.0, -(1.0 - a[j])], x[:, j], zi=zi)[0]
     return out
+
+
+def bar_filter(omega_frd_radps: np.ndarray, tau_bar_s: float, dt_s: float) -> np.ndarray:
+    """The bar states (T, 2) along recorded rates (T, 3), from rest: b_k is the state the model
+    has at step k (made of the rates before k), as AccelModel.step integrates it."""
+    om = np.asarray(omega_frd_radps, dtype=float)[:, :2]
+    decay = 1.0 - dt_s / tau_bar_s
+    return lfilter([0.0, -dt_s], [1.0, -decay], om, axis=0)
 
 
 def _lag_index() -> tuple[int, ...]:
     return tuple(LAG_NAMES.index(n) for n in LAG_OF_DEMAND)
 
 
-def _regressors(vel: np.ndarray, omega: np.ndarray, lag: np.ndarray) -> dict[str, np.ndarray]:
+def _regressors(
+    vel: np.ndarray, omega: np.ndarray, lag: np.ndarray, bar: np.ndarray
+) -> dict[str, np.ndarray]:
     return {
         "u": vel[..., 0],
         "v": vel[..., 1],
@@ -142,21 +165,23 @@ def _regressors(vel: np.ndarray, omega: np.ndarray, lag: np.ndarray) -> dict[str
         "d_yaw": lag[..., 1],
         "d_roll": lag[..., 2],
         "d_pitch": lag[..., 3],
+        "b_roll": bar[..., 0],
+        "b_pitch": bar[..., 1],
         "1": np.ones(vel.shape[:-1]),
     }
 
 
 def regressor_matrix(
-    channel: str, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray
+    channel: str, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray, bar: np.ndarray
 ) -> np.ndarray:
     """The (T, n) regressor matrix of one channel's learned part."""
-    reg = _regressors(vel, omega, lag)
+    reg = _regressors(vel, omega, lag, bar)
     return np.stack([reg[name] for name in CHANNELS[channel]], axis=-1)
 
 
 @dataclass
 class AccelModel:
-    """coeffs: the 19 coefficients in COEFF_NAMES order; taus_s: (tau_coll, tau_yaw, tau_cyc)."""
+    """coeffs: the 23 coefficients in COEFF_NAMES order; taus_s: LAG_NAMES' time constants."""
 
     coeffs: np.ndarray
     taus_s: np.ndarray
@@ -168,8 +193,9 @@ class AccelModel:
         self.taus_s = np.asarray(self.taus_s, dtype=float)
         if self.coeffs.shape != (len(COEFF_NAMES),) or not np.all(np.isfinite(self.coeffs)):
             raise ValueError(f"coeffs must be {len(COEFF_NAMES)} finite numbers")
-        if self.taus_s.shape != (3,) or not np.all((self.taus_s >= 0) & np.isfinite(self.taus_s)):
-            raise ValueError("taus_s must be 3 finite non-negative time constants")
+        ok = np.all((self.taus_s >= 0) & np.isfinite(self.taus_s)) and self.taus_s[3] > 0
+        if self.taus_s.shape != (len(LAG_NAMES),) or not ok:
+            raise ValueError(f"taus_s must be {len(LAG_NAMES)} finite time constants (tau_bar > 0)")
         self._split = self._channel_coeffs()
         # The learned part as one linear map: features (u v w p q r d_coll d_yaw d_roll d_pitch 1)
         # -> (f_x f_y f_z, alpha_p alpha_q alpha_r).
@@ -190,10 +216,10 @@ class AccelModel:
         return float(self.coeffs[COEFF_NAMES.index(name)])
 
     def learned_accel(
-        self, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray
+        self, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray, bar: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """The learned parts (B, 3): specific force / mass in body axes, angular accel."""
-        feats = np.concatenate([vel, omega, lag, np.ones((len(vel), 1))], axis=-1)
+        feats = np.concatenate([vel, omega, lag, bar, np.ones((len(vel), 1))], axis=-1)
         acc = feats @ self._matrix
         return acc[:, :3], acc[:, 3:]
 
@@ -208,7 +234,8 @@ class AccelModel:
         (exact rotation over dt) and position with the new values."""
         target = np.asarray(demand, dtype=float) - _HOVER_OFFSET
         s.lag += self._lag_gains(dt_s) * (target - s.lag)
-        force, alpha = self.learned_accel(s.vel_frd_mps, s.omega_frd_radps, s.lag)
+        force, alpha = self.learned_accel(s.vel_frd_mps, s.omega_frd_radps, s.lag, s.bar)
+        s.bar = s.bar * (1.0 - dt_s / self.taus_s[3]) - dt_s * s.omega_frd_radps[:, :2]
         g_body = GRAVITY_MPS2 * s.r_ned_frd[:, 2, :]  # R^T (0, 0, g)
         vel, om = s.vel_frd_mps, s.omega_frd_radps
         vdot = _cross(vel, om) + g_body + force  # -omega x v = v x omega

@@ -16,16 +16,18 @@ from design.model import COEFF_NAMES, AccelModel, ModelState
 # A CoaX-like model (per unit demand; SI): ram drag 1.3 /s, 15 deg cyclic ~ 2.5 m/s^2, thrust
 # -g per unit collective, fast disc and slower rotors.
 COAX_LIKE = {
-    "u:u": -1.3, "u:d_pitch": -2.5, "u:1": 0.05,
-    "v:v": -1.3, "v:d_roll": 2.5, "v:1": -0.03,
+    "u:u": -1.3, "u:d_pitch": -2.5, "u:b_pitch": 2.0, "u:1": 0.05,
+    "v:v": -1.3, "v:d_roll": 2.5, "v:b_roll": -2.0, "v:1": -0.03,
     "w:w": -0.3, "w:d_coll": -9.8, "w:1": -9.75,
-    "p:p": -8.0, "p:d_roll": 40.0, "p:1": 0.5,
-    "q:q": -8.0, "q:d_pitch": 40.0, "q:1": -0.3,
+    "p:p": -8.0, "p:d_roll": 40.0, "p:b_roll": 60.0, "p:1": 0.5,
+    "q:q": -8.0, "q:d_pitch": 40.0, "q:b_pitch": 60.0, "q:1": -0.3,
     "r:r": -3.0, "r:d_yaw": 30.0, "r:d_coll": 2.0, "r:1": 0.1,
 }  # fmt: skip
 
 
-def coax_like_model(taus_s: tuple[float, float, float] = (0.16, 0.13, 0.08)) -> AccelModel:
+def coax_like_model(
+    taus_s: tuple[float, float, float, float] = (0.16, 0.13, 0.08, 1.6),
+) -> AccelModel:
     return AccelModel(np.array([COAX_LIKE[n] for n in COEFF_NAMES]), np.array(taus_s))
 
 

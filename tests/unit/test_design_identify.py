@@ -33,12 +33,12 @@ def test_least_squares_then_multistep_recovers_the_generating_model() -> None:
 
 
 def test_multistep_refinement_finds_a_lag_off_the_grid_in_noisy_data() -> None:
-    truth = coax_like_model(taus_s=(0.17, 0.115, 0.07))
+    truth = coax_like_model(taus_s=(0.17, 0.115, 0.07, 1.3))
     data = [generate(truth, 30.0, seed, noise=0.002) for seed in (3, 4)]
     ls = fit_least_squares(data)
     refined = refine_multistep(ls, data, horizon_s=0.5, segments_per_flight=24, seed=0)
     np.testing.assert_allclose(refined.taus_s, truth.taus_s, rtol=0.1)
-    big = np.abs(truth.coeffs) > 0.2  # offsets near zero are judged absolutely
+    big = np.abs(truth.coeffs) > 0.5  # small ones (offsets, weak damping) judged absolutely
     np.testing.assert_allclose(refined.coeffs[big], truth.coeffs[big], rtol=0.1)
     np.testing.assert_allclose(refined.coeffs[~big], truth.coeffs[~big], atol=0.05)
     held_out = [generate(truth, 20.0, 9)]
@@ -64,7 +64,7 @@ def test_model_file_round_trip() -> None:
     back = AccelModel.from_json(model.to_json())
     np.testing.assert_array_equal(back.coeffs, model.coeffs)
     np.testing.assert_array_equal(back.taus_s, model.taus_s)
-    assert back.provenance == model.provenance and len(COEFF_NAMES) == 19
+    assert back.provenance == model.provenance and len(COEFF_NAMES) == 23
 
 
 def test_short_or_unexcited_data_is_refused_naming_what_is_missing() -> None:

@@ -1,0 +1,120 @@
+"""Excitation for identification flights: per-axis doublets, chirps and multisines added to the
+baseline controller's demands while it holds the vehicle near hover (the way the paper's pilot
+flew manual with yaw stabilisation).
+
+`ExcitationPlan` is pure: demand offsets (4,) at a time t_s, in DEMAND_NAMES order. The plan is
+a sequence of windows, one axis at a time (doublet, then chirp), then all four axes at once with
+independent multisines; each window starts and ends at zero.
+
+`ExcitingMixer` puts the plan between the controller and the mixer: the controller's demand plus
+the excitation goes to the airframe's mixer, and the mixer's saturation flags go back to the
+controller's anti-windup as before. The vehicle's flight log then records the actuators the
+mixer produced, from which design.mixer_inverse recovers the demand the airframe really got.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from design.model import DEMAND_NAMES
+
+# Amplitudes per axis (collective as a fraction of hover thrust, yaw differential, cyclics as
+# fractions of full tilt): big enough to stand well above the hold's own corrections, small
+# enough that the hold keeps the vehicle inside the arena.
+DEFAULT_AMPLITUDE = (0.1, 0.1, 0.25, 0.25)
+
+
+@dataclass(frozen=True)
+class ExcitationPlan:
+    start_s: float
+    axis_window_s: float = 12.0
+    joint_window_s: float = 30.0
+    amplitude: tuple[float, float, float, float] = DEFAULT_AMPLITUDE
+    seed: int = 0
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + 4 * self.axis_window_s + self.joint_window_s
+
+    def _multisine(self, axis: int, t: float) -> float:
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, axis, 0x5E]))
+        # Interleaved tones per axis (0.15 .. 3 Hz) so the four axes stay uncorrelated.
+        freqs = np.geomspace(0.15, 3.0, 24)[axis::4]
+        phases = rng.uniform(0.0, 2.0 * math.pi, len(freqs))
+        value = np.sum(np.sin(2.0 * math.pi * freqs * t + phases)) / math.sqrt(len(freqs) / 2.0)
+        return float(value)
+
+    def offset(self, t_s: float) -> np.ndarray:
+        """Demand offsets (4,) at t_s (zero outside the plan)."""
+        out = np.zeros(4)
+        t = t_s - self.start_s
+        if t < 0.0 or t_s >= self.end_s:
+            return out
+        w = self.axis_window_s
+        if t < 4 * w:
+            axis, local = int(t // w), t % w
+            amp = self.amplitude[axis]
+            if local < 2.0:  # doublet: +1 for 0.5 s, -1 for 0.5 s, then rest
+                out[axis] = amp * (1.0 if local < 0.5 else -1.0 if local < 1.0 else 0.0)
+            else:  # chirp 0.1 -> 3 Hz over the rest of the window, faded in and out
+                span = w - 2.0
+                tau = local - 2.0
+                f0, f1 = 0.1, 3.0
+                phase = 2.0 * math.pi * (f0 * tau + 0.5 * (f1 - f0) / span * tau * tau)
+                fade = min(1.0, tau / 0.5, (span - tau) / 0.5)
+                out[axis] = amp * fade * math.sin(phase)
+            return out
+        local = t - 4 * w
+        fade = min(1.0, local / 1.0, (self.joint_window_s - local) / 1.0)
+        for axis in range(4):
+            out[axis] = 0.5 * self.amplitude[axis] * fade * self._multisine(axis, local)
+        return out
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "start_s": self.start_s,
+            "end_s": self.end_s,
+            "axis_windows": [
+                {"axis": DEMAND_NAMES[i], "from_s": self.start_s + i * self.axis_window_s}
+                for i in range(4)
+            ],
+            "joint_multisine_from_s": self.start_s + 4 * self.axis_window_s,
+            "amplitude": list(self.amplitude),
+            "seed": self.seed,
+        }
+
+
+class ExcitingMixer:
+    """A mixer stage that adds the plan's offsets (at the vehicle time of each call) to the
+    demand before the airframe's mixer. Same interface as the mixer it wraps."""
+
+    def __init__(self, mixer, plan: ExcitationPlan) -> None:
+        self._mixer = mixer
+        self.plan = plan
+        self._t0_us: int | None = None
+
+    def start(self, t_us: int) -> None:
+        """The plan's time 0 is vehicle time t_us (until then nothing is added)."""
+        self._t0_us = t_us
+
+    def mix(self, t_us: int, demand, dt_s: float = 0.0):
+        from dataclasses import replace
+
+        if self._t0_us is None:
+            return self._mixer.mix(t_us, demand, dt_s)
+        off = self.plan.offset((t_us - self._t0_us) * 1e-6)
+        if np.any(off):
+            demand = replace(
+                demand,
+                collective=demand.collective + off[0],
+                yaw=demand.yaw + off[1],
+                servo_roll=demand.servo_roll + off[2],
+                servo_pitch=demand.servo_pitch + off[3],
+            )
+        return self._mixer.mix(t_us, demand, dt_s)
+
+    def __getattr__(self, name: str):
+        return getattr(self._mixer, name)

@@ -1,0 +1,139 @@
+"""A ground station for in-process vehicles: what design/ says to a vehicle it flies, in
+MAVLink, as any ground station would (heartbeats, arm, take off, offboard setpoints), and what it
+hears back (armed, custom mode, status texts). Time is the world's: the caller passes t_us.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import dialect
+from dialect import mavlink
+
+GCS_PEER = "design-gcs"
+HEARTBEAT_PERIOD_US = 1_000_000
+POS_ONLY = (  # SET_POSITION_TARGET type mask: position and yaw
+    mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+VEL_ONLY = (  # velocity and yaw
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+OFFBOARD_MAIN_MODE = 6  # PX4 layout (autopilot.modes)
+
+
+class InProcessGcs:
+    """vehicle: anything with receive_mavlink(data, peer) and take_outgoing()."""
+
+    def __init__(self, vehicle, sysid: int = 1) -> None:
+        self.vehicle = vehicle
+        self.sysid = sysid
+        self.mav = dialect.codec(246, 191)
+        self.parser = dialect.codec(0, 0)
+        self.armed = False
+        self.custom_mode = 0
+        self.texts: list[tuple[int, str]] = []
+        self._last_hb: int | None = None
+
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        self.vehicle.receive_mavlink(msg.pack(self.mav), GCS_PEER)
+
+    def poll(self, t_us: int) -> None:
+        """Read what the vehicle sent; send a heartbeat when one is due."""
+        for _peer, data in self.vehicle.take_outgoing():
+            for m in self.parser.parse_buffer(data) or []:
+                kind = m.get_type()
+                if kind == "HEARTBEAT" and m.get_srcSystem() == self.sysid:
+                    self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+                    self.custom_mode = int(m.custom_mode)
+                elif kind == "STATUSTEXT":
+                    self.texts.append((t_us, str(m.text)))
+        if self._last_hb is None or t_us - self._last_hb >= HEARTBEAT_PERIOD_US:
+            self._last_hb = t_us
+            self.send(
+                self.mav.heartbeat_encode(
+                    mavlink.MAV_TYPE_GCS,
+                    mavlink.MAV_AUTOPILOT_INVALID,
+                    0,
+                    0,
+                    mavlink.MAV_STATE_ACTIVE,
+                )
+            )
+
+    def said(self, text: str) -> int | None:
+        """When the vehicle first said text (a STATUSTEXT containing it), or None."""
+        return next((t for t, x in self.texts if text in x), None)
+
+    def _command(self, command: int, *params: float) -> None:
+        p = [*params, *([0.0] * (7 - len(params)))]
+        self.send(self.mav.command_long_encode(self.sysid, 1, command, 0, *p))
+
+    def arm(self) -> None:
+        self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def takeoff(self, alt_m: float) -> None:
+        self._command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt_m)
+
+    def offboard_mode(self) -> None:
+        self._command(
+            mavlink.MAV_CMD_DO_SET_MODE,
+            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            OFFBOARD_MAIN_MODE,
+        )
+
+    @property
+    def in_offboard(self) -> bool:
+        return (self.custom_mode >> 16) & 0xFF == OFFBOARD_MAIN_MODE
+
+    def position_target(self, t_us: int, pos_ned_m: np.ndarray, yaw_rad: float) -> None:
+        p = [float(x) for x in pos_ned_m]
+        self.send(
+            self.mav.set_position_target_local_ned_encode(
+                t_us // 1000,
+                self.sysid,
+                1,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                POS_ONLY,
+                *p,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                float(yaw_rad),
+                0,
+            )
+        )
+
+    def velocity_target(self, t_us: int, vel_ned_mps: np.ndarray, yaw_rad: float) -> None:
+        v = [float(x) for x in vel_ned_mps]
+        self.send(
+            self.mav.set_position_target_local_ned_encode(
+                t_us // 1000,
+                self.sysid,
+                1,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                VEL_ONLY,
+                0,
+                0,
+                0,
+                *v,
+                0,
+                0,
+                0,
+                float(yaw_rad),
+                0,
+            )
+        )

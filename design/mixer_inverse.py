@@ -1,0 +1,69 @@
+"""The coaxial mixer run backwards: the demands (collective, yaw, servo_roll, servo_pitch) that
+produced a recorded sequence of actuator frames, as the airframe really got them (after the
+mixer's saturation). Identification needs the demands; the flight log holds the actuators and,
+in its header, the mixer's parameters, and the mixer is a fixed, known function of them
+(autopilot/control/mixer.py), so nothing beyond the log is needed.
+
+Forward (per step): motor_u = h_u sqrt(t (1 - y)), motor_l = h_l sqrt(t (1 + rho y)), then the
+faster rotor's command through the lag-matching filter y = r x + (1 - r) L with
+L_k = L_{k-1} + a (x_k - L_{k-1}), r = tau_fast / tau_slow, a = 1 - exp(-dt / tau_slow), L = 0
+after a reset with the rotors stopped (arming, or an idle step with motors stopped). Backward:
+x_k = (y_k - (1 - r)(1 - a) L_{k-1}) / (r + (1 - r) a), then t = (rho S_u + S_l) / (1 + rho)
+and y = 1 - S_u / t with S = (motor / hover)^2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+
+def demands_from_actuators(
+    t_us: np.ndarray,
+    motor_upper: np.ndarray,
+    motor_lower: np.ndarray,
+    servo_roll: np.ndarray,
+    servo_pitch: np.ndarray,
+    params: Mapping[str, float],
+) -> np.ndarray:
+    """Demands (T, 4) in DEMAND_NAMES order; NaN where the motors were stopped (idle)."""
+    hu, hl = float(params["MOT_HOVER_U"]), float(params["MOT_HOVER_L"])
+    share = float(params["MOT_UP_SHARE"])
+    rho = share / (1.0 - share)
+    tau_u, tau_l = float(params["MOT_TAU_U"]), float(params["MOT_TAU_L"])
+    mu = np.asarray(motor_upper, dtype=float).copy()
+    ml = np.asarray(motor_lower, dtype=float).copy()
+    stopped = (mu <= 0.0) & (ml <= 0.0)
+    if tau_u != tau_l:
+        fast_is_lower = tau_l < tau_u
+        tau_fast, tau_slow = (tau_l, tau_u) if fast_is_lower else (tau_u, tau_l)
+        r = tau_fast / tau_slow
+        filtered = ml if fast_is_lower else mu
+        # The mixer's dt is the vehicle's step: the spacing of the records (the first record of
+        # a log follows a step the log did not see; the steps are regular).
+        t = np.asarray(t_us, dtype=np.int64)
+        steps_s = (
+            np.diff(t, prepend=t[0] - (int(np.median(np.diff(t))) if len(t) > 1 else 0)) * 1e-6
+        )
+        state = 0.0
+        for k in range(len(filtered)):
+            if stopped[k]:
+                state = 0.0
+                continue
+            dt = float(steps_s[k])
+            if dt <= 0.0:
+                state = filtered[k]  # the mixer passes the command through when dt is 0
+                continue
+            a = 1.0 - math.exp(-dt / tau_slow)
+            x = (filtered[k] - (1.0 - r) * (1.0 - a) * state) / (r + (1.0 - r) * a)
+            state += a * (x - state)
+            filtered[k] = x
+    su, sl = (mu / hu) ** 2, (ml / hl) ** 2
+    t = (rho * su + sl) / (1.0 + rho)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.where(t > 0.0, 1.0 - su / t, 0.0)
+    out = np.stack([t, y, np.asarray(servo_roll, float), np.asarray(servo_pitch, float)], axis=-1)
+    out[stopped] = np.nan
+    return out
