@@ -84,7 +84,7 @@ def _exciting_core(plan: ExcitationPlan, holder: _Exciter):
         pid = CascadedPid(params)
         # The baseline's mixer stage, wrapped: controller -> excitation -> mixer.
         holder.mixer = ExcitingMixer(pid._mixer, plan)
-        pid._mixer = holder.mixer
+        pid._mixer = holder.mixer  # type: ignore[assignment]  # same interface
         return pid
 
     return type(core)(core.param_groups, core.make_estimator, make_controller, core.make_commander)

@@ -5,6 +5,8 @@ hears back (armed, custom mode, status texts). Time is the world's: the caller p
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 import dialect
@@ -52,7 +54,8 @@ class InProcessGcs:
     def poll(self, t_us: int) -> None:
         """Read what the vehicle sent; send a heartbeat when one is due."""
         for _peer, data in self.vehicle.take_outgoing():
-            for m in self.parser.parse_buffer(data) or []:
+            msgs: list[Any] = self.parser.parse_buffer(data) or []
+            for m in msgs:
                 kind = m.get_type()
                 if kind == "HEARTBEAT" and m.get_srcSystem() == self.sysid:
                     self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -105,7 +108,9 @@ class InProcessGcs:
                 1,
                 mavlink.MAV_FRAME_LOCAL_NED,
                 POS_ONLY,
-                *p,
+                p[0],
+                p[1],
+                p[2],
                 0,
                 0,
                 0,
@@ -129,7 +134,9 @@ class InProcessGcs:
                 0,
                 0,
                 0,
-                *v,
+                v[0],
+                v[1],
+                v[2],
                 0,
                 0,
                 0,

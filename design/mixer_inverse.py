@@ -61,9 +61,11 @@ def demands_from_actuators(
             state += a * (x - state)
             filtered[k] = x
     su, sl = (mu / hu) ** 2, (ml / hl) ** 2
-    t = (rho * su + sl) / (1.0 + rho)
+    thrust = (rho * su + sl) / (1.0 + rho)
     with np.errstate(divide="ignore", invalid="ignore"):
-        y = np.where(t > 0.0, 1.0 - su / t, 0.0)
-    out = np.stack([t, y, np.asarray(servo_roll, float), np.asarray(servo_pitch, float)], axis=-1)
+        y = np.where(thrust > 0.0, 1.0 - su / thrust, 0.0)
+    out = np.stack(
+        [thrust, y, np.asarray(servo_roll, float), np.asarray(servo_pitch, float)], axis=-1
+    )
     out[stopped] = np.nan
     return out

@@ -220,7 +220,10 @@ class AccelModel:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The learned parts (B, 3): specific force / mass in body axes, angular accel."""
         feats = np.concatenate([vel, omega, lag, bar, np.ones((len(vel), 1))], axis=-1)
-        acc = feats @ self._matrix
+        # Row by row (not one BLAS product, whose blocking depends on the batch size), so a
+        # flight's numbers do not depend on which batch it was flown in: chunked evaluation
+        # (Ray) gives bit-identical results.
+        acc = np.sum(feats[:, :, None] * self._matrix[None, :, :], axis=1)
         return acc[:, :3], acc[:, 3:]
 
     def _lag_gains(self, dt_s: float) -> np.ndarray:

@@ -18,6 +18,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "gcs": ("gcs.cli", "the ground station: fly one helicopter or a flock, log to tlog and rerun"),
     "regress": ("ultraswarm.regress", "run SITL regression scenarios and write reports"),
     "demo": ("ultraswarm.demo", "the demo: three helicopters fly missions through the GCS, logged"),
+    "design": (
+        "design.cli",
+        "the automated design method: identify, evolve and evaluate controllers",
+    ),
 }
 
 

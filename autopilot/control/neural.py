@@ -49,6 +49,7 @@ MODULES = ("longitudinal", "lateral", "vertical", "yaw")
 # Demand order of forward()'s output columns.
 DEMANDS = ("collective", "yaw", "servo_roll", "servo_pitch")
 COLLECTIVE_SPAN = 0.5  # collective range 0.5 .. 1.5 of hover thrust
+NEURAL_MIN_ALT_M = 0.5  # below this height above the floor the baseline flies
 
 # The observation vector (12 wide); the last three differ per task.
 OBSERVATION = {
@@ -386,8 +387,10 @@ class NeuralController:
     A position setpoint (every component finite) is flown by the waypoint network, a velocity
     setpoint by the velocity network; anything else (manual and stabilised flight, altitude-only
     setpoints, idle, or a task the file has no network for) by the fallback, the baseline
-    controller, so modes and failsafes behave as before. The heading held is the setpoint's
-    yaw, else the heading when the network took over.
+    controller, so modes and failsafes behave as before. Below NEURAL_MIN_ALT_M above the arena
+    floor (NED z = 0) the fallback flies too: the networks were evolved in free flight, never
+    with ground contact, so lift-off and touch-down stay with the baseline. The heading held is
+    the setpoint's yaw, else the heading when the network took over.
     """
 
     def __init__(
@@ -421,6 +424,8 @@ class NeuralController:
     def demand(self, setpoint: Setpoint, nav: NavState) -> MixerDemand | None:
         """The network's demand for this step, None where the fallback flies."""
         task = self._task_for(setpoint)
+        if -float(nav.pos_ned_m[2]) < NEURAL_MIN_ALT_M:
+            task = None
         if task is None:
             self._yaw_hold = None
             return None
@@ -451,5 +456,7 @@ class NeuralController:
                 self._fallback.reset()
             self._active = None
             return self._fallback.update(setpoint, nav, dt_s)
+        if self._active is None:
+            self._mixer.reset()  # the rotors run at the fallback's last command
         self._active = self._task_for(setpoint)
         return self._mixer.mix(nav.t_us, demand, dt_s).frame

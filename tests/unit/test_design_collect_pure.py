@@ -29,7 +29,9 @@ def test_the_mixer_inverse_recovers_the_demands() -> None:
         ]
     )
     t_us = 1_000_000 + 10_000 * np.arange(n)
-    frames = [mixer.mix(int(t), MixerDemand(*d), 0.01).frame for t, d in zip(t_us, demand, strict=True)]
+    frames = [
+        mixer.mix(int(t), MixerDemand(*d), 0.01).frame for t, d in zip(t_us, demand, strict=True)
+    ]
     # An idle step in the middle (motors stopped): the filter restarts from standing rotors.
     idle = 200
     mixer.stopped(int(t_us[idle]))
