@@ -24,7 +24,7 @@ from design.model import DEMAND_NAMES
 # Amplitudes per axis (collective as a fraction of hover thrust, yaw differential, cyclics as
 # fractions of full tilt): big enough to stand well above the hold's own corrections, small
 # enough that the hold keeps the vehicle inside the arena.
-DEFAULT_AMPLITUDE = (0.1, 0.1, 0.25, 0.25)
+DEFAULT_AMPLITUDE = (0.1, 0.1, 0.4, 0.4)
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,7 @@ class FitResult:
     model: AccelModel
     linear: LinearModel
     errors: dict[str, dict[str, dict[str, float]]]  # model name -> horizon -> metric
+    held_out: list[FlightData]
 
     def table(self) -> str:
         """The error table in Markdown (velocity m/s, rates rad/s)."""
@@ -104,7 +105,7 @@ def fit_logs(
         "refined_multistep": refine,
         "open_loop_errors": errors,
     }
-    return FitResult(model, linear, errors)
+    return FitResult(model, linear, errors, test)
 
 
 def write_fit(
@@ -116,8 +117,8 @@ def write_fit(
     if plots_dir is not None:
         plots_dir.mkdir(parents=True, exist_ok=True)
         plot_errors(result, plots_dir / "identification_error.png")
-        if test:
-            plot_prediction(result, test[0], plots_dir / "identification_prediction.png")
+        if result.held_out:
+            plot_prediction(result, result.held_out[0], plots_dir / "identification_prediction.png")
 
 
 def plot_errors(result: FitResult, path: Path) -> None:
@@ -166,7 +167,8 @@ def plot_prediction(result: FitResult, d: FlightData, path: Path, horizon_s: flo
         for j, s0 in enumerate(starts):
             tt = d.t_s[s0 : s0 + h + 1] - d.t_s[0]
             acc = (v_a if i < 3 else w_a)[j, :, i % 3]
-            lin = np.clip((v_l if i < 3 else w_l)[j, :, i % 3], *ax.get_ylim())
+            bound = 3.0 * float(np.abs(rec[:, i]).max()) + 1e-3
+            lin = np.clip((v_l if i < 3 else w_l)[j, :, i % 3], -bound, bound)
             ax.plot(tt, acc, color="C0", lw=1.2, label="acceleration model" if j == 0 else None)
             ax.plot(tt, lin, color="C3", lw=0.8, ls="--", label="linear" if j == 0 else None)
         ax.set_title(names[i], fontsize=9)

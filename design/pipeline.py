@@ -249,7 +249,6 @@ def evaluate_cli(args: argparse.Namespace) -> None:
 def run_cli(args: argparse.Namespace) -> None:
     from design.collect import CollectConfig, collect
     from design.fit import fit_logs, write_fit
-    from design.flightdata import load_flight_log
 
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)

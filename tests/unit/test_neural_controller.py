@@ -139,3 +139,31 @@ def test_controller_flies_positions_by_network_and_the_rest_by_the_baseline() ->
     assert ctl.active_task is None
     act = ctl.update(Setpoint(idle=True), _nav(), 0.01)
     assert act.motor_upper == 0.0 and ctl.active_task is None
+
+
+def test_the_vehicle_flies_a_controller_file_and_refuses_a_wrong_one(tmp_path) -> None:
+    from autopilot.vehicle import Vehicle, VehicleConfig
+    from sitl.scenario import parse_scenario
+
+    good = tmp_path / "controller.json"
+    good.write_text(_file().dumps())
+    vehicle = Vehicle(VehicleConfig(sysid=1, controller_path=good))
+    assert isinstance(vehicle.controller, NeuralController) and vehicle.controller_error is None
+    for bad_text, reason in (
+        (_mutated(lambda d: d.update(airframe="xcell")), "airframe 'xcell'"),
+        (_mutated(lambda d: d["networks"]["waypoint"]["weights"].pop()), "wrong layout"),
+    ):
+        bad = tmp_path / "bad.json"
+        bad.write_text(bad_text)
+        refused = Vehicle(VehicleConfig(sysid=1, controller_path=bad))
+        assert isinstance(refused.controller, CascadedPid)
+        assert refused.controller_error is not None and reason in refused.controller_error
+    missing = Vehicle(VehicleConfig(sysid=1, controller_path=tmp_path / "none.json"))
+    assert isinstance(missing.controller, CascadedPid) and "refused" in str(
+        missing.controller_error
+    )
+    # A scenario names a vehicle's controller file relative to itself.
+    scen = tmp_path / "s.toml"
+    scen.write_text('[[vehicle]]\ncontroller = "controller.json"\n[[vehicle]]\n')
+    s = parse_scenario(scen.read_text(), str(scen))
+    assert s.vehicles[0].controller == str(good) and s.vehicles[1].controller is None
