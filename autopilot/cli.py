@@ -84,6 +84,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=5.0,
         help="warn when no HAL frame came for this long (wall clock)",
     )
+    p.add_argument(
+        "--controller",
+        type=Path,
+        metavar="FILE",
+        help="fly an evolved controller file (controller.json) where it applies; a file of "
+        "another layout or airframe is refused and the baseline flies",
+    )
+    p.add_argument("--airframe", default="coax", help="this vehicle's airframe (default coax)")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
 
@@ -108,6 +116,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         origin=args.origin,
         trusted_hosts=frozenset(args.trusted or ["127.0.0.1"]),
         hal_silence_s=args.hal_silence_s,
+        controller_path=args.controller,
+        airframe=args.airframe,
     )
     try:
         runtime = Runtime(config)

@@ -56,6 +56,8 @@ class RuntimeConfig:
     origin: GeodeticOrigin = DEFAULT_ORIGIN
     trusted_hosts: frozenset[str] = field(default_factory=lambda: frozenset({"127.0.0.1"}))
     hal_silence_s: float = 5.0
+    controller_path: Path | None = None  # an evolved controller file (VehicleConfig)
+    airframe: str = "coax"
 
     @property
     def port(self) -> int:
@@ -91,7 +93,14 @@ class Runtime:
     ) -> None:
         self.config = config
         self.vehicle = vehicle_factory(
-            VehicleConfig(config.sysid, config.origin, config.params_path, config.log_dir)
+            VehicleConfig(
+                config.sysid,
+                config.origin,
+                config.params_path,
+                config.log_dir,
+                controller_path=config.controller_path,
+                airframe=config.airframe,
+            )
         )
         self.hal = hal if hal is not None else open_hal(config.hal, config.sysid)
         self.mav_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

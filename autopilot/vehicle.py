@@ -15,6 +15,7 @@ vehicle clock, so SITL runs behave the same at any speed-up.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -92,6 +93,29 @@ def default_core() -> VehicleCore:
     )
 
 
+def with_controller_file(
+    core: VehicleCore, path: Path, airframe: str
+) -> tuple[VehicleCore, str | None]:
+    """The core flying the evolved networks of a controller file (autopilot.control.neural),
+    the core's own controller as their fallback; or, when the file cannot be flown on this
+    airframe, the core unchanged and the reason."""
+    from autopilot.control.neural import (
+        ControllerFileError,
+        NeuralController,
+        parse_controller_file,
+    )
+
+    try:
+        controller_file = parse_controller_file(Path(path).read_text(), airframe)
+    except (OSError, ControllerFileError) as exc:
+        return core, f"controller file {path} refused: {exc}; flying the baseline controller"
+
+    def make_controller(params: ParamRegistry) -> Controller:
+        return NeuralController(controller_file, params, core.make_controller(params))
+
+    return dataclasses.replace(core, make_controller=make_controller), None
+
+
 def _groups(declared: Iterable[Any]) -> tuple[Iterable[ParamSpec], ...]:
     """A module's PARAMS as a tuple of groups, whether it declared one group or several."""
     items = tuple(declared)
@@ -104,13 +128,17 @@ def _groups(declared: Iterable[Any]) -> tuple[Iterable[ParamSpec], ...]:
 class VehicleConfig:
     """sysid: MAVLink system id 1..250. origin: the arena NED origin on WGS84. params_path: a
     parameter file loaded at start (if it exists) and rewritten on every accepted change.
-    log_dir: where the flight log goes (None: no log). compid: the autopilot's component."""
+    log_dir: where the flight log goes (None: no log). compid: the autopilot's component.
+    controller_path: an evolved controller file (controller.json) to fly instead of the baseline
+    where it applies; airframe: what this vehicle is (a file designed for another is refused)."""
 
     sysid: int
     origin: GeodeticOrigin = DEFAULT_ORIGIN
     params_path: Path | None = None
     log_dir: Path | None = None
     compid: int = 1
+    controller_path: Path | None = None
+    airframe: str = "coax"
 
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 250:
@@ -132,6 +160,13 @@ class Vehicle:
 
     def __init__(self, config: VehicleConfig, core: VehicleCore | None = None) -> None:
         core = core or default_core()
+        self.controller_error: str | None = None  # why a controller file was refused
+        if config.controller_path is not None:
+            core, self.controller_error = with_controller_file(
+                core, config.controller_path, config.airframe
+            )
+            if self.controller_error:
+                logging.getLogger("autopilot").error(self.controller_error)
         self.config = config
         self.params = ParamRegistry((*core.param_groups, TELEMETRY_PARAMS))
         if config.params_path is not None and config.params_path.exists():

@@ -62,6 +62,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S sim seconds")
     p.add_argument(
+        "--controller",
+        type=Path,
+        metavar="FILE",
+        help="evolved controller file every autopilot flies (a scenario vehicle's own "
+        "`controller` wins); refused files leave the baseline flying",
+    )
+    p.add_argument(
         "--hal-port-base",
         type=int,
         default=HAL_PORT_BASE,
@@ -99,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         until_s=args.duration,
         hal_port_base=args.hal_port_base,
         mavlink_port_base=args.mavlink_port_base,
+        controller=args.controller,
     )
     sitl = Sitl(config)
     print(sitl.describe(), flush=True)

@@ -39,6 +39,7 @@ class SitlConfig:
     mavlink_port_base: int = MAVLINK_PORT_BASE
     autopilot_args: Sequence[str] = field(default_factory=tuple)
     until_s: float | None = None
+    controller: Path | None = None  # every vehicle's controller file, unless its spec names one
 
 
 class AutopilotExited(RuntimeError):
@@ -92,6 +93,10 @@ class Sitl:
                 cmd += ["--gcs", f"127.0.0.1:{port}"]
             if log_dir is not None:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
+            spec = next(v for v in self.config.scenario.vehicles if v.sysid == sysid)
+            controller = spec.controller or self.config.controller
+            if controller is not None:
+                cmd += ["--controller", str(controller), "--airframe", spec.airframe]
             cmd += list(self.config.autopilot_args)
             self.processes[sysid] = subprocess.Popen(cmd, start_new_session=True)
         self.world = World(self.config.scenario, log_dir)

@@ -57,6 +57,7 @@ class VehicleSpec:
     yaw_deg: float = 0.0
     variation_seed: int | None = None  # None: seeded from the world seed and sysid
     nominal: bool = False  # True: the base model without per-airframe variation
+    controller: str | None = None  # an evolved controller file this vehicle's autopilot flies
 
 
 WORLD_EVENT_KINDS = ("mocap_blackout",)
@@ -122,6 +123,18 @@ def grid_starts(count: int, spacing_m: float) -> list[tuple[float, float, float]
             return [(n, e, 0.0) for n, e in cells[:count]]
         spacing *= 0.9
     raise ScenarioError(f"vehicles: {count} do not fit in the arena {MIN_SPACING_M} m apart")
+
+
+def _controller_path(value: Any, source: str, where: str) -> str | None:
+    """A vehicle's controller file, relative to the scenario file's folder."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(f"{where}: expected a file path, got {value!r}")
+    path = Path(value)
+    if not path.is_absolute() and not source.startswith("<"):
+        path = Path(source).parent / path
+    return str(path)
 
 
 def _float3(value: Any, where: str) -> tuple[float, float, float]:
@@ -215,6 +228,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
                 yaw_deg=_number(v.get("yaw_deg", 0.0), f"{where}.yaw_deg"),
                 variation_seed=v.get("variation_seed"),
                 nominal=bool(v.get("nominal", False)),
+                controller=_controller_path(v.get("controller"), source, f"{where}.controller"),
             )
         )
     if vehicles:
