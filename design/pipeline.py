@@ -269,9 +269,7 @@ def run_cli(args: argparse.Namespace) -> None:
         raise ValueError(f"collection flights failed: {train.to_json()} {held.to_json()}")
     t1 = time.perf_counter()
     fit = fit_logs(train.flight_logs, held.flight_logs, args.airframe, args.variant, seed=args.seed)
-    write_fit(
-        fit, out / "model.json", out / "plots", [load_flight_log(p) for p in held.flight_logs]
-    )
+    write_fit(fit, out / "model.json", out / "plots")
     timings["fit_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     states, cfg = evolve_step(fit.model, args, out / "evolve")
