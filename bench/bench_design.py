@@ -1,0 +1,142 @@
+"""Speed and search figures of the design method (not a test; numbers printed side by side).
+
+    .venv/bin/python bench/bench_design.py throughput [--model model.json]
+    .venv/bin/python bench/bench_design.py search --model model.json --seeds 10 --generations 40
+
+throughput: one generation of the paper's ES on the learned model (33 genomes x K instances x
+1000 steps) as one batched array program, against the same evaluations one individual and one
+instance at a time (the same code with P = K = 1); CPU seconds per generation and the ratio,
+medians of --repeats runs.
+
+search: the paper's ES against CMA-ES at the same budget on the same fresh instances per
+generation, for each seed; evaluations (task phase) until the generation best first reaches the
+target fitness; median and quartiles over the seeds, with how many reached it.
+
+Without --model both use design.synthetic's CoaX-like acceleration model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.control.neural import NetworkLayout
+from design.evolve import (
+    INIT_SIGMA,
+    Evolution,
+    EvolutionConfig,
+    generations_to_reach,
+    model_evaluator,
+)
+from design.fit import load_model
+from design.learned_sim import evaluate_on_model
+from design.model import AccelModel
+from design.synthetic import coax_like_model
+from design.tasks import TaskConfig, make_instances
+
+
+def _model(path: Path | None) -> AccelModel:
+    return coax_like_model() if path is None else load_model(path)
+
+
+def throughput(model: AccelModel, instances: int, repeats: int, task: str) -> None:
+    layout = NetworkLayout(task)
+    cfg = TaskConfig(task, speed_scale=0.3 if task == "velocity" else 1.0)
+    genomes = np.random.default_rng(0).normal(0, INIT_SIGMA, (33, layout.genome_size))
+    inst = make_instances(cfg, 1, instances)
+    batched, single = [], []
+    for _ in range(repeats):
+        t = time.process_time()
+        fb = evaluate_on_model(model, layout, genomes, inst)
+        batched.append(time.process_time() - t)
+        t = time.process_time()
+        fs = np.array(
+            [
+                np.mean(
+                    [
+                        evaluate_on_model(model, layout, g[None], _one(inst, k))[0]
+                        for k in range(instances)
+                    ]
+                )
+                for g in genomes
+            ]
+        )
+        single.append(time.process_time() - t)
+        assert np.allclose(fb, fs, rtol=1e-9, atol=1e-12), "batched and one-at-a-time disagree"
+    b, s = statistics.median(batched), statistics.median(single)
+    print(
+        f"{task} task, one generation = 33 genomes x {instances} instance(s) x "
+        f"{cfg.n_steps} steps (dt {cfg.dt_s} s), medians of {repeats}:"
+    )
+    print(f"  batched (one array program)   {b:8.3f} s CPU")
+    print(f"  one individual at a time      {s:8.3f} s CPU")
+    print(f"  ratio                         {s / b:8.1f} x")
+
+
+def _one(inst, k):
+    from design.tasks import TaskInstances
+
+    return TaskInstances(
+        inst.config,
+        inst.start_ned_m[k : k + 1],
+        inst.yaw_ref_rad[k : k + 1],
+        None if inst.waypoints is None else inst.waypoints[k : k + 1],
+        None if inst.commands is None else inst.commands[k : k + 1],
+    )
+
+
+def search(model: AccelModel, seeds: int, generations: int, bootstrap: int, instances: int,
+           target: float, task: str) -> None:  # fmt: skip
+    from tqdm import tqdm
+
+    layout = NetworkLayout(task)
+    evaluate = model_evaluator(model, layout)
+    cfg_task = TaskConfig(task, speed_scale=0.3 if task == "velocity" else 1.0)
+    reached: dict[str, list[float]] = {"es": [], "cma": []}
+    finals: dict[str, list[float]] = {"es": [], "cma": []}
+    for seed in tqdm(range(seeds), desc="seeds"):
+        for method in ("es", "cma"):
+            cfg = EvolutionConfig(cfg_task, method, generations, bootstrap, instances, seed=seed)
+            st = Evolution(cfg, evaluate).run()
+            reached[method].append(generations_to_reach(st, target, bootstrap))
+            finals[method].append(float(np.median(st.best_fitness[-5:])))
+    print(
+        f"{task} task, target fitness {target}, budget {generations} x 33 evaluations after "
+        f"{bootstrap} bootstrap generations, {instances} instance(s) per generation, "
+        f"{seeds} seeds:"
+    )
+    for method, name in (("es", "paper ES (33/10/23, sigma 0.01)"), ("cma", "CMA-ES (pop 33)")):
+        r = np.array(reached[method])
+        ok = r[np.isfinite(r)]
+        q = np.percentile(ok, [25, 50, 75]) if len(ok) else [math.nan] * 3
+        print(f"  {name:34s} reached {len(ok):2d}/{seeds}; evaluations to target median {q[1]:.0f} "
+              f"(quartiles {q[0]:.0f}..{q[2]:.0f}); final best (median of last 5 gens) median "
+              f"{statistics.median(finals[method]):.3f}")  # fmt: skip
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("what", choices=("throughput", "search"))
+    p.add_argument("--model", type=Path, default=None)
+    p.add_argument("--task", choices=("waypoint", "velocity"), default="waypoint")
+    p.add_argument("--instances", type=int, default=1)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--generations", type=int, default=40)
+    p.add_argument("--bootstrap", type=int, default=10)
+    p.add_argument("--target", type=float, default=-0.3)
+    a = p.parse_args()
+    model = _model(a.model)
+    if a.what == "throughput":
+        throughput(model, a.instances, a.repeats, a.task)
+    else:
+        search(model, a.seeds, a.generations, a.bootstrap, a.instances, a.target, a.task)
+
+
+if __name__ == "__main__":
+    main()
