@@ -100,47 +100,32 @@ class InProcessGcs:
         return (self.custom_mode >> 16) & 0xFF == OFFBOARD_MAIN_MODE
 
     def position_target(self, t_us: int, pos_ned_m: np.ndarray, yaw_rad: float) -> None:
-        p = [float(x) for x in pos_ned_m]
+        self._target(t_us, POS_ONLY, pos_ned_m, np.zeros(3), yaw_rad)
+
+    def velocity_target(self, t_us: int, vel_ned_mps: np.ndarray, yaw_rad: float) -> None:
+        self._target(t_us, VEL_ONLY, np.zeros(3), vel_ned_mps, yaw_rad)
+
+    def _target(
+        self, t_us: int, mask: int, pos_ned_m: np.ndarray, vel_ned_mps: np.ndarray, yaw_rad: float
+    ) -> None:
+        p, v = [float(x) for x in pos_ned_m], [float(x) for x in vel_ned_mps]
         self.send(
             self.mav.set_position_target_local_ned_encode(
                 t_us // 1000,
                 self.sysid,
                 1,
                 mavlink.MAV_FRAME_LOCAL_NED,
-                POS_ONLY,
+                mask,
                 p[0],
                 p[1],
                 p[2],
-                0,
-                0,
-                0,
-                0,
-                0,
-                0,
-                float(yaw_rad),
-                0,
-            )
-        )
-
-    def velocity_target(self, t_us: int, vel_ned_mps: np.ndarray, yaw_rad: float) -> None:
-        v = [float(x) for x in vel_ned_mps]
-        self.send(
-            self.mav.set_position_target_local_ned_encode(
-                t_us // 1000,
-                self.sysid,
-                1,
-                mavlink.MAV_FRAME_LOCAL_NED,
-                VEL_ONLY,
-                0,
-                0,
-                0,
                 v[0],
                 v[1],
                 v[2],
-                0,
-                0,
-                0,
+                0.0,
+                0.0,
+                0.0,
                 float(yaw_rad),
-                0,
+                0.0,
             )
         )

@@ -38,9 +38,13 @@ def test_the_mixer_inverse_recovers_the_demands() -> None:
     frames[idle] = mixer.stopped(int(t_us[idle]))
     for k in range(idle + 1, n):
         frames[k] = mixer.mix(int(t_us[k]), MixerDemand(*demand[k]), 0.01).frame
-    cols = [np.array([getattr(f, name) for f in frames]) for name in
-            ("motor_upper", "motor_lower", "servo_roll", "servo_pitch")]  # fmt: skip
-    back = demands_from_actuators(t_us, *cols, params)
+
+    def col(name: str) -> np.ndarray:
+        return np.array([getattr(f, name) for f in frames])
+
+    back = demands_from_actuators(
+        t_us, col("motor_upper"), col("motor_lower"), col("servo_roll"), col("servo_pitch"), params
+    )
     assert np.all(np.isnan(back[idle]))
     keep = np.arange(n) != idle
     np.testing.assert_allclose(back[keep], demand[keep], atol=1e-9)
