@@ -21,6 +21,7 @@ from autopilot.control.neural import (
 from design.backend import make_backend
 from design.evolve import Evolution, EvolutionConfig, EvolutionState, load_checkpoint, plot_fitness
 from design.fit import load_model
+from design.learned_sim import evaluate_on_model
 from design.model import AccelModel
 from design.tasks import COAX_VELOCITY_SCALE, TaskConfig, eq2_of, make_instances
 
@@ -104,8 +105,21 @@ def evolve_step(
         out / "fitness.png",
         f"{model.airframe}, {args.task} task on the learned model (seed {args.seed})",
     )
-    first = methods[0]
-    cf = controller_file(model, _evolution_config(args, model.airframe, first), states[first], {})
+    # The deployed network: with one method its champion; with both, the champion that scores
+    # better on validation instances neither run saw (on the learned model).
+    validation = make_instances(cfg.task, args.seed + EVAL_SEED_OFFSET + 1, 8)
+    layout = NetworkLayout(cfg.task.task, cfg.hidden)
+    scores = {
+        m: float(evaluate_on_model(model, layout, st.population[:1], validation)[0])
+        for m, st in states.items()
+    }
+    chosen = max(scores, key=lambda m: scores[m])
+    cf = controller_file(
+        model,
+        _evolution_config(args, model.airframe, chosen),
+        states[chosen],
+        {"validation_fitness_on_model": scores, "chosen": chosen},
+    )
     (out / "controller.json").write_text(cf.dumps())
     (out / "evolve.json").write_text(
         json.dumps(
@@ -115,9 +129,11 @@ def evolve_step(
                     "best_fitness": st.best_fitness,
                     "mean_fitness": st.mean_fitness,
                     "evaluations": st.evaluations,
+                    "validation_fitness_on_model": scores[m],
                 }
                 for m, st in states.items()
-            },
+            }
+            | {"deployed": chosen},
             indent=1,
         )
     )
