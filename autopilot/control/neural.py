@@ -452,8 +452,8 @@ class NeuralController:
     def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
         demand = self.demand(setpoint, nav)
         if demand is None:
-            if self._active is not None:
-                self._fallback.reset()
+            # Handing back keeps the fallback's state from when it last flew: a reset would also
+            # restart its mixer's rotor-lag filter from standing rotors (a yaw kick in flight).
             self._active = None
             return self._fallback.update(setpoint, nav, dt_s)
         if self._active is None:
