@@ -14,27 +14,35 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from autopilot.commander_api import Severity
-from autopilot.modes import FlightMode
+from autopilot.guidance.fence import ArenaFence
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamSpec
+from flightcore.modes import FlightMode
+
+if TYPE_CHECKING:
+    from autopilot.commander.registry import ModeRegistry
 
 FAILSAFE_PARAMS = ParamGroup(
     ParamSpec("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS heartbeat loss before hold"),
     ParamSpec("COM_DL_LAND_T", 20.0, 0.0, 600.0, "s", "Further GCS loss before landing"),
     ParamSpec("COM_OF_LOSS_T", 1.0, 0.1, 60.0, "s", "Offboard setpoint loss timeout"),
-    ParamSpec("COM_OBL_ACT", 0.0, 0.0, 1.0, "", "Offboard loss action: 0 hold, 1 land"),
+    ParamSpec("COM_OBL_ACT", 0.0, 0.0, 1.0, "enum", "Offboard loss action: 0 hold, 1 land"),
     ParamSpec("COM_RC_LOSS_T", 0.5, 0.1, 60.0, "s", "Manual stick loss timeout (MANUAL/STAB)"),
     ParamSpec("COM_MOCAP_LOSS_T", 0.5, 0.05, 10.0, "s", "No mocap fused this long: hold"),
     ParamSpec("COM_MOCAP_LAND_T", 5.0, 0.1, 60.0, "s", "No mocap fused this long: land"),
     ParamSpec("COM_EKF_T", 1.0, 0.0, 10.0, "s", "Estimator unhealthy this long: land"),
     ParamSpec("COM_TILT_MAX", 60.0, 10.0, 180.0, "deg", "Tilt beyond this counts as a crash"),
     ParamSpec("COM_TILT_T", 0.2, 0.0, 5.0, "s", "Tilt held this long: terminate"),
-    ParamSpec("BAT_N_CELLS", 2.0, 0.0, 12.0, "", "Battery cells in series (0: no monitoring)"),
+    ParamSpec("COM_IMPACT_ACC", 50.0, 10.0, 500.0, "m/s2", "Acceleration beyond this: an impact"),
+    ParamSpec("COM_DIVERGE_M", 6.0, 1.0, 1000.0, "m", "Estimate this far past the fence: diverged"),
+    ParamSpec("COM_DIVERGE_V", 8.0, 1.0, 100.0, "m/s", "Estimated speed beyond this: diverged"),
+    ParamSpec("BAT_N_CELLS", 2.0, 0.0, 12.0, "count", "Battery cells in series (0: no monitoring)"),
     ParamSpec("BAT_LOW_V", 3.6, 2.5, 4.3, "V", "Cell voltage for the return failsafe"),
     ParamSpec("BAT_CRIT_V", 3.4, 2.5, 4.3, "V", "Cell voltage for the land failsafe"),
     ParamSpec("BAT_FS_T", 2.0, 0.0, 30.0, "s", "Battery below a threshold this long"),
@@ -61,20 +69,6 @@ PRECEDENCE = (
 # that runs a little behind the loop, none for one that stopped.
 NAV_STALE_S = 0.1
 
-# Modes that fly on the position estimate: the mocap and estimator failsafes watch only these.
-POSITION_MODES = frozenset(
-    {
-        FlightMode.HOLD,
-        FlightMode.TAKEOFF,
-        FlightMode.LAND,
-        FlightMode.RETURN,
-        FlightMode.MISSION,
-        FlightMode.OFFBOARD,
-        FlightMode.POSCTL,
-        FlightMode.FLOCK,
-    }
-)
-
 
 class FailsafeAction(enum.IntEnum):
     """What a failsafe asks, mildest first. LAND_BLIND descends on velocity alone."""
@@ -99,25 +93,29 @@ class FailsafeAction(enum.IntEnum):
 
 @dataclass(frozen=True, slots=True)
 class FailsafeConfig:
-    """FAILSAFE_PARAMS in SI units (s, rad, V per cell, m)."""
+    """FAILSAFE_PARAMS in SI units (s, rad, V per cell, m). No defaults here: build it with
+    from_params (FAILSAFE_PARAMS.defaults() for the declared ones)."""
 
-    link_loss_s: float = 10.0
-    link_land_s: float = 20.0
-    offboard_loss_s: float = 1.0
-    offboard_loss_land: bool = False
-    manual_loss_s: float = 0.5
-    mocap_loss_s: float = 0.5
-    mocap_land_s: float = 5.0
-    ekf_s: float = 1.0
-    tilt_max_rad: float = math.radians(60.0)
-    tilt_s: float = 0.2
-    n_cells: int = 3
-    low_cell_v: float = 3.6
-    crit_cell_v: float = 3.4
-    battery_s: float = 2.0
-    fence_radius_m: float = 6.0
-    fence_alt_m: float = 6.0
-    fence_margin_m: float = 0.5
+    link_loss_s: float
+    link_land_s: float
+    offboard_loss_s: float
+    offboard_loss_land: bool
+    manual_loss_s: float
+    mocap_loss_s: float
+    mocap_land_s: float
+    ekf_s: float
+    tilt_max_rad: float
+    tilt_s: float
+    impact_mps2: float
+    diverge_m: float
+    diverge_mps: float
+    n_cells: int
+    low_cell_v: float
+    crit_cell_v: float
+    battery_s: float
+    fence_radius_m: float
+    fence_alt_m: float
+    fence_margin_m: float
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> FailsafeConfig:
@@ -132,6 +130,9 @@ class FailsafeConfig:
             ekf_s=p["COM_EKF_T"],
             tilt_max_rad=math.radians(p["COM_TILT_MAX"]),
             tilt_s=p["COM_TILT_T"],
+            impact_mps2=p["COM_IMPACT_ACC"],
+            diverge_m=p["COM_DIVERGE_M"],
+            diverge_mps=p["COM_DIVERGE_V"],
             n_cells=round(p["BAT_N_CELLS"]),
             low_cell_v=p["BAT_LOW_V"],
             crit_cell_v=p["BAT_CRIT_V"],
@@ -188,33 +189,23 @@ def tilt_rad(q_ned_frd: np.ndarray) -> float:
     return math.acos(max(-1.0, min(1.0, cos_tilt)))
 
 
+def fence_of(cfg: FailsafeConfig) -> ArenaFence:
+    """The arena fence these parameters describe (guidance/fence.py: the one fence)."""
+    return ArenaFence(cfg.fence_radius_m, cfg.fence_alt_m, cfg.fence_margin_m)
+
+
 def fence_breach(pos_ned_m: np.ndarray, cfg: FailsafeConfig) -> bool:
-    """Outside the arena cylinder shrunk by the margin (radius about the origin, height above the
-    floor z = 0). Non-finite positions count as a breach: we cannot know we are inside."""
-    pos = np.asarray(pos_ned_m, dtype=float)
-    if not np.all(np.isfinite(pos)):
-        return True
-    radius = math.hypot(pos[0], pos[1])
-    return radius > cfg.fence_radius_m - cfg.fence_margin_m or -pos[2] > (
-        cfg.fence_alt_m - cfg.fence_margin_m
-    )
+    return fence_of(cfg).breached(pos_ned_m)
 
 
 def fence_recovery_point(pos_ned_m: np.ndarray, cfg: FailsafeConfig) -> np.ndarray:
     """The nearest point a further margin inside the breach line: where to stop and hold."""
-    pos = np.array(pos_ned_m, dtype=float)
-    r_max = max(cfg.fence_radius_m - 2.0 * cfg.fence_margin_m, 0.0)
-    alt_max = max(cfg.fence_alt_m - 2.0 * cfg.fence_margin_m, 0.0)
-    radius = math.hypot(pos[0], pos[1])
-    if radius > r_max and radius > 0.0:
-        pos[:2] *= r_max / radius
-    pos[2] = max(pos[2], -alt_max)
-    return pos
+    return fence_of(cfg).clamped(pos_ned_m)
 
 
 _TEXTS = {
     ("terminate", FailsafeAction.TERMINATE): "Failsafe: flight termination",
-    ("crash", FailsafeAction.TERMINATE): "Failsafe: crash/tilt, motors off",
+    ("crash", FailsafeAction.TERMINATE): "Failsafe: crash (tilt), motors off",
     ("estimator", FailsafeAction.LAND_BLIND): "Failsafe: estimator unhealthy, landing",
     ("mocap", FailsafeAction.HOLD): "Failsafe: mocap lost, holding",
     ("mocap", FailsafeAction.LAND): "Failsafe: mocap lost, landing",
@@ -230,9 +221,16 @@ _TEXTS = {
 
 
 class FailsafeMonitor:
-    """Evaluates every failsafe condition each step and reports the active ones by precedence."""
+    """Evaluates every failsafe condition each step and reports the active ones by precedence.
+    modes: whose flags say which failsafes watch a mode (default: the vehicle's registry)."""
 
-    def __init__(self) -> None:
+    def __init__(self, modes: ModeRegistry | None = None) -> None:
+        if modes is None:
+            # Here, not at the top: the commander package imports this module.
+            from autopilot.commander.registry import MODES
+
+            modes = MODES
+        self._modes = modes
         self.reset()
 
     def reset(self) -> None:
@@ -241,6 +239,7 @@ class FailsafeMonitor:
         self._battery_latched = FailsafeAction.NONE
         self._battery_since_t_us = 0
         self._crash_latched_t_us: int | None = None
+        self._crash_cause = ""
         self._fence_target: np.ndarray | None = None
 
     def _held_for(self, key: str, condition: bool, t_us: int, duration_s: float) -> int | None:
@@ -262,10 +261,10 @@ class FailsafeMonitor:
             return [self._active(*f) for f in found]
         nav = inp.nav
 
-        tilted = tilt_rad(nav.q_ned_frd) > cfg.tilt_max_rad
-        since = self._held_for("crash", tilted, t, cfg.tilt_s)
-        if since is not None and self._crash_latched_t_us is None:
-            self._crash_latched_t_us = since
+        if self._crash_latched_t_us is None:
+            cause, crash_t_us = self._crash(nav, t, cfg)
+            if cause:
+                self._crash_latched_t_us, self._crash_cause = crash_t_us, cause
         if self._crash_latched_t_us is not None:
             found.append(("crash", FailsafeAction.TERMINATE, self._crash_latched_t_us, None))
 
@@ -278,9 +277,10 @@ class FailsafeMonitor:
             and np.all(np.isfinite(nav.q_ned_frd))
         )
         mocap_fresh = nav.health.mocap_age_s <= cfg.mocap_loss_s
+        flags = self._modes.flags(inp.mode)
         # Only modes that fly on the position estimate depend on it: a pilot in MANUAL,
         # STABILIZED or ALTCTL keeps the vehicle (the paper's data-collection flights).
-        on_position = inp.mode in POSITION_MODES
+        on_position = flags.needs_position
         estimator_bad = on_position and (not finite or (not nav.health.healthy and mocap_fresh))
         # An estimate that stopped advancing (no IMU samples) is stale in every mode: even
         # stick flight needs the attitude.
@@ -319,19 +319,41 @@ class FailsafeMonitor:
                 start = inp.gcs_last_t_us + int(cfg.link_loss_s * 1e6)
                 found.append(("gcs_link", action, start, None))
 
-        if inp.mode is FlightMode.OFFBOARD and inp.offboard_age_s > cfg.offboard_loss_s:
+        if flags.needs_offboard and inp.offboard_age_s > cfg.offboard_loss_s:
             action = FailsafeAction.LAND if cfg.offboard_loss_land else FailsafeAction.HOLD
             found.append(("offboard", action, t, None))
 
-        if (
-            inp.mode in (FlightMode.MANUAL, FlightMode.STABILIZED)
-            and inp.manual_age_s > cfg.manual_loss_s
-        ):
+        if flags.needs_sticks and inp.manual_age_s > cfg.manual_loss_s:
             found.append(("manual", FailsafeAction.HOLD, t, None))
 
         active = [self._active(*f) for f in found]
         active.sort(key=lambda a: a.rank)
-        return active
+        return [
+            replace(a, text=f"Failsafe: crash ({self._crash_cause}), motors off")
+            if a.name == "crash"
+            else a
+            for a in active
+        ]
+
+    def _crash(self, nav: NavState, t: int, cfg: FailsafeConfig) -> tuple[str, int]:
+        """A crash, and when it began: the vehicle tipped over (tilt held COM_TILT_T), hit
+        something (an acceleration no flight makes), or its estimate ran away (far outside the
+        arena, or faster than the vehicle flies) as it does once the helicopter lies wrecked.
+        ("", t) when none."""
+        tilted = tilt_rad(nav.q_ned_frd) > cfg.tilt_max_rad
+        since = self._held_for("crash", tilted, t, cfg.tilt_s)
+        if since is not None:
+            return "tilt", since
+        acc = np.asarray(nav.accel_ned_mps2, dtype=float)
+        if np.all(np.isfinite(acc)) and float(np.linalg.norm(acc)) > cfg.impact_mps2:
+            return "impact", t
+        pos = np.asarray(nav.pos_ned_m, dtype=float)
+        vel = np.asarray(nav.vel_ned_mps, dtype=float)
+        if np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)):
+            away = max(math.hypot(pos[0], pos[1]) - cfg.fence_radius_m, -pos[2] - cfg.fence_alt_m)
+            if away > cfg.diverge_m or float(np.linalg.norm(vel)) > cfg.diverge_mps:
+                return "estimate diverged", t
+        return "", t
 
     def _update_battery(self, inp: FailsafeInputs, cfg: FailsafeConfig) -> None:
         # Latched: a loaded pack recovers voltage when the load drops, which must not cancel a

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control.neural import ControllerFile
-from autopilot.rotation import quat_to_euler
 from design.ground import InProcessGcs
 from design.tasks import Episode, TaskInstances
+from flightcore.rotation import quat_to_euler
 
 SETTLE_S = 2.0
 STREAM_BEFORE_S = 0.5

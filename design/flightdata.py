@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.rotation import quat_to_rotmat
+from flightcore.rotation import quat_to_rotmat
 
 MIN_FLIGHT_S = 5.0  # a shorter log cannot show the dynamics at the 2 s horizon
 # Least spread of each demand (DEMAND_NAMES order; half the 1..99 % percentile range) for the

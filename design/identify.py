@@ -18,12 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from autopilot.rotation import quat_to_euler, quat_to_rotmat
 from design.flightdata import FlightData, FlightDataError
 from design.model import (
     CHANNELS,
     COEFF_NAMES,
-    GRAVITY_MPS2,
     LAG_NAMES,
     AccelModel,
     ModelState,
@@ -31,6 +29,8 @@ from design.model import (
     lag_filter,
     regressor_matrix,
 )
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_to_euler, quat_to_rotmat
 
 HORIZONS_S = (0.1, 0.5, 1.0, 2.0)
 LAG_GRID_S = (0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.13, 0.16, 0.2, 0.25, 0.3, 0.4)
@@ -77,7 +77,7 @@ def _targets(d: FlightData) -> _Targets:
     dt = d.dt_s
     r = quat_to_rotmat(d.q_ned_frd)
     a_ned = (d.vel_ned_mps[2:] - d.vel_ned_mps[:-2]) / (2.0 * dt)
-    a_ned[:, 2] -= GRAVITY_MPS2
+    a_ned[:, 2] -= STANDARD_GRAVITY_MPS2
     force = np.einsum("tji,tj->ti", r[1:-1], a_ned)
     om = d.omega_frd_radps
     alpha = (om[2:] - om[:-2]) / (2.0 * dt)

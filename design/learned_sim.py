@@ -13,15 +13,16 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.control.neural import NetworkLayout, apply_network, network_weights, observe
-from design.model import GRAVITY_MPS2, AccelModel, ModelState
+from design.model import AccelModel, ModelState
 from design.tasks import Episode, TaskInstances
+from flightcore.constants import STANDARD_GRAVITY_MPS2
 
 
 def hover_demand(model: AccelModel) -> np.ndarray:
     """The demand (DEMAND_NAMES order) that holds the model in level hover: the collective
     cancels gravity and the cyclic/yaw cancel the rate offsets."""
     c = model.coefficient
-    coll = (-GRAVITY_MPS2 - c("w:1")) / c("w:d_coll") if c("w:d_coll") else 0.0
+    coll = (-STANDARD_GRAVITY_MPS2 - c("w:1")) / c("w:d_coll") if c("w:d_coll") else 0.0
     roll = -c("p:1") / c("p:d_roll") if c("p:d_roll") else 0.0
     pitch = -c("q:1") / c("q:d_pitch") if c("q:d_pitch") else 0.0
     yaw = -(c("r:1") + c("r:d_coll") * coll) / c("r:d_yaw") if c("r:d_yaw") else 0.0

@@ -36,9 +36,9 @@ from typing import Any
 import numpy as np
 from scipy.signal import lfilter
 
-from autopilot.rotation import quat_to_rotmat
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_to_rotmat
 
-GRAVITY_MPS2 = 9.80665
 MODEL_FILE_FORMAT = "ultraswarm-identified-model"
 MODEL_FILE_VERSION = 1
 
@@ -239,7 +239,7 @@ class AccelModel:
         s.lag += self._lag_gains(dt_s) * (target - s.lag)
         force, alpha = self.learned_accel(s.vel_frd_mps, s.omega_frd_radps, s.lag, s.bar)
         s.bar = s.bar * (1.0 - dt_s / self.taus_s[3]) - dt_s * s.omega_frd_radps[:, :2]
-        g_body = GRAVITY_MPS2 * s.r_ned_frd[:, 2, :]  # R^T (0, 0, g)
+        g_body = STANDARD_GRAVITY_MPS2 * s.r_ned_frd[:, 2, :]  # R^T (0, 0, g)
         vel, om = s.vel_frd_mps, s.omega_frd_radps
         vdot = _cross(vel, om) + g_body + force  # -omega x v = v x omega
         s.omega_frd_radps = om + alpha * dt_s
@@ -334,6 +334,6 @@ def _quat_exp(rotvec: np.ndarray) -> np.ndarray:
 def hover_coefficients() -> np.ndarray:
     """A physically plausible starting point (zero learned force except thrust ~ -g)."""
     c = np.zeros(len(COEFF_NAMES))
-    c[COEFF_NAMES.index("w:1")] = -GRAVITY_MPS2
-    c[COEFF_NAMES.index("w:d_coll")] = -GRAVITY_MPS2
+    c[COEFF_NAMES.index("w:1")] = -STANDARD_GRAVITY_MPS2
+    c[COEFF_NAMES.index("w:d_coll")] = -STANDARD_GRAVITY_MPS2
     return c

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.rotation import quat_to_euler
 from design.flightdata import FlightData
 from design.model import COEFF_NAMES, AccelModel, ModelState
+from flightcore.constants import STANDARD_GRAVITY_MPS2
+from flightcore.rotation import quat_to_euler
 
 # A CoaX-like model (per unit demand; SI): ram drag 1.3 /s, 15 deg cyclic ~ 2.5 m/s^2, thrust
 # -g per unit collective, fast disc and slower rotors.
@@ -55,7 +56,7 @@ def generate(
     exc = np.stack([multisine(t, rng, a) for a in excite], axis=-1)
     s = ModelState.hover(1, np.array([0.0, 0.0, -1.5]))
     # Settle the lags on the hover trim the model needs (w:1 + w:d_coll * d = -g).
-    hover_coll = (-9.80665 - model.coefficient("w:1")) / model.coefficient("w:d_coll")
+    hover_coll = (-STANDARD_GRAVITY_MPS2 - model.coefficient("w:1")) / model.coefficient("w:d_coll")
     s.lag[:, 0] = hover_coll
     rec = {k: np.empty((n, m)) for k, m in (("pos", 3), ("vel", 3), ("q", 4), ("om", 3), ("d", 4))}
     for k in range(n):

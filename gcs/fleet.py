@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import math
 import queue
-import struct
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -26,10 +25,13 @@ from typing import Any, Protocol
 import dialect
 from dialect import mavlink
 from gcs import mavlink_units as mu
+from gcs import mission_protocol, param_protocol
+from gcs.files.mission_item import MissionItem
 from gcs.identity import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.links import Link, open_link, pack_message
-from gcs.modes import main_sub_from_name
-from gcs.results import VehicleResult
+from gcs.modes import custom_mode_from_name
+from gcs.results import VehicleResult, result_name
+from gcs.signing import keep_up_with_clock, sign_with
 from gcs.vehicle_state import VehicleState
 
 Target = int | str | Sequence[int] | None
@@ -49,18 +51,6 @@ class Recorder(Protocol):
     """Where the fleet hands every message it receives or sends (see gcs.telemetry_log)."""
 
     def record(self, msg: Any, outgoing: bool) -> None: ...
-
-
-def result_name(value: int, enum: str = "MAV_RESULT") -> str:
-    entry = mavlink.enums[enum].get(value)
-    if entry is None:
-        return str(value)
-    return entry.name.removeprefix(enum + "_").removeprefix("MAV_MISSION_")
-
-
-def float32(value: float) -> float:
-    """value as a MAVLink REAL32 holds it."""
-    return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
 class Subscription:
@@ -134,6 +124,8 @@ class Fleet:
         timeout_s: float = 1.0,
         retries: int = 3,
         ask_origin: bool = True,
+        signing_key: bytes | None = None,
+        wall_clock: Callable[[], float] = time.time,
     ) -> None:
         if not connections:
             raise ValueError("at least one connection string is needed")
@@ -158,6 +150,12 @@ class Fleet:
                 link.close()
             raise
         self._packer = dialect.codec(sysid, compid)
+        # With a key, everything we send is signed (MAVLink 2); what vehicles send is read
+        # whether signed or not, so a fleet may mix signed and unsigned vehicles.
+        self.signing_key = signing_key
+        self.wall_clock = wall_clock
+        if signing_key is not None:
+            sign_with(self._packer, signing_key, wall_clock())
         self._pack_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._states: dict[int, VehicleState] = {}
@@ -237,7 +235,7 @@ class Fleet:
             if sub.wants(msg):
                 sub.offer(msg)
         if discovered and self.ask_origin and state.origin is None:
-            # The vehicle sends its origin on change and on request (MAVLINK_CONTRACT.md); ask
+            # The vehicle sends its origin on change and on request (docs/mavlink_contract.md); ask
             # once, as MAVSDK does, so positions in lat/lon (missions, truth) can be placed.
             self._spawn(self._ask_origin, f"gcs-origin-{src}", src)
 
@@ -396,6 +394,8 @@ class Fleet:
 
     def _heartbeat_loop(self) -> None:
         while not self._stop.is_set():
+            with self._pack_lock:
+                keep_up_with_clock(self._packer, self.wall_clock())
             if self.heartbeat_enabled:
                 hb = self._packer.heartbeat_encode(
                     mavlink.MAV_TYPE_GCS,
@@ -448,7 +448,7 @@ class Fleet:
         p = _seven(params)
 
         def build(sysid: int, confirmation: int) -> Any:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
             return self._packer.command_long_encode(sysid, compid, command, confirmation, *p)
 
         return self.for_each(target, lambda s: self._command(s, command, build, timeout_s, retries))
@@ -472,14 +472,15 @@ class Fleet:
         p = [float(v) for v in params] + [math.nan] * (4 - len(params))
 
         def build(sysid: int, _confirmation: int) -> Any:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
             return self._packer.command_int_encode(
                 sysid, compid, frame, command, 0, 0, p[0], p[1], p[2], p[3], x, y, z
             )
 
         return self.for_each(target, lambda s: self._command(s, command, build, timeout_s, retries))
 
-    def _autopilot_compid(self, sysid: int) -> int:
+    def autopilot_compid(self, sysid: int) -> int:
+        """The component id the vehicle's autopilot was heard from (1 until heard)."""
         with self._state_lock:
             st = self._states.get(sysid)
             return st.compid if st is not None else 1
@@ -539,12 +540,13 @@ class Fleet:
         )
 
     def set_mode(self, target: Target, name: str, **kw: Any) -> dict[int, VehicleResult]:
-        """DO_SET_MODE with a PX4-style (main, sub) mode; ValueError for unknown names."""
-        main, sub = main_sub_from_name(name)
+        """DO_SET_MODE with the whole custom_mode in param2, as QGC sends it: a number no vehicle
+        can read in another layout (a small one is PX4's main mode to MAVSDK and ArduCopter's
+        mode to MAVProxy, docs/interop.md). ValueError for unknown names."""
         return self.command_long(
             target,
             mavlink.MAV_CMD_DO_SET_MODE,
-            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub),
+            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode_from_name(name)),
             **kw,
         )
 
@@ -573,6 +575,38 @@ class Fleet:
     def mission_start(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
         return self.command_long(target, mavlink.MAV_CMD_MISSION_START, (0, 0), **kw)
 
+    def setup_signing(self, target: Target, enable: bool = True) -> dict[int, VehicleResult]:
+        """SETUP_SIGNING with our key (enable) or all zeros (turn signing off) to each target.
+        MAVLink gives SETUP_SIGNING no ACK; our vehicles answer with a STATUSTEXT ("signing on
+        for system N", or "signing: <why not>"), which is the result here. The vehicle takes a
+        key only over a link it trusts and never while armed."""
+        if enable and self.signing_key is None:
+            raise ValueError("no signing key: start the GCS with --signing-key")
+        key = list(self.signing_key or b"") if enable else [0] * 32
+        want = "signing on" if enable else "signing off"
+
+        def one(sysid: int) -> VehicleResult:
+            start = self.clock()
+            with self._pack_lock:
+                stamp = self._packer.signing.timestamp if enable else 0
+            msg = self._packer.setup_signing_encode(sysid, self.autopilot_compid(sysid), key, stamp)
+            with self.subscribe(sysid, ("STATUSTEXT",)) as sub:
+                for attempt in range(1, self.retries + 2):
+                    sub.send(msg)
+                    text = sub.expect(lambda m: m.text.startswith("signing"), self.timeout_s)
+                    if text is not None:
+                        ok = text.text.startswith(want)
+                        status = "ACCEPTED" if ok else "DENIED"
+                        detail = "" if ok else text.text
+                        return VehicleResult(
+                            sysid, ok, status, attempt, self.clock() - start, detail
+                        )
+            return VehicleResult(
+                sysid, False, "TIMEOUT", self.retries + 1, self.clock() - start, "no answer"
+            )
+
+        return self.for_each(target, one)
+
     def goto(
         self,
         target: Target,
@@ -594,12 +628,12 @@ class Fleet:
         def one(sysid: int) -> VehicleResult:
             origin = self.request_origin(sysid)
             if origin is not None:
-                lat, lon, alt = origin.geodetic_from_ned(north, east, down)
+                lat, lon, alt = origin.to_geodetic((north, east, down))
 
                 def build(s: int, _c: int) -> Any:
                     return self._packer.command_int_encode(
                         s,
-                        self._autopilot_compid(s),
+                        self.autopilot_compid(s),
                         mavlink.MAV_FRAME_GLOBAL,
                         mavlink.MAV_CMD_DO_REPOSITION,
                         0,
@@ -666,7 +700,7 @@ class Fleet:
                     self._packer.set_position_target_local_ned_encode(
                         self.time_boot_ms(),
                         sysid,
-                        self._autopilot_compid(sysid),
+                        self.autopilot_compid(sysid),
                         mavlink.MAV_FRAME_LOCAL_NED,
                         mask,
                         *pos,
@@ -716,7 +750,7 @@ class Fleet:
         rate = 0.0 if yaw_rate_radps is None else float(yaw_rate_radps)
         ids = [i for i in self.resolve_targets(target) if i in self._link_of]
         for sysid in ids:
-            compid = self._autopilot_compid(sysid)
+            compid = self.autopilot_compid(sysid)
 
             def build(s: int = sysid, c: int = compid) -> Any:
                 return self._packer.set_position_target_local_ned_encode(
@@ -794,51 +828,36 @@ class Fleet:
     def mission_upload(
         self, target: Target, items: Sequence[Any], **kw: Any
     ) -> dict[int, VehicleResult]:
-        from gcs.files.mission_item import MissionItem
-        from gcs.mission_protocol import upload
-
         # Checked before anything is sent: a bad list must not start an upload it cannot finish.
         bad = [i for i, it in enumerate(items) if not isinstance(it, MissionItem)]
         if bad:
             raise ValueError(f"mission items {bad} are not MissionItem")
         if len(items) > 0xFFFF:
             raise ValueError(f"{len(items)} items: MISSION_COUNT holds at most 65535")
-        return self.for_each(target, lambda s: upload(self, s, items, **kw))
+        return self.for_each(target, lambda s: mission_protocol.upload(self, s, items, **kw))
 
     def mission_download(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.mission_protocol import download
-
-        return self.for_each(target, lambda s: download(self, s, **kw))
+        return self.for_each(target, lambda s: mission_protocol.download(self, s, **kw))
 
     def mission_clear(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.mission_protocol import clear
-
-        return self.for_each(target, lambda s: clear(self, s, **kw))
+        return self.for_each(target, lambda s: mission_protocol.clear(self, s, **kw))
 
     def param_list(self, target: Target, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import fetch_all
-
-        return self.for_each(target, lambda s: fetch_all(self, s, **kw))
+        return self.for_each(target, lambda s: param_protocol.fetch_all(self, s, **kw))
 
     def param_get(self, target: Target, name: str, **kw: Any) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import get
-
-        return self.for_each(target, lambda s: get(self, s, name, **kw))
+        return self.for_each(target, lambda s: param_protocol.get(self, s, name, **kw))
 
     def param_set(
         self, target: Target, name: str, value: float, **kw: Any
     ) -> dict[int, VehicleResult]:
-        from gcs.param_protocol import set_value
-
-        return self.for_each(target, lambda s: set_value(self, s, name, value, **kw))
+        return self.for_each(target, lambda s: param_protocol.set_value(self, s, name, value, **kw))
 
     def param_set_many(
         self, target: Target, values: dict[str, float], **kw: Any
     ) -> dict[int, VehicleResult]:
         """Set each parameter; the result's value maps name -> per-parameter VehicleResult."""
-        from gcs.param_protocol import set_many
-
-        return self.for_each(target, lambda s: set_many(self, s, values, **kw))
+        return self.for_each(target, lambda s: param_protocol.set_many(self, s, values, **kw))
 
 
 def _seven(params: Sequence[float]) -> list[float]:

@@ -1,5 +1,5 @@
 """Commands (COMMAND_LONG and COMMAND_INT): every one addressed to us gets a COMMAND_ACK with the
-right result, and does what it says (MAVLINK_CONTRACT.md "Answered by the vehicle")."""
+right result, and does what it says (docs/mavlink_contract.md "Answered by the vehicle")."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.modes import FlightMode
 from dialect import mavlink
+from flightcore.modes import FlightMode
 from tests.contract.harness import ORIGIN, REST_POS_NED_M
 
 pytestmark = pytest.mark.contract
@@ -326,6 +326,7 @@ CONTRACT_COMMANDS = (
     (mavlink.MAV_CMD_DO_SET_STANDARD_MODE, (1,)),
     (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, 1.0)),
     (mavlink.MAV_CMD_NAV_LAND, ()),
+    (mavlink.MAV_CMD_DO_LAND_START, ()),
     (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, ()),
     (mavlink.MAV_CMD_MISSION_START, (0, 0)),
     (mavlink.MAV_CMD_DO_REPOSITION, (-1, 0, 0, math.nan, math.nan, math.nan, math.nan)),
@@ -399,3 +400,61 @@ def test_get_home_position_as_mavproxy_asks(world, gcs) -> None:
     gcs.command_long(mavlink.MAV_CMD_GET_HOME_POSITION)
     assert gcs.ack(mavlink.MAV_CMD_GET_HOME_POSITION).result == ACCEPTED
     assert len(gcs.take("HOME_POSITION")) == 1
+
+
+def test_do_land_start_flies_the_landing_sequence_or_lands_here(world, gcs) -> None:
+    from tests.contract.test_mission_protocol import item_int, upload
+
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 1.5)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
+    world.run_s(0.2)
+    # No mission: land where we are. MAVProxy's `land` addresses component 0.
+    gcs.command_long(mavlink.MAV_CMD_DO_LAND_START, target=(1, 0))
+    assert gcs.ack(mavlink.MAV_CMD_DO_LAND_START).result == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.LAND
+
+    items = [
+        item_int(gcs, 0, np.array([1.0, 0.0, -1.5])),
+        item_int(gcs, 1, np.array([1.0, 1.0, -1.5])),
+        item_int(gcs, 2, command=mavlink.MAV_CMD_DO_LAND_START, frame=mavlink.MAV_FRAME_MISSION),
+        item_int(gcs, 3, np.array([0.5, 0.5, -1.0])),
+        item_int(gcs, 4, np.array([0.5, 0.5, 0.0]), command=mavlink.MAV_CMD_NAV_LAND),
+    ]
+    assert upload(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    gcs.command_long(mavlink.MAV_CMD_DO_LAND_START, target=(1, 0))
+    assert gcs.ack(mavlink.MAV_CMD_DO_LAND_START).result == ACCEPTED
+    st = world.vehicle.commander.status()
+    # The landing sequence starts at the marker: past it, at the first item after it.
+    assert st.mode is FlightMode.MISSION and st.mission_current == 3
+
+
+def _set_mode_bare(gcs, number: int, base: int = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, sub=0):
+    gcs.command_long(mavlink.MAV_CMD_DO_SET_MODE, base, number, sub)
+    return gcs.ack(mavlink.MAV_CMD_DO_SET_MODE).result
+
+
+def test_arducopter_numbers_on_the_ground_where_px4_names_no_mode(world, gcs) -> None:
+    """MAVProxy's `mode NAME` (bare base mode, ArduCopter's number, param3 0): on the ground PX4's
+    reading comes first (MAVSDK), ArduCopter's where PX4's names none of ours."""
+    status = world.vehicle.commander.status
+    for number, expected in ((0, "STABILIZED"), (5, "HOLD"), (16, "POSCTL"), (4, "HOLD")):
+        assert _set_mode_bare(gcs, number) == ACCEPTED, number
+        assert status().mode is FlightMode[expected], number
+    assert _set_mode_bare(gcs, 3) == ACCEPTED
+    assert status().mode is FlightMode.POSCTL  # PX4's POSCTL: the layouts coincide here
+    assert _set_mode_bare(gcs, 11) == DENIED  # ArduCopter DRIFT: none of ours
+    assert status().mode is FlightMode.POSCTL
+
+
+def test_arducopter_number_in_the_air(world, gcs) -> None:
+    """Airborne, a bare base mode is ArduCopter's layout: `mode RTL` (6) returns, where PX4's
+    reading (OFFBOARD) would be refused for want of setpoints. (The resting harness cannot fly;
+    TAKEOFF is its airborne state. The MAVProxy SITL test flies every name.)"""
+    arm(gcs, world)
+    gcs.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 1.5)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
+    world.run_s(0.1)
+    assert world.vehicle.commander.status().landed.name == "TAKEOFF"
+    assert _set_mode_bare(gcs, 6) == ACCEPTED
+    assert world.vehicle.commander.status().mode is FlightMode.RETURN

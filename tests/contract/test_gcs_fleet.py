@@ -14,9 +14,9 @@ from collections.abc import Iterator
 import pytest
 
 from dialect import mavlink
+from flightcore.geodesy import GeodeticOrigin
 from gcs.files import MissionItem, load_mission
 from gcs.fleet import Fleet
-from gcs.geo import GeodeticOrigin
 from gcs.scripted_peer import PeerScript, ScriptedPeer
 
 pytestmark = pytest.mark.contract
@@ -114,16 +114,17 @@ def test_retries_then_succeeds_and_timeouts_are_reported(fleet: Fleet) -> None:
         _stop(peers)
 
 
-def test_set_mode_by_name_uses_px4_layout(fleet: Fleet) -> None:
+def test_set_mode_by_name_sends_the_whole_custom_mode(fleet: Fleet) -> None:
     peers = _peers(fleet, [5])
     try:
         r = fleet.set_mode(5, "flock")[5]
         assert r.ok
         cmd = _commands(peers[0])[-1]
         assert cmd.command == mavlink.MAV_CMD_DO_SET_MODE
+        # PX4's layout (main 12 << 16), whole: no vehicle reads it as another tool's small number.
         assert (cmd.param1, cmd.param2, cmd.param3) == (
             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-            12,
+            12 << 16,
             0,
         )
         assert fleet.wait_until(5, lambda s: s.mode_name == "FLOCK", 2.0)[5].ok
@@ -292,7 +293,7 @@ def test_goto_uses_do_reposition_through_the_vehicle_origin(fleet: Fleet) -> Non
         cmd = peers[0].messages("COMMAND_INT")[-1][1]
         assert cmd.command == mavlink.MAV_CMD_DO_REPOSITION
         origin = GeodeticOrigin(47.3977420, 8.5455940, 488.0)
-        n, e, d = origin.ned_from_geodetic(cmd.x / 1e7, cmd.y / 1e7, cmd.z)
+        n, e, d = origin.to_ned(cmd.x / 1e7, cmd.y / 1e7, cmd.z)
         assert (n, e, d) == pytest.approx((2.0, -1.0, -1.5), abs=0.02)
     finally:
         _stop(peers)

@@ -22,8 +22,8 @@ from autopilot.control.neural import (
 )
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry
-from autopilot.rotation import quat_from_euler
 from autopilot.setpoint import Setpoint
+from flightcore.rotation import quat_from_euler
 
 pytestmark = pytest.mark.unit
 
