@@ -63,8 +63,10 @@ def fly_instance(
     variant_seed: int = 1,
     seed: int = 0,
     log_dir: Path | None = None,
+    vehicle_log_dir: Path | None = None,
 ) -> InstanceResult:
-    """Fly instance `index` with the controller (None: the baseline PID)."""
+    """Fly instance `index` with the controller (None: the baseline PID). log_dir: the world's
+    truth log; vehicle_log_dir: the vehicle's own flight log (to check the model on it)."""
     from autopilot.vehicle import Vehicle, VehicleConfig, default_core
     from sitl.lockstep import InProcessLockstep
     from sitl.runner import run_lockstep
@@ -89,7 +91,7 @@ def fly_instance(
     )
     world = World(scenario, log_dir)
     core = default_core() if controller is None else neural_core(controller)
-    vehicle = Vehicle(VehicleConfig(sysid=1), core=core)
+    vehicle = Vehicle(VehicleConfig(sysid=1, log_dir=vehicle_log_dir), core=core)
     link = InProcessLockstep({1: vehicle})
     gcs = InProcessGcs(vehicle)
     one = TaskInstances(

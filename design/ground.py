@@ -11,6 +11,7 @@ import numpy as np
 
 import dialect
 from dialect import mavlink
+from flightcore.modes import FlightMode
 
 GCS_PEER = "design-gcs"
 HEARTBEAT_PERIOD_US = 1_000_000
@@ -32,7 +33,6 @@ VEL_ONLY = (  # velocity and yaw
     | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
     | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 )
-OFFBOARD_MAIN_MODE = 6  # PX4 layout (autopilot.modes)
 
 
 class InProcessGcs:
@@ -89,15 +89,17 @@ class InProcessGcs:
         self._command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt_m)
 
     def offboard_mode(self) -> None:
+        # The whole custom_mode number: a small param2 with a bare base mode reads as
+        # ArduCopter's layout in the air (docs/mavlink_contract.md).
         self._command(
             mavlink.MAV_CMD_DO_SET_MODE,
             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-            OFFBOARD_MAIN_MODE,
+            FlightMode.OFFBOARD.custom_mode,
         )
 
     @property
     def in_offboard(self) -> bool:
-        return (self.custom_mode >> 16) & 0xFF == OFFBOARD_MAIN_MODE
+        return self.custom_mode == FlightMode.OFFBOARD.custom_mode
 
     def position_target(self, t_us: int, pos_ned_m: np.ndarray, yaw_rad: float) -> None:
         self._target(t_us, POS_ONLY, pos_ned_m, np.zeros(3), yaw_rad)
