@@ -30,6 +30,14 @@ def _common_evolve(p: argparse.ArgumentParser) -> None:
     p.add_argument("--instances", type=int, default=4, help="task instances per generation")
     p.add_argument("--method", choices=("es", "cma", "both"), default="es")
     p.add_argument(
+        "--start-speed", type=float, default=0.0, metavar="MPS",
+        help="robustness: random start velocity per axis on the learned model (m/s)",
+    )  # fmt: skip
+    p.add_argument(
+        "--model-spread", type=float, default=0.0, metavar="FRACTION",
+        help="robustness: relative spread of the model's coefficients per task instance",
+    )  # fmt: skip
+    p.add_argument(
         "--ray", default=None, metavar="ADDR", help="evaluate on Ray: 'auto', 'local' or an address"
     )
 

@@ -36,7 +36,21 @@ def initial_states(model: AccelModel, instances: TaskInstances, population: int)
         np.tile(instances.start_ned_m, (population, 1)),
         np.tile(instances.yaw_ref_rad, population),
     )
-    s.lag[:] = hover_demand(model) - np.array([1.0, 0.0, 0.0, 0.0])
+    if instances.coeff_scale is None:
+        trim = np.tile(hover_demand(model), (k, 1))
+    else:  # each instance's own helicopter in its own trim (setup, once per evaluation)
+        trim = np.array(
+            [
+                hover_demand(model.with_params(model.coeffs * c, model.taus_s))
+                for c in instances.coeff_scale
+            ]
+        )
+    s.lag[:] = np.tile(trim, (population, 1)) - np.array([1.0, 0.0, 0.0, 0.0])
+    if instances.start_vel_ned_mps is not None:
+        # Level at the start heading, so NED -> body is the heading's rotation.
+        s.vel_frd_mps = np.einsum(
+            "bji,bj->bi", s.r_ned_frd, np.tile(instances.start_vel_ned_mps, (population, 1))
+        )
     return s
 
 
@@ -71,6 +85,9 @@ def fly_on_model(
     yaw_ref = ep.yaw_ref.reshape(pop, k)
     trace: dict[str, list[np.ndarray]] = {"pos_ned_m": [], "vel_ned_mps": [], "target": []}
     weights = network_weights(layout, genomes)
+    matrix = None
+    if instances.coeff_scale is not None:
+        matrix = model.batch_matrix(np.tile(instances.coeff_scale, (pop, 1)))
     euler = s.euler_rad
     vel_ned = s.vel_ned_mps
     for _ in range(cfg.n_steps):
@@ -86,7 +103,7 @@ def fly_on_model(
         )
         demand = apply_network(weights, obs).reshape(pop * k, 4)
         with np.errstate(all="ignore"):  # a diverging individual is scored as lost, not raised
-            model.step(s, demand, cfg.dt_s)
+            model.step(s, demand, cfg.dt_s, matrix)
             euler = s.euler_rad
             vel_ned = s.vel_ned_mps
         ep.step(s.pos_ned_m, vel_ned, euler)

@@ -63,6 +63,9 @@ FEATURES = (
 )  # fmt: skip
 _HOVER_OFFSET = np.array([1.0, 0.0, 0.0, 0.0])
 COEFF_NAMES = tuple(f"{ch}:{reg}" for ch, regs in CHANNELS.items() for reg in regs)
+# Where each coefficient sits in the learned part's map (features x channels).
+_COEFF_ROW = np.array([FEATURES.index(n.split(":")[1]) for n in COEFF_NAMES])
+_COEFF_COL = np.array([list(CHANNELS).index(n.split(":")[0]) for n in COEFF_NAMES])
 
 
 @dataclass
@@ -199,11 +202,16 @@ class AccelModel:
         self._split = self._channel_coeffs()
         # The learned part as one linear map: features (u v w p q r d_coll d_yaw d_roll d_pitch 1)
         # -> (f_x f_y f_z, alpha_p alpha_q alpha_r).
-        self._matrix = np.zeros((len(FEATURES), 6))
-        for j, ch in enumerate(CHANNELS):
-            for name, c in zip(CHANNELS[ch], self._split[ch], strict=True):
-                self._matrix[FEATURES.index(name), j] = c
+        self._matrix = self.batch_matrix(np.ones((1, len(COEFF_NAMES))))[0]
         self._gains: tuple[float, np.ndarray] | None = None
+
+    def batch_matrix(self, coeff_scale: np.ndarray) -> np.ndarray:
+        """The learned part's map (B, features, 6) with each flight's coefficients scaled by
+        coeff_scale (B, n_coefficients): a family of helicopters around this one."""
+        scale = np.asarray(coeff_scale, dtype=float)
+        out = np.zeros((len(scale), len(FEATURES), 6))
+        out[:, _COEFF_ROW, _COEFF_COL] = self.coeffs * scale
+        return out
 
     def _channel_coeffs(self) -> dict[str, np.ndarray]:
         out, i = {}, 0
@@ -216,14 +224,21 @@ class AccelModel:
         return float(self.coeffs[COEFF_NAMES.index(name)])
 
     def learned_accel(
-        self, vel: np.ndarray, omega: np.ndarray, lag: np.ndarray, bar: np.ndarray
+        self,
+        vel: np.ndarray,
+        omega: np.ndarray,
+        lag: np.ndarray,
+        bar: np.ndarray,
+        matrix: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The learned parts (B, 3): specific force / mass in body axes, angular accel."""
+        """The learned parts (B, 3): specific force / mass in body axes, angular accel.
+        matrix: per-flight maps (B, features, 6) from batch_matrix (None: this model's)."""
         feats = np.concatenate([vel, omega, lag, bar, np.ones((len(vel), 1))], axis=-1)
+        m = self._matrix[None, :, :] if matrix is None else matrix
         # Row by row (not one BLAS product, whose blocking depends on the batch size), so a
         # flight's numbers do not depend on which batch it was flown in: chunked evaluation
         # (Ray) gives bit-identical results.
-        acc = np.sum(feats[:, :, None] * self._matrix[None, :, :], axis=1)
+        acc = np.sum(feats[:, :, None] * m, axis=1)
         return acc[:, :3], acc[:, 3:]
 
     def _lag_gains(self, dt_s: float) -> np.ndarray:
@@ -231,13 +246,16 @@ class AccelModel:
             self._gains = (dt_s, lag_gains(self.taus_s[list(_lag_index())], dt_s))
         return self._gains[1]
 
-    def step(self, s: ModelState, demand: np.ndarray, dt_s: float) -> ModelState:
+    def step(
+        self, s: ModelState, demand: np.ndarray, dt_s: float, matrix: np.ndarray | None = None
+    ) -> ModelState:
         """Advance every state of the batch by dt_s under demands (B, 4) (DEMAND_NAMES order),
-        in place; returns s. Semi-implicit Euler: rates and velocities first, then attitude
-        (exact rotation over dt) and position with the new values."""
+        in place (matrix: per-flight coefficients, as learned_accel); returns s. Semi-implicit
+        Euler: rates and velocities first, then attitude (exact rotation over dt) and position
+        with the new values."""
         target = np.asarray(demand, dtype=float) - _HOVER_OFFSET
         s.lag += self._lag_gains(dt_s) * (target - s.lag)
-        force, alpha = self.learned_accel(s.vel_frd_mps, s.omega_frd_radps, s.lag, s.bar)
+        force, alpha = self.learned_accel(s.vel_frd_mps, s.omega_frd_radps, s.lag, s.bar, matrix)
         s.bar = s.bar * (1.0 - dt_s / self.taus_s[3]) - dt_s * s.omega_frd_radps[:, :2]
         g_body = STANDARD_GRAVITY_MPS2 * s.r_ned_frd[:, 2, :]  # R^T (0, 0, g)
         vel, om = s.vel_frd_mps, s.omega_frd_radps

@@ -30,10 +30,15 @@ DEFAULT_BOOTSTRAP = 20
 EVAL_SEED_OFFSET = 424_242  # JSBSim evaluation instances are never ones evolution saw
 
 
-def task_config(task: str, airframe: str) -> TaskConfig:
-    """The task as the airframe flies it: the velocity task scaled to the coax's envelope."""
+def task_config(
+    task: str, airframe: str, start_speed_mps: float = 0.0, model_spread: float = 0.0
+) -> TaskConfig:
+    """The task as the airframe flies it: the velocity task scaled to the coax's envelope;
+    the robustness draws for evolution on the learned model."""
     scale = COAX_VELOCITY_SCALE if (task == "velocity" and airframe == "coax") else 1.0
-    return TaskConfig(task, speed_scale=scale)
+    return TaskConfig(
+        task, speed_scale=scale, start_speed_mps=start_speed_mps, model_spread=model_spread
+    )
 
 
 def evolve(
@@ -81,7 +86,7 @@ def controller_file(
 
 def _evolution_config(args: argparse.Namespace, airframe: str, method: str) -> EvolutionConfig:
     return EvolutionConfig(
-        task_config(args.task, airframe),
+        task_config(args.task, airframe, args.start_speed, args.model_spread),
         method=method,
         generations=DEFAULT_GENERATIONS if args.generations is None else args.generations,
         bootstrap=DEFAULT_BOOTSTRAP if args.bootstrap is None else args.bootstrap,

@@ -22,6 +22,13 @@ z down) changes by a random increment in [-1.07, 1.07] m/s per axis, its norm ca
 (m^2/s^2). `speed_scale` scales increments and cap to an airframe's envelope (1 for the
 XCell-60 of the paper, COAX_VELOCITY_SCALE for the toy coax).
 
+Robustness (the learned model only; "reality" brings its own): `start_speed_mps` starts each
+instance with a random velocity (uniform per NED axis in +-start_speed_mps) instead of at rest,
+as the vehicle is handed to the network while still climbing out of its take-off; and
+`model_spread` scales every identified coefficient but the constant terms by its own factor
+1 + U(-model_spread, model_spread) per instance, so a network must fly a family of helicopters
+around the identified one rather than the one model exactly.
+
 A flight that is lost (non-finite state, tilt past LOST_TILT_RAD or speed past LOST_SPEED_MPS;
 only a simulation can do this) scores LOST_PENALTY every remaining step (waypoint task) or
 LOST_VEL_ERR_M2PS2 (velocity task), so divergence is never rewarded.
@@ -33,6 +40,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from design.model import COEFF_NAMES
 
 N_STEPS = 1000
 DT_S = 0.01
@@ -64,24 +73,35 @@ class TaskConfig:
     dt_s: float = DT_S
     speed_scale: float = 1.0
     waypoints: int = 6  # chain length per instance (more than 10 s can reach)
+    start_speed_mps: float = 0.0  # robustness: random start velocity per axis (model only)
+    model_spread: float = 0.0  # robustness: relative spread of the model's coefficients
 
     def __post_init__(self) -> None:
         if self.task not in TASK_NAMES:
             raise ValueError(f"task {self.task!r}: expected one of {TASK_NAMES}")
         if self.n_steps < 1 or not self.dt_s > 0 or not 0 < self.speed_scale <= 1.0:
             raise ValueError(f"bad task config {self}")
+        if not 0.0 <= self.start_speed_mps <= 3.0 or not 0.0 <= self.model_spread < 1.0:
+            raise ValueError(
+                f"start_speed_mps must be 0..3 m/s and model_spread 0..1, got "
+                f"{self.start_speed_mps}, {self.model_spread}"
+            )
 
 
 @dataclass(frozen=True)
 class TaskInstances:
     """K seeded instances. start_ned_m (K, 3), yaw_ref_rad (K,); waypoint task: waypoints
-    (K, M, 3) NED; velocity task: commands (K, N, 3), the commanded NED velocity per step."""
+    (K, M, 3) NED; velocity task: commands (K, N, 3), the commanded NED velocity per step.
+    Robustness draws (None where the config asks for none): start_vel_ned_mps (K, 3),
+    coeff_scale (K, n_coefficients), the factor on each model coefficient."""
 
     config: TaskConfig
     start_ned_m: np.ndarray
     yaw_ref_rad: np.ndarray
     waypoints: np.ndarray | None = None
     commands: np.ndarray | None = None
+    start_vel_ned_mps: np.ndarray | None = None
+    coeff_scale: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.start_ned_m)
@@ -92,11 +112,25 @@ def make_instances(config: TaskConfig, seed: int, k: int) -> TaskInstances:
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7A5C]))
     yaw = rng.uniform(-math.pi, math.pi, k)
     start = np.tile(START_NED_M, (k, 1))
+    robust = _robustness(config, seed, k)
     if config.task == "waypoint":
         chains = np.stack([_chain(rng, START_NED_M, config.waypoints) for _ in range(k)])
-        return TaskInstances(config, start, yaw, waypoints=chains)
+        return TaskInstances(config, start, yaw, waypoints=chains, **robust)
     cmds = np.stack([_velocity_schedule(rng, config, y) for y in yaw])
-    return TaskInstances(config, start, yaw, commands=cmds)
+    return TaskInstances(config, start, yaw, commands=cmds, **robust)
+
+
+def _robustness(config: TaskConfig, seed: int, k: int) -> dict[str, np.ndarray | None]:
+    """The robustness draws, from their own stream (the chains do not depend on them)."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7A5D]))
+    vel = None
+    if config.start_speed_mps > 0:
+        vel = rng.uniform(-config.start_speed_mps, config.start_speed_mps, (k, 3))
+    scale = None
+    if config.model_spread > 0:
+        scale = 1.0 + rng.uniform(-config.model_spread, config.model_spread, (k, len(COEFF_NAMES)))
+        scale[:, [i for i, n in enumerate(COEFF_NAMES) if n.endswith(":1")]] = 1.0
+    return {"start_vel_ned_mps": vel, "coeff_scale": scale}
 
 
 def _chain(rng: np.random.Generator, start: np.ndarray, m: int) -> np.ndarray:

@@ -4,6 +4,7 @@ hand-computed trajectories; the batched simulator against one individual at a ti
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,8 @@ from design.evolve import (
     load_checkpoint,
     model_evaluator,
 )
-from design.learned_sim import evaluate_on_model
+from design.learned_sim import evaluate_on_model, fly_on_model
+from design.model import COEFF_NAMES
 from design.synthetic import coax_like_model
 from design.tasks import (
     D_W_M,
@@ -195,3 +197,49 @@ def test_the_batched_simulator_equals_one_individual_at_a_time() -> None:
     batched = evaluate_on_model(model, layout, genomes, inst)
     single = [evaluate_on_model(model, layout, g[None], inst)[0] for g in genomes]
     np.testing.assert_allclose(batched, single, rtol=1e-12)
+
+
+def test_robustness_draws_are_seeded_and_leave_the_task_alone() -> None:
+    plain = make_instances(TaskConfig("waypoint"), seed=3, k=4)
+    cfg = TaskConfig("waypoint", start_speed_mps=0.5, model_spread=0.2)
+    robust = make_instances(cfg, seed=3, k=4)
+    again = make_instances(cfg, seed=3, k=4)
+    assert plain.start_vel_ned_mps is None and plain.coeff_scale is None
+    assert robust.waypoints is not None and plain.waypoints is not None
+    np.testing.assert_array_equal(robust.waypoints, plain.waypoints)  # same chains
+    assert robust.start_vel_ned_mps is not None and robust.coeff_scale is not None
+    np.testing.assert_array_equal(robust.coeff_scale, again.coeff_scale)
+    assert np.abs(robust.start_vel_ned_mps).max() <= 0.5
+    assert np.abs(robust.coeff_scale - 1.0).max() <= 0.2 and robust.coeff_scale.std() > 0.05
+    constant = [i for i, n in enumerate(COEFF_NAMES) if n.endswith(":1")]
+    np.testing.assert_array_equal(robust.coeff_scale[:, constant], 1.0)  # trim stays put
+    with pytest.raises(ValueError, match="model_spread"):
+        TaskConfig("waypoint", model_spread=1.5)
+
+
+def test_a_perturbed_flight_is_the_flight_of_the_perturbed_model() -> None:
+    """Per-instance coefficient scales fly each instance on its own helicopter: the batch equals
+    flying the model with those coefficients, instance by instance."""
+    model = coax_like_model()
+    layout = NetworkLayout("waypoint")
+    cfg = TaskConfig("waypoint", n_steps=120, start_speed_mps=0.4, model_spread=0.3)
+    inst = make_instances(cfg, 6, 3)
+    genomes = np.random.default_rng(5).normal(0, 0.3, (4, layout.genome_size))
+    batched = fly_on_model(model, layout, genomes, inst)[0]
+    assert inst.coeff_scale is not None and inst.start_vel_ned_mps is not None
+    per_instance = []
+    for k in range(3):
+        own = model.with_params(model.coeffs * inst.coeff_scale[k], model.taus_s)
+        one = replace(
+            inst,
+            start_ned_m=inst.start_ned_m[k : k + 1],
+            yaw_ref_rad=inst.yaw_ref_rad[k : k + 1],
+            waypoints=None if inst.waypoints is None else inst.waypoints[k : k + 1],
+            start_vel_ned_mps=inst.start_vel_ned_mps[k : k + 1],
+            coeff_scale=None,
+        )
+        per_instance.append(fly_on_model(own, layout, genomes, one)[0])
+    np.testing.assert_allclose(batched, np.mean(per_instance, axis=0), rtol=1e-9, atol=1e-12)
+    # And the perturbations matter: the nominal model scores otherwise.
+    nominal = replace(inst, coeff_scale=None, start_vel_ned_mps=None)
+    assert not np.allclose(fly_on_model(model, layout, genomes, nominal)[0], batched)
