@@ -75,6 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--variant", type=int, default=1)
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--instances", type=int, default=2)
+    v.add_argument(
+        "--model", type=Path, default=None,
+        help="also score this model's open-loop error on the flights flown",
+    )  # fmt: skip
     v.add_argument("--out", type=Path, required=True)
     v.add_argument("--ray", default=None, metavar="ADDR")
 

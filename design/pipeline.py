@@ -162,7 +162,10 @@ def evaluate_step(
     k: int,
     out: Path,
     ray: str | None,
+    model: AccelModel | None = None,
 ) -> dict[str, Any]:
+    """Both controllers on JSBSim; with the model, also its open-loop error on the flights
+    each controller really flew (where the learned model and "reality" part)."""
     from design.evaluate import evaluate_on_jsbsim
 
     out.mkdir(parents=True, exist_ok=True)
@@ -172,13 +175,31 @@ def evaluate_step(
     results = {}
     for name, ctl in (("pid", None), ("evolved", controller)):
         runs = evaluate_on_jsbsim(
-            ctl, instances, controller.airframe, variant, seed, map_fn=backend.map
-        )
+            ctl, instances, controller.airframe, variant, seed, map_fn=backend.map,
+            vehicle_log_root=out / "flights" / name,
+        )  # fmt: skip
         results[name] = runs
     summary = {name: _summarise(task, runs) for name, runs in results.items()}
+    if model is not None:
+        for name in results:
+            summary[name]["model_open_loop_error"] = model_error_on_flights(
+                model, sorted((out / "flights" / name).glob("*/*.usflog"))
+            )
     plot_evaluation(task, instances, results, out / f"jsbsim_{task}.png")
     (out / "evaluation.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def model_error_on_flights(model: AccelModel, logs: list[Path]) -> dict[str, Any]:
+    """The model's open-loop error per horizon on flight logs (as the fit's held-out score)."""
+    from design.flightdata import FlightDataError, load_flight_log
+    from design.identify import open_loop_errors, simulate_accel
+
+    try:
+        data = [load_flight_log(p) for p in logs]
+        return open_loop_errors(lambda d, s, h: simulate_accel(model, d, s, h), data)
+    except FlightDataError as exc:
+        return {"error": str(exc)}
 
 
 def _summarise(task: str, runs) -> dict[str, Any]:
@@ -258,8 +279,9 @@ def evaluate_cli(args: argparse.Namespace) -> None:
     text = Path(args.controller).read_text()
     doc = json.loads(text)
     controller = parse_controller_file(text, str(doc.get("airframe")))
+    model = load_model(args.model) if args.model is not None else None
     summary = evaluate_step(
-        controller, args.task, args.variant, args.seed, args.instances, args.out, args.ray
+        controller, args.task, args.variant, args.seed, args.instances, args.out, args.ray, model
     )
     print(json.dumps(summary, indent=1))
 
@@ -306,6 +328,7 @@ def run_cli(args: argparse.Namespace) -> None:
         args.eval_instances,
         out / "evaluate",
         args.ray,
+        fit.model,
     )
     timings["evaluate_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
@@ -382,6 +405,12 @@ def _report_md(r: dict[str, Any], id_table: str) -> str:
         lines.append(
             f"- {name}: {key} = {s[key]:.4f}, crashes {s['crashes']}, lost {s['lost']}{extra}"
         )
+        gap = s.get("model_open_loop_error", {}).get("1")
+        if gap:
+            lines.append(
+                f"  - the model on these flights, open loop at 1 s: {gap['vel_mps']:.3f} m/s, "
+                f"{gap['rate_radps']:.3f} rad/s"
+            )
     lines += ["", f"![jsbsim](evaluate/jsbsim_{r['task']}.png)", "", "## Wall time", ""]
     for k, v in r["timings_s"].items():
         lines.append(f"- {k}: {v:.1f}")
