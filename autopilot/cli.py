@@ -40,6 +40,14 @@ def _sysid(text: str) -> int:
     return int(text)
 
 
+def _param(text: str) -> tuple[str, float]:
+    name, _, value = text.partition("=")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ultraswarm autopilot",
@@ -65,6 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"HOST:PORT to send all MAVLink to; repeatable (default {' and '.join(DEFAULT_GCS)})",
     )
     p.add_argument("--params", type=Path, help="parameter file: loaded, rewritten on change")
+    p.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        metavar="NAME=VALUE",
+        help="set a parameter at start, after the file (repeatable; e.g. CA_AIRFRAME=1)",
+    )
     p.add_argument("--log-dir", type=Path, help="directory for the flight logs")
     p.add_argument(
         "--origin",
@@ -89,9 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         metavar="FILE",
         help="fly an evolved controller file (controller.json) where it applies; a file of "
-        "another layout or airframe is refused and the baseline flies",
+        "another layout or of another airframe than CA_AIRFRAME's is refused and the baseline "
+        "flies",
     )
-    p.add_argument("--airframe", default="coax", help="this vehicle's airframe (default coax)")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
 
@@ -116,8 +131,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         origin=args.origin,
         trusted_hosts=frozenset(args.trusted or ["127.0.0.1"]),
         hal_silence_s=args.hal_silence_s,
+        params=tuple(args.param or ()),
         controller_path=args.controller,
-        airframe=args.airframe,
     )
     try:
         runtime = Runtime(config)

@@ -4,7 +4,8 @@ a given airframe and variant seed.
 The one simulation loop (sitl.world.World + sitl.lockstep.InProcessLockstep +
 sitl.runner.run_lockstep) flies the autopilot's in-process Vehicle. Its VehicleCore is the flight
 code with one change: between the baseline controller and the mixer sits the excitation
-(design.excitation.ExcitingMixer). A ground station speaks MAVLink to the vehicle as any would:
+(design.excitation.ExcitingController, a stage on the controller seam). A ground station speaks
+MAVLink to the vehicle as any would:
 heartbeats, arm, take off to the hover height; once the vehicle reports "Takeoff complete" the
 excitation plan starts, with the baseline holding the position throughout.
 
@@ -17,13 +18,13 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from design.excitation import ExcitationPlan, ExcitingMixer
-from design.ground import InProcessGcs
+from design.excitation import ExcitationPlan, ExcitingController
+from design.ground import InProcessGcs, RecordedVehicle
 
 SETTLE_S = 3.0  # hover after "Takeoff complete" before the excitation starts
 ARENA_RADIUS_M = 6.0
@@ -68,10 +69,10 @@ class CollectResult:
 
 
 class _Exciter:
-    """Holds the ExcitingMixer the controller factory made, so the ground-station side can
+    """Holds the excitation stage the controller factory made, so the ground-station side can
     start the plan at take-off."""
 
-    mixer: ExcitingMixer | None = None
+    stage: ExcitingController | None = None
 
 
 def _exciting_core(plan: ExcitationPlan, holder: _Exciter):
@@ -81,18 +82,17 @@ def _exciting_core(plan: ExcitationPlan, holder: _Exciter):
     core = default_core()
 
     def make_controller(params):
-        pid = CascadedPid(params)
-        # The baseline's mixer stage, wrapped: controller -> excitation -> mixer.
-        holder.mixer = ExcitingMixer(pid._mixer, plan)
-        pid._mixer = holder.mixer  # type: ignore[assignment]  # same interface
-        return pid
+        # controller -> excitation -> the vehicle's mixer (the seam's demand stage)
+        holder.stage = ExcitingController(CascadedPid(params), plan)
+        return holder.stage
 
-    return type(core)(core.param_groups, core.make_estimator, make_controller, core.make_commander)
+    return replace(core, make_controller=make_controller)
 
 
 def collect(out_dir: Path, cfg: CollectConfig, progress: bool = False) -> CollectResult:
     """Fly one excitation flight; logs under out_dir/logs, truth under out_dir/truth."""
     from autopilot.vehicle import Vehicle, VehicleConfig
+    from sitl.launcher import airframe_params
     from sitl.lockstep import InProcessLockstep
     from sitl.runner import run_lockstep
     from sitl.scenario import Scenario, VehicleSpec
@@ -116,7 +116,13 @@ def collect(out_dir: Path, cfg: CollectConfig, progress: bool = False) -> Collec
     )
     holder = _Exciter()
     world = World(scenario, truth_dir)
-    vehicle = Vehicle(VehicleConfig(sysid=1, log_dir=log_dir), core=_exciting_core(plan, holder))
+    vehicle = RecordedVehicle(
+        Vehicle(
+            VehicleConfig(sysid=1, params=airframe_params(cfg.airframe)),
+            core=_exciting_core(plan, holder),
+        ),
+        log_dir,
+    )
     link = InProcessLockstep({1: vehicle})
     gcs = InProcessGcs(vehicle)
     takeoff: dict[str, int | None] = {"sent": None, "done": None}
@@ -132,8 +138,8 @@ def collect(out_dir: Path, cfg: CollectConfig, progress: bool = False) -> Collec
         gcs.poll(t_us)
         if takeoff["done"] is None and gcs.said("Takeoff complete") is not None:
             takeoff["done"] = t_us
-            assert holder.mixer is not None
-            holder.mixer.start(t_us)  # the plan's clock starts now
+            assert holder.stage is not None
+            holder.stage.start(t_us)  # the plan's clock starts now
         if not gcs.armed and takeoff["sent"] is None and t_us % 1_000_000 < w.frame_dt_us:
             gcs.arm()  # once a second until armed (the estimator may still be aligning)
         if gcs.armed and takeoff["sent"] is None:

@@ -14,13 +14,13 @@ network flies only full position or velocity setpoints).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from autopilot.control.neural import ControllerFile
-from design.ground import InProcessGcs
+from design.ground import InProcessGcs, RecordedVehicle
 from design.tasks import Episode, TaskInstances
 from flightcore.rotation import quat_to_euler
 
@@ -47,12 +47,10 @@ def neural_core(controller: ControllerFile):
     from autopilot.control.neural import NeuralController
     from autopilot.vehicle import default_core
 
-    core = default_core()
-
     def make_controller(params):
         return NeuralController(controller, params, CascadedPid(params))
 
-    return type(core)(core.param_groups, core.make_estimator, make_controller, core.make_commander)
+    return replace(default_core(), make_controller=make_controller)
 
 
 def fly_instance(
@@ -68,6 +66,7 @@ def fly_instance(
     """Fly instance `index` with the controller (None: the baseline PID). log_dir: the world's
     truth log; vehicle_log_dir: the vehicle's own flight log (to check the model on it)."""
     from autopilot.vehicle import Vehicle, VehicleConfig, default_core
+    from sitl.launcher import airframe_params
     from sitl.lockstep import InProcessLockstep
     from sitl.runner import run_lockstep
     from sitl.scenario import Scenario, VehicleSpec
@@ -91,7 +90,8 @@ def fly_instance(
     )
     world = World(scenario, log_dir)
     core = default_core() if controller is None else neural_core(controller)
-    vehicle = Vehicle(VehicleConfig(sysid=1, log_dir=vehicle_log_dir), core=core)
+    config = VehicleConfig(sysid=1, params=airframe_params(airframe))  # its airframe's mixer
+    vehicle = RecordedVehicle(Vehicle(config, core=core), vehicle_log_dir)
     link = InProcessLockstep({1: vehicle})
     gcs = InProcessGcs(vehicle)
     one = TaskInstances(
@@ -187,18 +187,20 @@ def evaluate_on_jsbsim(
     variant_seed: int = 1,
     seed: int = 0,
     map_fn=map,
+    vehicle_log_root: Path | None = None,
 ) -> list[InstanceResult]:
     """Every instance, in order. map_fn: how to fan the runs out (builtins.map in-process,
     or the Ray backend's map); each run is independent and seeded, so the results do not
-    depend on it."""
+    depend on it. vehicle_log_root: keep each run's vehicle flight log in root/<index>/."""
     from functools import partial
 
     run = partial(
         _fly_one, controller=controller, instances=instances, airframe=airframe,
-        variant_seed=variant_seed, seed=seed,
+        variant_seed=variant_seed, seed=seed, vehicle_log_root=vehicle_log_root,
     )  # fmt: skip
     return list(map_fn(run, range(len(instances))))
 
 
-def _fly_one(index: int, **kw) -> InstanceResult:
-    return fly_instance(index=index, **kw)
+def _fly_one(index: int, vehicle_log_root: Path | None = None, **kw) -> InstanceResult:
+    logs = None if vehicle_log_root is None else Path(vehicle_log_root) / str(index)
+    return fly_instance(index=index, vehicle_log_dir=logs, **kw)

@@ -6,10 +6,11 @@ flew manual with yaw stabilisation).
 a sequence of windows, one axis at a time (doublet, then chirp), then all four axes at once with
 independent multisines; each window starts and ends at zero.
 
-`ExcitingMixer` puts the plan between the controller and the mixer: the controller's demand plus
-the excitation goes to the airframe's mixer, and the mixer's saturation flags go back to the
-controller's anti-windup as before. The vehicle's flight log then records the actuators the
-mixer produced, from which design.mixer_inverse recovers the demand the airframe really got.
+`ExcitingController` puts the plan on the controller seam, between the baseline controller and
+the mixer: the controller's demand plus the excitation goes to the airframe's mixer, and the
+mixer's saturation flags go back to the controller's anti-windup. The vehicle's flight log
+records the actuators the mixer produced, from which design.mixer_inverse recovers the demand
+the airframe really got (after the mixer's clipping).
 """
 
 from __future__ import annotations
@@ -19,6 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.batch import NavBatch, SetpointBatch
+from autopilot.control.controller import Controller, ControllerBase
+from autopilot.control.demand import DemandBatch, Saturation
 from design.model import DEMAND_NAMES
 
 # Amplitudes per axis (collective as a fraction of hover thrust, yaw differential, cyclics as
@@ -87,34 +91,39 @@ class ExcitationPlan:
         }
 
 
-class ExcitingMixer:
-    """A mixer stage that adds the plan's offsets (at the vehicle time of each call) to the
-    demand before the airframe's mixer. Same interface as the mixer it wraps."""
+class ExcitingController(ControllerBase):
+    """The excitation stage on the controller seam: the inner (baseline) controller's demands
+    plus the plan's offsets at each step's vehicle time, before the airframe's mixer
+    (controller -> excitation -> mixer). What the flight log records as the demand is this
+    stage's output; the mixer's clipping goes back to the inner controller."""
 
-    def __init__(self, mixer, plan: ExcitationPlan) -> None:
-        self._mixer = mixer
+    def __init__(self, inner: Controller, plan: ExcitationPlan) -> None:
+        self.inner = inner
         self.plan = plan
+        self.n = inner.n
         self._t0_us: int | None = None
 
     def start(self, t_us: int) -> None:
         """The plan's time 0 is vehicle time t_us (until then nothing is added)."""
         self._t0_us = t_us
 
-    def mix(self, t_us: int, demand, dt_s: float = 0.0):
-        from dataclasses import replace
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        self.inner.reset(rows)
 
+    def report_saturation(self, saturation: Saturation) -> None:
+        self.inner.report_saturation(saturation)
+
+    def update_batch(
+        self, setpoints: SetpointBatch, nav: NavBatch, dt_s: float | np.ndarray
+    ) -> DemandBatch:
+        demand = self.inner.update_batch(setpoints, nav, dt_s)
         if self._t0_us is None:
-            return self._mixer.mix(t_us, demand, dt_s)
-        off = self.plan.offset((t_us - self._t0_us) * 1e-6)
-        if np.any(off):
-            demand = replace(
-                demand,
-                collective=demand.collective + off[0],
-                yaw=demand.yaw + off[1],
-                servo_roll=demand.servo_roll + off[2],
-                servo_pitch=demand.servo_pitch + off[3],
-            )
-        return self._mixer.mix(t_us, demand, dt_s)
-
-    def __getattr__(self, name: str):
-        return getattr(self._mixer, name)
+            return demand
+        off = np.stack([self.plan.offset((t - self._t0_us) * 1e-6) for t in nav.t_us])
+        flying = ~setpoints.idle  # idle rows keep their motors stopped
+        return DemandBatch(
+            demand.collective + flying * off[:, 0],
+            demand.yaw + flying * off[:, 1],
+            demand.roll_cyclic + flying * off[:, 2],
+            demand.pitch_cyclic + flying * off[:, 3],
+        )

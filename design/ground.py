@@ -5,6 +5,7 @@ hears back (armed, custom mode, status texts). Time is the world's: the caller p
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -131,3 +132,33 @@ class InProcessGcs:
                 0.0,
             )
         )
+
+
+class RecordedVehicle:
+    """The in-process vehicle with its own flight log, recorded as the process shell records it
+    (autopilot.runtime.flight_recorder: one log per flight, arming to disarming, under log_dir);
+    without a log_dir, the vehicle alone. What the lockstep link and the ground station use."""
+
+    def __init__(self, vehicle, log_dir: Path | None) -> None:
+        from autopilot.runtime import flight_recorder
+
+        self.vehicle = vehicle
+        self.recorder = flight_recorder(log_dir, vehicle)
+
+    def step(self, frame):
+        act = self.vehicle.step(frame)
+        step = self.vehicle.last_step
+        if self.recorder is not None and step is not None:
+            self.recorder.record(step, self.vehicle.params_view)
+        return act
+
+    def receive_mavlink(self, data: bytes, peer: object) -> None:
+        self.vehicle.receive_mavlink(data, peer)
+
+    def take_outgoing(self):
+        return self.vehicle.take_outgoing()
+
+    def close(self) -> None:
+        self.vehicle.close()
+        if self.recorder is not None:
+            self.recorder.close()

@@ -15,7 +15,7 @@ Observation frames: phi, theta from the ZYX Euler angles; psi_err = psi - psi_re
 vector to the waypoint in body axes (m); du dv the body-axis velocity error (commanded - flown,
 m/s); v_z and dv_z the NED down velocity and its error (m/s).
 
-Outputs are the airframe-independent demand (autopilot.control.mixer.MixerDemand):
+Outputs are the airframe-independent demand (autopilot.control.demand):
 collective = 1 + COLLECTIVE_SPAN * tanh (thrust over hover thrust), yaw and both cyclics tanh
 (-1..1). A small random genome therefore starts near hover with centred controls.
 
@@ -37,10 +37,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from autopilot.control.mixer import CoaxMixer, MixerDemand
-from autopilot.hal.frames import ActuatorFrame
-from autopilot.nav_state import NavState
-from autopilot.setpoint import Setpoint
+from autopilot.control.batch import NavBatch, SetpointBatch
+from autopilot.control.controller import Controller, ControllerBase
+from autopilot.control.demand import DemandBatch, Saturation
 
 CONTROLLER_FILE_FORMAT = "ultraswarm-neural-controller"
 CONTROLLER_FILE_VERSION = 1
@@ -381,82 +380,81 @@ def parse_controller_file(text: str, airframe: str) -> ControllerFile:
     return ControllerFile(airframe, networks, provenance if isinstance(provenance, dict) else {})
 
 
-class NeuralController:
-    """The evolved networks as the autopilot's Controller.
+class NeuralController(ControllerBase):
+    """The evolved networks as the autopilot's Controller, for N rows (vehicles) flying the
+    same file: demands out, the airframe's mixer after it (autopilot.control.chain).
 
-    A position setpoint (every component finite) is flown by the waypoint network, a velocity
-    setpoint by the velocity network; anything else (manual and stabilised flight, altitude-only
-    setpoints, idle, or a task the file has no network for) by the fallback, the baseline
-    controller, so modes and failsafes behave as before. Below NEURAL_MIN_ALT_M above the arena
-    floor (NED z = 0) the fallback flies too: the networks were evolved in free flight, never
-    with ground contact, so lift-off and touch-down stay with the baseline. The heading held is
-    the setpoint's yaw, else the heading when the network took over.
+    A row whose setpoint is a full position (every component finite) is flown by the waypoint
+    network, a velocity setpoint by the velocity network; anything else (manual and stabilised
+    flight, altitude-only setpoints, idle, or a task the file has no network for) by the
+    fallback, the baseline controller, so modes and failsafes behave as before. Below
+    NEURAL_MIN_ALT_M above the arena floor (NED z = 0) the fallback flies too: the networks were
+    evolved in free flight, never with ground contact, so lift-off and touch-down stay with the
+    baseline. The heading held is the setpoint's yaw, else the heading when the network took
+    over. The fallback is stepped only in steps where some row needs it, so a lone vehicle hands
+    back to the baseline in the state it left it (rows of a mixed batch keep it stepping).
     """
 
     def __init__(
-        self, controller: ControllerFile, params: Mapping[str, float], fallback: Any
+        self, controller: ControllerFile, params: Mapping[str, float], fallback: Controller
     ) -> None:
         self.file = controller
         self._fallback = fallback
-        self._mixer = CoaxMixer(params)
-        self._yaw_hold: float | None = None
-        self._active: str | None = None
+        self.n = fallback.n
+        self._weights = {t: net._weights for t, net in controller.networks.items()}
+        self._yaw_hold = np.full(self.n, math.nan)
+        self._active = np.full(self.n, "", dtype=object)  # the task each row's network flew
 
     @property
     def active_task(self) -> str | None:
-        """The task whose network flew the last step (None: the fallback did)."""
-        return self._active
+        """The task whose network flew row 0's last step (None: the fallback did)."""
+        return self._active[0] or None
 
-    def reset(self) -> None:
-        self._fallback.reset()
-        self._mixer.reset(rotors_stopped=True)
-        self._yaw_hold = None
-        self._active = None
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        mask = np.ones(self.n, dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
+        self._fallback.reset(rows)
+        self._yaw_hold[mask] = math.nan
+        self._active[mask] = ""
 
-    def _task_for(self, sp: Setpoint) -> str | None:
-        if sp.idle:
-            return None
-        pos_ok = sp.pos_ned_m is not None and bool(np.all(np.isfinite(sp.pos_ned_m)))
-        vel_ok = sp.vel_ned_mps is not None and bool(np.all(np.isfinite(sp.vel_ned_mps)))
-        task = "waypoint" if pos_ok else "velocity" if vel_ok else None
-        return task if task in self.file.networks else None
+    def report_saturation(self, saturation: Saturation) -> None:
+        self._fallback.report_saturation(saturation)
 
-    def demand(self, setpoint: Setpoint, nav: NavState) -> MixerDemand | None:
-        """The network's demand for this step, None where the fallback flies."""
-        task = self._task_for(setpoint)
-        if -float(nav.pos_ned_m[2]) < NEURAL_MIN_ALT_M:
-            task = None
-        if task is None:
-            self._yaw_hold = None
-            return None
-        if setpoint.yaw_rad is not None and math.isfinite(setpoint.yaw_rad):
-            yaw_ref = float(setpoint.yaw_rad)
-        else:
-            if self._yaw_hold is None or self._active is None:
-                self._yaw_hold = nav.yaw_rad
-            yaw_ref = self._yaw_hold
-        target = setpoint.pos_ned_m if task == "waypoint" else setpoint.vel_ned_mps
-        assert target is not None  # _task_for checked it
-        obs = observe(
-            task,
-            nav.euler_rad,
-            nav.omega_frd_radps,
-            nav.vel_ned_mps,
-            nav.pos_ned_m,
-            target,
-            yaw_ref,
-        )
-        d = self.file.networks[task].demand(obs)
-        return MixerDemand(float(d[0]), float(d[1]), float(d[2]), float(d[3]))
+    def _tasks(self, sp: SetpointBatch, nav: NavBatch) -> np.ndarray:
+        """Per row the task its network flies now ("" for the fallback)."""
+        pos_ok = np.all(np.isfinite(sp.pos_ned_m), axis=1)
+        vel_ok = np.all(np.isfinite(sp.vel_ned_mps), axis=1)
+        task = np.where(pos_ok, "waypoint", np.where(vel_ok, "velocity", "")).astype(object)
+        known = np.isin(task, list(self.file.networks))
+        flying = -nav.pos_ned_m[:, 2] >= NEURAL_MIN_ALT_M
+        return np.where(known & flying & ~sp.idle, task, "")
 
-    def update(self, setpoint: Setpoint, nav: NavState, dt_s: float) -> ActuatorFrame:
-        demand = self.demand(setpoint, nav)
-        if demand is None:
-            # Handing back keeps the fallback's state from when it last flew: a reset would also
-            # restart its mixer's rotor-lag filter from standing rotors (a yaw kick in flight).
-            self._active = None
-            return self._fallback.update(setpoint, nav, dt_s)
-        if self._active is None:
-            self._mixer.reset()  # the rotors run at the fallback's last command
-        self._active = self._task_for(setpoint)
-        return self._mixer.mix(nav.t_us, demand, dt_s).frame
+    def update_batch(
+        self, setpoints: SetpointBatch, nav: NavBatch, dt_s: float | np.ndarray
+    ) -> DemandBatch:
+        task = self._tasks(setpoints, nav)
+        net = task != ""
+        out = np.empty((self.n, 4))
+        if not net.all():
+            fb = self._fallback.update_batch(setpoints, nav, dt_s)
+            out[:] = np.stack([fb.collective, fb.yaw, fb.roll_cyclic, fb.pitch_cyclic], axis=1)
+        took_over = net & (self._active == "")
+        self._yaw_hold[took_over] = nav.euler_rad[took_over, 2]
+        self._yaw_hold[~net] = math.nan
+        yaw_ref = np.where(np.isfinite(setpoints.yaw_rad), setpoints.yaw_rad, self._yaw_hold)
+        for name in self.file.networks:
+            rows = task == name
+            if not rows.any():
+                continue
+            target = setpoints.pos_ned_m if name == "waypoint" else setpoints.vel_ned_mps
+            obs = observe(
+                name,
+                nav.euler_rad[rows],
+                nav.omega_frd_radps[rows],
+                nav.vel_ned_mps[rows],
+                nav.pos_ned_m[rows],
+                target[rows],
+                yaw_ref[rows],
+            )
+            out[rows] = apply_network(self._weights[name], obs[None])[0]
+        self._active = task
+        return DemandBatch.from_array(out)

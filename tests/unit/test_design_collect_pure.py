@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.control import MIXER_PARAMS, CoaxMixer, MixerDemand
+from autopilot.control import MIXER_PARAMS, CoaxMixer, ControlDemand
 from autopilot.params import ParamRegistry
 from design.excitation import ExcitationPlan
 from design.mixer_inverse import demands_from_actuators
@@ -15,7 +15,7 @@ pytestmark = pytest.mark.unit
 
 
 def test_the_mixer_inverse_recovers_the_demands() -> None:
-    params = ParamRegistry((MIXER_PARAMS,))
+    params = ParamRegistry(MIXER_PARAMS)
     mixer = CoaxMixer(params)
     mixer.reset(rotors_stopped=True)  # as on arming
     rng = np.random.default_rng(0)
@@ -30,14 +30,14 @@ def test_the_mixer_inverse_recovers_the_demands() -> None:
     )
     t_us = 1_000_000 + 10_000 * np.arange(n)
     frames = [
-        mixer.mix(int(t), MixerDemand(*d), 0.01).frame for t, d in zip(t_us, demand, strict=True)
+        mixer.mix(int(t), ControlDemand(*d), 0.01).frame for t, d in zip(t_us, demand, strict=True)
     ]
     # An idle step in the middle (motors stopped): the filter restarts from standing rotors.
     idle = 200
     mixer.stopped(int(t_us[idle]))
     frames[idle] = mixer.stopped(int(t_us[idle]))
     for k in range(idle + 1, n):
-        frames[k] = mixer.mix(int(t_us[k]), MixerDemand(*demand[k]), 0.01).frame
+        frames[k] = mixer.mix(int(t_us[k]), ControlDemand(*demand[k]), 0.01).frame
 
     def col(name: str) -> np.ndarray:
         return np.array([getattr(f, name) for f in frames])

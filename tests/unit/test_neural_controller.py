@@ -4,11 +4,12 @@ call, modules are uncoupled, the controller file round-trips and every bad file 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from autopilot.control import CONTROL_PARAMS, CascadedPid
+from autopilot.control import CONTROL_PARAMS, CascadedPid, NavBatch, SetpointBatch
 from autopilot.control.neural import (
     COLLECTIVE_SPAN,
     ControllerFile,
@@ -137,8 +138,37 @@ def test_controller_flies_positions_by_network_and_the_rest_by_the_baseline() ->
     # Altitude-only (NaN components) and stick setpoints stay with the baseline too.
     ctl.update(Setpoint(pos_ned_m=np.array([np.nan, np.nan, -1.5])), _nav(), 0.01)
     assert ctl.active_task is None
-    act = ctl.update(Setpoint(idle=True), _nav(), 0.01)
-    assert act.motor_upper == 0.0 and ctl.active_task is None
+    demand = ctl.update(Setpoint(idle=True), _nav(), 0.01)
+    assert demand.collective == 0.0 and ctl.active_task is None
+
+
+def test_a_batch_of_vehicles_is_each_row_flown_as_alone() -> None:
+    """N rows of one file: the network rows equal the network's own call, the others the
+    baseline's, and low rows stay with the baseline."""
+    params = ParamRegistry(CONTROL_PARAMS)
+    cf = _file()
+    ctl = NeuralController(cf, params, CascadedPid(params, 3))
+    navs = [_nav(0.3), _nav(-1.0), _nav(0.0)]
+    navs[2] = replace(navs[2], pos_ned_m=np.array([0.0, 0.0, -0.2]))
+    goal = np.array([1.0, 0.5, -1.5])
+    sps = [
+        Setpoint(pos_ned_m=goal, yaw_rad=0.2),
+        Setpoint(pos_ned_m=goal),
+        Setpoint(pos_ned_m=goal),
+    ]
+    out = ctl.update_batch(SetpointBatch.of(sps), NavBatch.of(navs), 0.01)
+    net = cf.networks["waypoint"]
+    for row, yaw_ref in ((0, 0.2), (1, -1.0)):  # the setpoint's heading, else the held one
+        n = navs[row]
+        obs = observe("waypoint", n.euler_rad, n.omega_frd_radps, n.vel_ned_mps, n.pos_ned_m,
+                      goal, yaw_ref)  # fmt: skip
+        expect = net.demand(obs)
+        got = out.row(row)
+        np.testing.assert_allclose(
+            [got.collective, got.yaw, got.roll_cyclic, got.pitch_cyclic], expect, rtol=1e-12
+        )
+    alone = CascadedPid(params).update(sps[2], navs[2], 0.01)
+    assert out.row(2) == alone  # 0.2 m up: the baseline flies it
 
 
 def test_the_vehicle_flies_a_controller_file_and_refuses_a_wrong_one(tmp_path) -> None:
