@@ -2,7 +2,7 @@
 produced a recorded sequence of actuator frames, as the airframe really got them (after the
 mixer's saturation). Identification needs the demands; the flight log holds the actuators and,
 in its header, the mixer's parameters, and the mixer is a fixed, known function of them
-(autopilot/control/mixer.py), so nothing beyond the log is needed.
+(autopilot/control/mixers/coax.py), so nothing beyond the log is needed.
 
 Forward (per step): motor_u = h_u sqrt(t (1 - y)), motor_l = h_l sqrt(t (1 + rho y)), then the
 faster rotor's command through the lag-matching filter y = r x + (1 - r) L with
