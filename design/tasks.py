@@ -1,4 +1,4 @@
-"""The paper's tasks (REFERENCE.md, "The paper's tasks in SI units"): seeded task instances and
+"""The paper's tasks (docs/reference.md, "The paper's tasks in SI units"): seeded task instances and
 their fitness, on batches of flights. One home for eq. 1 and eq. 2: the learned-model simulator
 and the JSBSim evaluation both score with `Episode`.
 
