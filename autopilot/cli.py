@@ -99,6 +99,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=5.0,
         help="warn when no HAL frame came for this long (wall clock)",
     )
+    p.add_argument(
+        "--controller",
+        type=Path,
+        metavar="FILE",
+        help="fly an evolved controller file (controller.json) where it applies; a file of "
+        "another layout or of another airframe than CA_AIRFRAME's is refused and the baseline "
+        "flies",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
 
@@ -124,6 +132,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         trusted_hosts=frozenset(args.trusted or ["127.0.0.1"]),
         hal_silence_s=args.hal_silence_s,
         params=tuple(args.param or ()),
+        controller_path=args.controller,
     )
     try:
         runtime = Runtime(config)

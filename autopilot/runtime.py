@@ -64,6 +64,7 @@ class RuntimeConfig:
     trusted_hosts: frozenset[str] = field(default_factory=lambda: frozenset({"127.0.0.1"}))
     hal_silence_s: float = 5.0
     params: tuple[tuple[str, float], ...] = ()
+    controller_path: Path | None = None  # an evolved controller file (VehicleConfig)
 
     @property
     def port(self) -> int:
@@ -234,6 +235,7 @@ class Runtime:
                 config.origin,
                 config.params_path,
                 params=config.params,
+                controller_path=config.controller_path,
                 signing_floor_10us=signing_timestamp_10us(time.time()),
             ),
             mavlink_host=config.mavlink_host,

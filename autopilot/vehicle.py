@@ -17,6 +17,7 @@ records in its flight log.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ import numpy as np
 
 from autopilot.commander_api import CommanderApi, Event, FlockOffset, RebootRequest, Severity
 from autopilot.control import MIXER_PARAMS, ControlChain, Controller, make_mixer
+from autopilot.control.mixers import airframe as airframe_of
 from autopilot.guidance.neighbors import NeighborTable
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.mavlink.endpoint import MavlinkEndpoint
@@ -97,6 +99,29 @@ def default_core() -> VehicleCore:
     )
 
 
+def with_controller_file(
+    core: VehicleCore, path: Path, airframe: str
+) -> tuple[VehicleCore, str | None]:
+    """The core flying the evolved networks of a controller file (autopilot.control.neural),
+    the core's own controller as their fallback; or, when the file cannot be flown on this
+    airframe, the core unchanged and the reason."""
+    from autopilot.control.neural import (
+        ControllerFileError,
+        NeuralController,
+        parse_controller_file,
+    )
+
+    try:
+        controller_file = parse_controller_file(Path(path).read_text(), airframe)
+    except (OSError, ControllerFileError) as exc:
+        return core, f"controller file {path} refused: {exc}; flying the baseline controller"
+
+    def make_controller(params: ParamRegistry) -> Controller:
+        return NeuralController(controller_file, params, core.make_controller(params))
+
+    return dataclasses.replace(core, make_controller=make_controller), None
+
+
 def _groups(declared: Iterable[Any]) -> tuple[Iterable[ParamSpec], ...]:
     """A module's PARAMS as a tuple of groups, whether it declared one group or several."""
     items = tuple(declared)
@@ -113,7 +138,9 @@ class VehicleConfig:
     component. params: (name, value) set at start after the file (e.g. CA_AIRFRAME for the
     airframe a simulator flies). signing_floor_10us: the shell's wall clock as a signing
     timestamp (10 us units since 2015), so a restarted vehicle never signs with a timestamp older
-    than now; 0 where there is no wall clock (in-process runs without a shell)."""
+    than now; 0 where there is no wall clock (in-process runs without a shell). controller_path:
+    an evolved controller file (controller.json) to fly instead of the baseline where it applies;
+    one designed for another airframe than CA_AIRFRAME's is refused."""
 
     sysid: int
     origin: GeodeticOrigin = DEFAULT_ORIGIN
@@ -121,6 +148,7 @@ class VehicleConfig:
     compid: int = 1
     params: tuple[tuple[str, float], ...] = ()
     signing_floor_10us: int = 0
+    controller_path: Path | None = None
 
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 250:
@@ -148,6 +176,13 @@ class Vehicle:
             self.params.load(config.params_path)
         if config.params:
             self.params.update(dict(config.params))
+        self.controller_error: str | None = None  # why a controller file was refused
+        if config.controller_path is not None:
+            core, self.controller_error = with_controller_file(
+                core, config.controller_path, airframe_of(self.params["CA_AIRFRAME"]).name
+            )
+            if self.controller_error:
+                logging.getLogger("autopilot").error(self.controller_error)
         self.estimator = core.make_estimator(self.params)
         self.controller: Controller = core.make_controller(self.params)
         self.control = ControlChain(self.controller, make_mixer(self.params))

@@ -82,6 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="replace the scenario's seed (airframe variants, sensor and mocap noise, link faults)",
     )
     p.add_argument(
+        "--controller",
+        type=Path,
+        metavar="FILE",
+        help="evolved controller file every autopilot flies (a scenario vehicle's own "
+        "`controller` wins); refused files leave the baseline flying",
+    )
+    p.add_argument(
         "--hal-port-base",
         type=int,
         default=HAL_PORT_BASE,
@@ -121,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         until_s=args.duration,
         hal_port_base=args.hal_port_base,
         mavlink_port_base=args.mavlink_port_base,
+        controller=args.controller,
         in_process=args.in_process,
     )
     sitl = Sitl(config)

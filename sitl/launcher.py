@@ -46,7 +46,7 @@ from sitl.ports import (
     check_ports_free,
 )
 from sitl.runner import RunResult, run_lockstep
-from sitl.scenario import Scenario
+from sitl.scenario import Scenario, VehicleSpec
 from sitl.truth_telemetry import TruthTelemetry
 from sitl.world import World
 
@@ -61,6 +61,7 @@ class SitlConfig:
     mavlink_port_base: int = MAVLINK_PORT_BASE
     autopilot_args: Sequence[str] = field(default_factory=tuple)
     until_s: float | None = None
+    controller: Path | None = None  # every vehicle's controller file, unless its spec names one
     in_process: bool = False
 
 
@@ -69,6 +70,11 @@ def airframe_params(airframe: str) -> tuple[tuple[str, float], ...]:
     from autopilot.control.mixers import airframe as mixer_of
 
     return (("CA_AIRFRAME", float(mixer_of(airframe).index)),)
+
+
+def _controller_of(spec: VehicleSpec, every: Path | None) -> Path | None:
+    """A vehicle's controller file: its scenario entry's own, else the one for every vehicle."""
+    return Path(spec.controller) if spec.controller else every
 
 
 class AutopilotExited(RuntimeError):
@@ -215,6 +221,7 @@ class Sitl:
                     sysid,
                     params=airframe_params(spec.airframe),
                     signing_floor_10us=signing_floor_10us,
+                    controller_path=_controller_of(spec, self.config.controller),
                 )
                 try:
                     self.shells[sysid] = VehicleShell(
@@ -267,6 +274,10 @@ class Sitl:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
             for name, value in airframe_params(airframes[sysid]):
                 cmd += ["--param", f"{name}={value:g}"]
+            spec = next(v for v in self.config.scenario.vehicles if v.sysid == sysid)
+            controller = _controller_of(spec, self.config.controller)
+            if controller is not None:
+                cmd += ["--controller", str(controller)]
             cmd += list(self.config.autopilot_args)
             # Its own session (a terminal's Ctrl-C reaches the world only, which stops it), ended
             # with the world if the world dies without stopping it.

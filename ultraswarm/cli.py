@@ -19,6 +19,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "regress": ("ultraswarm.regress", "run SITL regression scenarios and write reports"),
     "relay": ("sitl.mocap.service", "the tracking relay: a mocap system or feed to every vehicle"),
     "demo": ("ultraswarm.demo", "the demo: three helicopters fly missions through the GCS, logged"),
+    "design": (
+        "design.cli",
+        "the automated design method: identify, evolve and evaluate controllers",
+    ),
 }
 
 
