@@ -142,7 +142,7 @@ def stack(runs: dict[int, Truth]) -> Stacked:
 def _flock_window(crit: dict[str, Any], f: Flown) -> Stacked:
     """The flock's truth in the criterion's window (the first vehicle's marks), or all of it."""
     st = stack(f.runs)
-    if "window" not in crit:
+    if "window" not in crit or not f.runs:  # nothing flown (the run's error says why)
         return st
     w = f.record.window(min(f.runs), crit["window"])
     return st.during(w.start_s, w.end_s)
@@ -337,7 +337,12 @@ def _polarisation(crit: dict[str, Any], f: Flown) -> Verdict:
     st = _flock_window(crit, f)
     # While migrating: the instants the flock as a whole moves (its centroid's speed); every
     # vehicle not hovering counts then.
-    moving = np.linalg.norm(st.vel.mean(axis=1), axis=1) >= float(crit.get("speed_min_mps", 0.2))
+    speed_min = float(crit.get("speed_min_mps", 0.2))
+    moving = (
+        np.linalg.norm(st.vel.mean(axis=1), axis=1) >= speed_min
+        if st.vel.size
+        else np.zeros(len(st.t_s), dtype=bool)
+    )
     pol = fm.polarisation(st.vel[moving], 0.05)
     defined = pol[np.isfinite(pol)]
     bound = float(crit["min"])

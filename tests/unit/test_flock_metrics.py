@@ -136,3 +136,14 @@ def test_stack_aligns_vehicles_on_shared_instants() -> None:
     st = stack({2: b, 1: a})
     assert st.ids == [1, 2] and st.pos.shape == (len(T_S) - 10, 2, 3)
     assert st.t_s[0] == pytest.approx(0.1)
+
+
+def test_flock_criteria_of_a_run_that_never_flew_fail_instead_of_raising() -> None:
+    # A SITL whose autopilots never answered leaves no truth: every flock criterion is a failed
+    # verdict beside the run's error, not an exception that hides it.
+    empty = _flock({})
+    for crit in (
+        {"kind": "polarisation", "window": "migrate", "min": 0.95},
+        {"kind": "flock_separation", "window": "migrate", "min_m": 1.0},
+    ):
+        assert not judge(crit, empty).passed
