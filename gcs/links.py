@@ -61,9 +61,15 @@ class Link:
                 parser = self._parsers[peer] = dialect.codec(0, 0)
             msgs = parser.parse_buffer(data) or []
             for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
+                kind = msg.get_type()
+                if kind == "BAD_DATA":
                     continue
-                self._peer_by_sysid[msg.get_srcSystem()] = peer
+                sysid = msg.get_srcSystem()
+                # A system's address is where its heartbeat comes from: another component of
+                # the same system id sending from elsewhere (the SITL's truth, component 158,
+                # from the simulator's socket) must not take the route its commands go by.
+                if kind == "HEARTBEAT" or sysid not in self._peer_by_sysid:
+                    self._peer_by_sysid[sysid] = peer
                 out.append(msg)
         return out
 

@@ -10,7 +10,7 @@ import pytest
 import dialect
 from dialect import mavlink
 from gcs.fleet import Fleet
-from gcs.links import LinkError, pack_message, parse_connection_string
+from gcs.links import LinkError, open_link, pack_message, parse_connection_string
 from gcs.scripted_peer import ScriptedPeer
 
 pytestmark = pytest.mark.contract
@@ -61,6 +61,36 @@ def test_udpout_link_reaches_a_vehicle_that_listens() -> None:
     finally:
         fleet.close()
         peer.stop()
+
+
+def test_another_component_of_a_system_does_not_take_its_route() -> None:
+    # SITL sends each vehicle's truth (HIL_STATE_QUATERNION, component 158) from the simulator's
+    # own socket: commands must still go where the vehicle's heartbeat comes from.
+    link = open_link("udpin:127.0.0.1:0")
+    gcs = ("127.0.0.1", link.local_port)
+    vehicle, simulator = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    try:
+        for s in (vehicle, simulator):
+            s.bind(("127.0.0.1", 0))
+            s.settimeout(2.0)
+        autopilot, truth = dialect.codec(3, 1), dialect.codec(3, 158)
+        heartbeat = autopilot.heartbeat_encode(
+            mavlink.MAV_TYPE_COAXIAL, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0
+        )
+        vehicle.sendto(pack_message(autopilot, heartbeat), gcs)
+        assert [m.get_type() for m in link.receive(2.0)] == ["HEARTBEAT"]
+        hil = truth.hil_state_quaternion_encode(0, [1, 0, 0, 0], *[0] * 14)
+        simulator.sendto(pack_message(truth, hil), gcs)
+        assert [m.get_type() for m in link.receive(2.0)] == ["HIL_STATE_QUATERNION"]
+        link.send(b"to vehicle 3", 3)
+        assert vehicle.recvfrom(64)[0] == b"to vehicle 3"
+        simulator.setblocking(False)
+        with pytest.raises(BlockingIOError):
+            simulator.recvfrom(64)
+    finally:
+        link.close()
+        vehicle.close()
+        simulator.close()
 
 
 def test_tcp_link_to_a_vehicle_server() -> None:
