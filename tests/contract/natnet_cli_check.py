@@ -29,6 +29,9 @@ relay = subprocess.Popen(
      "--bodies", sys.argv[1], "--dest", f"1=127.0.0.1:{vehicle.getsockname()[1]}",
      "--report-s", "1"],
     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    # SIGINT as a terminal's Ctrl-C delivers it, even when this runs from a background job
+    # (which starts with SIGINT ignored, and the ignore is inherited)
+    preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
 )  # fmt: skip
 parser = dialect.codec(0, 0)
 received = 0

@@ -369,7 +369,14 @@ def test_gcs_ended_by_a_signal_closes_its_recording(tmp_path: Path, sig: signal.
     cmd += ["--log-dir", str(logs), "-t", "1", "wait", "armed", "--timeout", "60"]
     repo = Path(__file__).resolve().parents[2]
     proc = subprocess.Popen(
-        cmd, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        cmd,
+        cwd=repo,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        # SIGINT as a terminal's Ctrl-C delivers it, even when the suite runs as a background
+        # job (which starts with SIGINT ignored, and the ignore is inherited)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     peer = ScriptedPeer(1, ("127.0.0.1", port)).start()  # disarmed: the wait never ends
     try:
