@@ -15,7 +15,8 @@ time-lost: a scenario's vehicles fly their one-waypoint missions together, then 
 
 Prints the distribution of the minimum distance (centre to centre) per encounter, the share
 under 0.5 m and under the keep-out, the collisions (rotor discs touching), and writes
-encounters.json and a histogram (min_distance.png) to --out. Progress: one line per encounter.
+encounters.json and a histogram (min_distance.png) to --out. Progress: one line per encounter,
+and each encounter's result in KIND.jsonl as it lands (a batch cut short keeps what it flew).
 --faults: 30 % of the neighbour lists lost, the rest 200 ms late.
 """
 
@@ -225,12 +226,14 @@ def batch(
     flown: list[Flown] = []
     encounters: list[dict[str, object]] = []
     t0 = time.monotonic()
-    with multiprocessing.Pool(workers) as pool:
+    name = kind + ("_faults" if faults else "")
+    with (out / f"{name}.jsonl").open("w") as lines, multiprocessing.Pool(workers) as pool:
         for k, f in enumerate(pool.imap(_fly_one, jobs), 1):
             flown.append(f)
             encounters.append({**dataclasses.asdict(jobs[k - 1][0]), **dataclasses.asdict(f)})
+            lines.write(json.dumps(encounters[-1], default=float) + "\n")
+            lines.flush()
             _progress(k, count, t0, f)
-    name = kind + ("_faults" if faults else "")
     summary = summarise(name, flown, out)
     (out / f"{name}.json").write_text(
         json.dumps({"summary": summary, "encounters": encounters}, indent=1, default=float)

@@ -7,8 +7,11 @@ commands ask (FLOCK's own rules included). The method is the buffered Voronoi ce
 that can be late or lossy:
 
 - the margin: a neighbour j must stay at least
-      D_j = SEP_KEEPOUT + closing_speed * (data age + SEP_REACT_T) + uncertainty(age)
+      D_j = SEP_KEEPOUT + SEP_TRACK_M + closing_speed * (data age + SEP_REACT_T)
+            + uncertainty(age)
   away (uncertainty: neighbor_belief.py), so a fast approach on old data keeps a wider berth;
+  SEP_TRACK_M is room for the controller's tracking error and the estimate's (the cell bounds
+  the setpoint, the keep-out is judged on where the vehicles really are);
 - the cell: my goal point x must satisfy n_j . x >= n_j . p_j + b_j, n_j the unit vector from
   the neighbour's predicted position p_j to me. A fresh neighbour runs the same rule, so each
   takes half: b_j = (d_j + D_j) / 2 (the buffered Voronoi face; a vehicle already closer than
@@ -55,6 +58,7 @@ STICK_OVERRIDE_ALL = 2
 SEPARATION_PARAMS = ParamGroup(
     ParamSpec("SEP_ENABLE", 1.0, 0.0, 1.0, "enum", "Avoid neighbours in every mode: 0 off, 1 on"),
     ParamSpec("SEP_KEEPOUT", 1.0, 0.5, 3.0, "m", "Hard keep-out: least centre distance"),
+    ParamSpec("SEP_TRACK_M", 0.1, 0.0, 0.5, "m", "Cell beyond keep-out for tracking error"),
     ParamSpec("SEP_REACT_T", 0.3, 0.0, 2.0, "s", "Margin per m/s of closing speed, plus age"),
     ParamSpec("SEP_HORIZON", 1.0, 0.2, 5.0, "s", "Velocity setpoints stay clear this long"),
     ParamSpec("SEP_STALE_T", 1.0, 0.1, 10.0, "s", "Neighbour data older than this is stale"),
@@ -77,6 +81,7 @@ class SeparationConfig:
 
     enabled: bool
     keep_out_m: float
+    tracking_m: float
     reaction_s: float
     horizon_s: float
     stale_s: float
@@ -92,6 +97,7 @@ class SeparationConfig:
         return cls(
             enabled=p["SEP_ENABLE"] >= 0.5,
             keep_out_m=p["SEP_KEEPOUT"],
+            tracking_m=p["SEP_TRACK_M"],
             reaction_s=p["SEP_REACT_T"],
             horizon_s=p["SEP_HORIZON"],
             stale_s=p["SEP_STALE_T"],
@@ -102,6 +108,12 @@ class SeparationConfig:
             sidestep_m=p["SEP_SIDESTEP"],
             stick_policy=round(p["SEP_STICK"]),
         )
+
+    @property
+    def least_m(self) -> float:
+        """The least distance the cell keeps: the keep-out, plus room for what the controller
+        and the estimate miss (the cell bounds setpoints; the keep-out is judged on the truth)."""
+        return self.keep_out_m + self.tracking_m
 
     @property
     def belief(self) -> BeliefConfig:
@@ -163,7 +175,7 @@ def clearances(
     age = np.array([nb.age_s for nb in neighbors])
     unc = np.array([nb.uncertainty_m for nb in neighbors])
     stale = np.array([nb.stale for nb in neighbors])
-    need = cfg.keep_out_m + closing * (np.maximum(age, 0.0) + cfg.reaction_s) + unc
+    need = cfg.least_m + closing * (np.maximum(age, 0.0) + cfg.reaction_s) + unc
     b = np.where(stale, np.minimum(dist, need), 0.5 * (dist + need))
     offsets = np.einsum("ij,ij->i", normals, others) + b
     return [
@@ -232,7 +244,7 @@ def _all_far(
     age = np.array([nb.age_s for nb in neighbors])
     unc = np.array([nb.uncertainty_m for nb in neighbors])
     own_speed = math.sqrt(float(vel @ vel))
-    need = cfg.keep_out_m + (own_speed + speeds) * (age + cfg.reaction_s) + unc
+    need = cfg.least_m + (own_speed + speeds) * (age + cfg.reaction_s) + unc
     ff = sp.vel_ned_mps if sp.vel_ned_mps is not None else np.zeros(3)
     ff = np.where(np.isfinite(ff), ff, 0.0)
     reach = (
@@ -316,7 +328,7 @@ def stale_obstruction(
             continue  # moving away from it
         s = min(max(float(step @ to_nb) / length2, 0.0), 1.0)
         closest = float(np.linalg.norm(pos + s * step - nb.pos_ned_m))
-        if closest < cfg.keep_out_m + nb.uncertainty_m:
+        if closest < cfg.least_m + nb.uncertainty_m:
             return nb
     return None
 
@@ -342,6 +354,7 @@ class SeparationFilter:
         self._stuck_with = 0
         self._yield_to = 0
         self._yield_dir: np.ndarray | None = None  # unit, from the vehicle yielded to
+        self._yield_parked_s = 0.0  # how long the vehicle yielded to has been still
         self._deadlock_with = 0
         self._boxed = False
         self._warned: set[int] = set()
@@ -364,6 +377,7 @@ class SeparationFilter:
     def _end_yield(self) -> None:
         self._yield_to = self._deadlock_with = 0
         self._yield_dir = None
+        self._yield_parked_s = 0.0
 
     def _say(self, t_us: int, severity: Severity, text: str) -> None:
         self._events.append(Event(int(t_us), severity, text[:50]))
@@ -424,7 +438,15 @@ class SeparationFilter:
         goal = own_goal
         yield_face = by_id.get(self._yield_to)
         if yield_face is not None:
-            if not _in_the_way(pos, target, yield_face, neighbors):
+            other = next(n for n in neighbors if n.sysid == self._yield_to)
+            parked = float(np.linalg.norm(other.vel_ned_mps)) < STILL_MPS
+            self._yield_parked_s = self._yield_parked_s + dt_s if parked else 0.0
+            # Over when the other has gone by, or has parked somewhere not ours: it is an
+            # obstacle then, and the cell steers round it (waiting would be for ever).
+            done = (self._yield_parked_s >= cfg.deadlock_s) and not _holds(
+                target, yield_face, neighbors
+            )
+            if done or not _in_the_way(pos, target, yield_face, neighbors):
                 self._say(t_us, Severity.INFO, f"Yield to {self._yield_to} over")
                 self._end_yield()
             else:

@@ -129,11 +129,17 @@ def test_a_formation_holds_its_offsets_and_migrates_to_the_goal_without_leaving_
     fleet.run(10.0)
     errors = [flock_of(s).offset_error_m for s in fleet.sims.values()]
     assert max(errors) < 0.2, errors
-    assert fleet.dmin >= 0.95
+    assert fleet.dmin >= 1.0  # the keep-out
+
+
+# A vehicle never moves closer to a stale neighbour within its required distance (keep-out +
+# tracking room + the largest uncertainty, 2.1 m, from a drifting prediction): what its climb to
+# the layer overshoots would stay. 2.8 m apart, the layer is all that moves it.
+WIDE_LINE3 = [(0.0, -2.8, 0.0), (0.0, 0.0, 0.0), (0.0, 2.8, 0.0)]
 
 
 def test_a_stale_feed_holds_at_the_layer_and_flocking_resumes() -> None:
-    fleet = Fleet(LINE3)
+    fleet = Fleet(WIDE_LINE3)
     fleet.airborne(1.5)
     assert all(r.accepted for r in fleet.all("set_mode", FlightMode.FLOCK))
     fleet.run(2.0)
@@ -147,7 +153,7 @@ def test_a_stale_feed_holds_at_the_layer_and_flocking_resumes() -> None:
     fleet.deaf = set()
     fleet.run(1.0)
     assert two.event_texts()[-1] == "Flock: flocking"
-    assert fleet.dmin >= 0.95
+    assert fleet.dmin >= 1.0  # the keep-out
 
 
 def test_status_says_what_flock_does_and_nothing_outside_it() -> None:
@@ -168,22 +174,23 @@ def test_a_point_taken_by_a_neighbour_is_not_flown_to() -> None:
     fleet = Fleet([(0.0, 0.0, 0.0), (0.0, 2.0, 0.0)])
     fleet.airborne()
     # Vehicle 2 is sent 0.4 m from vehicle 1, which holds: it stops at the keep-out, finds
-    # itself in deadlock and, the higher id, yields to its required distance and a sidestep.
+    # itself in deadlock and, the higher id, yields to its required distance (keep-out 1 m +
+    # tracking room 0.1 m) and a sidestep (0.5 m).
     assert fleet.sims[2].cmd.reposition(fleet.t_us, np.array([0.0, 0.4, -1.5]), None).accepted
     fleet.run(10.0)
-    assert fleet.dmin >= 0.95
+    assert fleet.dmin >= 1.0
     assert "Deadlock with 1: yielding" in fleet.sims[2].event_texts()
     d = np.linalg.norm(fleet.sims[1].pos - fleet.sims[2].pos)
-    assert d == pytest.approx(1.5, abs=0.1)
-    # The other way round: vehicle 1 (lower id) holds at the keep-out; vehicle 2, holding its
-    # own point, is not in deadlock and does not move: both hold apart.
+    assert d == pytest.approx(1.6, abs=0.1)
+    # The other way round: vehicle 1 (lower id) holds at its cell's edge (1.1 m); vehicle 2,
+    # holding its own point, is not in deadlock and does not move: both hold apart.
     fleet2 = Fleet([(0.0, 0.0, 0.0), (0.0, 2.0, 0.0)])
     fleet2.airborne()
     assert fleet2.sims[1].cmd.reposition(fleet2.t_us, np.array([0.0, 1.6, -1.5]), None).accepted
     fleet2.run(10.0)
     assert "Deadlock with 2: holding" in fleet2.sims[1].event_texts()
     d = np.linalg.norm(fleet2.sims[1].pos - fleet2.sims[2].pos)
-    assert d == pytest.approx(1.0, abs=0.08)
+    assert d == pytest.approx(1.1, abs=0.08)
 
 
 def test_posctl_pilot_is_steered_round_a_neighbour_and_manual_only_warned() -> None:
@@ -199,7 +206,7 @@ def test_posctl_pilot_is_steered_round_a_neighbour_and_manual_only_warned() -> N
         if one.pos[0] > 3.5:
             break
     assert one.pos[0] > 3.5 and abs(one.pos[1]) > 0.3  # stepped aside and went past
-    assert fleet.dmin >= 0.95
+    assert fleet.dmin >= 1.0  # the keep-out
     # MANUAL flies attitude: the default policy (SEP_STICK 1) only warns.
     manual = Fleet([(0.0, 0.0, 0.0), (3.0, 0.0, 0.0)])
     manual.airborne()

@@ -298,7 +298,7 @@ def test_free_flock_settles_near_its_spacing_and_stays_clear() -> None:
     for agents in fly_flock(starts, 15.0, dt=0.05):
         dmin = min(dmin, *pair_distances(agents))
     nearest = [min(np.linalg.norm(a.pos - b.pos) for b in agents if b is not a) for a in agents]
-    assert dmin >= 0.95 * SEP.keep_out_m
+    assert dmin >= SEP.keep_out_m
     assert np.mean(nearest) == pytest.approx(CFG.sep_radius_m, abs=0.35), nearest
 
 
@@ -330,7 +330,7 @@ def test_separation_weight_zero_packs_the_flock_but_the_keep_out_holds() -> None
         dmin = min(dmin, *pair_distances(agents))
     nearest = [min(np.linalg.norm(a.pos - b.pos) for b in agents if b is not a) for a in agents]
     assert np.mean(nearest) < CFG.sep_radius_m - 0.4  # no spacing without separation
-    assert dmin >= 0.9 * SEP.keep_out_m  # and yet no gain overrides the keep-out
+    assert dmin >= SEP.keep_out_m  # and yet no gain overrides the keep-out
 
 
 def test_flocking_state_and_outputs() -> None:

@@ -36,7 +36,9 @@ from autopilot.setpoint import Setpoint
 pytestmark = pytest.mark.unit
 
 DEFAULTS = SeparationConfig.from_params(SEPARATION_PARAMS.defaults())
-CFG = replace(DEFAULTS, sidestep_m=0.0)  # sidestep off unless a test is about it
+# The hand-computed cases: the cell keeps the keep-out alone (no tracking room), so D = 1 m.
+HAND = replace(DEFAULTS, tracking_m=0.0)
+CFG = replace(HAND, sidestep_m=0.0)  # sidestep off unless a test is about it
 Z = -1.5
 HERE = np.array([0.0, 0.0, Z])
 
@@ -176,7 +178,7 @@ def test_fresh_neighbour_face_is_the_buffered_voronoi_face() -> None:
 
 
 def test_stale_neighbour_face_takes_full_responsibility_and_never_lets_me_closer() -> None:
-    cfg = DEFAULTS
+    cfg = HAND
     stale = belief(fix(2, (2.0, 0, Z)), 3_000_000, cfg.belief)  # 3 s old: u = 1.0 m
     assert stale.stale
     (f,) = clearances(1, HERE, np.zeros(3), [stale], cfg)
@@ -185,6 +187,16 @@ def test_stale_neighbour_face_takes_full_responsibility_and_never_lets_me_closer
     near = belief(fix(2, (0.8, 0, Z)), 3_000_000, cfg.belief)
     (f,) = clearances(1, HERE, np.zeros(3), [near], cfg)
     assert -f.offset == pytest.approx(0.0)  # closer than D already: hold the distance
+
+
+def test_the_cell_keeps_tracking_room_beyond_the_keep_out() -> None:
+    # The defaults: D = keep-out 1 m + tracking room 0.1 m; a still neighbour 2 m north gives
+    # b = (2 + 1.1) / 2 = 1.55, the face x <= 0.45.
+    cfg = replace(DEFAULTS, sidestep_m=0.0)
+    (f,) = clearances(1, HERE, np.zeros(3), [fresh(2, (2.0, 0, Z), cfg=cfg)], cfg)
+    assert cfg.least_m == pytest.approx(1.1)
+    assert f.required_m == pytest.approx(1.1)
+    assert -f.offset == pytest.approx(0.45)
 
 
 def test_right_of_in_ned() -> None:
@@ -297,7 +309,7 @@ def test_disabled_or_idle_or_alone_is_untouched() -> None:
 def test_sidestep_to_the_right_head_on() -> None:
     # Flying north at a neighbour 1.8 m ahead: the face is 0.4 m ahead, within SEP_SIDESTEP
     # 0.5 m, so the goal moves right (east): (1 - 0.4 / 0.5)^2 * 0.5 = 0.02 m.
-    cfg = replace(DEFAULTS, sidestep_m=0.5)
+    cfg = replace(HAND, sidestep_m=0.5)
     out, _ = shape(
         Setpoint(vel_ned_mps=np.array([1.0, 0, 0])), nbs=[fresh(2, (1.8, 0, Z))], cfg=cfg
     )
@@ -306,7 +318,7 @@ def test_sidestep_to_the_right_head_on() -> None:
 
 
 def test_stale_obstruction_refuses_a_move_towards_an_old_fix() -> None:
-    cfg = DEFAULTS
+    cfg = HAND
     old = belief(fix(7, (3.0, 0.0, Z)), 5_000_000, cfg.belief)
     new = belief(fix(8, (3.0, 0.0, Z)), 0, cfg.belief)
     assert stale_obstruction(HERE, np.array([5.0, 0, Z]), [old], cfg) is old
@@ -390,7 +402,7 @@ def encounter(starts, goals, sim_s=40.0, cfg=None, age_s=0.06, dt=0.02):
 
 def test_two_sent_to_one_point_keep_the_keep_out_and_the_higher_id_yields() -> None:
     fleet, dmin, texts = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(0.0, 0, Z), (0.0, 0, Z)], 20.0)
-    assert dmin >= 0.95 * DEFAULTS.keep_out_m, dmin
+    assert dmin >= DEFAULTS.keep_out_m, dmin
     assert (2, "Deadlock with 1: yielding") in texts
     assert (1, "Deadlock with 2: holding") in texts
     assert np.linalg.norm(fleet[0].pos - [0.0, 0, Z]) < 0.1  # vehicle 1 got the point
@@ -399,7 +411,7 @@ def test_two_sent_to_one_point_keep_the_keep_out_and_the_higher_id_yields() -> N
 
 def test_a_swap_passes_by_the_right_and_both_arrive() -> None:
     fleet, dmin, _ = encounter([(-2.0, 0, Z), (2.0, 0, Z)], [(2.0, 0, Z), (-2.0, 0, Z)], 20.0)
-    assert dmin >= 0.95 * DEFAULTS.keep_out_m, dmin
+    assert dmin >= DEFAULTS.keep_out_m, dmin
     assert np.linalg.norm(fleet[0].pos - [2.0, 0, Z]) < 0.1
     assert np.linalg.norm(fleet[1].pos - [-2.0, 0, Z]) < 0.1
 
@@ -408,7 +420,7 @@ def test_four_crossing_at_the_centre_stay_apart() -> None:
     starts = [(-2.5, 0, Z), (2.5, 0, Z), (0, -2.5, Z), (0, 2.5, Z)]
     goals = [(2.5, 0, Z), (-2.5, 0, Z), (0, 2.5, Z), (0, -2.5, Z)]
     fleet, dmin, _ = encounter(starts, goals, 40.0, age_s=0.26)
-    assert dmin >= 0.9 * DEFAULTS.keep_out_m, dmin
+    assert dmin >= DEFAULTS.keep_out_m, dmin
     for v, g in zip(fleet, goals, strict=True):
         assert np.linalg.norm(v.pos - g) < 0.3
 
