@@ -10,12 +10,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flightcore.rotation import quat_from_rotvec, quat_multiply
 from sitl.mocap.recording import MocapCsvWriter
 from sitl.mocap.sample import MAX_VEHICLE_SYSID, MocapSample
 from sitl.sensors import validate
 from sitl.sensors.draws import BlockDraws
 from sitl.truth import TruthState
+
+# np.sinc's stand-in for a zero argument (its finfo eps), so that a zero rotation is exact.
+_EPS = float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,8 +92,8 @@ class SimulatedMocap:
         self._slots: dict[int, int] = {}  # sysid -> row of the per-vehicle tables
         self._noise = BlockDraws(6, "normal")
         self._markers = BlockDraws(1, "uniform")
-        self._lost = np.zeros(0, dtype=bool)
-        self._dropout_prob = np.zeros(0)
+        self._lost: list[bool] = []  # per table row: markers lost now
+        self._dropout_prob: list[float] = []
         self._latency_us = round(config.latency_s * 1e6)
         self._p_regain = 1.0 / config.dropout_mean_frames
         # Deliveries in capture order: latency is constant and captures go forward in time, so
@@ -103,6 +105,7 @@ class SimulatedMocap:
         self._checked_ids: tuple[int, ...] = ()
         self._int_ids: tuple[int, ...] = ()
         self._rows: np.ndarray | None = np.zeros(0, dtype=np.intp)
+        self._row_list: list[int] = []
         # Vehicles whose markers nobody sees now (a scenario's occlusion): set by the world.
         self.occluded: frozenset[int] = frozenset()
 
@@ -127,12 +130,12 @@ class SimulatedMocap:
                 noise_rng, marker_rng = np.random.default_rng([self._seed, sysid]).spawn(2)
                 self._slots[sysid] = self._noise.add(noise_rng)
                 self._markers.add(marker_rng)
-                self._lost = np.append(self._lost, False)
-                p = cfg.dropout_prob_by_sysid.get(sysid, cfg.dropout_prob)
-                self._dropout_prob = np.append(self._dropout_prob, p)
+                self._lost.append(False)
+                self._dropout_prob.append(cfg.dropout_prob_by_sysid.get(sysid, cfg.dropout_prob))
         self._checked_ids = sysids
         self._int_ids = tuple(int(i) for i in sysids)
         rows = [self._slots[i] for i in sysids]
+        self._row_list = rows
         # Every stream in table order (the world's case): the tables' lockstep fast path.
         self._rows = None if rows == list(range(len(self._noise))) else np.array(rows, np.intp)
         return self._rows
@@ -161,11 +164,15 @@ class SimulatedMocap:
         n = len(sysids)
         if pos_ned_m.shape != (n, 3) or q_ned_frd.shape != (n, 4):
             raise ValueError(f"poses must have shapes ({n}, 3) and ({n}, 4)")
-        norm = np.sqrt(np.einsum("ij,ij->i", q_ned_frd, q_ned_frd))
-        # One sum finds any NaN or infinity (a sum of finite poses this size cannot overflow).
-        if n and not (math.isfinite(pos_ned_m.sum() + norm.sum()) and norm.min() > 0.0):
-            bad = [s for s, p, m in zip(sysids, pos_ned_m, norm, strict=True)
-                   if not (np.isfinite(p).all() and np.isfinite(m) and m > 0)]  # fmt: skip
+        # Plain floats per vehicle: a flock's few poses cost less this way than in numpy calls
+        # (issue 12), and the arithmetic is numpy's own, operation for operation (the sums of
+        # squares in einsum's pairwise order), so the samples are the same to the bit.
+        pos_l = pos_ned_m.tolist()
+        q_l = q_ned_frd.tolist()
+        norms = [math.sqrt((w * w + y * y) + (x * x + z * z)) for w, x, y, z in q_l]
+        bad = [s for s, p, m in zip(sysids, pos_l, norms, strict=True)
+               if not (math.isfinite(p[0] + p[1] + p[2] + m) and m > 0.0)]  # fmt: skip
+        if bad:
             raise ValueError(f"truth of vehicle(s) {bad} has a bad pose")
         rows = self._vehicle_rows(tuple(sysids))
         ids = self._int_ids
@@ -179,31 +186,50 @@ class SimulatedMocap:
         if n == 0:
             return True
         cfg = self.config
-        z = self._noise.take(rows)
-        u = self._markers.take(rows)[:, 0]
-        # The dropout state of each vehicle: a two-state Markov chain, one step per capture.
-        every = slice(None) if rows is None else rows
-        lost = np.where(self._lost[every], u >= self._p_regain, u < self._dropout_prob[every])
-        self._lost[every] = lost
-        horizontal = np.einsum("ij,ij->i", pos_ned_m[:, :2], pos_ned_m[:, :2])
-        inside = (horizontal <= cfg.volume_radius_m**2) & (pos_ned_m[:, 2] >= -cfg.volume_height_m)
-        if self.occluded:
-            lost = lost | np.array([i in self.occluded for i in ids])
-        seen = np.flatnonzero(inside & ~lost)
-        if seen.size == 0:
+        z_l = self._noise.take(rows).tolist()
+        u_l = self._markers.take(rows)[:, 0].tolist()
+        slots = range(n) if rows is None else self._row_list
+        radius2_m2 = cfg.volume_radius_m**2
+        pos_sigma, att_sigma = cfg.pos_sigma_m, cfg.att_sigma_rad
+        seen: list[int] = []
+        measured: list[tuple[float, ...]] = []
+        for i, k in enumerate(slots):
+            # The dropout state of each vehicle: a two-state Markov chain, one step per capture.
+            u = u_l[i]
+            lost = u >= self._p_regain if self._lost[k] else u < self._dropout_prob[k]
+            self._lost[k] = lost
+            px, py, pd = pos_l[i]
+            inside = px * px + py * py <= radius2_m2 and pd >= -cfg.volume_height_m
+            if lost or not inside or (self.occluded and ids[i] in self.occluded):
+                continue
+            zx, zy, zd, rx, ry, rz = z_l[i]
+            # The attitude noise: q ⊗ exp(rotation vector), as flightcore.rotation's
+            # quat_from_rotvec (its sinc form) and quat_multiply compute it.
+            rx, ry, rz = rx * att_sigma, ry * att_sigma, rz * att_sigma
+            angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+            arg = math.pi * (angle / (2.0 * math.pi)) or _EPS
+            half = 0.5 * (math.sin(arg) / arg)
+            ew, ex, ey, ez = math.cos(0.5 * angle), rx * half, ry * half, rz * half
+            m = norms[i]
+            w, x, y, z = (c / m for c in q_l[i])
+            qw = w * ew - x * ex - y * ey - z * ez
+            qx = w * ex + x * ew + y * ez - z * ey
+            qy = w * ey - x * ez + y * ew + z * ex
+            qz = w * ez + x * ey - y * ex + z * ew
+            m = math.sqrt((qw * qw + qy * qy) + (qx * qx + qz * qz))
+            seen.append(ids[i])
+            measured.append(
+                (px + zx * pos_sigma, py + zy * pos_sigma, pd + zd * pos_sigma,
+                 qw / m, qx / m, qy / m, qz / m)
+            )  # fmt: skip
+        if not seen:
             return True
-        if seen.size < n:
-            z, pos_ned_m, q_ned_frd, norm = z[seen], pos_ned_m[seen], q_ned_frd[seen], norm[seen]
-        q_meas = quat_multiply(
-            q_ned_frd / norm[:, None], quat_from_rotvec(z[:, 3:] * cfg.att_sigma_rad)
-        )
-        q_meas /= np.sqrt(np.einsum("ij,ij->i", q_meas, q_meas))[:, None]
-        p_meas = pos_ned_m + z[:, :3] * cfg.pos_sigma_m
-        q_meas.flags.writeable = False
-        p_meas.flags.writeable = False
+        # One read-only array for the capture; each sample holds views of its row.
+        table = np.array(measured)
+        table.flags.writeable = False
         samples = [
-            MocapSample.trusted(ids[i], t_us, p, q)
-            for i, p, q in zip(seen.tolist(), p_meas, q_meas, strict=True)
+            MocapSample.trusted(sysid, t_us, row[:3], row[3:])
+            for sysid, row in zip(seen, table, strict=True)
         ]
         self._pending.append((t_us + self._latency_us, samples))
         if self.recorder is not None:
