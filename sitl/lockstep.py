@@ -22,6 +22,7 @@ from autopilot.hal import ActuatorFrame, SensorFrame
 from autopilot.hal.codec import decode_actuator_frame, encode_sensor_frame
 from autopilot.hal.udp_lockstep import HalFrameReader
 from dialect import mavlink
+from dialect.fast_parse import parse
 from sitl.wallclock import monotonic_s
 
 HAL_COMPONENT = mavlink.MAV_COMP_ID_PERIPHERAL  # the MCU board's identity on the HAL link
@@ -106,7 +107,7 @@ class UdpLockstep:
             sysid = self._sysid_of.get(addr)
             if sysid is None or sysid not in frames:
                 continue
-            for msg in self._parser.parse_buffer(data) or []:
+            for msg in parse(self._parser, data):
                 if (
                     isinstance(msg, mavlink.MAVLink_hil_actuator_controls_message)
                     and msg.time_usec == t_us
@@ -141,7 +142,7 @@ class HalWire:
         return received
 
     def actuators(self, act: ActuatorFrame) -> ActuatorFrame:
-        (msg,) = self._parser.parse_buffer(self._autopilot.encode(act)) or []
+        (msg,) = parse(self._parser, self._autopilot.encode(act))
         return decode_actuator_frame(msg)
 
 

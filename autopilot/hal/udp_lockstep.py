@@ -11,6 +11,7 @@ import socket
 import dialect
 from autopilot.hal.codec import SensorFrameAssembler, encode_actuator_frame
 from autopilot.hal.frames import ActuatorFrame, SensorFrame
+from dialect.fast_parse import parse
 
 RECV_BYTES = 65535
 
@@ -28,7 +29,7 @@ class HalFrameReader:
 
     def feed(self, data: bytes) -> list[SensorFrame]:
         frames = []
-        for msg in self.mav.parse_buffer(data) or []:
+        for msg in parse(self.mav, data):
             if msg.get_type() == "BAD_DATA":
                 self.rejected += 1
                 continue

@@ -11,6 +11,7 @@ from collections.abc import Hashable
 import dialect
 from autopilot.mavlink.signing import SystemSigning
 from dialect import mavlink
+from dialect.fast_parse import parse
 
 # A peer whose packets of one kind are refused for want of a signature hears why at most this
 # often per kind (so a refused command is told even while its heartbeats are refused too).
@@ -45,7 +46,7 @@ class Link:
         """Every good message in data; bad data and refused packets are counted and dropped."""
         out: list[mavlink.MAVLink_message] = []
         try:
-            msgs = self.mav.parse_buffer(data) or []
+            msgs = parse(self.mav, data)
         except mavlink.MAVError:
             self.rejected += 1
             return out
