@@ -42,7 +42,8 @@ def prearm_failures(
         failures.append("PREARM: no estimate")
         return tuple(failures)
     health = nav.health
-    if not (np.all(np.isfinite(nav.omega_frd_radps)) and np.all(np.isfinite(nav.accel_ned_mps2))):
+    # ndarray methods, not np.all(...): the same test without numpy's dispatch layers, every frame
+    if not (np.isfinite(nav.omega_frd_radps).all() and np.isfinite(nav.accel_ned_mps2).all()):
         failures.append("PREARM: IMU data missing")
     if not health.converged:
         failures.append("PREARM: estimator not converged")
@@ -51,7 +52,7 @@ def prearm_failures(
     if not health.mocap_age_s <= p["COM_MOCAP_LOSS_T"]:
         failures.append("PREARM: mocap stale")
     pos_var_m2 = np.asarray(nav.pos_var_m2, dtype=float)
-    pos_sd = math.sqrt(float(np.max(pos_var_m2))) if np.all(np.isfinite(pos_var_m2)) else math.inf
+    pos_sd = math.sqrt(float(pos_var_m2.max())) if np.isfinite(pos_var_m2).all() else math.inf
     if not pos_sd <= p["COM_ARM_POS_SD"]:
         failures.append("PREARM: position uncertain")
     cells = round(p["BAT_N_CELLS"])

@@ -175,6 +175,15 @@ def quat_to_euler(q: ArrayLike) -> np.ndarray:
     Pitch is clamped to +-pi/2 where rounding would push asin's argument past 1.
     """
     q = np.asarray(q, dtype=float)
+    if q.shape == (4,):  # one attitude (the estimator's, every frame): plain floats, same values
+        w, x, y, z = q.tolist()
+        return np.array(
+            (
+                math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
+                math.asin(min(max(2.0 * (w * y - z * x), -1.0), 1.0)),
+                math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
+            )
+        )
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))

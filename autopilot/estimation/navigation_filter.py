@@ -510,6 +510,7 @@ class NavigationFilter:
         accel_ned = r_ned_frd @ (self._imu[1] - x[ACCEL_BIAS]) + GRAVITY_NED_MPS2
         # Body-axis attitude-error covariance seen about the NED axes: the third is yaw's.
         att_cov_ned = r_ned_frd @ p[ATT, ATT] @ r_ned_frd.T
+        var = np.diag(p)  # a read-only view, shared with _health
         return NavState(
             t_us=t_us,
             pos_ned_m=x[POS].copy(),
@@ -520,10 +521,10 @@ class NavigationFilter:
             accel_ned_mps2=accel_ned,
             gyro_bias_radps=x[GYRO_BIAS].copy(),
             accel_bias_mps2=x[ACCEL_BIAS].copy(),
-            pos_var_m2=np.diag(p)[POS].copy(),
-            vel_var_m2ps2=np.diag(p)[VEL].copy(),
+            pos_var_m2=var[POS].copy(),
+            vel_var_m2ps2=var[VEL].copy(),
             att_var_rad2=np.diag(att_cov_ned).copy(),
-            health=self._health(),
+            health=self._health(var),
         )
 
     # -- internals ----------------------------------------------------------------------------
@@ -612,9 +613,8 @@ class NavigationFilter:
         self._last_mocap_us = None
         self.realignments += 1
 
-    def _health(self) -> EstimatorHealth:
-        p = self.core.P
-        var = np.diag(p)
+    def _health(self, var: np.ndarray) -> EstimatorHealth:
+        """var: the covariance's diagonal."""
         pos_sigma = float(np.sqrt(var[POS].max()))
         att_sigma = float(np.sqrt(var[ATT].max()))
         gb_sigma = float(np.sqrt(var[GYRO_BIAS].max()))

@@ -48,7 +48,7 @@ class ArenaFence:
     def breached(self, pos_ned_m: np.ndarray) -> bool:
         """Beyond the breach line. A non-finite position counts: we cannot know we are inside."""
         pos = np.asarray(pos_ned_m, dtype=float)
-        if not np.all(np.isfinite(pos)):
+        if not np.isfinite(pos).all():
             return True
         return math.hypot(pos[0], pos[1]) > self.breach_radius_m or -pos[2] > self.breach_alt_m
 

@@ -57,9 +57,9 @@ class PoseFix:
 def _fix(stamp_us: int, arrival_us: int, pos: Any, q: Any) -> PoseFix:
     p = np.array(pos, dtype=float)
     quat = np.array(q, dtype=float)
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(quat))):
+    if not (np.isfinite(p).all() and np.isfinite(quat).all()):
         raise MocapError("pose is not finite")
-    if np.any(np.abs(p) > MAX_POSITION_M):
+    if (np.abs(p) > MAX_POSITION_M).any():
         raise MocapError(f"pose position {p} m is outside any arena")
     norm = float(np.linalg.norm(quat))
     if not 0.5 < norm < 1.5:
