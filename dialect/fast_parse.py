@@ -33,7 +33,7 @@ def _crc16(buf: bytes) -> int:
 
 
 # Per message id: (message class, payload size, CRC extra byte, fields from the unpacked tuple).
-_Plan = tuple[type, int, bytes, Callable[[tuple[Any, ...]], list[Any]]]
+_Plan = tuple[Any, int, bytes, Callable[[tuple[Any, ...]], list[Any]]]
 _plans: dict[int, _Plan | None] = {}
 
 

@@ -19,13 +19,29 @@ def _packets(rng: random.Random) -> list[bytes]:
     random, plus a string message and a message with char and array fields."""
     mav = dialect.codec(rng.randint(1, 250), rng.randint(0, 255))
     f = [rng.uniform(-1e3, 1e3) for _ in range(30)]
+    a, b, c, d, e, g, h, i, j, k, m, n, o = f[:13]
+    eight = f[:8]
     msgs = [
-        mav.hil_sensor_encode(rng.getrandbits(63), *f[:13], 0x3F, 0),
+        mav.hil_sensor_encode(rng.getrandbits(63), a, b, c, d, e, g, h, i, j, k, m, n, o, 0x3F, 0),
         mav.distance_sensor_encode(5, 3, 600, rng.randint(0, 700), 1, 0, 25, 0),
-        mav.us_hal_frame_encode(rng.getrandbits(40), 7, f[0], f[1], f[2], math.nan, 0x1F, 1),
+        mav.us_hal_frame_encode(rng.getrandbits(40), 7, a, b, c, math.nan, 0x1F, 1),
         mav.att_pos_mocap_encode(rng.getrandbits(50), f[:4], f[4], f[5], f[6], f[7:28]),
         mav.us_neighbor_list_encode(
-            9, 3, 0, 1, 2, [1, 2, 0, 0, 0, 0, 0, 0], *([f[:8]] * 6), [10] * 8, [3] * 8, [1] * 8
+            9,
+            3,
+            0,
+            1,
+            2,
+            [1, 2, 0, 0, 0, 0, 0, 0],
+            eight,
+            eight,
+            eight,
+            eight,
+            eight,
+            eight,
+            [10] * 8,
+            [3] * 8,
+            [1] * 8,
         ),
         mav.heartbeat_encode(6, 8, 0, 0, 4),
         mav.command_long_encode(1, 1, 400, 0, *f[:7]),
@@ -34,8 +50,8 @@ def _packets(rng: random.Random) -> list[bytes]:
         mav.hil_actuator_controls_encode(5, f[:16], 128, 1),
     ]
     out = []
-    for m in msgs:
-        out.append(m.pack(mav))
+    for msg in msgs:
+        out.append(msg.pack(mav))
         mav.seq = (mav.seq + 1) % 256
     return out
 
@@ -57,12 +73,16 @@ def _same(fast: list, slow: list) -> None:
 
 
 @pytest.mark.parametrize("seed", range(20))
-def test_bursts_parse_as_pymavlink_parses_them(seed: int) -> None:
+def test_bursts_parse_as_pymavlink_parses_them(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
     rng = random.Random(seed)
     packets = _packets(rng)
     burst = b"".join(rng.sample(packets, rng.randint(1, len(packets))))
     fast_mav, slow_mav = dialect.codec(1, 1), dialect.codec(1, 1)
-    fast_mav.parse_buffer = lambda _data: pytest.fail("good packets fell back to pymavlink")
+
+    def refuse(_data: bytes) -> None:
+        pytest.fail("good packets fell back to pymavlink")
+
+    monkeypatch.setattr(fast_mav, "parse_buffer", refuse)
     _same(parse(fast_mav, burst), slow_mav.parse_buffer(burst) or [])
     assert fast_mav.total_packets_received == slow_mav.total_packets_received
     assert fast_mav.total_bytes_received == slow_mav.total_bytes_received
