@@ -2,13 +2,15 @@
 JSBSim stepping of the same models, side by side in one run, for 1, 10 and 50 vehicles.
 
     .venv/bin/python bench/bench_world.py [--seconds 4] [--repeats 3] [--vehicles 1 10 50]
+        [--split]
 
 Prints physics steps per second (all vehicles), the world's real-time factor, and the overhead
 ratio (raw / world throughput; the goal is under 1.5x, and 10 vehicles at >= 10x real time).
 No autopilots: actuators held at hover trim. Rates are per CPU second of this process
 (time.process_time: JSBSim runs in it), so that other work on a shared machine inflates them
 less than wall time would; raw and world runs alternate, and each figure is the median of the
-repeats.
+repeats. --split adds where a world frame's CPU time goes (relay, sensors, physics, the rest of
+advance: mocap capture, crash screens, truth rows), in microseconds per frame, medians.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import statistics
 import time
 
 from autopilot.hal import ActuatorFrame
-from sitl.airframe import hover_trim
+from sitl.airframe import Airframe, hover_trim
 from sitl.scenario import Scenario
 from sitl.world import World
 
@@ -57,6 +59,44 @@ def world_rate(n: int, sim_s: float, scenario: Scenario) -> float:
     return frames * scenario.physics_per_frame * n / (time.process_time() - t0)
 
 
+def world_split(n: int, sim_s: float, scenario: Scenario) -> dict[str, float]:
+    """CPU microseconds per HAL frame of each part of the world loop for n vehicles."""
+    world = World(scenario.with_vehicles(n))
+    act = _hover_frame(hover_trim("coax"))
+    acts = dict.fromkeys(world.vehicles, act)
+    frames = int(sim_s * scenario.frame_hz)
+    physics_s = 0.0
+    step = Airframe.step
+
+    def timed_step(self: Airframe, n_steps: int = 1) -> None:
+        nonlocal physics_s
+        t0 = time.process_time()
+        step(self, n_steps)
+        physics_s += time.process_time() - t0
+
+    parts = dict.fromkeys(("relay", "sense", "advance"), 0.0)
+    Airframe.step = timed_step  # type: ignore[method-assign]
+    try:
+        for _ in range(frames):
+            for name, call in (
+                ("relay", world.relay_packets),
+                ("sense", world.sense),
+                ("advance", lambda: world.advance(acts)),
+            ):
+                t0 = time.process_time()
+                call()
+                parts[name] += time.process_time() - t0
+    finally:
+        Airframe.step = step  # type: ignore[method-assign]
+    parts["advance"] -= physics_s
+    return {
+        "relay": parts["relay"] / frames * 1e6,
+        "sensors": parts["sense"] / frames * 1e6,
+        "physics": physics_s / frames * 1e6,
+        "advance rest": parts["advance"] / frames * 1e6,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawTextHelpFormatter
@@ -64,6 +104,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0, help="sim seconds per measurement")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--vehicles", type=int, nargs="+", default=[1, 10, 50])
+    parser.add_argument("--split", action="store_true", help="CPU us per frame of each part")
     args = parser.parse_args()
     scenario = Scenario()
     print(
@@ -83,6 +124,17 @@ def main() -> None:
         raw, world = statistics.median(raws), statistics.median(worlds)
         rt = world / (scenario.physics_hz * n)
         print(f"{n:>8} {raw:>12.0f} {world:>14.0f} {rt:>10.1f}x {raw / world:>8.2f}x")
+    if args.split:
+        print("CPU us per HAL frame, medians (physics: JSBSim steps inside advance)")
+        print(f"{'vehicles':>8} {'relay':>8} {'sensors':>8} {'physics':>8} {'advance rest':>13}")
+        for n in args.vehicles:
+            sim_s = args.seconds / max(1, n // 5)
+            runs = [world_split(n, sim_s, scenario) for _ in range(args.repeats)]
+            med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+            print(
+                f"{n:>8} {med['relay']:>8.0f} {med['sensors']:>8.0f} {med['physics']:>8.0f} "
+                f"{med['advance rest']:>13.0f}"
+            )
 
 
 if __name__ == "__main__":
