@@ -84,7 +84,9 @@ def belief(fix: NeighborFix, t_us: int, cfg: BeliefConfig) -> NeighborBelief:
     age = max((int(t_us) - int(fix.measured_us)) * 1e-6, 0.0)
     pos = np.asarray(fix.pos_ned_m, dtype=float)
     vel = np.asarray(fix.vel_ned_mps, dtype=float)
-    known = bool(np.all(np.isfinite(vel)))
+    # ndarray methods, not np.all(...): the same test without numpy's dispatch layers (this runs
+    # for every neighbour every frame)
+    known = bool(np.isfinite(vel).all())
     vel = vel if known else np.zeros(3)
     return NeighborBelief(
         sysid=int(fix.sysid),
@@ -99,7 +101,5 @@ def belief(fix: NeighborFix, t_us: int, cfg: BeliefConfig) -> NeighborBelief:
 
 def beliefs(fixes: Iterable[NeighborFix], t_us: int, cfg: BeliefConfig) -> list[NeighborBelief]:
     """Beliefs about every neighbour whose fix has a finite position, by sysid."""
-    out = [
-        belief(f, t_us, cfg) for f in fixes if np.all(np.isfinite(np.asarray(f.pos_ned_m, float)))
-    ]
+    out = [belief(f, t_us, cfg) for f in fixes if np.isfinite(np.asarray(f.pos_ned_m, float)).all()]
     return sorted(out, key=lambda b: b.sysid)

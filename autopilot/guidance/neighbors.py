@@ -76,8 +76,8 @@ class NeighborTable:
             if (
                 report.sysid in (0, frame.for_sysid)
                 or pos.shape != (3,)
-                or not np.all(np.isfinite(pos))
-                or np.any(np.abs(pos) > MAX_POSITION_M)
+                or not np.isfinite(pos).all()  # ndarray methods: per neighbour, every frame
+                or (np.abs(pos) > MAX_POSITION_M).any()
             ):
                 self.rejected_entries += 1
                 continue
@@ -85,7 +85,7 @@ class NeighborTable:
             if old is not None and old.measured_us > report.measured_us:
                 continue  # a late, older datagram must not overwrite a newer fix
             vel = np.asarray(report.vel_ned_mps, dtype=float)
-            if vel.shape != (3,) or not np.all(np.isfinite(vel)):
+            if vel.shape != (3,) or not np.isfinite(vel).all():
                 report = Neighbor(
                     report.sysid,
                     report.measured_us,
