@@ -53,7 +53,7 @@ _IGNORE_ACC = 0b111 << 6
 _IGNORE_YAW = 1 << 10
 _IGNORE_YAW_RATE = 1 << 11
 _MAX_PARALLEL = 64
-STREAM_KINDS = ("velocity", "manual")
+STREAM_KINDS = ("velocity", "position", "manual")
 _STREAM_ALIASES = {"setpoint": "velocity"}
 
 
@@ -829,6 +829,32 @@ class Fleet:
                 )
 
             self._set_stream(sysid, "velocity", build)
+        return ids
+
+    def start_position(
+        self, target: Target, pos_ned_m: Sequence[float], yaw_rad: float = math.nan
+    ) -> list[int]:
+        """Stream a position setpoint (SET_POSITION_TARGET_LOCAL_NED, arena NED, yaw unless NaN)
+        at stream_hz until stop_streams; starting it again moves the point. Returns the system
+        ids streamed to."""
+        pos = tuple(float(v) for v in pos_ned_m)
+        if len(pos) != 3 or not all(math.isfinite(v) for v in pos):
+            raise ValueError(f"position {pos_ned_m} must be three finite numbers")
+        mask = _IGNORE_VEL | _IGNORE_ACC | _IGNORE_YAW_RATE
+        if math.isnan(yaw_rad):
+            mask |= _IGNORE_YAW
+        yaw = 0.0 if math.isnan(yaw_rad) else float(yaw_rad)
+        ids = [i for i in self.resolve_targets(target) if i in self._link_of]
+        for sysid in ids:
+            compid = self.autopilot_compid(sysid)
+
+            def build(s: int = sysid, c: int = compid) -> Any:
+                return self._packer.set_position_target_local_ned_encode(
+                    self.time_boot_ms(), s, c, mavlink.MAV_FRAME_LOCAL_NED, mask,
+                    *pos, 0, 0, 0, 0, 0, 0, yaw, 0,
+                )  # fmt: skip
+
+            self._set_stream(sysid, "position", build)
         return ids
 
     def start_manual(

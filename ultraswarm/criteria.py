@@ -11,8 +11,12 @@ Kinds: hold_error, waypoints_passed (max_m per waypoint), velocity_rms (max_mps,
 landed_disarmed, no_crash, inside_arena (margin_m), min_separation (min_m), statustext (window or
 at_s, contains, within_s), mode_reached (window or at_s, mode, within_s), motors_off (window or
 at_s, within_s), offset_error (window, max_m, settle_s: distance from the flock reference plus
-the offset the pilot commanded), mission_time (max_s: mission start to last item reached). The
-timed kinds report the reaction time from the window's start (or at_s).
+the offset the pilot commanded), mission_time (max_s: mission start to last item reached),
+task_waypoints and task_fitness (a `task` step's episode scored on truth by design.tasks, the
+one home of eq. 1 and eq. 2: task_waypoints min_visited, max_m: the chain's first min_visited
+waypoints each passed within max_m, default the 0.305 m visit radius, every waypoint's miss
+reported; task_fitness min (eq. 1, m/s) or max (eq. 2, m^2/s^2)). The timed kinds report the
+reaction time from the window's start (or at_s).
 
 A criterion may name its vehicles (vehicles = [3]; default: all). Flock kinds judge the whole
 flock at once (reported as vehicle 0), with gcs.flock_metrics on the truth of every vehicle:
@@ -36,7 +40,7 @@ import numpy as np
 from gcs import flock_metrics as fm
 from sitl.crash import ROTOR_RADIUS_M
 from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M
-from ultraswarm.pilot import FlightRecord
+from ultraswarm.pilot import FlightRecord, TaskFlight
 
 Truth = dict[str, np.ndarray]
 
@@ -333,6 +337,104 @@ def _mission_time(crit: dict[str, Any], f: Flown) -> Verdict:
     )
 
 
+@dataclass(frozen=True)
+class TaskScore:
+    """A task episode scored on truth: eq. 1 (m/s) or eq. 2 (m^2/s^2), the waypoints visited in
+    order (design.tasks.Episode on truth), the chain and each waypoint's closest approach during
+    the episode (m), and the episode's truth at the task's step: t_s, pos, vel and the commanded
+    velocity."""
+
+    flight: TaskFlight
+    fitness: float
+    visited: int
+    waypoints_ned_m: np.ndarray  # (M, 3); (0, 3) for the velocity task
+    misses_m: list[float]
+    t_s: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    target: np.ndarray
+
+
+def score_task(f: Flown, which: int = -1) -> TaskScore:
+    """The vehicle's task episode `which` (default its last), replayed step by step on truth:
+    the truth sample at or before each of the N control steps. Velocity task: the command at
+    each step is the one the pilot was sending then (its record, on the vehicle's clock)."""
+    from design.tasks import Episode, TaskConfig, TaskInstances, make_instances
+    from flightcore.rotation import quat_to_euler
+
+    flights = f.record.tasks.get(f.sysid) or []
+    if not flights:
+        raise KeyError(f"vehicle {f.sysid} flew no task")
+    tf = flights[which]
+    inst = make_instances(TaskConfig(tf.task, speed_scale=tf.speed_scale), tf.seed, tf.instances)
+    cfg, k = inst.config, slice(tf.instance, tf.instance + 1)
+    wps = None if inst.waypoints is None else inst.waypoints[k]
+    t_s = tf.start_s + cfg.dt_s * np.arange(1, cfg.n_steps + 1)
+    rows = np.clip(np.searchsorted(_t_s(f.run), t_s, side="right") - 1, 0, len(f.run["t_us"]) - 1)
+    pos, vel = _pos(f.run)[rows], _vel(f.run)[rows]
+    quat = np.column_stack([f.run[k][rows] for k in ("qw", "qx", "qy", "qz")])
+    euler = quat_to_euler(quat)
+    target = np.zeros_like(vel)
+    for start, end, v, frame in f.record.velocity_cmds.get(f.sysid, []):
+        if frame == "ned" and tf.task == "velocity":
+            target[(t_s >= start) & (t_s < end)] = v
+    # Velocity task: the schedule as the pilot commanded it, one row per step.
+    commands = target[None] if tf.task == "velocity" else None
+    ep = Episode(TaskInstances(cfg, inst.start_ned_m[k], inst.yaw_ref_rad[k], wps, commands), 1)
+    for n in range(cfg.n_steps):
+        ep.step(pos[n : n + 1], vel[n : n + 1], euler[n : n + 1])
+    misses = []
+    if wps is not None:
+        misses = [float(np.linalg.norm(pos - w, axis=1).min()) for w in wps[0]]
+    fitness = float(ep.fitness()[0])
+    return TaskScore(
+        tf,
+        fitness if tf.task == "waypoint" else -fitness,
+        int(ep.visited[0]),
+        np.zeros((0, 3)) if wps is None else wps[0],
+        misses,
+        t_s,
+        pos,
+        vel,
+        target,
+    )
+
+
+def _task_waypoints(crit: dict[str, Any], f: Flown) -> Verdict:
+    sc = score_task(f)
+    need = int(crit.get("min_visited", len(sc.misses_m)))
+    bound = float(crit.get("max_m", 0.305))
+    first = sc.misses_m[:need]
+    ok = len(first) == need and all(m <= bound for m in first)
+    return Verdict(
+        f.sysid,
+        "task_waypoints",
+        ok,
+        float(max(first)) if first else math.nan,
+        bound,
+        "m",
+        f"{sc.flight.label or 'vehicle'}: worst miss of the first {need}; misses "
+        + ", ".join(f"{m:.3f}" for m in sc.misses_m)
+        + f"; visited in order {sc.visited} of {len(sc.misses_m)}; eq. 1 {sc.fitness:.3f} m/s",
+    )
+
+
+def _task_fitness(crit: dict[str, Any], f: Flown) -> Verdict:
+    sc = score_task(f)
+    who = sc.flight.label or "vehicle"
+    if sc.flight.task == "waypoint":
+        bound = float(crit["min"])
+        return Verdict(
+            f.sysid, "task_fitness", sc.fitness >= bound, sc.fitness, bound, "m/s",
+            f"{who}: eq. 1 (at least the bound)",
+        )  # fmt: skip
+    bound = float(crit["max"])
+    return Verdict(
+        f.sysid, "task_fitness", sc.fitness <= bound, sc.fitness, bound, "m^2/s^2",
+        f"{who}: eq. 2 (at most the bound)",
+    )  # fmt: skip
+
+
 def _polarisation(crit: dict[str, Any], f: Flown) -> Verdict:
     st = _flock_window(crit, f)
     # While migrating: the instants the flock as a whole moves (its centroid's speed); every
@@ -456,4 +558,6 @@ _JUDGES = {
     "motors_off": _motors_off,
     "offset_error": _offset_error,
     "mission_time": _mission_time,
+    "task_waypoints": _task_waypoints,
+    "task_fitness": _task_fitness,
 }

@@ -21,8 +21,9 @@ answered with the value), flock_offset (pattern and spacing_m, or offsets: one [
 vehicle id; reference, leader, yaw), flock_start (goal_ned_m), flock_goal (goal_ned_m; waits,
 unless wait = false, until the centroid of the step's vehicles is within tolerance_m),
 flock_stop, wait (until: "disarmed", "landed", "mode:NAME", "in_air", "reached:SEQ"; timeout_s
-of sim time). A step may name its vehicles (vehicles = [1, 2]; default: all). Every step fails
-loudly (PilotError with the vehicle's answer) rather than flying on.
+of sim time), task (one instance of the design method's waypoint or velocity task, flown in
+OFFBOARD: see `_do_task`). A step may name its vehicles (vehicles = [1, 2]; default: all).
+Every step fails loudly (PilotError with the vehicle's answer) rather than flying on.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from dialect import mavlink
 from gcs.files.mission_item import MissionItem
@@ -63,6 +66,21 @@ class OffsetCommand:
     offset_ned_m: tuple[float, float, float]
 
 
+@dataclass(frozen=True)
+class TaskFlight:
+    """One task instance a vehicle flew (design.tasks): which one, with what label (the
+    controller, for the figures), and the episode's N steps on the vehicle's clock."""
+
+    task: str
+    seed: int
+    instance: int
+    instances: int
+    speed_scale: float
+    label: str
+    start_s: float
+    end_s: float
+
+
 @dataclass
 class FlightRecord:
     """What the pilot did, on each vehicle's clock (sim seconds since the world started)."""
@@ -76,6 +94,7 @@ class FlightRecord:
     mode_changes: dict[int, list[tuple[float, str]]] = field(default_factory=dict)
     reached: dict[int, list[tuple[float, int]]] = field(default_factory=dict)
     offsets: dict[int, list[OffsetCommand]] = field(default_factory=dict)
+    tasks: dict[int, list[TaskFlight]] = field(default_factory=dict)
     log: list[str] = field(default_factory=list)
 
     def window(self, sysid: int, name: str) -> Window:
@@ -102,6 +121,7 @@ class Pilot:
                 self.record.mode_changes,
                 self.record.reached,
                 self.record.offsets,
+                self.record.tasks,
             ):
                 d.setdefault(i, [])
 
@@ -440,3 +460,89 @@ class Pilot:
         else:
             raise PilotError(f"wait: unknown condition {until!r}")
         self.wait_sim(pred, timeout, until)
+
+    def _do_task(self, step: dict[str, Any]) -> None:
+        """Fly one instance of the design method's task (design.tasks.make_instances(seed,
+        instances)[instance]) as design.evaluate does in-process, through the GCS: stream the
+        instance's start (waypoint task, at its reference heading) or zero velocity, switch to
+        OFFBOARD, let the vehicle settle settle_s, then the episode's N steps of sim time.
+        Waypoint task: the position setpoint is the chain's next waypoint, moved on when the
+        vehicle's reported position comes within the visit radius (the GCS sees the vehicle's
+        estimate, not truth). Velocity task: the commanded velocity's schedule, each hold sent
+        when its time comes on the vehicle's clock. The criteria score what truth says
+        (ultraswarm.criteria task_waypoints, task_fitness)."""
+        from design.tasks import VISIT_RADIUS_M, TaskConfig, make_instances
+
+        task = str(step["task"])
+        seed, index, count = (
+            int(step.get("seed", 0)),
+            int(step.get("instance", 0)),
+            int(step.get("instances", 1)),
+        )
+        if not 0 <= index < count:
+            raise PilotError(f"task instance {index} is not in 0..{count - 1}")
+        scale = float(step.get("speed_scale", 1.0))
+        try:
+            inst = make_instances(TaskConfig(task, speed_scale=scale), seed, count)
+        except ValueError as exc:
+            raise PilotError(f"task: {exc}") from None
+        cfg = inst.config
+        yaw = float(inst.yaw_ref_rad[index])
+        start = [float(v) for v in inst.start_ned_m[index]]
+        if task == "waypoint":
+            assert inst.waypoints is not None
+            chain = [(float(p[0]), float(p[1]), float(p[2])) for p in inst.waypoints[index]]
+            for i in self.vehicles:
+                self.record.waypoints[i] = chain
+            self.fleet.start_position(self.vehicles, start, yaw)
+        else:
+            self.fleet.start_velocity(self.vehicles, (0.0, 0.0, 0.0))
+        self.sleep_sim(0.3)  # setpoints must be streaming before offboard engages
+        self.check("mode OFFBOARD", self.fleet.set_mode(self.vehicles, "OFFBOARD"))
+        self.sleep_sim(float(step.get("settle_s", 2.0)))
+        t0 = {i: self.sim_s(i) for i in self.vehicles}
+        duration_s = cfg.n_steps * cfg.dt_s
+        if task == "waypoint":
+            nxt = {i: 0 for i in self.vehicles}
+            for i in self.vehicles:
+                self.fleet.start_position([i], chain[0], yaw)
+
+            def advance(st: VehicleState) -> bool:
+                i = st.sysid
+                near = st.pos_ned_m is not None and (
+                    math.dist(st.pos_ned_m, chain[nxt[i]]) <= VISIT_RADIUS_M
+                )
+                if near and nxt[i] < len(chain) - 1:
+                    nxt[i] += 1
+                    self.fleet.start_position([i], chain[nxt[i]], yaw)
+                return (st.vehicle_time_s or 0.0) >= t0[i] + duration_s
+
+            self.wait_sim(advance, duration_s + 30.0, "the task's episode")
+        else:
+            assert inst.commands is not None
+            cmds = inst.commands[index]
+            edges = [0, *np.flatnonzero(np.any(np.diff(cmds, axis=0) != 0, axis=1)) + 1]
+            for a, b in zip(edges, [*edges[1:], cfg.n_steps], strict=True):
+                v = (float(cmds[a, 0]), float(cmds[a, 1]), float(cmds[a, 2]))
+                self.fleet.start_velocity(self.vehicles, v)
+                begun = {i: self.sim_s(i) for i in self.vehicles}
+                end_s = {i: t0[i] + b * cfg.dt_s for i in self.vehicles}
+
+                def held(st: VehicleState, end_s: dict[int, float] = end_s) -> bool:
+                    return (st.vehicle_time_s or 0.0) >= end_s[st.sysid]
+
+                self.wait_sim(held, duration_s + 30.0, "the task's velocity schedule")
+                for i in self.vehicles:
+                    self.record.velocity_cmds[i].append((begun[i], self.sim_s(i), v, "ned"))
+        label = str(step.get("label", ""))
+        for i in self.vehicles:
+            self.record.tasks[i].append(
+                TaskFlight(task, seed, index, count, scale, label, t0[i], self.sim_s(i))
+            )
+        # The vehicle holds where the episode left it: a position setpoint there (the last
+        # stream stops), so the next step starts from a hover.
+        for i in self.vehicles:
+            here = self.fleet.state(i).pos_ned_m
+            self.fleet.stop_streams([i], "velocity")
+            if here is not None:
+                self.fleet.start_position([i], here)

@@ -15,7 +15,7 @@ import numpy as np
 from gcs import flock_metrics as fm
 from sitl.crash import ROTOR_RADIUS_M
 from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M
-from ultraswarm.criteria import Stacked, Truth, Verdict, stack
+from ultraswarm.criteria import Flown, Stacked, TaskScore, Truth, Verdict, score_task, stack
 from ultraswarm.pilot import FlightRecord
 
 FLOCK_RADIUS_M = 3.0  # neighbours within this count as connected (FLK_NB_RAD's default)
@@ -95,6 +95,84 @@ def plot_velocity(path: Path, runs: dict[int, Truth], record: FlightRecord) -> N
     plt.close(fig)
 
 
+def task_scores(runs: dict[int, Truth], record: FlightRecord) -> list[tuple[int, TaskScore]]:
+    """Every task episode flown, scored on truth, in the order of the vehicles."""
+    out = []
+    for sysid, run in runs.items():
+        for k in range(len(record.tasks.get(sysid) or [])):
+            out.append((sysid, score_task(Flown(sysid, run, runs, record, []), k)))
+    return out
+
+
+def _label(sysid: int, sc: TaskScore) -> str:
+    return f"vehicle {sysid}: {sc.flight.label}" if sc.flight.label else f"vehicle {sysid}"
+
+
+def plot_task_waypoints(path: Path, scores: list[tuple[int, TaskScore]]) -> None:
+    """The paper's Fig. 3: each waypoint episode from above, side by side (the chain, its 1 ft
+    circles, the track flown on truth)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(scores), figsize=(6 * len(scores), 6), squeeze=False)
+    for ax, (sysid, sc) in zip(axes[0], scores, strict=True):
+        wps = sc.waypoints_ned_m
+        start = sc.pos[0]
+        ax.plot([start[1], *wps[:, 1]], [start[0], *wps[:, 0]], "--", color="0.5", lw=0.8)
+        for k, (p, miss) in enumerate(zip(wps, sc.misses_m, strict=True)):
+            hit = miss <= 0.305
+            ax.add_patch(
+                plt.Circle((p[1], p[0]), 0.305, fill=hit, alpha=0.35 if hit else 1.0,
+                           color="tab:green" if hit else "tab:red", lw=1.0)
+            )  # fmt: skip
+            ax.annotate(f"{k + 1}: {miss:.2f} m", (p[1], p[0]), textcoords="offset points",
+                        xytext=(6, 6), fontsize=8)  # fmt: skip
+        ax.plot(sc.pos[:, 1], sc.pos[:, 0], lw=1.4, color="tab:blue", label="flown (truth)")
+        ax.plot(start[1], start[0], "ko", ms=4, label="start")
+        ax.set_aspect("equal")
+        ax.set_xlabel("east [m]")
+        ax.set_ylabel("north [m]")
+        ax.grid(alpha=0.3)
+        ax.set_title(
+            f"{_label(sysid, sc)}\neq. 1 {sc.fitness:.3f} m/s, visited {sc.visited} "
+            f"of {len(wps)} (circles 0.305 m = 1 ft)",
+            fontsize=9,
+        )
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_task_velocity(path: Path, scores: list[tuple[int, TaskScore]]) -> None:
+    """The paper's Fig. 4: commanded against flown velocity per axis, each episode a column."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(
+        3, len(scores), figsize=(6 * len(scores), 7), sharex="col", sharey="row", squeeze=False
+    )
+    for col, (sysid, sc) in enumerate(scores):
+        t = sc.t_s - sc.t_s[0]
+        for row, name in enumerate(("north", "east", "down")):
+            ax = axes[row, col]
+            ax.plot(t, sc.target[:, row], color="k", lw=1.4, label="commanded")
+            ax.plot(t, sc.vel[:, row], color="tab:blue", lw=1.0, label="flown (truth)")
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.set_ylabel(f"v {name} [m/s]")
+        axes[0, col].set_title(f"{_label(sysid, sc)}\neq. 2 {sc.fitness:.4f} m²/s²", fontsize=9)
+        axes[-1, col].set_xlabel("episode time [s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def flock_summary(st: Stacked) -> dict[str, float]:
     """The flock's figures over the whole run (several vehicles)."""
     dmin = fm.min_pairwise_distance(st.pos)
@@ -169,6 +247,12 @@ def write_report(
         if any(record.velocity_cmds.get(i) for i in runs):
             plot_velocity(out / "velocity.png", runs, record)
             plots.append("velocity.png")
+        scores = task_scores(runs, record)
+        for task, plot in (("waypoint", plot_task_waypoints), ("velocity", plot_task_velocity)):
+            mine = [(i, sc) for i, sc in scores if sc.flight.task == task]
+            if mine:
+                plot(out / f"task_{task}.png", mine)
+                plots.append(f"task_{task}.png")
     flock: dict[str, float] = {}
     if len(runs) > 1:
         st = stack(runs)
