@@ -375,9 +375,10 @@ def score_task(f: Flown, which: int = -1) -> TaskScore:
     quat = np.column_stack([f.run[k][rows] for k in ("qw", "qx", "qy", "qz")])
     euler = quat_to_euler(quat)
     target = np.zeros_like(vel)
-    for start, end, v, frame in f.record.velocity_cmds.get(f.sysid, []):
+    for start, _end, v, frame in f.record.velocity_cmds.get(f.sysid, []):
         if frame == "ned" and tf.task == "velocity":
-            target[(t_s >= start) & (t_s < end)] = v
+            # The command during step n (sent by its start; in order, the newest hold wins).
+            target[t_s - cfg.dt_s >= start - 1e-6] = v
     # Velocity task: the schedule as the pilot commanded it, one row per step.
     commands = target[None] if tf.task == "velocity" else None
     ep = Episode(TaskInstances(cfg, inst.start_ned_m[k], inst.yaw_ref_rad[k], wps, commands), 1)

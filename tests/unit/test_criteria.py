@@ -135,3 +135,48 @@ def test_min_separation_between_vehicles() -> None:
 def test_unknown_kind_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="unknown criterion kind 'nope'"):
         judge({"kind": "nope"}, _flown(_run()))
+
+
+def test_task_fitness_is_eq2_of_the_commanded_schedule_on_truth() -> None:
+    """A vehicle that flies every commanded velocity 0.1 m/s too fast north scores eq. 2 = 0.01."""
+    from design.tasks import TaskConfig, make_instances
+    from ultraswarm.pilot import TaskFlight
+
+    cmds = make_instances(TaskConfig("velocity", speed_scale=0.3), 7, 1).commands[0]
+    start_s = 2.0
+    rec = _record()
+    rec.tasks[1] = [TaskFlight("velocity", 7, 0, 1, 0.3, "x", start_s, start_s + 10.0)]
+    edges = [0, *np.flatnonzero(np.any(np.diff(cmds, axis=0) != 0, axis=1)) + 1]
+    for a, b in zip(edges, [*edges[1:], len(cmds)], strict=True):
+        v = tuple(float(c) for c in cmds[a])
+        rec.velocity_cmds[1].append((start_s + a * 0.01, start_s + b * 0.01, v, "ned"))
+    # Truth at 100 Hz, half a sample late: sample j is the state after episode step j - 200,
+    # flown under that step's command.
+    k = np.clip(np.arange(len(T_S)) - 200, 0, len(cmds) - 1)
+    vel = cmds[k] + np.array([0.1, 0.0, 0.0])
+    run = _run(vn=vel[:, 0])
+    run["ve"], run["vd"], run["t_us"] = vel[:, 1], vel[:, 2], (T_S + 0.005) * 1e6
+    ok = judge({"kind": "task_fitness", "max": 0.0101}, _flown(run, rec))
+    assert ok.passed and ok.figure == pytest.approx(0.01, abs=1e-9)
+    assert not judge({"kind": "task_fitness", "max": 0.0099}, _flown(run, rec)).passed
+
+
+def test_task_waypoints_reports_every_miss_and_asks_for_the_first() -> None:
+    """Flying straight through the chain's first waypoint and stopping there: miss 0 on the
+    first, the others' distances reported; asking for two fails."""
+    from design.tasks import TaskConfig, make_instances
+    from ultraswarm.pilot import TaskFlight
+
+    inst = make_instances(TaskConfig("waypoint"), 3, 1)
+    start, wp = inst.start_ned_m[0], inst.waypoints[0]
+    rec = _record()
+    rec.tasks[1] = [TaskFlight("waypoint", 3, 0, 1, 1.0, "x", 5.0, 15.0)]
+    frac = np.clip((T_S - 5.0) / 8.0, 0.0, 1.0)[:, None]
+    pos = start + frac * (wp[0] - start)
+    run = _run(n=pos[:, 0], e=pos[:, 1], d=pos[:, 2])
+    one = judge({"kind": "task_waypoints", "min_visited": 1}, _flown(run, rec))
+    assert one.passed and one.figure == pytest.approx(0.0, abs=1e-9)
+    misses = [float(np.linalg.norm(w - wp[0])) for w in wp]
+    assert one.detail.count(",") >= len(wp) - 1 and f"{misses[1]:.3f}" in one.detail
+    assert "visited in order 1 of 6" in one.detail
+    assert not judge({"kind": "task_waypoints", "min_visited": 2}, _flown(run, rec)).passed
