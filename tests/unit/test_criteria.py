@@ -142,13 +142,15 @@ def test_task_fitness_is_eq2_of_the_commanded_schedule_on_truth() -> None:
     from design.tasks import TaskConfig, make_instances
     from ultraswarm.pilot import TaskFlight
 
-    cmds = make_instances(TaskConfig("velocity", speed_scale=0.3), 7, 1).commands[0]
+    commands = make_instances(TaskConfig("velocity", speed_scale=0.3), 7, 1).commands
+    assert commands is not None
+    cmds = commands[0]
     start_s = 2.0
     rec = _record()
     rec.tasks[1] = [TaskFlight("velocity", 7, 0, 1, 0.3, "x", start_s, start_s + 10.0)]
     edges = [0, *np.flatnonzero(np.any(np.diff(cmds, axis=0) != 0, axis=1)) + 1]
     for a, b in zip(edges, [*edges[1:], len(cmds)], strict=True):
-        v = tuple(float(c) for c in cmds[a])
+        v = (float(cmds[a, 0]), float(cmds[a, 1]), float(cmds[a, 2]))
         rec.velocity_cmds[1].append((start_s + a * 0.01, start_s + b * 0.01, v, "ned"))
     # Truth at 100 Hz, half a sample late: sample j is the state after episode step j - 200,
     # flown under that step's command.
@@ -168,6 +170,7 @@ def test_task_waypoints_reports_every_miss_and_asks_for_the_first() -> None:
     from ultraswarm.pilot import TaskFlight
 
     inst = make_instances(TaskConfig("waypoint"), 3, 1)
+    assert inst.waypoints is not None
     start, wp = inst.start_ned_m[0], inst.waypoints[0]
     rec = _record()
     rec.tasks[1] = [TaskFlight("waypoint", 3, 0, 1, 1.0, "x", 5.0, 15.0)]
