@@ -55,12 +55,18 @@ def tilt_rad(q_ned_frd: np.ndarray) -> float:
 
 
 class CrashDetector:
-    def __init__(self, rotor_radius_m: float = ROTOR_RADIUS_M) -> None:
+    def __init__(
+        self,
+        rotor_radius_m: float = ROTOR_RADIUS_M,
+        arena_radius_m: float = ARENA_RADIUS_M,
+        arena_height_m: float = ARENA_HEIGHT_M,
+    ) -> None:
         self.rotor_radius_m = rotor_radius_m
+        self.arena_radius_m, self.arena_height_m = arena_radius_m, arena_height_m
         self.crashed: set[int] = set()
         # check_rows' screens, each a little wider than the exact test it leads to.
         self._tilt_screen = 0.5 * (1.0 - math.cos(MAX_TILT_RAD)) - 1e-9  # qx^2 + qy^2
-        self._radius_screen_m2 = (ARENA_RADIUS_M - 1e-6) ** 2
+        self._radius_screen_m2 = (arena_radius_m - 1e-6) ** 2
         self._collision_screen_m2 = (2.0 * rotor_radius_m) ** 2 * (1.0 + 1e-9)
 
     def check(self, truths: Mapping[int, TruthState]) -> list[CrashEvent]:
@@ -98,7 +104,7 @@ class CrashDetector:
             (rows[:, TRUTH_ROW_ON_GROUND] * rows[:, TRUTH_ROW_VEL + 2] > GROUND_IMPACT_MPS)
             | (np.einsum("ij,ij->i", q[:, 1:3], q[:, 1:3]) > self._tilt_screen)
             | (np.einsum("ij,ij->i", xy, xy) > self._radius_screen_m2)
-            | (pos[:, 2] < -ARENA_HEIGHT_M + 1e-9)
+            | (pos[:, 2] < -self.arena_height_m + 1e-9)
         )
         events: list[CrashEvent] = []
         if near.any():
@@ -127,8 +133,7 @@ class CrashDetector:
             events.append(CrashEvent(t_us, ib, "collision", detail, ia))
         return events
 
-    @staticmethod
-    def _single(sysid: int, s: TruthState) -> CrashEvent | None:
+    def _single(self, sysid: int, s: TruthState) -> CrashEvent | None:
         n, e, d = s.pos_ned_m
         if s.on_ground and s.vel_ned_mps[2] > GROUND_IMPACT_MPS:
             return CrashEvent(s.t_us, sysid, "ground-impact", f"{s.vel_ned_mps[2]:.2f} m/s down")
@@ -136,6 +141,6 @@ class CrashDetector:
         if tilt > MAX_TILT_RAD:
             return CrashEvent(s.t_us, sysid, "tilt", f"{math.degrees(tilt):.0f} deg")
         r = math.hypot(n, e)
-        if r > ARENA_RADIUS_M or -d > ARENA_HEIGHT_M:
+        if r > self.arena_radius_m or -d > self.arena_height_m:
             return CrashEvent(s.t_us, sysid, "left-arena", f"r {r:.2f} m, alt {-d:.2f} m")
         return None

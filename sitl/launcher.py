@@ -46,7 +46,7 @@ from sitl.ports import (
     check_ports_free,
 )
 from sitl.runner import RunResult, run_lockstep
-from sitl.scenario import Scenario, VehicleSpec
+from sitl.scenario import ARENA_HEIGHT_M, ARENA_RADIUS_M, Scenario, VehicleSpec
 from sitl.truth_telemetry import TruthTelemetry
 from sitl.world import World
 
@@ -66,10 +66,21 @@ class SitlConfig:
 
 
 def airframe_params(airframe: str) -> tuple[tuple[str, float], ...]:
-    """The parameters that make an autopilot fly the mixer of a SITL airframe model."""
-    from autopilot.control.mixers import airframe as mixer_of
+    """The parameters that make an autopilot fly a SITL airframe model: its mixer (CA_AIRFRAME)
+    and the baseline controller's gain set for it."""
+    from autopilot.control.mixers import airframe_defaults
 
-    return (("CA_AIRFRAME", float(mixer_of(airframe).index)),)
+    return airframe_defaults(airframe)
+
+
+def vehicle_params(scenario: Scenario, spec: VehicleSpec) -> tuple[tuple[str, float], ...]:
+    """What a vehicle of the scenario starts with: its airframe's parameters, and the fence of a
+    flying volume other than the arena's (an outdoor field)."""
+    arena = (scenario.arena_radius_m, scenario.arena_height_m)
+    fence = () if arena == (ARENA_RADIUS_M, ARENA_HEIGHT_M) else (
+        ("GF_RADIUS", arena[0]), ("GF_MAX_ALT", arena[1]),
+    )  # fmt: skip
+    return (*airframe_params(spec.airframe), *fence)
 
 
 def _controller_of(spec: VehicleSpec, every: Path | None) -> Path | None:
@@ -219,7 +230,7 @@ class Sitl:
                 port = self.mavlink_ports[sysid]
                 config = VehicleConfig(
                     sysid,
-                    params=airframe_params(spec.airframe),
+                    params=vehicle_params(self.config.scenario, spec),
                     signing_floor_10us=signing_floor_10us,
                     controller_path=_controller_of(spec, self.config.controller),
                 )
@@ -248,7 +259,7 @@ class Sitl:
 
     def _start_processes(self) -> None:
         log_dir = self.config.log_dir
-        airframes = {v.sysid: v.airframe for v in self.config.scenario.vehicles}
+        specs = {v.sysid: v for v in self.config.scenario.vehicles}
         hal = {i: f"udp:127.0.0.1:{p}" for i, p in self.hal_ports.items()}
         if self.config.scenario.hal_link == "firmware":
             from sitl.firmware_link import FirmwareLockstep
@@ -272,7 +283,7 @@ class Sitl:
                 cmd += ["--gcs", f"{host}:{port}"]
             if log_dir is not None:
                 cmd += ["--log-dir", str(log_dir / f"vehicle{sysid}")]
-            for name, value in airframe_params(airframes[sysid]):
+            for name, value in vehicle_params(self.config.scenario, specs[sysid]):
                 cmd += ["--param", f"{name}={value:g}"]
             spec = next(v for v in self.config.scenario.vehicles if v.sysid == sysid)
             controller = _controller_of(spec, self.config.controller)

@@ -38,6 +38,12 @@
     start_s = 20.0
     end_s = 30.0
 
+    [arena]                   # the flying volume (default: the 12 m mocap arena, 6 m high)
+    radius_m = 6.0            # its cylinder about the origin: the world's crash detector
+    height_m = 6.0            # ("left-arena"), the vehicles' fence (GF_RADIUS, GF_MAX_ALT) and
+                              # the inside_arena criterion; an outdoor field for a 60-size
+                              # machine is bigger (sitl/scenarios/xcell_*.toml)
+
     [hal]                     # how the world reaches the autopilots
     link = "udp"              # or "firmware": through the MCU firmware's host build and a
                               # pty, the autopilot on its serial HAL (sitl/firmware_link.py)
@@ -118,6 +124,8 @@ class Scenario:
     hal_link: str = "udp"
     mocap_feed: str = "simulated"
     mocap_bodies: str = ""  # the bodies file of a natnet feed (a path)
+    arena_radius_m: float = ARENA_RADIUS_M
+    arena_height_m: float = ARENA_HEIGHT_M
     flight: dict[str, Any] = field(default_factory=dict)  # for the regression runner
     criteria: tuple[dict[str, Any], ...] = ()  # for the regression runner
 
@@ -222,6 +230,9 @@ def _checked(s: Scenario, source: str) -> Scenario:
         fail(f"sensors.battery_soc {s.battery_soc:g} is not in (0, 1]")
     if not s.vehicles:
         fail("no [[vehicle]]")
+    if not (1.0 <= s.arena_radius_m <= 100.0 and 1.0 <= s.arena_height_m <= 100.0):
+        fail(f"arena radius_m / height_m must be 1..100 m, got {s.arena_radius_m:g}, "
+             f"{s.arena_height_m:g}")  # fmt: skip
     if s.hal_link not in HAL_LINKS:
         fail(f"hal.link {s.hal_link!r} is not one of {HAL_LINKS}")
     if s.mocap_feed not in MOCAP_FEEDS:
@@ -241,7 +252,7 @@ def _checked(s: Scenario, source: str) -> Scenario:
             fail(f"vehicle sysid {v.sysid} appears twice")
         seen.add(v.sysid)
         n, e, d = v.start_ned_m
-        if math.hypot(n, e) > ARENA_RADIUS_M - 0.5 or not -ARENA_HEIGHT_M < d <= 0.0:
+        if math.hypot(n, e) > s.arena_radius_m - 0.5 or not -s.arena_height_m < d <= 0.0:
             fail(f"vehicle {v.sysid} start {v.start_ned_m} is outside the arena")
     return s
 
@@ -252,7 +263,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
     known = {"name", "world", "sensors", "link", "gcs_link", "vehicle", "event", "flight",
-             "criterion", "hal", "mocap"}  # fmt: skip
+             "criterion", "hal", "mocap", "arena"}  # fmt: skip
     if unknown := set(doc) - known:
         raise ScenarioError(f"{source}: unknown section(s) {sorted(unknown)}")
     world = doc.get("world", {})
@@ -283,6 +294,12 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     kw.update(_gcs_link(doc.get("gcs_link", {}), source))
     if "link" in doc.get("hal", {}):
         kw["hal_link"] = str(doc["hal"]["link"])
+    arena = doc.get("arena", {})
+    if unknown := set(arena) - {"radius_m", "height_m"}:
+        raise ScenarioError(f"{source}: arena: unknown key(s) {sorted(unknown)}")
+    for key in ("radius_m", "height_m"):
+        if key in arena:
+            kw[f"arena_{key}"] = _number(arena[key], f"{source}: arena.{key}")
     mocap = doc.get("mocap", {})
     if "feed" in mocap:
         kw["mocap_feed"] = str(mocap["feed"])

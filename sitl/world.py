@@ -112,7 +112,11 @@ class World:
         # The mocap and the relay take vehicles in sysid order.
         self._by_sysid = np.argsort(np.array(self._ids), kind="stable").tolist()
         self._sorted_ids = tuple(sorted(self._ids))
-        self.mocap = SimulatedMocap(MocapConfig(), seed=scenario.seed + 7)
+        volume = {
+            "volume_radius_m": scenario.arena_radius_m,
+            "volume_height_m": scenario.arena_height_m,
+        }
+        self.mocap = SimulatedMocap(MocapConfig(**volume), seed=scenario.seed + 7)
         # What the relay reads: the simulated mocap, or a feed around it (e.g. NatNet).
         self.mocap_source = self.mocap if mocap_feed is None else mocap_feed(self.mocap)
         self._mocap_tap = _DeliveredTap(self.mocap_source)
@@ -126,7 +130,9 @@ class World:
             ),
             seed=scenario.seed + 11,
         )
-        self.crashes = CrashDetector()
+        self.crashes = CrashDetector(
+            arena_radius_m=scenario.arena_radius_m, arena_height_m=scenario.arena_height_m
+        )
         self._rows = self._truth_rows()
         self._truths: dict[int, TruthState] | None = None
         self.log: TruthLogWriter | None = None

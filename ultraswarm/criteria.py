@@ -8,15 +8,15 @@ pilot asked for (FlightRecord), in SI units on simulated time.
     max_m = 0.1
 
 Kinds: hold_error, waypoints_passed (max_m per waypoint), velocity_rms (max_mps, settle_s),
-landed_disarmed, no_crash, inside_arena (margin_m), min_separation (min_m), statustext (window or
-at_s, contains, within_s), mode_reached (window or at_s, mode, within_s), motors_off (window or
-at_s, within_s), offset_error (window, max_m, settle_s: distance from the flock reference plus
-the offset the pilot commanded), mission_time (max_s: mission start to last item reached),
-task_waypoints and task_fitness (a `task` step's episode scored on truth by design.tasks, the
-one home of eq. 1 and eq. 2: task_waypoints min_visited, max_m: the chain's first min_visited
-waypoints each passed within max_m, default the 0.305 m visit radius, every waypoint's miss
-reported; task_fitness min (eq. 1, m/s) or max (eq. 2, m^2/s^2)). The timed kinds report the
-reaction time from the window's start (or at_s).
+landed_disarmed, no_crash, inside_arena (margin_m; radius_m for a field other than the arena),
+min_separation (min_m), statustext (window or at_s, contains, within_s), mode_reached (window or
+at_s, mode, within_s), motors_off (window or at_s, within_s), offset_error (window, max_m, settle_s:
+distance from the flock reference plus the offset the pilot commanded), mission_time (max_s: mission
+start to last item reached), task_waypoints and task_fitness (a `task` step's episode scored on
+truth by design.tasks, the one home of eq. 1 and eq. 2: task_waypoints min_visited, max_m: the
+chain's first min_visited waypoints each passed within max_m, default the 0.305 m visit radius,
+every waypoint's miss reported; task_fitness min (eq. 1, m/s) or max (eq. 2, m^2/s^2)). The timed
+kinds report the reaction time from the window's start (or at_s).
 
 A criterion may name its vehicles (vehicles = [3]; default: all). Flock kinds judge the whole
 flock at once (reported as vehicle 0), with gcs.flock_metrics on the truth of every vehicle:
@@ -235,7 +235,7 @@ def _no_crash(_crit: dict[str, Any], f: Flown) -> Verdict:
 
 def _inside_arena(crit: dict[str, Any], f: Flown) -> Verdict:
     r = np.hypot(f.run["n"], f.run["e"])
-    bound = ARENA_RADIUS_M - float(crit.get("margin_m", 0.0))
+    bound = float(crit.get("radius_m", ARENA_RADIUS_M)) - float(crit.get("margin_m", 0.0))
     return Verdict(
         f.sysid,
         "inside_arena",
