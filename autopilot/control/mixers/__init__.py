@@ -50,6 +50,7 @@ XCELL_DEFAULTS = (
     ("MC_PITCHRATE_I", 0.6),
     ("MC_PITCHRATE_D", 0.0),
     ("MPC_XY_VEL_MAX", 3.5),
+    ("MPC_XY_CRUISE", 3.0),
     ("MPC_Z_VEL_MAX_UP", 2.0),
     ("MPC_Z_VEL_MAX_DN", 1.5),
     ("BAT_N_CELLS", 0.0),
