@@ -23,11 +23,16 @@ from pathlib import Path
 
 import numpy as np
 
-from design.excitation import ExcitationPlan, ExcitingController
+from design.excitation import DEFAULT_AMPLITUDE, ExcitationPlan, ExcitingController
 from design.ground import InProcessGcs, RecordedVehicle
 
 SETTLE_S = 3.0  # hover after "Takeoff complete" before the excitation starts
-ARENA_RADIUS_M = 6.0
+# Where each airframe flies (radius, height, m): the 12 m arena; the XCell-60's outdoor field
+# (as sitl/scenarios/xcell_*.toml).
+FLYING_VOLUME_M = {"coax": (6.0, 6.0), "xcell": (50.0, 30.0)}
+# Excitation per airframe (design.excitation): the XCell's cyclic moves a stiff rotor head
+# (~57 rad/s^2 of roll per unit against the toy's bar-damped cyclic), so a smaller share.
+AMPLITUDE = {"coax": DEFAULT_AMPLITUDE, "xcell": (0.1, 0.1, 0.15, 0.15)}
 
 
 @dataclass(frozen=True)
@@ -50,15 +55,15 @@ class CollectResult:
     takeoff_s: float | None
     excitation: dict[str, object]
     max_radius_m: float
+    field_radius_m: float  # the flying volume's
     min_alt_m: float
     max_alt_m: float
     crashes: list[dict[str, object]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        return (
-            not self.crashes and self.takeoff_s is not None and self.max_radius_m < ARENA_RADIUS_M
-        )
+        inside = self.max_radius_m < self.field_radius_m
+        return not self.crashes and self.takeoff_s is not None and inside
 
     def to_json(self) -> dict[str, object]:
         d = asdict(self)
@@ -92,7 +97,7 @@ def _exciting_core(plan: ExcitationPlan, holder: _Exciter):
 def collect(out_dir: Path, cfg: CollectConfig, progress: bool = False) -> CollectResult:
     """Fly one excitation flight; logs under out_dir/logs, truth under out_dir/truth."""
     from autopilot.vehicle import Vehicle, VehicleConfig
-    from sitl.launcher import airframe_params
+    from sitl.launcher import vehicle_params
     from sitl.lockstep import InProcessLockstep
     from sitl.runner import run_lockstep
     from sitl.scenario import Scenario, VehicleSpec
@@ -102,23 +107,27 @@ def collect(out_dir: Path, cfg: CollectConfig, progress: bool = False) -> Collec
     out_dir = Path(out_dir)
     log_dir, truth_dir = out_dir / "logs", out_dir / "truth"
     log_dir.mkdir(parents=True, exist_ok=True)
+    radius_m, height_m = FLYING_VOLUME_M[cfg.airframe]
     scenario = Scenario(
         name=f"design-collect-{cfg.airframe}-v{cfg.variant_seed}",
         seed=cfg.seed,
         sensor_preset=cfg.sensor_preset,
         vehicles=(VehicleSpec(1, airframe=cfg.airframe, variation_seed=cfg.variant_seed),),
+        arena_radius_m=radius_m,
+        arena_height_m=height_m,
     )
     plan = ExcitationPlan(
         start_s=SETTLE_S,
         axis_window_s=cfg.axis_window_s,
         joint_window_s=cfg.joint_window_s,
+        amplitude=AMPLITUDE[cfg.airframe],
         seed=cfg.seed,
     )
     holder = _Exciter()
     world = World(scenario, truth_dir)
     vehicle = RecordedVehicle(
         Vehicle(
-            VehicleConfig(sysid=1, params=airframe_params(cfg.airframe)),
+            VehicleConfig(sysid=1, params=vehicle_params(scenario, scenario.vehicles[0])),
             core=_exciting_core(plan, holder),
         ),
         log_dir,
@@ -174,6 +183,7 @@ def collect(out_dir: Path, cfg: CollectConfig, progress: bool = False) -> Collec
         takeoff_s=None if takeoff_us is None else takeoff_us / 1e6,
         excitation=plan.describe(),
         max_radius_m=float(radius.max()),
+        field_radius_m=radius_m,
         min_alt_m=float((-run["d"][airborne]).min()) if airborne.any() else math.nan,
         max_alt_m=float(-run["d"].min()),
         crashes=[c.as_dict() for c in result.crashes],

@@ -107,7 +107,7 @@ def load_flight_log(path: Path | str) -> FlightData:
     FlightDataError naming what is missing."""
     from autopilot.flightlog import read_flight_log
     from autopilot.flightlog.reader import FlightLogError
-    from design.mixer_inverse import demands_from_actuators
+    from design.mixer_inverse import MIXER_PARAM_NAMES, demands_of_airframe
 
     path = Path(path)
     if not path.is_file():
@@ -119,13 +119,20 @@ def load_flight_log(path: Path | str) -> FlightData:
     for needed in ("nav", "actuators"):
         if needed not in log.records or len(log[needed]) == 0:
             raise FlightDataError(f"{path}: the log has no {needed} records")
-    missing = [n for n in ("MOT_HOVER_U", "MOT_HOVER_L", "MOT_UP_SHARE", "MOT_TAU_U", "MOT_TAU_L")
-               if n not in log.params]  # fmt: skip
-    if missing:
-        raise FlightDataError(f"{path}: the log header lacks the mixer parameters {missing}")
+    from autopilot.control.mixers import airframe as airframe_of
+
+    try:  # every parameter is in the header; CA_AIRFRAME's default is the coax
+        airframe = airframe_of(log.params.get("CA_AIRFRAME", 0.0)).name
+    except ValueError as exc:
+        raise FlightDataError(f"{path}: {exc}") from None
+    missing = [n for n in MIXER_PARAM_NAMES.get(airframe, ()) if n not in log.params]
+    if missing or airframe not in MIXER_PARAM_NAMES:
+        raise FlightDataError(
+            f"{path}: the log header lacks the {airframe} mixer parameters {missing}"
+        )
     act = log["actuators"]
-    demand = demands_from_actuators(
-        act["t_us"], act["motor_upper"], act["motor_lower"], act["servo_roll"],
+    demand = demands_of_airframe(
+        airframe, act["t_us"], act["motor_upper"], act["motor_lower"], act["servo_roll"],
         act["servo_pitch"], log.params,
     )  # fmt: skip
     nav = log["nav"]

@@ -1,4 +1,4 @@
-"""The coaxial mixer run backwards: the demands (collective, yaw, servo_roll, servo_pitch) that
+"""The mixers run backwards: the demands (collective, yaw, servo_roll, servo_pitch) that
 produced a recorded sequence of actuator frames, as the airframe really got them (after the
 mixer's saturation). Identification needs the demands; the flight log holds the actuators and,
 in its header, the mixer's parameters, and the mixer is a fixed, known function of them
@@ -10,6 +10,11 @@ L_k = L_{k-1} + a (x_k - L_{k-1}), r = tau_fast / tau_slow, a = 1 - exp(-dt / ta
 after a reset with the rotors stopped (arming, or an idle step with motors stopped). Backward:
 x_k = (y_k - (1 - r)(1 - a) L_{k-1}) / (r + (1 - r) a), then t = (rho S_u + S_l) / (1 + rho)
 and y = 1 - S_u / t with S = (motor / hover)^2.
+
+The XCell's (autopilot/control/mixers/xcell.py) is memoryless: collective = main / XC_HOVER_COL,
+and the tail is its torque trim at that collective plus half the yaw demand, so
+yaw = 2 (tail - trim(collective)). Both are exact while nothing saturates (the mixer's clipping
+is what the airframe got, and the model is identified on what it got).
 """
 
 from __future__ import annotations
@@ -18,6 +23,55 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
+
+# The parameters each airframe's inverse reads from the log's header, by CA_AIRFRAME's name.
+MIXER_PARAM_NAMES = {
+    "coax": ("MOT_HOVER_U", "MOT_HOVER_L", "MOT_UP_SHARE", "MOT_TAU_U", "MOT_TAU_L"),
+    "xcell": ("XC_HOVER_COL", "XC_TAIL_HOVER", "XC_TQ_PROFILE"),
+}
+
+
+def demands_of_airframe(
+    airframe: str,
+    t_us: np.ndarray,
+    motor_upper: np.ndarray,
+    motor_lower: np.ndarray,
+    servo_roll: np.ndarray,
+    servo_pitch: np.ndarray,
+    params: Mapping[str, float],
+) -> np.ndarray:
+    """The demands (T, 4) behind the actuators of an airframe's mixer (MIXER_PARAM_NAMES)."""
+    if airframe == "xcell":
+        return xcell_demands_from_actuators(
+            motor_upper, motor_lower, servo_roll, servo_pitch, params
+        )
+    if airframe == "coax":
+        return demands_from_actuators(
+            t_us, motor_upper, motor_lower, servo_roll, servo_pitch, params
+        )
+    raise ValueError(f"no mixer inverse for airframe {airframe!r}")
+
+
+def xcell_demands_from_actuators(
+    main: np.ndarray,
+    tail: np.ndarray,
+    servo_roll: np.ndarray,
+    servo_pitch: np.ndarray,
+    params: Mapping[str, float],
+) -> np.ndarray:
+    """The XCellMixer backwards: demands (T, 4); NaN where the rotor was idle (main 0)."""
+    from autopilot.control.mixers.xcell import TAIL_NEUTRAL
+
+    hover, profile = float(params["XC_HOVER_COL"]), float(params["XC_TQ_PROFILE"])
+    tail_hover = float(params["XC_TAIL_HOVER"])
+    main = np.asarray(main, dtype=float)
+    t = main / hover
+    torque = profile + (1.0 - profile) * t * np.sqrt(np.maximum(t, 0.0))
+    trim = TAIL_NEUTRAL + (tail_hover - TAIL_NEUTRAL) * torque
+    yaw = 2.0 * (np.asarray(tail, dtype=float) - trim)
+    out = np.stack([t, yaw, np.asarray(servo_roll, float), np.asarray(servo_pitch, float)], axis=-1)
+    out[main <= 0.0] = np.nan
+    return out
 
 
 def demands_from_actuators(

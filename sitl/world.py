@@ -112,11 +112,10 @@ class World:
         # The mocap and the relay take vehicles in sysid order.
         self._by_sysid = np.argsort(np.array(self._ids), kind="stable").tolist()
         self._sorted_ids = tuple(sorted(self._ids))
-        volume = {
-            "volume_radius_m": scenario.arena_radius_m,
-            "volume_height_m": scenario.arena_height_m,
-        }
-        self.mocap = SimulatedMocap(MocapConfig(**volume), seed=scenario.seed + 7)
+        volume = MocapConfig(
+            volume_radius_m=scenario.arena_radius_m, volume_height_m=scenario.arena_height_m
+        )
+        self.mocap = SimulatedMocap(volume, seed=scenario.seed + 7)
         # What the relay reads: the simulated mocap, or a feed around it (e.g. NatNet).
         self.mocap_source = self.mocap if mocap_feed is None else mocap_feed(self.mocap)
         self._mocap_tap = _DeliveredTap(self.mocap_source)

@@ -9,7 +9,7 @@ import pytest
 from autopilot.control import MIXER_PARAMS, CoaxMixer, ControlDemand
 from autopilot.params import ParamRegistry
 from design.excitation import ExcitationPlan
-from design.mixer_inverse import demands_from_actuators
+from design.mixer_inverse import demands_from_actuators, demands_of_airframe
 
 pytestmark = pytest.mark.unit
 
@@ -48,6 +48,45 @@ def test_the_mixer_inverse_recovers_the_demands() -> None:
     assert np.all(np.isnan(back[idle]))
     keep = np.arange(n) != idle
     np.testing.assert_allclose(back[keep], demand[keep], atol=1e-9)
+
+
+def test_the_xcell_mixer_inverse_recovers_the_demands() -> None:
+    """The real XCellMixer forward, the inverse back: exact where nothing saturates; NaN where
+    the rotor idles; an unknown airframe is refused."""
+    from autopilot.control import XCellMixer
+
+    params = ParamRegistry(MIXER_PARAMS)
+    mixer = XCellMixer(params)
+    rng = np.random.default_rng(1)
+    n = 300
+    demand = np.column_stack(
+        [
+            1.0 + 0.2 * np.sin(np.arange(n) / 9.0) + 0.05 * rng.standard_normal(n),
+            0.1 * rng.standard_normal(n),
+            0.2 * rng.standard_normal(n),
+            0.2 * rng.standard_normal(n),
+        ]
+    )
+    t_us = 1_000_000 + 10_000 * np.arange(n)
+    mixed = [mixer.mix(int(t), ControlDemand(*d), 0.01) for t, d in zip(t_us, demand, strict=True)]
+    sat = [(m.collective_sat, m.yaw_sat, m.roll_sat, m.pitch_sat) for m in mixed]
+    assert not np.any(sat)  # inside the mixer's range throughout
+    frames = [m.frame for m in mixed]
+    idle = 150
+    frames[idle] = mixer.stopped(int(t_us[idle]))
+
+    def col(name: str) -> np.ndarray:
+        return np.array([getattr(f, name) for f in frames])
+
+    back = demands_of_airframe(
+        "xcell", t_us, col("motor_upper"), col("motor_lower"), col("servo_roll"),
+        col("servo_pitch"), params,
+    )  # fmt: skip
+    assert np.all(np.isnan(back[idle]))
+    keep = np.arange(n) != idle
+    np.testing.assert_allclose(back[keep], demand[keep], atol=1e-9)
+    with pytest.raises(ValueError, match="airframe"):
+        demands_of_airframe("blimp", t_us, *(col("motor_upper"),) * 4, params)
 
 
 def test_excitation_plan_windows_and_amplitudes() -> None:
