@@ -473,7 +473,7 @@ class Pilot:
         (ultraswarm.criteria task_waypoints, task_fitness)."""
         from design.tasks import VISIT_RADIUS_M, TaskConfig, make_instances
 
-        task = str(step["task"])
+        task = str(step.get("task", ""))
         seed, index, count = (
             int(step.get("seed", 0)),
             int(step.get("instance", 0)),
