@@ -65,3 +65,25 @@ def test_neighbour_link_faults_and_occlusion_events_parse() -> None:
 def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="no scenario file"):
         load_scenario(tmp_path / "nope.toml")
+
+
+def test_an_arena_sets_the_flying_volume_everywhere() -> None:
+    """[arena]: the world's crash detector, the tracked volume and the vehicle's fence follow it;
+    a bad one is refused, naming the field."""
+    from sitl.crash import CrashDetector
+    from sitl.launcher import vehicle_params
+
+    s = parse_scenario(
+        "[arena]\nradius_m = 50.0\nheight_m = 30.0\n[[vehicle]]\nstart_ned_m = [20.0, 0.0, 0.0]\n"
+    )
+    assert (s.arena_radius_m, s.arena_height_m) == (50.0, 30.0)
+    assert dict(vehicle_params(s, s.vehicles[0]))["GF_RADIUS"] == 50.0
+    assert "GF_RADIUS" not in dict(vehicle_params(parse_scenario(""), s.vehicles[0]))
+    det = CrashDetector(arena_radius_m=50.0, arena_height_m=30.0)
+    assert det.arena_radius_m == 50.0 and det.arena_height_m == 30.0
+    with pytest.raises(ScenarioError, match="outside the arena"):
+        parse_scenario("[[vehicle]]\nstart_ned_m = [20.0, 0.0, 0.0]\n")
+    with pytest.raises(ScenarioError, match="arena radius_m"):
+        parse_scenario("[arena]\nradius_m = 0.5\n")
+    with pytest.raises(ScenarioError, match="arena: unknown"):
+        parse_scenario("[arena]\nwidth_m = 5.0\n")
