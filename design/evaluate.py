@@ -66,7 +66,8 @@ def fly_instance(
     """Fly instance `index` with the controller (None: the baseline PID). log_dir: the world's
     truth log; vehicle_log_dir: the vehicle's own flight log (to check the model on it)."""
     from autopilot.vehicle import Vehicle, VehicleConfig, default_core
-    from sitl.launcher import airframe_params
+    from design.collect import FLYING_VOLUME_M
+    from sitl.launcher import vehicle_params
     from sitl.lockstep import InProcessLockstep
     from sitl.runner import run_lockstep
     from sitl.scenario import Scenario, VehicleSpec
@@ -87,10 +88,13 @@ def fly_instance(
                 variation_seed=variant_seed,
             ),
         ),
+        arena_radius_m=FLYING_VOLUME_M[airframe][0],
+        arena_height_m=FLYING_VOLUME_M[airframe][1],
     )
     world = World(scenario, log_dir)
     core = default_core() if controller is None else neural_core(controller)
-    config = VehicleConfig(sysid=1, params=airframe_params(airframe))  # its airframe's mixer
+    # Its airframe's mixer and gains, the fence of where it flies (the XCell: its field).
+    config = VehicleConfig(sysid=1, params=vehicle_params(scenario, scenario.vehicles[0]))
     vehicle = RecordedVehicle(Vehicle(config, core=core), vehicle_log_dir)
     link = InProcessLockstep({1: vehicle})
     gcs = InProcessGcs(vehicle)
