@@ -1,4 +1,4 @@
-"""The shipped, pipeline-made coax waypoint controller (design/controllers/coax_waypoint.json;
+"""The shipped, pipeline-made coax controllers: the waypoint controller (design/controllers/coax_waypoint.json;
 README.md gives the commands that made it) flown on JSBSim by the in-process autopilot through
 an eq. 1 waypoint chain it was never evolved on, judged on SITL truth.
 
@@ -34,3 +34,16 @@ def test_the_shipped_coax_controller_flies_the_waypoint_chain() -> None:
     assert flown.visited >= 2, flown.closest_m
     assert max(flown.closest_m[:2]) <= VISIT_RADIUS_M  # each within 1 ft, on truth
     assert flown.fitness > 0.4  # eq. 1, m/s (measured 0.445; the PID flies 0.60 here)
+
+
+def test_the_shipped_coax_velocity_controller_flies_the_velocity_task() -> None:
+    """design/controllers/coax_velocity.json (README.md gives the command) on eq. 2's instance 0
+    of `design evaluate --task velocity --seed 0`, scaled to the coax: the full episode, no
+    crash, eq. 2 as measured (0.0233 m^2/s^2; the PID flies 0.0191 here)."""
+    path = CONTROLLER.with_name("coax_velocity.json")
+    controller = parse_controller_file(path.read_text(), "coax")
+    assert controller.provenance["evolution"]["task"]["speed_scale"] == 0.3
+    instances = make_instances(task_config("velocity", "coax"), EVAL_SEED_OFFSET, 4)
+    flown = fly_instance(controller, instances, 0, airframe="coax", variant_seed=1, seed=0)
+    assert not flown.crashed and not flown.lost
+    assert -flown.fitness < 0.03  # eq. 2, m^2/s^2
