@@ -1,6 +1,7 @@
-"""The shipped, pipeline-made coax controllers: the waypoint controller (design/controllers/coax_waypoint.json;
-README.md gives the commands that made it) flown on JSBSim by the in-process autopilot through
-an eq. 1 waypoint chain it was never evolved on, judged on SITL truth.
+"""The shipped, pipeline-made coax controllers flown on JSBSim by the in-process autopilot,
+judged on SITL truth: the waypoint controller (design/controllers/coax_waypoint.json; README.md
+gives the commands that made it) through an eq. 1 waypoint chain it was never evolved on, and
+the velocity controller (coax_velocity.json) through an unseen eq. 2 instance.
 
 What it achieves (measured, docs/design.md): in the 10 s episode it visits the first two
 waypoints of this chain within 0.305 m; the chain's later waypoints are out of the toy's reach
