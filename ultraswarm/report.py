@@ -113,6 +113,8 @@ def plot_task_waypoints(path: Path, scores: list[tuple[int, TaskScore]]) -> None
     circles, the track flown on truth)."""
     import matplotlib
 
+    from design.tasks import VISIT_RADIUS_M
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -122,9 +124,9 @@ def plot_task_waypoints(path: Path, scores: list[tuple[int, TaskScore]]) -> None
         start = sc.pos[0]
         ax.plot([start[1], *wps[:, 1]], [start[0], *wps[:, 0]], "--", color="0.5", lw=0.8)
         for k, (p, miss) in enumerate(zip(wps, sc.misses_m, strict=True)):
-            hit = miss <= 0.305
+            hit = miss <= VISIT_RADIUS_M
             ax.add_patch(
-                plt.Circle((p[1], p[0]), 0.305, fill=hit, alpha=0.35 if hit else 1.0,
+                plt.Circle((p[1], p[0]), VISIT_RADIUS_M, fill=hit, alpha=0.35 if hit else 1.0,
                            color="tab:green" if hit else "tab:red", lw=1.0)
             )  # fmt: skip
             ax.annotate(f"{k + 1}: {miss:.2f} m", (p[1], p[0]), textcoords="offset points",
@@ -137,7 +139,7 @@ def plot_task_waypoints(path: Path, scores: list[tuple[int, TaskScore]]) -> None
         ax.grid(alpha=0.3)
         ax.set_title(
             f"{_label(sysid, sc)}\neq. 1 {sc.fitness:.3f} m/s, visited {sc.visited} "
-            f"of {len(wps)} (circles 0.305 m = 1 ft)",
+            f"of {len(wps)} (circles {VISIT_RADIUS_M} m = 1 ft)",
             fontsize=9,
         )
         ax.legend(fontsize=7, loc="best")
