@@ -69,8 +69,15 @@ def xcell_demands_from_actuators(
     torque = profile + (1.0 - profile) * t * np.sqrt(np.maximum(t, 0.0))
     trim = TAIL_NEUTRAL + (tail_hover - TAIL_NEUTRAL) * torque
     yaw = 2.0 * (np.asarray(tail, dtype=float) - trim)
-    out = np.stack([t, yaw, np.asarray(servo_roll, float), np.asarray(servo_pitch, float)], axis=-1)
-    out[main <= 0.0] = np.nan
+    return _demands(t, yaw, servo_roll, servo_pitch, main <= 0.0)
+
+
+def _demands(collective, yaw, servo_roll, servo_pitch, idle: np.ndarray) -> np.ndarray:
+    """The four demands as (T, 4) columns in DEMAND_NAMES order, NaN in the idle rows."""
+    out = np.stack(
+        [collective, yaw, np.asarray(servo_roll, float), np.asarray(servo_pitch, float)], axis=-1
+    )
+    out[idle] = np.nan
     return out
 
 
@@ -118,8 +125,4 @@ def demands_from_actuators(
     thrust = (rho * su + sl) / (1.0 + rho)
     with np.errstate(divide="ignore", invalid="ignore"):
         y = np.where(thrust > 0.0, 1.0 - su / thrust, 0.0)
-    out = np.stack(
-        [thrust, y, np.asarray(servo_roll, float), np.asarray(servo_pitch, float)], axis=-1
-    )
-    out[stopped] = np.nan
-    return out
+    return _demands(thrust, y, servo_roll, servo_pitch, stopped)
