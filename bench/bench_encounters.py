@@ -3,7 +3,7 @@ helicopters sent across each other's way, every one flown on JSBSim with the rea
 (sitl.world.World + sitl.lockstep.InProcessLockstep), judged on the truth, seeded.
 
     .venv/bin/python bench/bench_encounters.py crossings --count 200 [--seed S] [--faults]
-    .venv/bin/python bench/bench_encounters.py encounters5 --count 200 [--workers N]
+    .venv/bin/python bench/bench_encounters.py encounters5 --count 200 [--workers N] [--resume]
     .venv/bin/python bench/bench_encounters.py time-lost sep_crossing sep_crossing_faults
 
 crossings: two vehicles whose straight legs (2-3.5 m each way, at one height) cross near the
@@ -16,7 +16,8 @@ time-lost: a scenario's vehicles fly their one-waypoint missions together, then 
 Prints the distribution of the minimum distance (centre to centre) per encounter, the share
 under 0.5 m and under the keep-out, the collisions (rotor discs touching), and writes
 encounters.json and a histogram (min_distance.png) to --out. Progress: one line per encounter,
-and each encounter's result in KIND.jsonl as it lands (a batch cut short keeps what it flew).
+and each encounter's result in KIND.jsonl as it lands (a batch cut short keeps what it flew;
+--resume flies the rest of the same stream).
 --faults: 30 % of the neighbour lists lost, the rest 200 ms late.
 """
 
@@ -216,29 +217,61 @@ def _fly_one(job: tuple[Encounter, int, bool]) -> Flown:
 
 
 def batch(
-    kind: str, count: int, seed: int, faults: bool, out: Path, workers: int = 1
+    kind: str,
+    count: int,
+    seed: int,
+    faults: bool,
+    out: Path,
+    workers: int = 1,
+    resume: bool = False,
 ) -> dict[str, object]:
     """count encounters of a kind, drawn from one seeded stream before any is flown (so the
-    figures do not depend on the number of worker processes)."""
+    figures do not depend on the number of worker processes). resume: keep the encounters
+    KIND.jsonl in out already holds (a batch cut short) and fly only the rest."""
     make = {"crossings": crossing, "encounters5": encounter5}[kind]
     rng = np.random.default_rng(seed)
     jobs = [(make(rng), seed * 10_000 + k, faults) for k in range(1, count + 1)]
-    flown: list[Flown] = []
-    encounters: list[dict[str, object]] = []
-    t0 = time.monotonic()
     name = kind + ("_faults" if faults else "")
-    with (out / f"{name}.jsonl").open("w") as lines, multiprocessing.Pool(workers) as pool:
-        for k, f in enumerate(pool.imap(_fly_one, jobs), 1):
+    path = out / f"{name}.jsonl"
+    encounters = _flown_before(path, jobs) if resume else []
+    flown = [_as_flown(e) for e in encounters]
+    t0 = time.monotonic()
+    with path.open("a" if resume else "w") as lines, multiprocessing.Pool(workers) as pool:
+        done = len(encounters)
+        for k, f in enumerate(pool.imap(_fly_one, jobs[done:]), done + 1):
             flown.append(f)
             encounters.append({**dataclasses.asdict(jobs[k - 1][0]), **dataclasses.asdict(f)})
             lines.write(json.dumps(encounters[-1], default=float) + "\n")
             lines.flush()
-            _progress(k, count, t0, f)
+            _progress(k - done, count - done, t0, f)
     summary = summarise(name, flown, out)
     (out / f"{name}.json").write_text(
         json.dumps({"summary": summary, "encounters": encounters}, indent=1, default=float)
     )
     return summary
+
+
+def _flown_before(path: Path, jobs: Sequence[tuple[Encounter, int, bool]]) -> list[dict]:
+    """The encounters a batch cut short flew, in order; refused when they are not the first
+    ones of this stream (another seed or kind)."""
+    if not path.exists():
+        return []
+    records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    if len(records) > len(jobs):
+        raise SystemExit(f"{path}: {len(records)} encounters flown, more than --count")
+    for k, (r, (enc, _, _)) in enumerate(zip(records, jobs, strict=False), 1):
+        if not np.allclose(r["starts"], enc.starts) or not np.allclose(r["goals"], enc.goals):
+            raise SystemExit(f"{path}: encounter {k} is not this batch's (another seed or kind)")
+    return records
+
+
+def _as_flown(record: dict) -> Flown:
+    return Flown(
+        float(record["min_distance_m"]),
+        int(record["collisions"]),
+        [float(a) for a in record["arrival_s"]],
+        float(record["sim_s"]),
+    )
 
 
 def time_lost(scenario_name: str, seed: int) -> dict[str, object]:
@@ -275,6 +308,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--faults", action="store_true", help="30 %% neighbour loss, 200 ms delay")
     p.add_argument("--out", type=Path, default=Path("bench-out"))
     p.add_argument("--workers", type=int, default=1, help="processes flying encounters at once")
+    p.add_argument(
+        "--resume", action="store_true", help="keep what --out's KIND.jsonl holds, fly the rest"
+    )
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     if args.kind == "time-lost":
@@ -283,7 +319,9 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(r, default=float))
         (args.out / "time_lost.json").write_text(json.dumps(results, indent=1, default=float))
         return 0
-    summary = batch(args.kind, args.count, args.seed, args.faults, args.out, args.workers)
+    summary = batch(
+        args.kind, args.count, args.seed, args.faults, args.out, args.workers, args.resume
+    )
     print(json.dumps(summary, indent=1))
     return 0
 
