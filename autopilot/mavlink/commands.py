@@ -77,6 +77,17 @@ class Command:
         if len(self.params) != 7:
             raise ValueError(f"a command has 7 params, got {len(self.params)}")
 
+    def same_as(self, other: Command) -> bool:
+        """The same command from the same sender, NaN params included (NaN != NaN)."""
+        return (self.command, self.frame, self.source) == (
+            other.command,
+            other.frame,
+            other.source,
+        ) and all(
+            a == b or (math.isnan(a) and math.isnan(b))
+            for a, b in zip(self.params, other.params, strict=True)
+        )
+
     def i(self, index: int, default: int) -> int:
         """param<index> as an integer; default when it is NaN or infinite (MAVLink lets any
         unused param be NaN, and MAVSDK sends NaN in every one it does not use)."""

@@ -157,6 +157,8 @@ class MavlinkEndpoint:
         self.rejected_poses = 0
         self.telemetry_skipped = 0  # periodic reports that could not be built (non-finite state)
         self._statustext_id = 0  # id of the last chunked STATUSTEXT (1..65535)
+        # Per sender, the last command carried out and its answer: see _command.
+        self._carried_out: dict[tuple[int, int], tuple[commands.Command, CommandResult]] = {}
         self.params_proto = ParamProtocol(
             params, self._param_changed, self._refuse, can_set=lambda _n: ""
         )
@@ -355,17 +357,7 @@ class MavlinkEndpoint:
             if msg.type == mavlink.MAV_TYPE_GCS and msg.get_srcSystem() != MOCAP_RELAY_SYSID:
                 self.commander.gcs_heartbeat(t)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
-            cmd = (
-                commands.Command.from_long(msg)
-                if kind == "COMMAND_LONG"
-                else commands.Command.from_int(msg)
-            )
-            try:
-                result = commands.handle(self, cmd, peer)
-            except (ValueError, OverflowError) as exc:
-                # A parameter no conversion takes (inf where an index goes): never silence.
-                result = commands.denied(f"bad parameter: {exc}")
-            self._ack(cmd.command, result, msg, peer)
+            self._command(kind, msg, peer)
         elif kind == "SET_MODE":
             if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 result = commands.denied("only custom modes can be set")
@@ -460,6 +452,26 @@ class MavlinkEndpoint:
                 self._on_signing_changed(self.signing.saved())
                 state = "on" if self.signing.enabled else "off"
                 self.statustext(Severity.INFO, f"signing {state} for system {self.sysid}")
+
+    def _command(self, kind: str, msg, peer: Hashable) -> None:
+        long = kind == "COMMAND_LONG"
+        cmd = commands.Command.from_long(msg) if long else commands.Command.from_int(msg)
+        try:
+            result = commands.handle(self, cmd, peer)
+        except (ValueError, OverflowError) as exc:
+            # A parameter no conversion takes (inf where an index goes): never silence.
+            result = commands.denied(f"bad parameter: {exc}")
+        done = self._carried_out.get(cmd.source)
+        if result.accepted:
+            self._carried_out[cmd.source] = (cmd, result)
+        elif long and msg.confirmation > 0 and done is not None and done[0].same_as(cmd):
+            # A resend (confirmation > 0) of the command we just carried out, whose ACK was
+            # lost: what its first copy did may refuse it now (a LAND after touchdown), so the
+            # sender hears the first copy's answer. Refused, the resend changed nothing.
+            result = done[1]
+        else:
+            self._carried_out.pop(cmd.source, None)  # a refused new command: nothing to resend
+        self._ack(cmd.command, result, msg, peer)
 
     def _ack(self, command: int, result: CommandResult, msg, peer: Hashable) -> None:
         self.send(

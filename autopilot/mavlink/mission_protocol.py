@@ -265,6 +265,12 @@ class _Upload:
 Send = Callable[[mavlink.MAVLink_message, Hashable], None]
 
 
+def _last_sent(up: _Upload) -> int:
+    """The seq a GCS resends when it hears nothing more of an ended upload: the last item for a
+    finished one, the last one that arrived for one cancelled midway."""
+    return len(up.items) - 1
+
+
 class MissionProtocol:
     """One mission's transfers. The endpoint calls `handle` with mission messages and `tick`
     every step; messages go out through `send(msg, peer)`."""
@@ -284,8 +290,8 @@ class MissionProtocol:
         self._geodesy = geodesy
         self._on_refused = on_refused
         self._upload: _Upload | None = None
-        # The last finished upload and its answer: a GCS whose MISSION_ACK was lost resends the
-        # last item, and hears the same answer again instead of silence.
+        # The last ended upload (finished or cancelled) and its answer: a GCS whose MISSION_ACK
+        # was lost resends the last item it sent, and hears the same answer again, not silence.
         self._finished: tuple[_Upload, int] | None = None
         self.items: list[RawItem] = []  # the accepted mission, as uploaded
         self.has_home_item = False
@@ -381,13 +387,14 @@ class MissionProtocol:
         up = self._upload
         if up is None or up.peer != peer:
             done = self._finished
-            if up is None and done and done[0].peer == peer and msg.seq == done[0].count - 1:
+            if up is None and done and done[0].peer == peer and msg.seq == _last_sent(done[0]):
                 self._ack(peer, done[0].target, done[1])  # our ACK was lost: say it again
             return  # a late duplicate of a finished upload, or someone else's
         expected = len(up.items)
         if msg.seq != expected:
-            if msg.seq > expected:
-                self._request(up, t_us)  # the wanted one was lost: ask again
+            # Ahead: the wanted item was lost. Behind: our request for it was, and the GCS
+            # resends what it last sent. Either way, ask for the wanted one again.
+            self._request(up, t_us)
             return
         up.items.append(RawItem.from_message(msg))
         up.retries = 0
@@ -431,7 +438,7 @@ class MissionProtocol:
         if up.retries >= MAX_RETRIES:
             self._upload = None
             self._on_refused(f"mission upload timed out at item {len(up.items)}")
-            self._ack(up.peer, up.target, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+            self._answer(up, mavlink.MAV_MISSION_OPERATION_CANCELLED)
             return
         up.retries += 1
         self._request(up, t_us)

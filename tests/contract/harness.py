@@ -114,9 +114,11 @@ class Gcs:
             out.append(m.text)
         return out
 
-    def command_long(self, command: int, *params: float, target=(1, 1)) -> None:
+    def command_long(
+        self, command: int, *params: float, target=(1, 1), confirmation: int = 0
+    ) -> None:
         p = [*params, *([0.0] * (7 - len(params)))]
-        self.send(self.mav.command_long_encode(target[0], target[1], command, 0, *p))
+        self.send(self.mav.command_long_encode(target[0], target[1], command, confirmation, *p))
 
     def ack(self, command: int) -> Any:
         acks = [m for m in self.take("COMMAND_ACK") if m.command == command]

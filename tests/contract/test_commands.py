@@ -56,6 +56,32 @@ def test_arm_refused_with_reason_and_forced(world, gcs) -> None:
     assert world.vehicle.commander.status().armed
 
 
+def test_a_resend_of_a_command_carried_out_hears_the_first_answer(world, gcs) -> None:
+    """The ACK of an accepted take-off is lost; before the resend arrives the vehicle is
+    disarmed (by another GCS here, by its own landing in the arena)."""
+    from tests.contract.harness import Gcs
+
+    takeoff = (mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 1.5)
+    arm(gcs, world)
+    gcs.command_long(*takeoff)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
+    other = Gcs(world.vehicle, sysid=250, compid=190, peer=("127.0.0.1", 14551))
+    other.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
+    assert other.ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
+    gcs.take()
+    gcs.command_long(*takeoff, confirmation=1)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
+    assert not any("refused" in m.text for m in gcs.take("STATUSTEXT"))
+    assert not world.vehicle.commander.status().armed  # answered, not carried out again
+    # Not a resend: a first transmission, or other params, is judged afresh.
+    gcs.command_long(*takeoff[:-1], 1.2, confirmation=2)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == DENIED
+    gcs.command_long(*takeoff)
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == DENIED
+    gcs.command_long(*takeoff, confirmation=1)  # and its resend: the refusal is what it heard
+    assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == DENIED
+
+
 def test_commands_for_others_are_not_ours(world, gcs) -> None:
     gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(2, 1))
     gcs.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(1, 154))

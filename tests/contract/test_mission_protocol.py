@@ -260,6 +260,11 @@ def test_lost_item_is_rerequested_then_upload_cancelled_on_vehicle_time(world, g
     assert len(gcs.take("MISSION_REQUEST_INT")) == MAX_RETRIES - 1
     assert gcs.take("MISSION_ACK")[0].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     assert commander_items(vehicle) == before
+    # A GCS that missed the cancel resends the last item it sent, and hears it again.
+    gcs.send(item_int(gcs, 0, ARENA_POINTS[1]))
+    assert [a.type for a in gcs.take("MISSION_ACK")] == [mavlink.MAV_MISSION_OPERATION_CANCELLED]
+    assert gcs.take("MISSION_REQUEST_INT") == []
+    assert commander_items(vehicle) == before
 
 
 def test_out_of_order_item_asks_for_the_expected_one(vehicle, gcs) -> None:
@@ -268,7 +273,10 @@ def test_out_of_order_item_asks_for_the_expected_one(vehicle, gcs) -> None:
     gcs.send(item_int(gcs, 1, ARENA_POINTS[1]))
     assert [r.seq for r in gcs.take("MISSION_REQUEST_INT")] == [0]
     gcs.send(item_int(gcs, 0, ARENA_POINTS[0]))
-    gcs.send(item_int(gcs, 0, ARENA_POINTS[0]))  # a duplicate: ignored
+    assert [r.seq for r in gcs.take("MISSION_REQUEST_INT")] == [1]
+    # The GCS never heard that request, so it resends item 0: kept once, and item 1 asked again.
+    gcs.send(item_int(gcs, 0, ARENA_POINTS[0]))
+    assert [r.seq for r in gcs.take("MISSION_REQUEST_INT")] == [1]
     gcs.send(item_int(gcs, 1, ARENA_POINTS[1]))
     assert gcs.take("MISSION_ACK")[0].type == mavlink.MAV_MISSION_ACCEPTED
     assert len(commander_items(vehicle)) == 2

@@ -1,7 +1,7 @@
 """Every shipped regression scenario the suite can afford (all but `suite = false`), flown on a
-real SITL process tree through the GCS library, faster than real time, judged from the truth log
-(the same runs as `ultraswarm regress`). A negative control (`expect = "fail"` in [flight]) must
-fail its criteria: it shows they can."""
+real SITL process tree through the GCS library at its [flight] speed (most as fast as the machine
+allows), judged from the truth log (the same runs as `ultraswarm regress`). A negative control
+(`expect = "fail"` in [flight]) must fail its criteria: it shows they can."""
 
 from __future__ import annotations
 
