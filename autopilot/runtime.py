@@ -255,6 +255,7 @@ class Runtime:
         self._last: ActuatorFrame | None = None
         self._stop = 0
         self._hal_rejected = 0
+        self._hal_unsent = 0
         self.frames = 0
 
     # ------------------------------------------------------------------ HAL side
@@ -273,7 +274,7 @@ class Runtime:
         self._last = act
         self.frames += 1
 
-    def _report_hal_rejects(self) -> None:
+    def _report_hal_faults(self) -> None:
         rejected = getattr(self.hal, "rejected", 0)
         if rejected != self._hal_rejected:
             self._hal_rejected = rejected
@@ -282,6 +283,10 @@ class Runtime:
                 rejected,
                 getattr(self.hal, "last_error", "") or "bad packet",
             )
+        unsent = getattr(self.hal, "unsent", 0)
+        if unsent != self._hal_unsent:
+            self._hal_unsent = unsent
+            log.warning("HAL output not taken by the board in time (%d frames so far)", unsent)
 
     def request_stop(self, signum: int = signal.SIGTERM) -> None:
         self._stop = signum
@@ -311,7 +316,7 @@ class Runtime:
                     continue
                 if hal_fd in ready:
                     frames = self.hal.read_frames()
-                    self._report_hal_rejects()
+                    self._report_hal_faults()
                     if frames:
                         self.mavlink.drain()
                         for frame in frames:

@@ -7,6 +7,8 @@ from autopilot.hal.frames import ActuatorFrame, SensorFrame
 from autopilot.hal.udp_lockstep import HalFrameReader
 
 DEFAULT_BAUD = 921_600
+# A 100 Hz frame is 10 ms: longer than this and the board's watchdog has long acted.
+WRITE_TIMEOUT_S = 0.1
 
 
 def parse_serial_spec(spec: str) -> tuple[str, int]:
@@ -25,8 +27,10 @@ class SerialHal:
 
         if baud <= 0:
             raise ValueError(f"baud {baud} must be positive")
-        self._port = serial.Serial(device, baud, timeout=0, write_timeout=0.1)
+        self._port = serial.Serial(device, baud, timeout=0, write_timeout=WRITE_TIMEOUT_S)
+        self._timeout_error = serial.SerialTimeoutException
         self._reader = HalFrameReader(sysid, compid)
+        self.unsent = 0  # actuator frames the board did not take within WRITE_TIMEOUT_S
 
     @property
     def rejected(self) -> int:
@@ -46,7 +50,13 @@ class SerialHal:
         return self._reader.feed(self._port.read(waiting))
 
     def send(self, act: ActuatorFrame) -> None:
-        self._port.write(self._reader.encode(act))
+        """Write one frame; a board that does not drain the line in time loses the frame (and
+        perhaps its tail: its parser resyncs on the next start byte) and its watchdog holds, then
+        cuts, the outputs. The autopilot flies on and counts it."""
+        try:
+            self._port.write(self._reader.encode(act))
+        except self._timeout_error:
+            self.unsent += 1
 
     def close(self) -> None:
         self._port.close()

@@ -79,6 +79,23 @@ def test_actuators_go_back_down_the_line(pty_hal) -> None:
     assert msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
+def test_a_board_that_stops_reading_costs_frames_not_the_autopilot(pty_hal) -> None:
+    """The line fills when the board is stalled (or, in SITL, not scheduled): a write that times
+    out loses its frame and is counted; the next frames go through once the board reads."""
+    master, hal = pty_hal
+    k = 0
+    while hal.unsent == 0:
+        k += 1
+        assert k < 100_000, "a pty never filled"
+        hal.send(ActuatorFrame(10_000 * k, 0.5, 0.5, 0.0, 0.0, True))
+    assert hal.unsent == 1
+    while select.select([master], [], [], 0.05)[0]:
+        os.read(master, 65536)  # the board catches up
+    hal.send(ActuatorFrame(10_000 * (k + 1), 0.5, 0.5, 0.0, 0.0, True))
+    assert hal.unsent == 1
+    assert select.select([master], [], [], 1.0)[0]
+
+
 def test_a_hal_frame_without_its_imu_is_skipped_not_fatal(pty_hal) -> None:
     master, hal = pty_hal
     mcu = dialect.codec(3, mavlink.MAV_COMP_ID_PERIPHERAL)
