@@ -6,6 +6,7 @@ chain.
     ultraswarm design evolve --model model.json --task waypoint --seed 0 --out runs/e
     ultraswarm design evaluate --controller controller.json --task waypoint --out runs/v
     ultraswarm design run --airframe coax --task waypoint --seed 0 --out runs/d [--ray auto]
+    ultraswarm design tailor --variants 1-5 --task velocity --seed 0 --out runs/t
 """
 
 from __future__ import annotations
@@ -88,6 +89,18 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--eval-instances", type=int, default=2)
     r.add_argument("--out", type=Path, required=True)
     _common_evolve(r)
+
+    t = sub.add_parser(
+        "tailor", help="design per coax variant, fly every controller on every variant (table)"
+    )
+    t.add_argument("--variants", default="1-5", help="variant seeds: 1-5 or 1,3,7")
+    t.add_argument("--eval-instances", type=int, default=4, help="JSBSim instances per cell")
+    t.add_argument("--out", type=Path, required=True, help="run directory (resumed if it exists)")
+    _common_evolve(t)
+    t.set_defaults(
+        task="velocity", method="cma", generations=100, bootstrap=15, start_speed=0.5,
+        model_spread=0.2,
+    )  # fmt: skip
     return parser
 
 
@@ -122,6 +135,11 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.step == "run":
             pipeline.run_cli(args)
+            return 0
+        if args.step == "tailor":
+            from design.tailor import tailor_cli
+
+            tailor_cli(args)
             return 0
     except (FlightDataError, ValueError, FileNotFoundError) as exc:
         print(f"ultraswarm design {args.step}: {exc}", file=sys.stderr)

@@ -20,7 +20,7 @@ from autopilot.control.neural import (
 )
 from design.backend import make_backend
 from design.evolve import Evolution, EvolutionConfig, EvolutionState, load_checkpoint, plot_fitness
-from design.fit import load_model
+from design.fit import FitResult, fit_logs, load_model, write_fit
 from design.learned_sim import evaluate_on_model
 from design.model import AccelModel
 from design.tasks import COAX_VELOCITY_SCALE, TaskConfig, eq2_of, make_instances
@@ -179,7 +179,7 @@ def evaluate_step(
             vehicle_log_root=out / "flights" / name,
         )  # fmt: skip
         results[name] = runs
-    summary = {name: _summarise(task, runs) for name, runs in results.items()}
+    summary = {name: summarise_runs(task, runs) for name, runs in results.items()}
     if model is not None:
         for name in results:
             summary[name]["model_open_loop_error"] = model_error_on_flights(
@@ -202,7 +202,7 @@ def model_error_on_flights(model: AccelModel, logs: list[Path]) -> dict[str, Any
         return {"error": str(exc)}
 
 
-def _summarise(task: str, runs) -> dict[str, Any]:
+def summarise_runs(task: str, runs) -> dict[str, Any]:
     fit = [r.fitness for r in runs]
     out: dict[str, Any] = {
         "fitness_per_instance": fit,
@@ -289,30 +289,62 @@ def evaluate_cli(args: argparse.Namespace) -> None:
 # -- the whole chain -------------------------------------------------------------------------------
 
 
-def run_cli(args: argparse.Namespace) -> None:
-    from design.collect import CollectConfig, collect
-    from design.fit import fit_logs, write_fit
+def collect_step(
+    out: Path, airframe: str, variant: int, seed: int, resume: bool = False
+) -> dict[str, dict[str, Any]]:
+    """The two excitation flights of one helicopter (its variant seed): training (seed) and
+    held-out (seed + 1, a 25 s multisine only), under out/collect_train and out/collect_heldout.
+    resume: a flight whose collect.json says it was flown with this config is kept; a cut one
+    is flown again from scratch. ValueError when a flight failed (crash, no take-off, outside)."""
+    import shutil
 
+    from design.collect import CollectConfig, collect
+
+    flights = {
+        "train": CollectConfig(airframe, variant, seed),
+        "heldout": CollectConfig(
+            airframe, variant, seed + 1, axis_window_s=0.0, joint_window_s=25.0
+        ),
+    }
+    results: dict[str, dict[str, Any]] = {}
+    for name, cfg in flights.items():
+        d = out / f"collect_{name}"
+        done = d / "collect.json"
+        if resume and done.exists():
+            doc = json.loads(done.read_text())
+            if doc["config"] == asdict(cfg):
+                results[name] = doc["result"]
+                continue
+        if d.exists():
+            shutil.rmtree(d)  # a cut or stale flight: its log would sit beside the new one
+        results[name] = collect(d, cfg, progress=True).to_json()
+    if not all(r["ok"] for r in results.values()):
+        raise ValueError(f"collection flights failed: {results}")
+    return results
+
+
+def fit_step(
+    collected: dict[str, dict[str, Any]], airframe: str, variant: int, seed: int, out: Path
+) -> FitResult:
+    """Identification from collect_step's flights: out/model.json and out/plots."""
+
+    def logs(name: str) -> list[Path]:
+        return [Path(p) for p in collected[name]["flight_logs"]]
+
+    fit = fit_logs(logs("train"), logs("heldout"), airframe, variant, seed=seed)
+    write_fit(fit, out / "model.json", out / "plots")
+    return fit
+
+
+def run_cli(args: argparse.Namespace) -> None:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    train = collect(
-        out / "collect_train", CollectConfig(args.airframe, args.variant, args.seed), progress=True
-    )
-    held = collect(
-        out / "collect_heldout",
-        CollectConfig(
-            args.airframe, args.variant, args.seed + 1, axis_window_s=0.0, joint_window_s=25.0
-        ),
-        progress=True,
-    )
+    collected = collect_step(out, args.airframe, args.variant, args.seed)
     timings["collect_s"] = time.perf_counter() - t0
-    if not (train.ok and held.ok):
-        raise ValueError(f"collection flights failed: {train.to_json()} {held.to_json()}")
     t1 = time.perf_counter()
-    fit = fit_logs(train.flight_logs, held.flight_logs, args.airframe, args.variant, seed=args.seed)
-    write_fit(fit, out / "model.json", out / "plots")
+    fit = fit_step(collected, args.airframe, args.variant, args.seed, out)
     timings["fit_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     states, cfg = evolve_step(fit.model, args, out / "evolve")
@@ -345,7 +377,7 @@ def run_cli(args: argparse.Namespace) -> None:
         "task": args.task,
         "timestep_s": cfg.task.dt_s,
         "n_steps": cfg.task.n_steps,
-        "collect": {"train": train.to_json(), "heldout": held.to_json()},
+        "collect": collected,
         "identification": fit.errors,
         "model": fit.model.to_json(),
         "evolution": {
@@ -417,4 +449,13 @@ def _report_md(r: dict[str, Any], id_table: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["evaluate_step", "evolve", "evolve_step", "run_cli", "task_config"]
+__all__ = [
+    "collect_step",
+    "evaluate_step",
+    "evolve",
+    "evolve_step",
+    "fit_step",
+    "run_cli",
+    "summarise_runs",
+    "task_config",
+]
