@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/bench_design.py throughput [--model model.json]
     .venv/bin/python bench/bench_design.py search --model model.json --seeds 10 --generations 40
+    .venv/bin/python bench/bench_design.py ray --controller controller.json --instances 4
 
 throughput: one generation of the paper's ES on the learned model (33 genomes x K instances x
 1000 steps) as one batched array program, against the same evaluations one individual and one
@@ -11,6 +12,11 @@ medians of --repeats runs.
 search: the paper's ES against CMA-ES at the same budget on the same fresh instances per
 generation, for each seed; evaluations (task phase) until the generation best first reaches the
 target fitness; median and quartiles over the seeds, with how many reached it.
+
+ray: the JSBSim validation runs of `design evaluate` (one task instance per run, in-process
+vehicle) flown in this process, then on a local Ray cluster of 1 and of 2 workers (ray.init
+num_cpus); wall seconds, the speed-up against 1 worker, and whether every run's score and
+trace are identical to the in-process ones. --repeats repeats each backend (median).
 
 Without --model both use design.synthetic's CoaX-like acceleration model.
 """
@@ -119,9 +125,61 @@ def search(model: AccelModel, seeds: int, generations: int, bootstrap: int, inst
               f"{statistics.median(finals[method]):.3f}")  # fmt: skip
 
 
+def ray_validation(controller_path: Path, task: str, instances: int, repeats: int) -> None:
+    import ray
+
+    from autopilot.control.neural import parse_controller_file
+    from design.backend import LocalBackend, RayBackend
+    from design.evaluate import evaluate_on_jsbsim
+    from design.pipeline import EVAL_SEED_OFFSET, task_config
+
+    controller = parse_controller_file(controller_path.read_text(), "coax")
+    inst = make_instances(task_config(task, "coax"), EVAL_SEED_OFFSET, instances)
+
+    def fly(backend) -> tuple[float, list]:
+        t = time.perf_counter()
+        runs = evaluate_on_jsbsim(controller, inst, "coax", 1, 0, map_fn=backend.map)
+        return time.perf_counter() - t, runs
+
+    def same(a: list, b: list) -> bool:
+        return all(
+            x.fitness == y.fitness and np.array_equal(x.trace_pos_ned_m, y.trace_pos_ned_m)
+            and np.array_equal(x.trace_vel_ned_mps, y.trace_vel_ned_mps)
+            for x, y in zip(a, b, strict=True)
+        )  # fmt: skip
+
+    walls: dict[str, list[float]] = {}
+    runs: dict[str, list] = {}
+    for _ in range(repeats):
+        w, runs["in-process"] = fly(LocalBackend())
+        walls.setdefault("in-process", []).append(w)
+    for workers in (1, 2):
+        name = f"ray, {workers} worker(s)"
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                 configure_logging=False)  # fmt: skip
+        backend = RayBackend("local")
+        try:
+            fly(backend)  # warm the workers (imports, JSBSim load) before timing
+            for _ in range(repeats):
+                w, runs[name] = fly(backend)
+                walls.setdefault(name, []).append(w)
+        finally:
+            backend.shutdown()
+    print(
+        f"{task} task, {instances} JSBSim validation runs (coax variant 1, {controller_path}), "
+        f"wall seconds, medians of {repeats}:"
+    )
+    one = statistics.median(walls["ray, 1 worker(s)"])
+    for name, times in walls.items():
+        m = statistics.median(times)
+        print(f"  {name:20s} {m:8.1f} s   speed-up against 1 worker {one / m:5.2f} x   "
+              f"identical to in-process: {same(runs[name], runs['in-process'])}")  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("what", choices=("throughput", "search"))
+    p.add_argument("what", choices=("throughput", "search", "ray"))
+    p.add_argument("--controller", type=Path, default=Path("design/controllers/coax_velocity.json"))
     p.add_argument("--model", type=Path, default=None)
     p.add_argument("--task", choices=("waypoint", "velocity"), default="waypoint")
     p.add_argument("--instances", type=int, default=1)
@@ -131,6 +189,9 @@ def main() -> None:
     p.add_argument("--bootstrap", type=int, default=10)
     p.add_argument("--target", type=float, default=-0.3)
     a = p.parse_args()
+    if a.what == "ray":
+        ray_validation(a.controller, a.task, a.instances, a.repeats)
+        return
     model = _model(a.model)
     if a.what == "throughput":
         throughput(model, a.instances, a.repeats, a.task)
