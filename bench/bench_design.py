@@ -11,7 +11,8 @@ medians of --repeats runs.
 
 search: the paper's ES against CMA-ES at the same budget on the same fresh instances per
 generation, for each seed; evaluations (task phase) until the generation best first reaches the
-target fitness; median and quartiles over the seeds, with how many reached it.
+each --target (several may be given); median, quartiles and range over the seeds, with how
+many reached it, and the final generation best per method.
 
 ray: the JSBSim validation runs of `design evaluate` (one task instance per run, in-process
 vehicle) flown in this process, then on a local Ray cluster of 1 and of 2 workers (ray.init
@@ -97,32 +98,40 @@ def _one(inst, k):
 
 
 def search(model: AccelModel, seeds: int, generations: int, bootstrap: int, instances: int,
-           target: float, task: str) -> None:  # fmt: skip
+           targets: list[float], task: str) -> None:  # fmt: skip
     from tqdm import tqdm
 
     layout = NetworkLayout(task)
     evaluate = model_evaluator(model, layout)
     cfg_task = TaskConfig(task, speed_scale=0.3 if task == "velocity" else 1.0)
-    reached: dict[str, list[float]] = {"es": [], "cma": []}
+    reached: dict[tuple[str, float], list[float]] = {}
     finals: dict[str, list[float]] = {"es": [], "cma": []}
     for seed in tqdm(range(seeds), desc="seeds"):
         for method in ("es", "cma"):
             cfg = EvolutionConfig(cfg_task, method, generations, bootstrap, instances, seed=seed)
             st = Evolution(cfg, evaluate).run()
-            reached[method].append(generations_to_reach(st, target, bootstrap))
+            for target in targets:
+                reached.setdefault((method, target), []).append(
+                    generations_to_reach(st, target, bootstrap)
+                )
             finals[method].append(float(np.median(st.best_fitness[-5:])))
     print(
-        f"{task} task, target fitness {target}, budget {generations} x 33 evaluations after "
-        f"{bootstrap} bootstrap generations, {instances} instance(s) per generation, "
-        f"{seeds} seeds:"
+        f"{task} task, budget {generations} x 33 evaluations after {bootstrap} bootstrap "
+        f"generations, {instances} instance(s) per generation, {seeds} seeds:"
     )
-    for method, name in (("es", "paper ES (33/10/23, sigma 0.01)"), ("cma", "CMA-ES (pop 33)")):
-        r = np.array(reached[method])
-        ok = r[np.isfinite(r)]
-        q = np.percentile(ok, [25, 50, 75]) if len(ok) else [math.nan] * 3
-        print(f"  {name:34s} reached {len(ok):2d}/{seeds}; evaluations to target median {q[1]:.0f} "
-              f"(quartiles {q[0]:.0f}..{q[2]:.0f}); final best (median of last 5 gens) median "
-              f"{statistics.median(finals[method]):.3f}")  # fmt: skip
+    for target in targets:
+        print(f" target fitness {target} (generation best):")
+        for method, name in (("es", "paper ES (33/10/23, sigma 0.01)"), ("cma", "CMA-ES (pop 33)")):
+            r = np.array(reached[(method, target)])
+            ok = r[np.isfinite(r)]
+            q = np.percentile(ok, [0, 25, 50, 75, 100]) if len(ok) else [math.nan] * 5
+            print(f"  {name:34s} reached {len(ok):2d}/{seeds}; evaluations to target median "
+                  f"{q[2]:.0f} (quartiles {q[1]:.0f}..{q[3]:.0f}, "
+                  f"range {q[0]:.0f}..{q[4]:.0f})")  # fmt: skip
+    for method, name in (("es", "paper ES"), ("cma", "CMA-ES")):
+        f = finals[method]
+        print(f" {name}: final best (median of the last 5 generations) median "
+              f"{statistics.median(f):.3f}, range {min(f):.3f}..{max(f):.3f}")  # fmt: skip
 
 
 def ray_validation(controller_path: Path, task: str, instances: int, repeats: int) -> None:
@@ -187,7 +196,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--generations", type=int, default=40)
     p.add_argument("--bootstrap", type=int, default=10)
-    p.add_argument("--target", type=float, default=-0.3)
+    p.add_argument("--target", type=float, nargs="+", default=[-0.3])
     a = p.parse_args()
     if a.what == "ray":
         ray_validation(a.controller, a.task, a.instances, a.repeats)
