@@ -236,10 +236,30 @@ def run_tailor(
         tmp.replace(path)  # a cut run never leaves half a cell
     result = tailoring_table(cfg.task, cfg.variants, cells)
     result["config"] = config
+    result["designs"] = {str(k): design_summary(out / f"variant_{k}") for k in cfg.variants}
     (out / "report.json").write_text(json.dumps(result, indent=1))
     plot_heatmap(result, out / "tailoring.png")
     (out / "report.md").write_text(report_md(result, command(cfg, out)))
     return result
+
+
+def design_summary(out: Path) -> dict[str, Any]:
+    """What one variant's design produced, from its files: the identified model's held-out
+    error at 1 s and trim terms, evolution's final best and its validation on the model."""
+    summary: dict[str, Any] = {}
+    if (out / "model.json").exists():
+        model = json.loads((out / "model.json").read_text())
+        summary["open_loop_1s"] = model["provenance"]["open_loop_errors"]["acceleration"]["1"]
+        summary["trim_terms"] = {
+            name: c for name, c in model["coefficients"].items() if name.endswith(":1")
+        }
+    if (out / "evolve" / "evolve.json").exists():
+        evolved = json.loads((out / "evolve" / "evolve.json").read_text())
+        run = evolved[evolved["deployed"]]
+        summary["final_best_fitness_on_model"] = run["best_fitness"][-1]
+        summary["validation_fitness_on_model"] = run["validation_fitness_on_model"]
+        summary["evaluations"] = run["evaluations"][-1]
+    return summary
 
 
 def command(cfg: TailorConfig, out: Path) -> str:
@@ -309,6 +329,24 @@ def report_md(r: dict[str, Any], cmd: str) -> str:
         "",
         "![tailoring](tailoring.png)",
     ]
+    designs = r.get("designs", {})
+    if any(designs.values()):
+        lines += [
+            "",
+            "## The designs",
+            "",
+            "| variant | model open loop at 1 s: vel (m/s), rates (rad/s) | final best on its "
+            "model | on validation instances | evaluations |",
+            "|---|---|---|---|---|",
+        ]
+        for k, d in designs.items():
+            e = d.get("open_loop_1s", {})
+            lines.append(
+                f"| v{k} | {e.get('vel_mps', math.nan):.3f}, {e.get('rate_radps', math.nan):.3f} "
+                f"| {d.get('final_best_fitness_on_model', math.nan):.4f} "
+                f"| {d.get('validation_fitness_on_model', math.nan):.4f} "
+                f"| {d.get('evaluations', 0)} |"
+            )
     return "\n".join(lines) + "\n"
 
 
