@@ -133,6 +133,12 @@ def tailoring_table(
         }
     diag = [columns[j]["own"] for j in variants]
     off = [table[row_name(k)][j]["score"] for j in variants for k in variants if k != j]
+    # Own against others mixes in how good each design is overall (row) and how hard each
+    # helicopter is (column); the double-centred table keeps only the interaction, whose
+    # diagonal is what tailoring adds (0 when every controller flies every helicopter alike).
+    m = np.array([[table[row_name(k)][j]["score"] for j in variants] for k in variants])
+    resid = m - np.nanmean(m, 1, keepdims=True) - np.nanmean(m, 0, keepdims=True) + np.nanmean(m)
+    off_mask = ~np.eye(len(variants), dtype=bool)
     crashes_diag = sum(table[row_name(j)][j]["crashes"] for j in variants)
     crashes_all = sum(table[row_name(k)][j]["crashes"] for j in variants for k in variants)
     return {
@@ -143,6 +149,9 @@ def tailoring_table(
         "table": {r: {str(j): c for j, c in row.items()} for r, row in table.items()},
         "columns": {str(j): c for j, c in columns.items()},
         "diagonal_mean": float(np.nanmean(diag)),
+        "interaction_diagonal": [float(x) for x in np.diag(resid)],
+        "interaction_diagonal_mean": float(np.nanmean(np.diag(resid))),
+        "interaction_off_diagonal_rms": float(np.sqrt(np.nanmean(resid[off_mask] ** 2))),
         "off_diagonal_mean": float(np.nanmean(off)),
         "columns_own_better": sum(c["own_better_than_others_mean"] for c in columns.values()),
         "columns_own_best": sum(c["own_rank"] == 1 for c in columns.values()),
@@ -326,6 +335,13 @@ def report_md(r: dict[str, Any], cmd: str) -> str:
         f"{r['columns_own_better']} of {len(vs)} helicopters and is the best on "
         f"{r['columns_own_best']}. Crashes: {r['crashes_diagonal']} on the diagonal, "
         f"{r['crashes_off_diagonal']} off it.",
+        "",
+        "Interaction (the designed rows' table less its row and column means): on the diagonal "
+        + ", ".join(f"{x:+.{digits}f}" for x in r["interaction_diagonal"])
+        + f", mean {r['interaction_diagonal_mean']:+.{digits}f}, against an RMS of "
+        f"{r['interaction_off_diagonal_rms']:.{digits}f} off it "
+        f"({'positive' if r['higher_is_better'] else 'negative'} on the diagonal: the own "
+        "helicopter flown better than the controller's and the helicopter's averages predict).",
         "",
         "![tailoring](tailoring.png)",
     ]

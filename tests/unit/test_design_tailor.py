@@ -50,6 +50,9 @@ def test_velocity_table_by_hand() -> None:
     assert t["off_diagonal_mean"] == pytest.approx(0.045)
     assert (t["crashes_diagonal"], t["crashes_off_diagonal"]) == (0, 1)
     assert t["columns_own_better"] == 1 and t["columns_own_best"] == 2
+    # Double-centred [[0.02, 0.04], [0.05, 0.04]]: -0.0075 on the diagonal, +0.0075 off it.
+    assert t["interaction_diagonal"] == [pytest.approx(-0.0075), pytest.approx(-0.0075)]
+    assert t["interaction_off_diagonal_rms"] == pytest.approx(0.0075)
 
 
 def test_waypoint_table_is_maximised() -> None:
