@@ -16,7 +16,7 @@ redone; evolution resumes from its checkpoint), DIR/cells/<row>_on_v<j>.json eac
     DIR/tailor.json          the run's configuration (a resume with another is refused)
     DIR/variant_k/           collect_train, collect_heldout, model.json, plots, evolve/
     DIR/cells/*.json         one cell: the runs' scores per instance
-    DIR/report.md|json       the table; DIR/tailoring.png the heat map
+    DIR/report.{md,json}     the table; DIR/tailoring.png the heat map
 """
 
 from __future__ import annotations
