@@ -10,6 +10,9 @@ for, column = the variant it flies; per cell the task's score (eq. 1 or eq. 2) a
 Tailoring pays where a column's diagonal (the helicopter's own controller) beats the mean of
 the other designed controllers on that helicopter.
 
+`--ray` fans the JSBSim flights of each cell out (one task instance per Ray task; the results
+are the same); the design chain runs in this process.
+
 Resumable: DIR/variant_k holds each design step's output (a finished step is kept, a cut one is
 redone; evolution resumes from its checkpoint), DIR/cells/<row>_on_v<j>.json each finished cell.
 
