@@ -159,6 +159,7 @@ def ray_validation(controller_path: Path, task: str, instances: int, repeats: in
 
     walls: dict[str, list[float]] = {}
     runs: dict[str, list] = {}
+    fly(LocalBackend())  # warm this process as the workers are warmed below
     for _ in range(repeats):
         w, runs["in-process"] = fly(LocalBackend())
         walls.setdefault("in-process", []).append(w)
