@@ -369,7 +369,7 @@ def run_cli(args: argparse.Namespace) -> None:
         + " ".join(
             f"--{k.replace('_', '-')} {v}"
             for k, v in sorted(vars(args).items())
-            if v is not None and k != "out"
+            if v is not None and k not in ("out", "step")
         )
         + f" --out {out}",
         "airframe": args.airframe,
