@@ -160,9 +160,7 @@ def tailoring_table(
         "columns_own_best": sum(c["own_rank"] == 1 for c in columns.values()),
         "crashes_diagonal": crashes_diag,
         "crashes_off_diagonal": crashes_all - crashes_diag,
-        "flights_diagonal": len(variants) * len(cells[(row_name(variants[0]), variants[0])]
-                                                 ["fitness_per_instance"]),
-    }  # fmt: skip
+    }
 
 
 # -- the run (shell) -------------------------------------------------------------------------------
