@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/bench_design.py throughput [--model model.json]
     .venv/bin/python bench/bench_design.py search --model model.json --seeds 10 --generations 40
+    .venv/bin/python bench/bench_design.py ray --controller controller.json --instances 4
 
 throughput: one generation of the paper's ES on the learned model (33 genomes x K instances x
 1000 steps) as one batched array program, against the same evaluations one individual and one
@@ -10,7 +11,13 @@ medians of --repeats runs.
 
 search: the paper's ES against CMA-ES at the same budget on the same fresh instances per
 generation, for each seed; evaluations (task phase) until the generation best first reaches the
-target fitness; median and quartiles over the seeds, with how many reached it.
+each --target (several may be given); median, quartiles and range over the seeds, with how
+many reached it, and the final generation best per method.
+
+ray: the JSBSim validation runs of `design evaluate` (one task instance per run, in-process
+vehicle) flown in this process, then on a local Ray cluster of 1 and of 2 workers (ray.init
+num_cpus); wall seconds, the speed-up against 1 worker, and whether every run's score and
+trace are identical to the in-process ones. --repeats repeats each backend (median).
 
 Without --model both use design.synthetic's CoaX-like acceleration model.
 """
@@ -91,37 +98,98 @@ def _one(inst, k):
 
 
 def search(model: AccelModel, seeds: int, generations: int, bootstrap: int, instances: int,
-           target: float, task: str) -> None:  # fmt: skip
+           targets: list[float], task: str) -> None:  # fmt: skip
     from tqdm import tqdm
 
     layout = NetworkLayout(task)
     evaluate = model_evaluator(model, layout)
     cfg_task = TaskConfig(task, speed_scale=0.3 if task == "velocity" else 1.0)
-    reached: dict[str, list[float]] = {"es": [], "cma": []}
+    reached: dict[tuple[str, float], list[float]] = {}
     finals: dict[str, list[float]] = {"es": [], "cma": []}
     for seed in tqdm(range(seeds), desc="seeds"):
         for method in ("es", "cma"):
             cfg = EvolutionConfig(cfg_task, method, generations, bootstrap, instances, seed=seed)
             st = Evolution(cfg, evaluate).run()
-            reached[method].append(generations_to_reach(st, target, bootstrap))
+            for target in targets:
+                reached.setdefault((method, target), []).append(
+                    generations_to_reach(st, target, bootstrap)
+                )
             finals[method].append(float(np.median(st.best_fitness[-5:])))
     print(
-        f"{task} task, target fitness {target}, budget {generations} x 33 evaluations after "
-        f"{bootstrap} bootstrap generations, {instances} instance(s) per generation, "
-        f"{seeds} seeds:"
+        f"{task} task, budget {generations} x 33 evaluations after {bootstrap} bootstrap "
+        f"generations, {instances} instance(s) per generation, {seeds} seeds:"
     )
-    for method, name in (("es", "paper ES (33/10/23, sigma 0.01)"), ("cma", "CMA-ES (pop 33)")):
-        r = np.array(reached[method])
-        ok = r[np.isfinite(r)]
-        q = np.percentile(ok, [25, 50, 75]) if len(ok) else [math.nan] * 3
-        print(f"  {name:34s} reached {len(ok):2d}/{seeds}; evaluations to target median {q[1]:.0f} "
-              f"(quartiles {q[0]:.0f}..{q[2]:.0f}); final best (median of last 5 gens) median "
-              f"{statistics.median(finals[method]):.3f}")  # fmt: skip
+    for target in targets:
+        print(f" target fitness {target} (generation best):")
+        for method, name in (("es", "paper ES (33/10/23, sigma 0.01)"), ("cma", "CMA-ES (pop 33)")):
+            r = np.array(reached[(method, target)])
+            ok = r[np.isfinite(r)]
+            q = np.percentile(ok, [0, 25, 50, 75, 100]) if len(ok) else [math.nan] * 5
+            print(f"  {name:34s} reached {len(ok):2d}/{seeds}; evaluations to target median "
+                  f"{q[2]:.0f} (quartiles {q[1]:.0f}..{q[3]:.0f}, "
+                  f"range {q[0]:.0f}..{q[4]:.0f})")  # fmt: skip
+    for method, name in (("es", "paper ES"), ("cma", "CMA-ES")):
+        f = finals[method]
+        print(f" {name}: final best (median of the last 5 generations) median "
+              f"{statistics.median(f):.3f}, range {min(f):.3f}..{max(f):.3f}")  # fmt: skip
+
+
+def ray_validation(controller_path: Path, task: str, instances: int, repeats: int) -> None:
+    import ray
+
+    from autopilot.control.neural import parse_controller_file
+    from design.backend import LocalBackend, RayBackend
+    from design.evaluate import evaluate_on_jsbsim
+    from design.pipeline import EVAL_SEED_OFFSET, task_config
+
+    controller = parse_controller_file(controller_path.read_text(), "coax")
+    inst = make_instances(task_config(task, "coax"), EVAL_SEED_OFFSET, instances)
+
+    def fly(backend) -> tuple[float, list]:
+        t = time.perf_counter()
+        runs = evaluate_on_jsbsim(controller, inst, "coax", 1, 0, map_fn=backend.map)
+        return time.perf_counter() - t, runs
+
+    def same(a: list, b: list) -> bool:
+        return all(
+            x.fitness == y.fitness and np.array_equal(x.trace_pos_ned_m, y.trace_pos_ned_m)
+            and np.array_equal(x.trace_vel_ned_mps, y.trace_vel_ned_mps)
+            for x, y in zip(a, b, strict=True)
+        )  # fmt: skip
+
+    walls: dict[str, list[float]] = {}
+    runs: dict[str, list] = {}
+    fly(LocalBackend())  # warm this process as the workers are warmed below
+    for _ in range(repeats):
+        w, runs["in-process"] = fly(LocalBackend())
+        walls.setdefault("in-process", []).append(w)
+    for workers in (1, 2):
+        name = f"ray, {workers} worker(s)"
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                 configure_logging=False)  # fmt: skip
+        backend = RayBackend("local")
+        try:
+            fly(backend)  # warm the workers (imports, JSBSim load) before timing
+            for _ in range(repeats):
+                w, runs[name] = fly(backend)
+                walls.setdefault(name, []).append(w)
+        finally:
+            backend.shutdown()
+    print(
+        f"{task} task, {instances} JSBSim validation runs (coax variant 1, {controller_path}), "
+        f"wall seconds, medians of {repeats}:"
+    )
+    one = statistics.median(walls["ray, 1 worker(s)"])
+    for name, times in walls.items():
+        m = statistics.median(times)
+        print(f"  {name:20s} {m:8.1f} s   speed-up against 1 worker {one / m:5.2f} x   "
+              f"identical to in-process: {same(runs[name], runs['in-process'])}")  # fmt: skip
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("what", choices=("throughput", "search"))
+    p.add_argument("what", choices=("throughput", "search", "ray"))
+    p.add_argument("--controller", type=Path, default=Path("design/controllers/coax_velocity.json"))
     p.add_argument("--model", type=Path, default=None)
     p.add_argument("--task", choices=("waypoint", "velocity"), default="waypoint")
     p.add_argument("--instances", type=int, default=1)
@@ -129,8 +197,11 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--generations", type=int, default=40)
     p.add_argument("--bootstrap", type=int, default=10)
-    p.add_argument("--target", type=float, default=-0.3)
+    p.add_argument("--target", type=float, nargs="+", default=[-0.3])
     a = p.parse_args()
+    if a.what == "ray":
+        ray_validation(a.controller, a.task, a.instances, a.repeats)
+        return
     model = _model(a.model)
     if a.what == "throughput":
         throughput(model, a.instances, a.repeats, a.task)
