@@ -292,7 +292,8 @@ class Runtime:
         self._stop = signum
 
     def run(self) -> int:
-        """Serve until SIGTERM/SIGINT (or request_stop); 0 on a clean stop."""
+        """Serve until SIGTERM/SIGINT (or request_stop): 0 on a clean stop, 3 when the HAL's
+        device goes away (the flight log is closed either way)."""
         old = {
             s: signal.signal(s, lambda n, _f: self.request_stop(n))
             for s in (signal.SIGTERM, signal.SIGINT)
@@ -308,6 +309,7 @@ class Runtime:
         hal_fd, mav_fd = self.hal.fileno(), self.mavlink.fileno()
         last_frame_wall = time.monotonic()
         warned_at = 0.0
+        hal_lost = ""
         try:
             while not self._stop and not self.vehicle.reboot_requested:
                 try:
@@ -315,7 +317,11 @@ class Runtime:
                 except InterruptedError:
                     continue
                 if hal_fd in ready:
-                    frames = self.hal.read_frames()
+                    try:
+                        frames = self.hal.read_frames()
+                    except OSError as exc:  # the board unplugged, the simulator's pty closed
+                        hal_lost = str(exc) or type(exc).__name__
+                        break
                     self._report_hal_faults()
                     if frames:
                         self.mavlink.drain()
@@ -336,6 +342,9 @@ class Runtime:
             for s, handler in old.items():
                 signal.signal(s, handler)
             self.close()
+        if hal_lost:
+            log.error("HAL %s lost after %d frames: %s", self.config.hal, self.frames, hal_lost)
+            return 3
         if self.vehicle.reboot_requested:
             log.info("reboot requested (%d)", self.vehicle.reboot_requested)
         else:

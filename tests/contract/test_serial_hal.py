@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import os
 import select
+import socket
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -108,3 +112,34 @@ def test_a_hal_frame_without_its_imu_is_skipped_not_fatal(pty_hal) -> None:
 def test_serial_spec() -> None:
     assert parse_serial_spec("/dev/ttyUSB0:115200") == ("/dev/ttyUSB0", 115200)
     assert parse_serial_spec("/dev/ttyAMA0") == ("/dev/ttyAMA0", DEFAULT_BAUD)
+
+
+def test_the_autopilot_exits_cleanly_when_its_board_goes_away(tmp_path) -> None:
+    """Unplugged (here: the pty's other end closed), the process says so and exits 3, flight
+    log closed, no traceback."""
+    master, slave = os.openpty()
+    ports = []
+    for _ in range(2):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(("127.0.0.1", 0))
+            ports.append(sock.getsockname()[1])
+    cmd = [sys.executable, "-m", "autopilot.cli", "--sysid", "3", "--hal",
+           f"serial:{os.ttyname(slave)}", "--mavlink-port", str(ports[0]), "--mavlink-host",
+           "127.0.0.1", "--gcs", f"127.0.0.1:{ports[1]}", "--params", str(tmp_path / "v.params"),
+           "--log-dir", str(tmp_path / "logs")]  # fmt: skip
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    try:
+        os.close(slave)
+        end = time.monotonic() + 30.0
+        started = ""
+        while "MAVLink port" not in started and time.monotonic() < end:
+            started += proc.stderr.readline() if proc.stderr else ""
+        assert "MAVLink port" in started, started
+        os.close(master)
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 3, err
+    assert "lost after 0 frames" in err and "Traceback" not in err, err
