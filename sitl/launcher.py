@@ -349,7 +349,8 @@ class Sitl:
             )
         finally:
             truth.close()
-            link.close()
+            if link is not self.firmware:
+                link.close()  # the boards outlive the run: stop() closes them after the autopilots
             for s, handler in old.items():
                 signal.signal(s, handler)
 
@@ -363,6 +364,9 @@ class Sitl:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+        if self.firmware is not None:
+            self.firmware.close()  # after the autopilots: unplugged first, each would say "lost"
+            self.firmware = None
         self._close_shells()
         if self.gcs_proxy is not None:
             self.gcs_proxy.close()
