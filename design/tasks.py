@@ -191,7 +191,7 @@ class Episode:
         self.total = np.zeros(batch)
         self.lost = np.zeros(batch, dtype=bool)
         self.visited = np.zeros(batch, dtype=int)
-        self._lost_value = -LOST_PENALTY if self.cfg.task == "waypoint" else -LOST_VEL_ERR_M2PS2
+        self.lost_value = -LOST_PENALTY if self.cfg.task == "waypoint" else -LOST_VEL_ERR_M2PS2
         if self.cfg.task == "waypoint":
             assert instances.waypoints is not None
             self.wps = instances.waypoints[self.idx]  # (B, M, 3)
@@ -231,7 +231,7 @@ class Episode:
         else:
             err = vel - self.target()
             reward = -np.sum(err * err, axis=-1)
-        self.total += np.where(self.lost | np.isnan(reward), self._lost_value, reward)
+        self.total += np.where(self.lost | np.isnan(reward), self.lost_value, reward)
         self.t += 1
 
     def _waypoint_reward(self, pos: np.ndarray, psi_err: np.ndarray) -> np.ndarray:
