@@ -60,7 +60,7 @@ from autopilot.guidance.flocking import FlockConfig
 from autopilot.guidance.maneuvers import alt_above_home_m, leg_limits
 from autopilot.guidance.manual import check_sticks
 from autopilot.guidance.mission import MissionRunner, validate_mission
-from autopilot.guidance.neighbor_belief import beliefs
+from autopilot.guidance.neighbor_belief import predict
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
 from autopilot.guidance.params import GuidanceConfig
 from autopilot.guidance.separation import (
@@ -256,7 +256,7 @@ class Commander:
         ctx = self._ctx
         cfg = ctx.separation_cfg
         self._neighbors.prune(t_us, cfg.forget_s)
-        ctx.neighbors = beliefs(self._neighbors.fresh(t_us, cfg.forget_s), t_us, cfg.belief)
+        ctx.neighbors = predict(self._neighbors.fresh_stacked(t_us, cfg.forget_s), t_us, cfg.belief)
         last = self._neighbor_frame_t_us
         ctx.neighbor_feed_age_s = math.inf if last is None else max(t_us - last, 0) * 1e-6
         ctx.lost_frames = self._neighbors.lost_frames

@@ -10,7 +10,7 @@ reaches into the core. Times are t_us of the autopilot's clock, passed in with e
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
@@ -104,7 +104,7 @@ class ModeContext:
         self.yaw = YawPlanner(0.0, self.guidance_cfg.yaw_rate_auto_radps)
         self.setpoint: Setpoint = IDLE
         self.own_sysid = 0
-        self.neighbors: list[NeighborBelief] = []
+        self.neighbors: Sequence[NeighborBelief] = ()
         self.neighbor_feed_age_s = math.inf
         self.lost_frames = 0
         self.flock_offset: FlockOffset | None = None

@@ -5,14 +5,18 @@ The tracking relay sends one frame per mocap capture, split into messages of up 
 reports (arena NED, SI units, measurement time on the vehicle clock) and hands it to the
 commander, which keeps this table: the latest valid report per neighbour, "who is fresh at
 t_us", and the relay frames lost (gaps in seq) and reports refused, for US_FLOCK_STATUS. Pure and
-cheap: a dict update per report, no clock of its own.
+cheap: a dict update per report, no clock of its own; the entries stacked as arrays
+(StackedFixes) once per change, for the beliefs every frame.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from autopilot.guidance.neighbor_belief import StackedFixes
 
 MAX_POSITION_M = 1000.0
 # In SITL the relay stamps a frame with the time of the HAL frame that follows it, so an entry can
@@ -53,6 +57,7 @@ class NeighborTable:
 
     def __init__(self) -> None:
         self._entries: dict[int, Neighbor] = {}
+        self._stacked: StackedFixes | None = None  # the entries, by sysid; None: to be made
         self._last_seq: int | None = None
         self.lost_frames = 0
         self.rejected_entries = 0
@@ -73,11 +78,12 @@ class NeighborTable:
         updated = 0
         for report in frame.reports:
             pos = np.asarray(report.pos_ned_m, dtype=float)
+            # Scalar tests of the components (NaN is never within the bound): numpy's
+            # reductions cost more than the three comparisons, for every report of every frame.
             if (
                 report.sysid in (0, frame.for_sysid)
                 or pos.shape != (3,)
-                or not np.isfinite(pos).all()  # ndarray methods: per neighbour, every frame
-                or (np.abs(pos) > MAX_POSITION_M).any()
+                or not all(abs(c) <= MAX_POSITION_M for c in pos.tolist())
             ):
                 self.rejected_entries += 1
                 continue
@@ -85,7 +91,7 @@ class NeighborTable:
             if old is not None and old.measured_us > report.measured_us:
                 continue  # a late, older datagram must not overwrite a newer fix
             vel = np.asarray(report.vel_ned_mps, dtype=float)
-            if vel.shape != (3,) or not np.isfinite(vel).all():
+            if vel.shape != (3,) or not all(map(math.isfinite, vel.tolist())):
                 report = Neighbor(
                     report.sysid,
                     report.measured_us,
@@ -96,7 +102,22 @@ class NeighborTable:
                 )
             self._entries[report.sysid] = report
             updated += 1
+        if updated:
+            self._stacked = None
         return updated
+
+    def stacked(self) -> StackedFixes:
+        """Every entry, by sysid, as arrays (made again only after the table changed)."""
+        if self._stacked is None:
+            self._stacked = StackedFixes.of(self._entries.values())
+        return self._stacked
+
+    def fresh_stacked(self, t_us: int, max_age_s: float) -> StackedFixes:
+        """fresh() as arrays."""
+        stacked = self.stacked()
+        age = stacked.age_s(t_us)
+        keep = (age >= -MAX_LEAD_S) & (age <= max_age_s)
+        return stacked if keep.all() else stacked.where(keep)
 
     def fresh(self, t_us: int, max_age_s: float) -> list[Neighbor]:
         """Neighbours measured within max_age_s before t_us, by sysid."""
@@ -109,4 +130,7 @@ class NeighborTable:
 
     def prune(self, t_us: int, forget_after_s: float) -> None:
         """Forget neighbours not seen for forget_after_s (vehicles that left the flock)."""
+        if (self.stacked().age_s(t_us) <= forget_after_s).all():
+            return  # the usual case, every frame: nobody to forget
         self._entries = {k: n for k, n in self._entries.items() if n.age_s(t_us) <= forget_after_s}
+        self._stacked = None

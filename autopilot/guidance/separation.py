@@ -46,7 +46,7 @@ import numpy as np
 from autopilot.commander_api import Event, Severity
 from autopilot.guidance.avoidance_status import SeparationStatus
 from autopilot.guidance.halfspace import project
-from autopilot.guidance.neighbor_belief import BeliefConfig, NeighborBelief
+from autopilot.guidance.neighbor_belief import BeliefConfig, NeighborBelief, NeighborBeliefs
 from autopilot.params import ParamGroup, ParamSpec
 from autopilot.setpoint import Setpoint
 
@@ -163,25 +163,24 @@ def clearances(
     neighbours at once."""
     if not neighbors:
         return []
-    others = np.array([nb.pos_ned_m for nb in neighbors])
-    others_vel = np.array([nb.vel_ned_mps for nb in neighbors])
+    nbs = NeighborBeliefs.of(neighbors)
+    others = nbs.pos_ned_m
+    others_vel = nbs.vel_ned_mps
     v_own = np.where(np.isfinite(vel_ned_mps), vel_ned_mps, 0.0)
     rel = pos_ned_m - others
     dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
     normals = rel / np.maximum(dist, 1e-6)[:, None]
     for k in np.flatnonzero(dist <= 1e-6).tolist():
-        normals[k] = _away(own_sysid, neighbors[k].sysid)
+        normals[k] = _away(own_sysid, int(nbs.sysid[k]))
     closing = np.maximum(0.0, -np.einsum("ij,ij->i", normals, v_own - others_vel))
-    age = np.array([nb.age_s for nb in neighbors])
-    unc = np.array([nb.uncertainty_m for nb in neighbors])
-    stale = np.array([nb.stale for nb in neighbors])
+    age, unc, stale = nbs.age_s, nbs.uncertainty_m, nbs.stale
     need = cfg.least_m + closing * (np.maximum(age, 0.0) + cfg.reaction_s) + unc
     b = np.where(stale, np.minimum(dist, need), 0.5 * (dist + need))
     offsets = np.einsum("ij,ij->i", normals, others) + b
     return [
-        Clearance(nb.sysid, d, r, c, n, o, st)
-        for nb, d, r, c, n, o, st in zip(
-            neighbors,
+        Clearance(sysid, d, r, c, n, o, st)
+        for sysid, d, r, c, n, o, st in zip(
+            nbs.sysid.tolist(),
             dist.tolist(),
             need.tolist(),
             closing.tolist(),
@@ -237,12 +236,13 @@ def _all_far(
     """(sysid, distance) of the nearest neighbour when every face of the cell is surely out of
     the goal's reach (None otherwise): a face is at least (d - D) / 2 from me, and D is at most
     the keep-out plus the uncertainty plus both speeds times (age + reaction)."""
-    others = np.array([nb.pos_ned_m for nb in neighbors])
-    rel = others - pos
+    nbs = NeighborBeliefs.of(neighbors)
+    rel = nbs.pos_ned_m - pos
     dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-    speeds = np.array([math.sqrt(float(nb.vel_ned_mps @ nb.vel_ned_mps)) for nb in neighbors])
-    age = np.array([nb.age_s for nb in neighbors])
-    unc = np.array([nb.uncertainty_m for nb in neighbors])
+    # Summed in the order of v @ v (einsum's order differs in the last bit)
+    v = nbs.vel_ned_mps
+    speeds = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2])
+    age, unc = nbs.age_s, nbs.uncertainty_m
     own_speed = math.sqrt(float(vel @ vel))
     need = cfg.least_m + (own_speed + speeds) * (age + cfg.reaction_s) + unc
     ff = sp.vel_ned_mps if sp.vel_ned_mps is not None else np.zeros(3)
@@ -254,7 +254,7 @@ def _all_far(
     )
     if np.all(0.5 * (dist - need) > reach):
         k = int(np.argmin(dist))
-        return neighbors[k].sysid, float(dist[k])
+        return int(nbs.sysid[k]), float(dist[k])
     return None
 
 
