@@ -2,7 +2,7 @@
 (`ultraswarm sitl --in-process`), side by side in one run, and where the in-process time goes.
 
     .venv/bin/python bench/bench_in_process.py [--vehicles 1 10 50] [--sim-s 10] [--repeats 3]
-        [--profile 10]
+        [--profile 10] [--baseline main] [--ours REF] [--modes processes in-process]
 
 Each run, in a fresh process, is the SITL (sitl.launcher.Sitl, as `ultraswarm sitl --vehicles N
 --speed max`) on free ports with the vehicles flying: a ground station scripted on simulated
@@ -12,12 +12,15 @@ seconds per wall second, medians of `--repeats`. With `--profile N` an in-proces
 vehicles is profiled (cProfile) and its time split by part: the world (JSBSim and the sensor,
 mocap and relay models), the estimator, the commander, the flight control, the MAVLink endpoint,
 the HAL codec (frames carried as the wire would), sockets; built-in calls count for the part
-that called them.
+that called them. With `--baseline REF` every run is also flown by that commit's tree (as
+bench_autopilot.py prepares it), alternating, and ours is printed against it; `--ours REF` flies
+that commit's tree as ours (the working tree may change while a long run goes on).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import pstats
 import statistics
 import subprocess
@@ -78,9 +81,15 @@ def fly(n: int, sim_s: float, in_process: bool, prof: str = "") -> float:
     return result.sim_s / result.wall_s
 
 
-def child(n: int, sim_s: float, in_process: bool, prof: Path | None = None) -> float:
+def child(
+    n: int, sim_s: float, in_process: bool, prof: Path | None = None, tree: Path | None = None
+) -> float:
+    """One flight in a fresh process, with tree's code (default ours); its RT factor."""
     args = [__file__, "--run", str(n), str(sim_s), "1" if in_process else "0", str(prof or "")]
-    out = subprocess.run([sys.executable, *args], capture_output=True, text=True, check=True)
+    env = None if tree is None else {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, check=True, cwd=tree, env=env
+    )
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -138,23 +147,52 @@ def main() -> None:
     p.add_argument("--sim-s", type=float, default=10.0)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--profile", type=int, metavar="N", help="profile an in-process run of N")
+    p.add_argument("--baseline", metavar="REF", help="also fly a baseline commit's tree")
+    p.add_argument("--ours", metavar="REF", help="fly this commit's tree as ours (default: ours)")
+    p.add_argument(
+        "--modes",
+        nargs="+",
+        choices=("processes", "in-process"),
+        default=["processes", "in-process"],
+    )
     p.add_argument("--run", nargs=4, help=argparse.SUPPRESS)  # N SIM_S IN_PROCESS PROFILE
     args = p.parse_args()
     if args.run:  # one flight, in the child process
         n, sim_s, in_process, prof = args.run
         print(fly(int(n), float(sim_s), in_process == "1", prof))
         return
+    modes = {"processes": False, "in-process": True}
+    modes = {m: modes[m] for m in args.modes}
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_autopilot import baseline_tree
+
+    trees: dict[str, Path | None] = {
+        "ours": baseline_tree(args.ours, bytecode=False) if args.ours else None
+    }
+    if args.baseline:
+        trees = {f"base {args.baseline}": baseline_tree(args.baseline, bytecode=False), **trees}
     print(
         f"SITL RT factor (sim s per wall s), medians of {args.repeats}, {args.sim_s:g} s sim each"
     )
-    print(f"{'vehicles':>8} {'processes':>10} {'in-process':>11} {'ratio':>7}")
+    columns = [f"{t} {m}" for m in modes for t in trees]
+    head = f"{'vehicles':>8} " + " ".join(f"{c:>20}" for c in columns)
+    print(head + ("" if len(trees) == 1 else "   ours/base per mode"))
     for n in args.vehicles:
-        proc, inproc = [], []
+        runs: dict[str, list[float]] = {c: [] for c in columns}
         for _ in range(args.repeats):
-            proc.append(child(n, args.sim_s, False))
-            inproc.append(child(n, args.sim_s, True))
-        a, b = statistics.median(proc), statistics.median(inproc)
-        print(f"{n:>8} {a:>9.2f}x {b:>10.2f}x {b / a:>6.2f}x", flush=True)
+            for m, in_process in modes.items():
+                for t, tree in trees.items():
+                    runs[f"{t} {m}"].append(child(n, args.sim_s, in_process, tree=tree))
+        med = {c: statistics.median(v) for c, v in runs.items()}
+        line = f"{n:>8} " + " ".join(f"{med[c]:>19.3f}x" for c in columns)
+        if len(trees) > 1:
+            base, ours = list(trees)
+            line += "   " + " ".join(
+                f"{med[f'{ours} {m}'] / med[f'{base} {m}']:.2f}x" for m in modes
+            )
+        elif len(modes) == 2:
+            line += f"   in-process/processes {med['ours in-process'] / med['ours processes']:.2f}x"
+        print(line, flush=True)
     if args.profile:
         profile(args.profile, args.sim_s)
 
