@@ -14,6 +14,7 @@ import numpy as np
 from autopilot.failsafe import FailsafeConfig, fence_breach
 from autopilot.nav_state import NavState
 from autopilot.params import ParamGroup, ParamSpec
+from flightcore.finite import all_finite
 
 PREARM_PARAMS = ParamGroup(
     ParamSpec("BAT_ARM_V", 3.7, 2.5, 4.3, "V", "Cell voltage needed to arm"),
@@ -42,8 +43,7 @@ def prearm_failures(
         failures.append("PREARM: no estimate")
         return tuple(failures)
     health = nav.health
-    # ndarray methods, not np.all(...): the same test without numpy's dispatch layers, every frame
-    if not (np.isfinite(nav.omega_frd_radps).all() and np.isfinite(nav.accel_ned_mps2).all()):
+    if not (all_finite(nav.omega_frd_radps) and all_finite(nav.accel_ned_mps2)):
         failures.append("PREARM: IMU data missing")
     if not health.converged:
         failures.append("PREARM: estimator not converged")
@@ -52,7 +52,7 @@ def prearm_failures(
     if not health.mocap_age_s <= p["COM_MOCAP_LOSS_T"]:
         failures.append("PREARM: mocap stale")
     pos_var_m2 = np.asarray(nav.pos_var_m2, dtype=float)
-    pos_sd = math.sqrt(float(pos_var_m2.max())) if np.isfinite(pos_var_m2).all() else math.inf
+    pos_sd = math.sqrt(float(pos_var_m2.max())) if all_finite(pos_var_m2) else math.inf
     if not pos_sd <= p["COM_ARM_POS_SD"]:
         failures.append("PREARM: position uncertain")
     cells = round(p["BAT_N_CELLS"])

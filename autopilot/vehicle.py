@@ -42,6 +42,7 @@ from autopilot.mavlink.telemetry import TELEMETRY_PARAMS, SensorHealth, Telemetr
 from autopilot.nav_state import NavState
 from autopilot.params import ParamRegistry, ParamSpec
 from autopilot.step_record import StepRecord
+from flightcore.finite import all_finite
 from flightcore.geodesy import GeodeticOrigin
 
 # A default in Zurich. Any fixed origin works: missions in lat/lon only need the GCS and the vehicle
@@ -326,7 +327,7 @@ class Vehicle:
             # the IMU unhealthy rather than stopping the loop.
             times.imu_ok = False
             times.imu_faults += 1
-        if frame.mag_frd_gauss is not None and np.all(np.isfinite(frame.mag_frd_gauss)):
+        if frame.mag_frd_gauss is not None and all_finite(np.asarray(frame.mag_frd_gauss)):
             times.mag_us = t
             est.update_mag(t, frame.mag_frd_gauss)
         if frame.sonar_range_m is not None and math.isfinite(frame.sonar_range_m):

@@ -112,6 +112,8 @@ class Commander:
         flock = self._modes.get(FlightMode.FLOCK)
         self._flock = flock if isinstance(flock, FlockMode) else None
         self._active: Mode = self._hold
+        # Known once: isinstance against a Protocol's subclass is slow (typing's metaclass check)
+        self._stick_modes = tuple(m for m in self._modes.values() if isinstance(m, StickMode))
 
         self._terminated = False
         self._home_explicit = False
@@ -270,7 +272,7 @@ class Commander:
             return setpoint
         cfg = ctx.separation_cfg
         pilot: bool | None = None
-        if isinstance(self._active, StickMode):
+        if self._active in self._stick_modes:
             # MANUAL and STABILIZED fly attitude on the sticks alone; POSCTL, ALTCTL assist.
             pilot = overrides_pilot(cfg.stick_policy, self._active.flags.needs_sticks)
         shaped = self._separation.shape(

@@ -62,6 +62,7 @@ from autopilot.estimation.process_model import (
 from autopilot.estimation.sqrt_ukf import upper_sqrt
 from autopilot.nav_state import EstimatorHealth, NavState
 from autopilot.params import ParamGroup, ParamSpec
+from flightcore.finite import all_finite
 from flightcore.rotation import quat_normalize, quat_to_euler, quat_to_rotmat
 
 # Default tuning: the MPU-6000 class IMU and Vicon class mocap of docs/reference.md, chosen by the
@@ -168,7 +169,7 @@ def _skew(v: np.ndarray) -> np.ndarray:
 
 def _finite_vector(name: str, value: object, size: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
-    if arr.shape != (size,) or not np.isfinite(arr).all():
+    if arr.shape != (size,) or not all_finite(arr):
         raise ValueError(f"{name} must be a finite vector of shape ({size},), got {value!r}")
     return arr
 
@@ -177,7 +178,7 @@ def _imu_sample(gyro_frd_radps: object, accel_frd_mps2: object) -> np.ndarray:
     """(2, 3): gyro, accel, both checked finite (one array: half the checks' cost)."""
     try:
         imu = np.array((gyro_frd_radps, accel_frd_mps2), dtype=float)
-        if imu.shape == (2, 3) and np.isfinite(imu).all():
+        if imu.shape == (2, 3) and all_finite(imu):
             return imu
     except (TypeError, ValueError):
         pass
@@ -510,7 +511,7 @@ class NavigationFilter:
         accel_ned = r_ned_frd @ (self._imu[1] - x[ACCEL_BIAS]) + GRAVITY_NED_MPS2
         # Body-axis attitude-error covariance seen about the NED axes: the third is yaw's.
         att_cov_ned = r_ned_frd @ p[ATT, ATT] @ r_ned_frd.T
-        var = np.diag(p)  # a read-only view, shared with _health
+        var = p.diagonal()  # a read-only view, shared with _health
         return NavState(
             t_us=t_us,
             pos_ned_m=x[POS].copy(),
@@ -523,7 +524,7 @@ class NavigationFilter:
             accel_bias_mps2=x[ACCEL_BIAS].copy(),
             pos_var_m2=var[POS].copy(),
             vel_var_m2ps2=var[VEL].copy(),
-            att_var_rad2=np.diag(att_cov_ned).copy(),
+            att_var_rad2=att_cov_ned.diagonal().copy(),
             health=self._health(var),
         )
 
@@ -629,7 +630,7 @@ class NavigationFilter:
         else:
             mocap_age_s = max(self._t_us - self._last_mocap_us, 0) * 1e-6
         # A non-finite covariance shows on its diagonal or spreads there within a step.
-        finite = bool(np.isfinite(self.core.x).all() and np.isfinite(var).all())
+        finite = all_finite(self.core.x) and all_finite(var)
         return EstimatorHealth(
             converged=converged,
             mocap_ratio=self._ratios["mocap"],

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightcore.finite import all_finite
+
 
 @dataclass(frozen=True, slots=True)
 class ArenaFence:
@@ -48,7 +50,7 @@ class ArenaFence:
     def breached(self, pos_ned_m: np.ndarray) -> bool:
         """Beyond the breach line. A non-finite position counts: we cannot know we are inside."""
         pos = np.asarray(pos_ned_m, dtype=float)
-        if not np.isfinite(pos).all():
+        if not all_finite(pos):
             return True
         return math.hypot(pos[0], pos[1]) > self.breach_radius_m or -pos[2] > self.breach_alt_m
 

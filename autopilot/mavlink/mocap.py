@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from dialect import mavlink
+from flightcore.finite import all_finite
 from flightcore.rotation import quat_from_euler
 
 # The tracking relay's system id (docs/architecture.md §5, docs/mavlink_contract.md "Identity").
@@ -57,7 +58,7 @@ class PoseFix:
 def _fix(stamp_us: int, arrival_us: int, pos: Any, q: Any) -> PoseFix:
     p = np.array(pos, dtype=float)
     quat = np.array(q, dtype=float)
-    if not (np.isfinite(p).all() and np.isfinite(quat).all()):
+    if not (all_finite(p) and all_finite(quat)):
         raise MocapError("pose is not finite")
     if (np.abs(p) > MAX_POSITION_M).any():
         raise MocapError(f"pose position {p} m is outside any arena")
