@@ -180,6 +180,11 @@ class CommanderApi(Protocol):
 
     def status(self) -> CommanderStatus: ...
 
+    @property
+    def reboot_requested(self) -> RebootRequest:
+        """status().reboot_requested, without building the whole status (the process loop asks
+        at every wake-up)."""
+
     def take_events(self) -> list[Event]:
         """Events since the last call, oldest first (STATUSTEXT, flight log)."""
 

@@ -231,7 +231,7 @@ class Vehicle:
     @property
     def reboot_requested(self) -> RebootRequest:
         """PREFLIGHT_REBOOT_SHUTDOWN accepted: 1 reboot, 2 shutdown (the shell acts on it)."""
-        return self.commander.status().reboot_requested
+        return self.commander.reboot_requested
 
     def _params_changed(self, name: str, value: float) -> None:
         if self.config.params_path is not None:

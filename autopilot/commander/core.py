@@ -447,6 +447,10 @@ class Commander:
             flock_lost_frames=ctx.lost_frames - (0 if flock is None else flock.lost_at_entry),
         )
 
+    @property
+    def reboot_requested(self) -> RebootRequest:
+        return self._reboot
+
     def take_events(self) -> list[Event]:
         out, self._ctx.events = self._ctx.events, []
         return out
