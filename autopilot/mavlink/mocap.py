@@ -7,6 +7,7 @@ its prediction, with their own timestamps when those are plausible on the vehicl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -60,9 +61,14 @@ def _fix(stamp_us: int, arrival_us: int, pos: Any, q: Any) -> PoseFix:
     quat = np.array(q, dtype=float)
     if not (all_finite(p) and all_finite(quat)):
         raise MocapError("pose is not finite")
-    if (np.abs(p) > MAX_POSITION_M).any():
+    # Scalar math on the few components (every pose, ~100 Hz): np.abs(...).any() and
+    # np.linalg.norm cost more than the arithmetic; the norm sums in np.linalg.norm's order.
+    if any(abs(c) > MAX_POSITION_M for c in p.tolist()):
         raise MocapError(f"pose position {p} m is outside any arena")
-    norm = float(np.linalg.norm(quat))
+    if p.shape != (3,) or quat.shape != (4,):
+        raise MocapError(f"pose of shapes {p.shape}, {quat.shape}: expected (3,) and (4,)")
+    w, x, y, z = quat.tolist()
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
     if not 0.5 < norm < 1.5:
         raise MocapError(f"pose quaternion norm {norm:.3f} is not a rotation")
     return PoseFix(int(stamp_us), int(arrival_us), p, quat / norm)
