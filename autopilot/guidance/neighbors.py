@@ -11,12 +11,12 @@ cheap: a dict update per report, no clock of its own; the entries stacked as arr
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from autopilot.guidance.neighbor_belief import StackedFixes
+from flightcore.finite import all_finite
 
 MAX_POSITION_M = 1000.0
 # In SITL the relay stamps a frame with the time of the HAL frame that follows it, so an entry can
@@ -91,7 +91,7 @@ class NeighborTable:
             if old is not None and old.measured_us > report.measured_us:
                 continue  # a late, older datagram must not overwrite a newer fix
             vel = np.asarray(report.vel_ned_mps, dtype=float)
-            if vel.shape != (3,) or not all(map(math.isfinite, vel.tolist())):
+            if vel.shape != (3,) or not all_finite(vel):
                 report = Neighbor(
                     report.sysid,
                     report.measured_us,
