@@ -242,6 +242,16 @@ def main() -> None:
         f"{ours.cpu_per_sim_s / base.cpu_per_sim_s:>12.2f} {ours.rss_mb / base.rss_mb:>8.2f} "
         f"{ours.peak_rss_mb / base.peak_rss_mb:>12.2f}"
     )
+    # The load of a shared machine drifts over a run; each ours run is flown right after its
+    # baseline run, so the median of the pairs' ratios is the steadier figure.
+    pairs = list(zip(runs[f"baseline {args.baseline}"], runs["ours"], strict=True))
+    paired = [
+        statistics.median(getattr(o, k) / getattr(b, k) for b, o in pairs)
+        for k in ("startup_s", "cpu_per_sim_s", "rss_mb", "peak_rss_mb")
+    ]
+    print(f"{'(median of paired runs)':24} " + " ".join(
+        f"{r:>{w}.2f}" for r, w in zip(paired, (10, 12, 8, 12), strict=True)
+    ))  # fmt: skip
     print(f"{'goal':24} {'<= 0.5':>10} {'<= 0.05':>12} {'<= 100':>8}")
 
 
