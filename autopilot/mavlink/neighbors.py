@@ -15,32 +15,32 @@ from autopilot.mavlink import units
 from dialect import mavlink
 
 ENTRIES_PER_MESSAGE = 8
+_NAN3 = (math.nan, math.nan, math.nan)
 
 
 def neighbor_frame(msg: mavlink.MAVLink_us_neighbor_list_message, own_sysid: int) -> NeighborFrame:
     """One message for the vehicle own_sysid as a NeighborFrame of its first `count` entries."""
-    n = min(int(msg.count), ENTRIES_PER_MESSAGE)
-    flags = [int(f) for f in msg.flags[:n]]
-    # The entries' vectors made as two arrays for the whole message (each report holds a row):
-    # one small array per vector per entry cost more than the rest of the decoding.
-    pos = np.column_stack((msg.x[:n], msg.y[:n], msg.z[:n])).astype(float)
-    vel = np.column_stack((msg.vx[:n], msg.vy[:n], msg.vz[:n])).astype(float)
-    pos[[not f & mavlink.US_NEIGHBOR_FLAGS_POSITION_VALID for f in flags]] = math.nan
-    vel[[not f & mavlink.US_NEIGHBOR_FLAGS_VELOCITY_VALID for f in flags]] = math.nan
-    time_usec = int(msg.time_usec)
-    reports = tuple(
-        Neighbor(
-            sysid=int(msg.sysid[i]),
-            measured_us=time_usec - int(msg.age[i]) * 1000,
-            pos_ned_m=pos[i],
-            vel_ned_mps=vel[i],
-            yaw_rad=(
-                units.rad_from_cdeg(msg.yaw[i])
-                if flags[i] & mavlink.US_NEIGHBOR_FLAGS_YAW_VALID
-                else math.nan
-            ),
-            coasting=bool(flags[i] & mavlink.US_NEIGHBOR_FLAGS_COASTING),
+    reports = []
+    for i in range(min(int(msg.count), ENTRIES_PER_MESSAGE)):
+        flags = int(msg.flags[i])
+        pos = (msg.x[i], msg.y[i], msg.z[i])
+        vel = (msg.vx[i], msg.vy[i], msg.vz[i])
+        reports.append(
+            Neighbor(
+                sysid=int(msg.sysid[i]),
+                measured_us=int(msg.time_usec) - int(msg.age[i]) * 1000,
+                pos_ned_m=np.array(
+                    pos if flags & mavlink.US_NEIGHBOR_FLAGS_POSITION_VALID else _NAN3, dtype=float
+                ),
+                vel_ned_mps=np.array(
+                    vel if flags & mavlink.US_NEIGHBOR_FLAGS_VELOCITY_VALID else _NAN3, dtype=float
+                ),
+                yaw_rad=(
+                    units.rad_from_cdeg(msg.yaw[i])
+                    if flags & mavlink.US_NEIGHBOR_FLAGS_YAW_VALID
+                    else math.nan
+                ),
+                coasting=bool(flags & mavlink.US_NEIGHBOR_FLAGS_COASTING),
+            )
         )
-        for i in range(n)
-    )
-    return NeighborFrame(own_sysid, int(msg.seq), int(msg.part_index), reports)
+    return NeighborFrame(own_sysid, int(msg.seq), int(msg.part_index), tuple(reports))
