@@ -208,9 +208,22 @@ class NeighborBeliefs(Sequence[NeighborBelief]):
         return iter(self._all())
 
 
+NO_BELIEFS = NeighborBeliefs(
+    np.zeros(0, dtype=np.int64),
+    np.zeros((0, 3)),
+    np.zeros((0, 3)),
+    np.zeros(0),
+    np.zeros(0),
+    np.zeros(0, dtype=bool),
+    np.zeros(0, dtype=bool),
+)
+
+
 def predict(fixes: StackedFixes, t_us: int, cfg: BeliefConfig) -> NeighborBeliefs:
     """The beliefs about stacked fixes at t_us (module doc), all rows at once. A fix slightly in
     the future (clock offsets of a frame) counts as age 0."""
+    if not len(fixes):
+        return NO_BELIEFS  # alone in the arena: no array work every frame
     age = np.maximum(fixes.age_s(t_us), 0.0)
     vel = fixes.vel_ned_mps
     known = np.isfinite(vel).all(axis=1)

@@ -115,6 +115,8 @@ class NeighborTable:
     def fresh_stacked(self, t_us: int, max_age_s: float) -> StackedFixes:
         """fresh() as arrays."""
         stacked = self.stacked()
+        if not len(stacked):
+            return stacked
         age = stacked.age_s(t_us)
         keep = (age >= -MAX_LEAD_S) & (age <= max_age_s)
         return stacked if keep.all() else stacked.where(keep)
@@ -130,7 +132,7 @@ class NeighborTable:
 
     def prune(self, t_us: int, forget_after_s: float) -> None:
         """Forget neighbours not seen for forget_after_s (vehicles that left the flock)."""
-        if (self.stacked().age_s(t_us) <= forget_after_s).all():
+        if not self._entries or (self.stacked().age_s(t_us) <= forget_after_s).all():
             return  # the usual case, every frame: nobody to forget
         self._entries = {k: n for k, n in self._entries.items() if n.age_s(t_us) <= forget_after_s}
         self._stacked = None
