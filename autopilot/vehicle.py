@@ -309,6 +309,7 @@ class Vehicle:
             origin=self.endpoint.origin,
             params=self.params,
             estimator_aligned=bool(self.estimator.aligned),
+            **self.endpoint.view_fields(),
         )
         self.endpoint.publish(view, events, reached)
         changes, self._param_changes = tuple(self._param_changes), []

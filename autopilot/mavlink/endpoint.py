@@ -13,7 +13,6 @@ flight input goes to the commander as a typed value (autopilot/commander_api.py)
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable, Hashable
 
@@ -541,19 +540,23 @@ class MavlinkEndpoint:
         )
 
     # ------------------------------------------------------------------ publishing
+    def view_fields(self) -> dict[str, int]:
+        """What the endpoint puts in a TelemetryView: the mission's seq offset and the mode last
+        asked for."""
+        return {
+            "mission_seq_offset": self.mission.seq_offset,
+            "intended_custom_mode": self._intended_custom_mode,
+        }
+
     def publish(
         self, view: telemetry.TelemetryView, events: list[Event], reached: list[int]
     ) -> None:
-        """Once per vehicle step: events, mission progress, on-change and periodic telemetry."""
+        """Once per vehicle step: events, mission progress, on-change and periodic telemetry.
+        The view carries this endpoint's view_fields() (the vehicle builds it once a step)."""
         self._t_us = max(self._t_us, view.t_us)
         t, st, mav = view.t_us, view.status, self._broadcast
         for ev in events:
             self.statustext(int(ev.severity), ev.text)
-        view = dataclasses.replace(
-            view,
-            mission_seq_offset=self.mission.seq_offset,
-            intended_custom_mode=self._intended_custom_mode,
-        )
         self._view = view
         for seq in reached:
             self.send(mav.mission_item_reached_encode(seq + self.mission.seq_offset))
