@@ -87,9 +87,9 @@ def child(
     """One flight in a fresh process, with tree's code (default ours); its RT factor."""
     args = [__file__, "--run", str(n), str(sim_s), "1" if in_process else "0", str(prof or "")]
     env = None if tree is None else {**os.environ, "PYTHONPATH": str(tree)}
-    out = subprocess.run(
-        [sys.executable, *args], capture_output=True, text=True, check=True, cwd=tree, env=env
-    )
+    out = subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=tree, env=env)
+    if out.returncode != 0:
+        sys.exit(f"a run of {n} ({tree or 'ours'}) failed:\n{out.stderr[-3000:]}")
     return float(out.stdout.strip().splitlines()[-1])
 
 
