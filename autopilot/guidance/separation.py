@@ -127,11 +127,17 @@ def overrides_pilot(policy: int, attitude_mode: bool) -> bool:
 
 
 def required_distance_m(
-    keep_out_m: float, closing_mps: float, age_s: float, reaction_s: float, uncertainty_m: float
-) -> float:
-    """D_j: the distance a neighbour must keep, growing with closing speed times (data age +
-    reaction time) and with the neighbour's position uncertainty."""
-    return keep_out_m + max(closing_mps, 0.0) * (max(age_s, 0.0) + reaction_s) + uncertainty_m
+    least_m: float,
+    closing_mps: np.ndarray | float,
+    age_s: np.ndarray | float,
+    reaction_s: float,
+    uncertainty_m: np.ndarray | float,
+) -> np.ndarray:
+    """D_j for each neighbour: the cell's least distance (keep-out + tracking room), growing
+    with closing speed times (data age + reaction time) and with the neighbour's position
+    uncertainty."""
+    closing = np.maximum(closing_mps, 0.0)
+    return np.asarray(least_m + closing * (np.maximum(age_s, 0.0) + reaction_s) + uncertainty_m)
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,7 +180,7 @@ def clearances(
         normals[k] = _away(own_sysid, int(nbs.sysid[k]))
     closing = np.maximum(0.0, -np.einsum("ij,ij->i", normals, v_own - others_vel))
     age, unc, stale = nbs.age_s, nbs.uncertainty_m, nbs.stale
-    need = cfg.least_m + closing * (np.maximum(age, 0.0) + cfg.reaction_s) + unc
+    need = required_distance_m(cfg.least_m, closing, age, cfg.reaction_s, unc)
     b = np.where(stale, np.minimum(dist, need), 0.5 * (dist + need))
     offsets = np.einsum("ij,ij->i", normals, others) + b
     return [
