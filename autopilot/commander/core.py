@@ -60,7 +60,7 @@ from autopilot.guidance.flocking import FlockConfig
 from autopilot.guidance.maneuvers import alt_above_home_m, leg_limits
 from autopilot.guidance.manual import check_sticks
 from autopilot.guidance.mission import MissionRunner, validate_mission
-from autopilot.guidance.neighbor_belief import beliefs
+from autopilot.guidance.neighbor_belief import predict
 from autopilot.guidance.neighbors import NeighborFrame, NeighborTable
 from autopilot.guidance.params import GuidanceConfig
 from autopilot.guidance.separation import (
@@ -112,6 +112,8 @@ class Commander:
         flock = self._modes.get(FlightMode.FLOCK)
         self._flock = flock if isinstance(flock, FlockMode) else None
         self._active: Mode = self._hold
+        # Known once: isinstance against a Protocol's subclass is slow (typing's metaclass check)
+        self._stick_modes = tuple(m for m in self._modes.values() if isinstance(m, StickMode))
 
         self._terminated = False
         self._home_explicit = False
@@ -256,7 +258,7 @@ class Commander:
         ctx = self._ctx
         cfg = ctx.separation_cfg
         self._neighbors.prune(t_us, cfg.forget_s)
-        ctx.neighbors = beliefs(self._neighbors.fresh(t_us, cfg.forget_s), t_us, cfg.belief)
+        ctx.neighbors = predict(self._neighbors.fresh_stacked(t_us, cfg.forget_s), t_us, cfg.belief)
         last = self._neighbor_frame_t_us
         ctx.neighbor_feed_age_s = math.inf if last is None else max(t_us - last, 0) * 1e-6
         ctx.lost_frames = self._neighbors.lost_frames
@@ -270,7 +272,7 @@ class Commander:
             return setpoint
         cfg = ctx.separation_cfg
         pilot: bool | None = None
-        if isinstance(self._active, StickMode):
+        if self._active in self._stick_modes:
             # MANUAL and STABILIZED fly attitude on the sticks alone; POSCTL, ALTCTL assist.
             pilot = overrides_pilot(cfg.stick_policy, self._active.flags.needs_sticks)
         shaped = self._separation.shape(
@@ -444,6 +446,10 @@ class Commander:
             flock=None if flock is None else flock.output,
             flock_lost_frames=ctx.lost_frames - (0 if flock is None else flock.lost_at_entry),
         )
+
+    @property
+    def reboot_requested(self) -> RebootRequest:
+        return self._reboot
 
     def take_events(self) -> list[Event]:
         out, self._ctx.events = self._ctx.events, []
