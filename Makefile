@@ -19,16 +19,18 @@ $(STAMP): pyproject.toml constraints.txt
 	# pymavlink from its sdist: the wheel lacks the C headers mavgen --lang=C copies.
 	$(BIN)/pip install -q -c constraints.txt --no-binary pymavlink -e '.[dev]'
 	$(BIN)/python -m autopilot.compile_estimator
+	$(BIN)/python -m design.compile_sim
 	$(BYTECODE)
 	touch $(STAMP)
 
 setup: $(STAMP)
 
-# The estimator's numba kernels into their on-disk cache (about a second when already there; after
-# an edit of autopilot/estimation/kernels.py, tens of seconds) and the autopilot's bytecode, so no
-# autopilot compiles at start.
+# The estimator's and the learned-model simulator's numba kernels into their on-disk caches (about
+# a second when already there; after an edit of the kernels, tens of seconds) and the autopilot's
+# bytecode, so no autopilot and no design run compiles at start.
 compile: $(STAMP)
 	$(BIN)/python -m autopilot.compile_estimator
+	$(BIN)/python -m design.compile_sim
 	$(BYTECODE)
 
 demo: $(STAMP)

@@ -5,9 +5,10 @@
     .venv/bin/python bench/bench_design.py ray --controller controller.json --instances 4
 
 throughput: one generation of the paper's ES on the learned model (33 genomes x K instances x
-1000 steps) as one batched array program, against the same evaluations one individual and one
-instance at a time (the same code with P = K = 1); CPU seconds per generation and the ratio,
-medians of --repeats runs.
+1000 steps) as one batched evaluation, against the same evaluations one individual and one
+instance at a time (the same code with P = K = 1), each in both forms of the simulator (the
+compiled one where numba runs, and numpy); CPU seconds per generation and the ratios, medians
+of --repeats runs.
 
 search: the paper's ES against CMA-ES at the same budget on the same fresh instances per
 generation, for each seed; evaluations (task phase) until the generation best first reaches the
@@ -52,37 +53,54 @@ def _model(path: Path | None) -> AccelModel:
 
 
 def throughput(model: AccelModel, instances: int, repeats: int, task: str) -> None:
+    from design.learned_sim import compiled_status
+
     layout = NetworkLayout(task)
     cfg = TaskConfig(task, speed_scale=0.3 if task == "velocity" else 1.0)
     genomes = np.random.default_rng(0).normal(0, INIT_SIGMA, (33, layout.genome_size))
     inst = make_instances(cfg, 1, instances)
-    batched, single = [], []
-    for _ in range(repeats):
-        t = time.process_time()
-        fb = evaluate_on_model(model, layout, genomes, inst)
-        batched.append(time.process_time() - t)
-        t = time.process_time()
-        fs = np.array(
-            [
-                np.mean(
-                    [
-                        evaluate_on_model(model, layout, g[None], _one(inst, k))[0]
-                        for k in range(instances)
-                    ]
-                )
-                for g in genomes
-            ]
+    forms = [False]
+    if compiled_status()[0]:
+        forms.insert(0, True)
+        evaluate_on_model(model, layout, genomes[:1], _one(inst, 0), compiled=True)  # load it
+    times: dict[tuple[str, bool], list[float]] = {}
+
+    def one(genome: np.ndarray, k: int, compiled: bool) -> float:
+        return float(
+            evaluate_on_model(model, layout, genome[None], _one(inst, k), compiled=compiled)[0]
         )
-        single.append(time.process_time() - t)
-        assert np.allclose(fb, fs, rtol=1e-9, atol=1e-12), "batched and one-at-a-time disagree"
-    b, s = statistics.median(batched), statistics.median(single)
+
+    for _ in range(repeats):
+        for compiled in forms:
+            t = time.process_time()
+            fb = evaluate_on_model(model, layout, genomes, inst, compiled=compiled)
+            times.setdefault(("batched", compiled), []).append(time.process_time() - t)
+            t = time.process_time()
+            fs = np.array(
+                [np.mean([one(g, k, compiled) for k in range(instances)]) for g in genomes]
+            )
+            times.setdefault(("single", compiled), []).append(time.process_time() - t)
+            assert np.allclose(fb, fs, rtol=1e-9, atol=1e-12), "batched and one-at-a-time disagree"
+    med = {key: statistics.median(v) for key, v in times.items()}
     print(
         f"{task} task, one generation = 33 genomes x {instances} instance(s) x "
-        f"{cfg.n_steps} steps (dt {cfg.dt_s} s), medians of {repeats}:"
+        f"{cfg.n_steps} steps (dt {cfg.dt_s} s), CPU seconds, medians of {repeats}:"
     )
-    print(f"  batched (one array program)   {b:8.3f} s CPU")
-    print(f"  one individual at a time      {s:8.3f} s CPU")
-    print(f"  ratio                         {s / b:8.1f} x")
+    names = {True: "compiled", False: "numpy"}
+    rows = [(f"batched, {names[c]}", med[("batched", c)]) for c in forms]
+    rows += [(f"one at a time, {names[c]}", med[("single", c)]) for c in forms]
+    for name, seconds in rows:
+        print(f"  {name:40s} {seconds:8.3f} s")
+    best = med[("batched", forms[0])]
+    ratios = [(f"one at a time numpy / batched {names[forms[0]]}", med[("single", False)] / best)]
+    if len(forms) == 2:
+        ratios += [
+            ("batched numpy / batched compiled", med[("batched", False)] / best),
+            ("one at a time compiled / batched compiled", med[("single", True)] / best),
+        ]
+    for name, ratio in ratios:
+        print(f"  ratio {name:34s} {ratio:8.1f} x")
+    print(f"  compiled form: {compiled_status()[1]}")
 
 
 def _one(inst, k):

@@ -48,11 +48,10 @@ def _nan_max0(x: float) -> float:
 
 
 @njit(cache=True)
-def network_one(w1, b1, w2, b2, obs, out):
+def network_one(w1, b1, w2, b2, obs, hidden, out):
     """apply_network for one observation (12,): w1 (4H, 12), b1 (4H,), w2 (4, 4H), b2 (4,)
-    of network_weights; demands into out (4,)."""
+    of network_weights; demands into out (4,), hidden (4H,) the scratch of the hidden layer."""
     n_units, n_obs = w1.shape
-    hidden = np.empty(n_units)
     for u in range(n_units):
         acc = 0.0
         for i in range(n_obs):
@@ -71,9 +70,10 @@ def network_batch(w1, b1, w2, b2, obs):
     """apply_network on observations (P, K, 12) with weights (P, ...): demands (P, K, 4)."""
     pop, k = obs.shape[0], obs.shape[1]
     out = np.empty((pop, k, 4))
+    hidden = np.empty(w1.shape[1])
     for p in range(pop):
         for j in range(k):
-            network_one(w1[p], b1[p], w2[p], b2[p], obs[p, j], out[p, j])
+            network_one(w1[p], b1[p], w2[p], b2[p], obs[p, j], hidden, out[p, j])
     return out
 
 
@@ -116,19 +116,19 @@ def _euler_and_vel_ned(r, vel_frd, euler, vel_ned):
 
 
 @njit(cache=True)
-def model_step(m, gains, bar_decay, dt_s, demand, pos, vel, q, r, om, lag, bar):
+def model_step(m, gains, bar_decay, dt_s, demand, pos, vel, q, r, om, lag, bar, feats, acc):
     """AccelModel.step for one flight, in place: m (13, 6) the learned map, gains (4,) the lag
-    gains, bar_decay = 1 - dt/tau_bar; demand (4,) in DEMAND_NAMES order."""
+    gains, bar_decay = 1 - dt/tau_bar; demand (4,) in DEMAND_NAMES order; feats (13,) and
+    acc (6,) scratch."""
     lag[0] += gains[0] * ((demand[0] - 1.0) - lag[0])
     for i in range(1, 4):
         lag[i] += gains[i] * (demand[i] - lag[i])
-    feats = np.empty(13)
     feats[0:3] = vel
     feats[3:6] = om
     feats[6:10] = lag
     feats[10:12] = bar
     feats[12] = 1.0
-    acc = np.zeros(6)
+    acc[:] = 0.0
     for i in range(13):
         for j in range(6):
             acc[j] += feats[i] * m[i, j]
@@ -199,6 +199,7 @@ def fly(
     om, lag, bar = np.empty(3), np.empty(4), np.empty(2)
     euler, vel_ned, obs, demand = np.empty(3), np.empty(3), np.empty(12), np.empty(4)
     target, seg_start, unit = np.empty(3), np.empty(3), np.empty(3)
+    hidden, feats, acc = np.empty(w1.shape[1]), np.empty(13), np.empty(6)
     for b in range(n_flights):
         p, inst = b // k_inst, b % k_inst
         m = matrices[b if matrices.shape[0] > 1 else 0]
@@ -223,8 +224,8 @@ def fly(
             if task == VELOCITY:
                 target[:] = commands[inst, t]
             observe_one(task, euler, om, vel_ned, pos, target, psi_ref, r, obs)
-            network_one(w1[p], b1[p], w2[p], b2[p], obs, demand)
-            model_step(m, gains, bar_decay, dt_s, demand, pos, vel, q, r, om, lag, bar)
+            network_one(w1[p], b1[p], w2[p], b2[p], obs, hidden, demand)
+            model_step(m, gains, bar_decay, dt_s, demand, pos, vel, q, r, om, lag, bar, feats, acc)
             _euler_and_vel_ned(r, vel, euler, vel_ned)
             # Episode.step
             cos_tilt = math.cos(euler[0]) * math.cos(euler[1])
