@@ -55,7 +55,12 @@ def verify(rrd_path: str | Path) -> str:
     if done.returncode == 0:
         return ""
     lines = [ln.strip() for ln in (done.stderr + done.stdout).splitlines() if ln.strip()]
-    return lines[0] if lines else f"rerun rrd verify exited {done.returncode}"
+    # rerun names the file in each complaint; its first run on a machine prints a welcome
+    # banner before them (on stderr too), so the first line is not the complaint.
+    naming = [ln for ln in lines if str(path) in ln]
+    if naming:
+        return naming[0]
+    return lines[-1] if lines else f"rerun rrd verify exited {done.returncode}"
 
 
 def repair(rrd_path: str | Path) -> str:

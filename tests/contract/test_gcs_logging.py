@@ -401,3 +401,18 @@ def test_gcs_ended_by_a_signal_closes_its_recording(tmp_path: Path, sig: signal.
     assert not open_marker(rrd).exists() and left_open(logs) == []
     df = _read_rrd({"s": rrd})["s"]
     assert df["/world/vehicle/1:Transform3D:translation"].notna().sum() > 10
+
+
+def test_verify_names_the_complaint_on_rerun_s_first_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """rerun's first run on a machine (no config yet) prints a welcome banner before its
+    complaint; verify still says what is wrong with the file (CI's fresh machine met it)."""
+    rrd = tmp_path / "cut.rrd"
+    _record(_flight_messages(), tmp_path / "cut.tlog", rrd)
+    rrd.write_bytes(rrd.read_bytes()[: rrd.stat().st_size // 2])  # the footer cut off
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "fresh-config"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "fresh-data"))
+    problem = verify(rrd)
+    assert (tmp_path / "fresh-config" / "rerun").is_dir(), "rerun did not see a first run"
+    assert str(rrd) in problem and "welcome" not in problem.lower(), problem
