@@ -413,6 +413,10 @@ def test_verify_names_the_complaint_on_rerun_s_first_run(
     rrd.write_bytes(rrd.read_bytes()[: rrd.stat().st_size // 2])  # the footer cut off
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "fresh-config"))
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "fresh-data"))
+    # rerun keeps quiet (no banner, no config written) where CI or RERUN_ANALYTICS is set,
+    # as on the CI machine; a user's first run has neither.
+    monkeypatch.delenv("CI", raising=False)
+    monkeypatch.delenv("RERUN_ANALYTICS", raising=False)
     problem = verify(rrd)
     assert (tmp_path / "fresh-config" / "rerun").is_dir(), "rerun did not see a first run"
     assert str(rrd) in problem and "welcome" not in problem.lower(), problem
