@@ -79,18 +79,18 @@ def _wait_ready_and_arm(mp: MavproxyConsole, obs: VehicleObserver) -> None:
     obs.wait_for("HEARTBEAT armed after `arm throttle`", lambda o: o.armed() is True, 5.0)
 
 
-def _take_off(mp: MavproxyConsole, obs: VehicleObserver) -> None:
-    mp.command(f"takeoff {TAKEOFF_ALT_M}")
+def _take_off(mp: MavproxyConsole, obs: VehicleObserver, alt_m: float = TAKEOFF_ALT_M) -> None:
+    mp.command(f"takeoff {alt_m}")
     obs.wait_for(
-        f"LOCAL_POSITION_NED within {ALT_TOLERANCE_M} m of {TAKEOFF_ALT_M} m up",
+        f"LOCAL_POSITION_NED within {ALT_TOLERANCE_M} m of {alt_m} m up",
         lambda o: (
             o.position_ned_m() is not None
-            and abs(-o.position_ned_m()[2] - TAKEOFF_ALT_M) < ALT_TOLERANCE_M
+            and abs(-o.position_ned_m()[2] - alt_m) < ALT_TOLERANCE_M
         ),
         WALL_GUARD_S,
     )
     obs.wait_vehicle_time(1.5, WALL_GUARD_S)
-    assert abs(-obs.position_ned_m()[2] - TAKEOFF_ALT_M) < ALT_TOLERANCE_M, obs.describe()
+    assert abs(-obs.position_ned_m()[2] - alt_m) < ALT_TOLERANCE_M, obs.describe()
 
 
 def _set_mode(mp: MavproxyConsole, obs: VehicleObserver, custom_mode: int, what: str) -> None:
@@ -292,6 +292,14 @@ NAMES_IN_FLIGHT: tuple[tuple[str, int | None], ...] = (
 )
 
 
+# The name sequence lands twice (`mode LAND`, `land`), each for as long as MAVProxy takes to
+# switch plus a second. From 1.5 m the vehicle touches down after 4.3 s of LAND in all
+# (MPC_Z_VEL_DN to 1 m, then MPC_LAND_SPEED), and a slow MAVProxy on a loaded machine used
+# them up: touchdown, after which `mode AUTO` (ArduCopter's 3) is PX4's POSCTL on the ground, as
+# the contract says. From 3 m it takes 7.3 s.
+NAMES_TAKEOFF_ALT_M = 3.0
+
+
 def test_mavproxy_mode_names_select_the_expected_modes_in_flight(tmp_path: Path) -> None:
     selected, wrong = [], []
     with (
@@ -302,7 +310,7 @@ def test_mavproxy_mode_names_select_the_expected_modes_in_flight(tmp_path: Path)
         _wait_ready_and_arm(mp, obs)
         mp.command(f"wp load {MISSION_FILE}")
         mp.wait_output(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 20.0)
-        _take_off(mp, obs)
+        _take_off(mp, obs, NAMES_TAKEOFF_ALT_M)
         for line, expected in NAMES_IN_FLIGHT:
             before = obs.custom_mode()
             mark = mp.mark()
