@@ -84,8 +84,7 @@ def _take_off(mp: MavproxyConsole, obs: VehicleObserver, alt_m: float = TAKEOFF_
     obs.wait_for(
         f"LOCAL_POSITION_NED within {ALT_TOLERANCE_M} m of {alt_m} m up",
         lambda o: (
-            o.position_ned_m() is not None
-            and abs(-o.position_ned_m()[2] - alt_m) < ALT_TOLERANCE_M
+            o.position_ned_m() is not None and abs(-o.position_ned_m()[2] - alt_m) < ALT_TOLERANCE_M
         ),
         WALL_GUARD_S,
     )
